@@ -243,5 +243,17 @@
     <framepos objtype="site" objname="marker4" name="marker4_pos"/>
     <framepos objtype="site" objname="marker5" name="marker5_pos"/>
     <framepos objtype="site" objname="marker6" name="marker6_pos"/>
+
+    <tendonpos tendon="seg0_bend" name="seg0_bend_angle"/>
+
+    <tendonpos tendon="seg1_bend" name="seg1_bend_angle"/>
+
+    <tendonpos tendon="seg2_bend" name="seg2_bend_angle"/>
+
+    <tendonpos tendon="seg3_bend" name="seg3_bend_angle"/>
+
+    <tendonpos tendon="seg4_bend" name="seg4_bend_angle"/>
+
+    <tendonpos tendon="seg5_bend" name="seg5_bend_angle"/>
   </sensor>
 </mujoco>

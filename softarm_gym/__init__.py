@@ -6,6 +6,7 @@ Importing the package registers the environments::
     import gymnasium as gym
     import softarm_gym  # noqa: F401
     env = gym.make("SoftArm-Reach-v0")
+    envs = gym.make_vec("SoftArm-Reach-v0", num_envs=8)  # native vector env
 
 ``gym.make("softarm_gym:SoftArm-Reach-v0")`` imports and registers in one go.
 """
@@ -17,13 +18,16 @@ __version__ = "0.1.0"
 ENV_IDS = ("SoftArm-Curvature-v0", "SoftArm-Reach-v0", "SoftArm-PathTrack-v0")
 
 _ENTRY_POINTS = {
-    "SoftArm-Curvature-v0": ("softarm_gym.envs:CurvatureEnv", 360),
-    "SoftArm-Reach-v0": ("softarm_gym.envs:ReachEnv", 120),
-    "SoftArm-PathTrack-v0": ("softarm_gym.envs:PathTrackEnv", 600),
+    "SoftArm-Curvature-v0": ("CurvatureEnv", 360),
+    "SoftArm-Reach-v0": ("ReachEnv", 120),
+    "SoftArm-PathTrack-v0": ("PathTrackEnv", 600),
 }
 
-for _id, (_entry, _steps) in _ENTRY_POINTS.items():
+# gym.make(id) gives the single env; gym.make_vec(id, num_envs=N) the native vector env
+# (softarm_gym.vector: N arms, their physics in one mujoco.rollout call on a thread pool).
+for _id, (_name, _steps) in _ENTRY_POINTS.items():
     if _id not in registry:
-        register(id=_id, entry_point=_entry, max_episode_steps=_steps)
+        register(id=_id, entry_point=f"softarm_gym.envs:{_name}", max_episode_steps=_steps,
+                 vector_entry_point=f"softarm_gym.vector:{_name.replace('Env', 'VectorEnv')}")
 
 __all__ = ["ENV_IDS", "__version__"]

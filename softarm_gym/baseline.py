@@ -98,6 +98,10 @@ class ClassicalPolicy:
         actions = np.stack([self._act(i, row, bool(starts[i])) for i, row in enumerate(batch)]).astype(np.float32)
         return (actions[0] if single else actions), state
 
+    def predict_row(self, row: int, observation, episode_start: bool = False) -> np.ndarray:
+        """The action for one observation of batch row ``row`` (using and updating that row's memory)."""
+        return self._act(int(row), np.asarray(observation, dtype=np.float64), bool(episode_start)).astype(np.float32)
+
     def reset(self) -> None:
         """Forget all episode memory (warm starts, integrators)."""
         self._memory.clear()

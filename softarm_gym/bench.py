@@ -1,6 +1,6 @@
 """Speed benchmark: env steps per second, physics-only cost, env overhead, vector throughput, memory.
 
-    python -m softarm_gym.bench                    # every env and control mode; about 2 minutes
+    python -m softarm_gym.bench                    # every env and control mode; about 3 minutes
     python -m softarm_gym.bench --quick            # fewer steps and repeats
     softarm-gym bench --out results/bench.json
 
@@ -10,13 +10,16 @@ For each env id and control mode, in one process on one core:
   with random actions, through ``gym.make`` (the wrappers users get);
 * ``physics_steps_per_cpu_s``: the same number of control periods of raw
   ``mj_step(model, data, nstep)`` on the same model (what the physics alone costs);
-* ``overhead``: their ratio (env time / physics time);
-* medians over ``--repeats`` runs, because these machines are shared and noisy:
-  compare ratios measured in one run, not absolute numbers across runs.
+* ``overhead``: env time / physics time. Each repeat times the physics and then
+  the env back to back, and the figure is the median of the per-repeat ratios,
+  because these machines are shared and noisy: compare ratios measured in one
+  run, not absolute numbers across runs.
 
-Then, for SoftArm-Reach-v0 in curvature mode, the throughput of Gymnasium's
-``AsyncVectorEnv`` at 1, 2, 4 worker processes (total env steps per wall second),
-and the resident memory one env adds.
+Then, for SoftArm-Reach-v0 in curvature mode, total env steps per wall second of
+the native vector env (``gym.make_vec``, 8 arms) with 1, 2, 4 physics threads,
+and of Gymnasium's process-based ``AsyncVectorEnv`` with 2 workers, each as a
+multiple of the single env timed right before it (median of the repeats); and
+the resident memory one env adds.
 """
 
 from __future__ import annotations
@@ -35,24 +38,24 @@ import numpy as np
 
 import softarm_gym
 
-__all__ = ["env_speed", "physics_speed", "vector_throughput", "memory_per_env", "run", "main"]
+__all__ = ["env_speed", "physics_speed", "vector_speed", "memory_per_env", "run", "main"]
 
 MODES = ("curvature", "piston", "voltage")
+VECTOR_ID = "SoftArm-Reach-v0"
 
-
-def env_speed(env_id: str, mode: str, steps: int, seed: int = 0) -> float:
-    """Env steps per CPU second with random actions (resets included at episode ends)."""
+def env_speed(env_id: str, mode: str, steps: int, seed: int = 0, clock=time.process_time) -> float:
+    """Env steps per second (CPU time by default) with random actions (resets included at episode ends)."""
     env = gym.make(env_id, control_mode=mode)
     rng = np.random.default_rng(seed)
     actions = rng.uniform(-1, 1, (steps, *env.action_space.shape)).astype(np.float32)
     env.reset(seed=seed)
     env.step(actions[0])  # warm-up (numba kernel load, first allocations)
-    start = time.process_time()
+    start = clock()
     for a in actions:
         _, _, terminated, truncated, _ = env.step(a)
         if terminated or truncated:
             env.reset()
-    elapsed = time.process_time() - start
+    elapsed = clock() - start
     env.close()
     return steps / elapsed
 
@@ -76,9 +79,14 @@ def physics_speed(env_id: str, steps: int) -> float:
     return steps / elapsed
 
 
-def vector_throughput(workers: int, steps: int, env_id: str = "SoftArm-Reach-v0") -> float:
-    """Total env steps per wall second of ``AsyncVectorEnv`` with ``workers`` processes."""
-    envs = gym.make_vec(env_id, num_envs=workers, vectorization_mode="async")
+def vector_speed(steps: int, num_envs: int = 8, threads: int | None = None, processes: int | None = None,
+                 env_id: str = VECTOR_ID) -> float:
+    """Total env steps per wall second: the native vector env with ``threads`` physics
+    threads, or (``processes`` given) Gymnasium's ``AsyncVectorEnv`` with that many workers."""
+    if processes is not None:
+        envs = gym.make_vec(env_id, num_envs=processes, vectorization_mode="async")
+    else:
+        envs = gym.make_vec(env_id, num_envs=num_envs, num_threads=threads)
     envs.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, *envs.action_space.shape)).astype(np.float32)
     envs.step(actions[0])
@@ -87,14 +95,14 @@ def vector_throughput(workers: int, steps: int, env_id: str = "SoftArm-Reach-v0"
         envs.step(a)
     elapsed = time.perf_counter() - start
     envs.close()
-    return workers * steps / elapsed
+    return envs.num_envs * steps / elapsed
 
 
 def memory_per_env(count: int = 8) -> float:
     """Resident memory (MiB) added per env, from the peak RSS before and after making ``count``."""
-    gym.make("SoftArm-Reach-v0").reset(seed=0)  # import and first-use costs out of the way
+    gym.make(VECTOR_ID).reset(seed=0)  # import and first-use costs out of the way
     before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    envs = [gym.make("SoftArm-Reach-v0") for _ in range(count)]
+    envs = [gym.make(VECTOR_ID) for _ in range(count)]
     for e in envs:
         e.reset(seed=0)
         e.step(e.action_space.sample())
@@ -102,28 +110,34 @@ def memory_per_env(count: int = 8) -> float:
     return (after - before) / 1024 / count  # ru_maxrss is in KiB on Linux
 
 
-def _median(fn, repeats: int) -> float:
-    return statistics.median(fn() for _ in range(repeats))
-
-
-def run(steps: int = 2000, repeats: int = 3, workers: tuple[int, ...] = (1, 2, 4)) -> dict:
+def run(steps: int = 2000, repeats: int = 5, threads: tuple[int, ...] = (1, 2, 4), num_envs: int = 8) -> dict:
     out: dict = {
         "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
                     "python": platform.python_version(), "mujoco": mujoco.__version__},
-        "settings": {"steps": steps, "repeats": repeats}, "envs": {}, "vector": {},
+        "settings": {"steps": steps, "repeats": repeats, "vector_envs": num_envs}, "envs": {}, "vector": {},
     }
     for env_id in softarm_gym.ENV_IDS:
-        physics = _median(lambda: physics_speed(env_id, steps), repeats)
         for mode in MODES:
-            env = _median(lambda: env_speed(env_id, mode, steps), repeats)
+            pairs = [(physics_speed(env_id, steps), env_speed(env_id, mode, steps)) for _ in range(repeats)]
+            physics = statistics.median(p for p, _ in pairs)
+            env = statistics.median(e for _, e in pairs)
             out["envs"][f"{env_id}/{mode}"] = {
                 "env_steps_per_cpu_s": round(env, 1), "physics_steps_per_cpu_s": round(physics, 1),
-                "overhead": round(physics / env, 3),
+                "overhead": round(statistics.median(p / e for p, e in pairs), 3),
             }
-    single = out["envs"]["SoftArm-Reach-v0/curvature"]["env_steps_per_cpu_s"]
-    for w in workers:
-        rate = _median(lambda: vector_throughput(w, max(steps // 4, 100)), repeats)
-        out["vector"][str(w)] = {"env_steps_per_s": round(rate, 1), "vs_single_env": round(rate / single, 2)}
+    vector_steps = max(steps // num_envs, 50)
+    configs = {f"native, {num_envs} arms, {t} thread{'s' if t > 1 else ''}": {"threads": t} for t in threads}
+    configs["AsyncVectorEnv, 2 processes"] = {"processes": 2}
+    for name, kwargs in configs.items():
+        pairs = []
+        for _ in range(repeats):
+            single = env_speed(VECTOR_ID, "curvature", steps // 2, clock=time.perf_counter)
+            pairs.append((single, vector_speed(vector_steps, num_envs, **kwargs)))
+        out["vector"][name] = {
+            "env_steps_per_s": round(statistics.median(v for _, v in pairs), 1),
+            "single_env_steps_per_s": round(statistics.median(s for s, _ in pairs), 1),
+            "vs_single_env": round(statistics.median(v / s for s, v in pairs), 2),
+        }
     out["memory_mib_per_env"] = round(memory_per_env(), 2)
     return out
 
@@ -132,9 +146,10 @@ def _table(result: dict) -> str:
     lines = ["| env / control mode | env steps/s (CPU) | physics-only steps/s | overhead (x) |", "|---|---|---|---|"]
     for key, r in result["envs"].items():
         lines.append(f"| {key} | {r['env_steps_per_cpu_s']:.0f} | {r['physics_steps_per_cpu_s']:.0f} | {r['overhead']:.2f} |")
-    lines += ["", "| AsyncVectorEnv workers | env steps/s (wall) | x single env |", "|---|---|---|"]
-    for w, r in result["vector"].items():
-        lines.append(f"| {w} | {r['env_steps_per_s']:.0f} | {r['vs_single_env']:.2f} |")
+    lines += ["", f"| {VECTOR_ID} vector env | env steps/s (wall) | single env (wall) | x single env |",
+              "|---|---|---|---|"]
+    for name, r in result["vector"].items():
+        lines.append(f"| {name} | {r['env_steps_per_s']:.0f} | {r['single_env_steps_per_s']:.0f} | {r['vs_single_env']:.2f} |")
     lines.append(f"\nmemory per env: {result['memory_mib_per_env']:.1f} MiB")
     return "\n".join(lines)
 
@@ -142,13 +157,14 @@ def _table(result: dict) -> str:
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=2000)
-    p.add_argument("--repeats", type=int, default=3)
-    p.add_argument("--workers", type=int, nargs="+", default=[1, 2, 4])
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--threads", type=int, nargs="+", default=[1, 2, 4], help="physics threads of the vector env")
+    p.add_argument("--num-envs", type=int, default=8, help="arms in the vector env")
     p.add_argument("--quick", action="store_true", help="500 steps, 1 repeat")
     p.add_argument("--out", default=None, help="write the JSON here")
     args = p.parse_args(argv)
     steps, repeats = (500, 1) if args.quick else (args.steps, args.repeats)
-    result = run(steps, repeats, tuple(args.workers))
+    result = run(steps, repeats, tuple(args.threads), args.num_envs)
     print(_table(result))
     if args.out:
         os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)

@@ -10,6 +10,11 @@
 The 1 kHz inner piston-position PID belongs to the drive unit (on the rig it
 runs inside each jrk motor controller): see :class:`softarm_gym.cylinder.DriveBank`.
 None of these know whether they drive the simulator or the rig.
+
+Their per-frame updates are small scalar loops compiled with numba (the
+``_*_kernel`` functions): on 7 markers and 6 segments a numpy version costs
+tens of microseconds of call overhead a frame, more than the arithmetic.
+The kernels are tested against the numpy forms in :mod:`softarm_gym.kinematics`.
 """
 
 from __future__ import annotations
@@ -17,6 +22,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -96,36 +102,58 @@ class MarkerIntegrity:
     def update(self, markers: ArrayLike) -> tuple[Array, Array]:
         """Check one frame ``(n+1, 2)``; returns ``(clean markers, rejected mask)``."""
         m = np.asarray(markers, dtype=float)
+        if m.shape != (self.n_markers, 2):
+            raise ValueError(f"markers must have shape {(self.n_markers, 2)}, got {m.shape}")
         p = self.params
-        predicted = self.accepted + self.velocity  # constant velocity over one period
-        rejected = ~np.all(np.isfinite(m), axis=-1)
-        if p.enabled:
-            residual = np.hypot(*np.where(rejected[:, None], 0.0, m - predicted).T)
-            rejected |= residual > p.max_jump
-        clean = np.where(rejected[:, None], predicted, m)
-        clean[0] = self.base
-        rejected[0] = False
-        if p.enabled:
-            # Each marker must be at a plausible chord from the previous one. Check all
-            # at once; only when one fails walk out from the base, because replacing a
-            # marker by its prediction changes the next chord.
-            chords = np.hypot(*np.diff(clean, axis=0).T)
-            if not np.all((chords >= self._min_chord) & (chords <= self._max_chord)):
-                for i in range(1, self.n_markers):
-                    chord = float(np.hypot(*(clean[i] - clean[i - 1])))
-                    if not rejected[i] and not (self._min_chord <= chord <= self._max_chord):
-                        rejected[i] = True
-                        clean[i] = predicted[i]
-        # Re-acquire a marker rejected too long: the prediction has lost it.
-        stale = rejected & (self._rejections >= p.reacquire_after) & np.all(np.isfinite(m), axis=-1)
-        clean[stale] = m[stale]
-        rejected &= ~stale
-        self._rejections = np.where(rejected, self._rejections + 1, 0)
-        # Velocity from accepted measurements only; a predicted marker keeps coasting, slowing down.
-        self.velocity = np.where(rejected[:, None], 0.5 * self.velocity, clean - self.accepted)
-        self.velocity[stale] = 0.0  # a re-acquired marker's jump is not a velocity
-        self.accepted = clean.copy()
+        clean = np.empty((self.n_markers, 2))
+        rejected = np.empty(self.n_markers, dtype=np.bool_)
+        _integrity_kernel(m, self.accepted, self.velocity, self._rejections, self.base, p.max_jump,
+                          self._min_chord, self._max_chord, p.reacquire_after, p.enabled, clean, rejected)
         return clean, rejected
+
+
+@numba.njit(cache=True)
+def _integrity_kernel(m, accepted, velocity, rejections, base, max_jump, min_chord, max_chord,
+                      reacquire_after, enabled, clean, rejected):  # pragma: no cover - compiled
+    """One frame of :meth:`MarkerIntegrity.update`; updates ``accepted``, ``velocity``, ``rejections``."""
+    n = m.shape[0]
+    predicted = accepted + velocity  # constant velocity over one period
+    for i in range(n):
+        finite = math.isfinite(m[i, 0]) and math.isfinite(m[i, 1])
+        bad = not finite
+        if enabled and finite:
+            bad = math.hypot(m[i, 0] - predicted[i, 0], m[i, 1] - predicted[i, 1]) > max_jump
+        rejected[i] = bad
+        source = predicted if bad else m
+        clean[i, 0], clean[i, 1] = source[i, 0], source[i, 1]
+    clean[0, 0], clean[0, 1] = base[0], base[1]
+    rejected[0] = False
+    if enabled:
+        # Each marker must be at a plausible chord from the previous one; walk out
+        # from the base, since replacing a marker by its prediction changes the next chord.
+        for i in range(1, n):
+            chord = math.hypot(clean[i, 0] - clean[i - 1, 0], clean[i, 1] - clean[i - 1, 1])
+            if not rejected[i] and not (min_chord <= chord <= max_chord):
+                rejected[i] = True
+                clean[i, 0], clean[i, 1] = predicted[i, 0], predicted[i, 1]
+    for i in range(n):
+        finite = math.isfinite(m[i, 0]) and math.isfinite(m[i, 1])
+        # Re-acquire a marker rejected too long: the prediction has lost it.
+        stale = rejected[i] and rejections[i] >= reacquire_after and finite
+        if stale:
+            clean[i, 0], clean[i, 1] = m[i, 0], m[i, 1]
+            rejected[i] = False
+        rejections[i] = rejections[i] + 1 if rejected[i] else 0
+        # Velocity from accepted measurements only; a predicted marker keeps coasting, slowing down;
+        # a re-acquired marker's jump is not a velocity.
+        for c in range(2):
+            if stale:
+                velocity[i, c] = 0.0
+            elif rejected[i]:
+                velocity[i, c] = 0.5 * velocity[i, c]
+            else:
+                velocity[i, c] = clean[i, c] - accepted[i, c]
+            accepted[i, c] = clean[i, c]
 
 
 @dataclass(frozen=True)
@@ -205,18 +233,46 @@ class CurvatureEstimator:
 
     def update(self, markers: ArrayLike, pistons: ArrayLike | None = None) -> Array:
         """One frame of clean markers (and piston feedback, m) -> curvature estimate, 1/m."""
-        self.raw = kin.curvatures_from_markers(markers, self.base_angle)[0]
-        if self.params.mode == "mocap":
-            self.estimate = self.estimate + self._alpha * (self.raw - self.estimate)
-            return self.estimate
-        target = self._static_map(pistons)
-        self.model = self.model + self._alpha_lag * (target - self.model)
+        m = np.asarray(markers, dtype=float)
+        if m.shape != (self.n_segments + 1, 2):
+            raise ValueError(f"markers must have shape {(self.n_segments + 1, 2)}, got {m.shape}")
+        p = self.params
+        if p.mode == "fused":
+            x = np.zeros(2 * self.n_segments) if pistons is None else np.asarray(pistons, dtype=float)
+            _fused_kernel(m, self.base_angle, x, p.curvature_per_metre, self._alpha_lag, self._alpha_bias,
+                          p.settled_band, self.raw, self.model, self.bias, self.estimate)
+        else:
+            _chained_curvatures(m, self.base_angle, self.raw)
+            self.estimate += self._alpha * (self.raw - self.estimate)
+        return self.estimate.copy()
+
+
+@numba.njit(cache=True)
+def _chained_curvatures(markers, theta0, k):  # pragma: no cover - compiled
+    """Alg. 1 chained along the arm (as :func:`kinematics.curvatures_from_markers`) into ``k``."""
+    theta = theta0
+    for i in range(k.shape[0]):
+        dx = markers[i + 1, 0] - markers[i, 0]
+        dy = markers[i + 1, 1] - markers[i, 1]
+        d = math.hypot(dx, dy)
+        phi = math.pi - (math.pi - (math.atan2(dy, dx) - theta)) % (2.0 * math.pi)  # wrap to (-pi, pi]
+        theta += 2.0 * phi
+        k[i] = 2.0 * math.sin(phi) / d if d > 0 else math.nan
+
+
+@numba.njit(cache=True)
+def _fused_kernel(markers, theta0, pistons, gain, alpha_lag, alpha_bias, settled_band,
+                  raw, model, bias, estimate):  # pragma: no cover - compiled
+    """One frame of the ``"fused"`` estimator: ``k = lag(g (x_ant - x_ago)) + b``."""
+    _chained_curvatures(markers, theta0, raw)
+    for i in range(raw.shape[0]):
+        target = gain * (pistons[2 * i + 1] - pistons[2 * i])
+        model[i] += alpha_lag * (target - model[i])
         # Learn the bias only where the model is quasi-static: in transients the
         # lag model and the arm's 0.7 Hz mode disagree, and that is no bias.
-        settled = np.abs(target - self.model) < self.params.settled_band
-        self.bias = np.where(settled, self.bias + self._alpha_bias * (self.raw - self.model - self.bias), self.bias)
-        self.estimate = self.model + self.bias
-        return self.estimate
+        if abs(target - model[i]) < settled_band:
+            bias[i] += alpha_bias * (raw[i] - model[i] - bias[i])
+        estimate[i] = model[i] + bias[i]
 
 
 @dataclass(frozen=True)
@@ -278,14 +334,13 @@ class SegmentController:
         """One outer step: reference and measured curvatures (1/m) -> piston targets (m), shape (2n,)."""
         g = self.gains
         k_ref = np.asarray(k_ref, dtype=float)
-        error = k_ref - np.asarray(k_measured, dtype=float)
-        trial = self.integral + error * self.period
-        q = g.feedforward_gain * k_ref + g.kp * error + g.ki * trial
-        clamped = (np.abs(q) > self.stroke) & (np.sign(q) == np.sign(error))
-        self.integral = np.where(clamped, self.integral, trial)
-        q = g.feedforward_gain * k_ref + g.kp * error + g.ki * self.integral
-        self.command = np.clip(q, -self.stroke, self.stroke)
-        return self.piston_targets(self.command)
+        k_measured = np.asarray(k_measured, dtype=float)
+        if k_ref.shape != (self.n_segments,) or k_measured.shape != (self.n_segments,):
+            raise ValueError(f"curvatures must have shape {(self.n_segments,)}, got {k_ref.shape}, {k_measured.shape}")
+        targets = np.empty(2 * self.n_segments)
+        _outer_pi_kernel(k_ref, k_measured, g.kp, g.ki, g.feedforward_gain, self.period, self.stroke,
+                         self.integral, self.command, targets)
+        return targets
 
     @staticmethod
     def piston_targets(command: Array) -> Array:
@@ -294,3 +349,20 @@ class SegmentController:
         targets[0::2] = np.maximum(-command, 0.0)  # agonist: negative curvature
         targets[1::2] = np.maximum(command, 0.0)  # antagonist: positive curvature
         return targets
+
+
+@numba.njit(cache=True)
+def _outer_pi_kernel(k_ref, k_measured, kp, ki, feedforward, period, stroke,
+                     integral, command, targets):  # pragma: no cover - compiled
+    """One step of :meth:`SegmentController.update` for every segment."""
+    for i in range(k_ref.shape[0]):
+        error = k_ref[i] - k_measured[i]
+        trial = integral[i] + error * period
+        q = feedforward * k_ref[i] + kp * error + ki * trial
+        # anti-windup: hold the integrator while q is clamped in the error's direction
+        if not (abs(q) > stroke and np.sign(q) == np.sign(error)):
+            integral[i] = trial
+        q = min(max(feedforward * k_ref[i] + kp * error + ki * integral[i], -stroke), stroke)
+        command[i] = q
+        targets[2 * i] = max(-q, 0.0)  # agonist: negative curvature
+        targets[2 * i + 1] = max(q, 0.0)  # antagonist: positive curvature

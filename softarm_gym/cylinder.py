@@ -154,6 +154,7 @@ class DriveBank:
             params.max_voltage, params.stroke, params.force_constant / params.motor_resistance,
             params.back_emf, params.piston_area, params.fluid_compliance,
         ])
+        self._all_pid = np.ones(n, np.bool_)
         self.state = np.zeros((4, n))
         self.integral = np.zeros(n)
         self.last_feedback = np.zeros(n)
@@ -194,7 +195,7 @@ class DriveBank:
     # ------------------------------------------------------------ dynamics
     def run_pid(self, targets: ArrayLike, ticks: int) -> Array:
         """Track piston ``targets`` (m) for ``ticks`` ticks; returns the P1 history, Pa, ``(ticks, n)``."""
-        return self._run(np.asarray(targets, dtype=float), np.ones(self.n, np.bool_), ticks)
+        return self._run(np.asarray(targets, dtype=float), self._all_pid, ticks)
 
     def run_voltages(self, voltages: ArrayLike, ticks: int) -> Array:
         """Hold motor ``voltages`` (V, saturated) for ``ticks`` ticks; returns the P1 history, Pa.
@@ -207,7 +208,7 @@ class DriveBank:
         The PID is bypassed; its memory follows the feedback so that a later
         switch back to :meth:`run_pid` starts without a derivative kick.
         """
-        history = self._run(np.asarray(voltages, dtype=float), np.zeros(self.n, np.bool_), ticks)
+        history = self._run(np.asarray(voltages, dtype=float), ~self._all_pid, ticks)
         self.integral[:] = 0.0
         self.last_feedback[:] = self.feedback()
         return history
@@ -223,7 +224,7 @@ class DriveBank:
         return history
 
     def _run(self, command: Array, use_pid: NDArray[np.bool_], ticks: int) -> Array:
-        if command.shape != (self.n,) or not np.all(np.isfinite(command)):
+        if command.shape != (self.n,) or not np.isfinite(command).all():
             raise ValueError(f"drive command must be {self.n} finite values, got {command!r}")
         if ticks < 1:
             raise ValueError(f"ticks must be >= 1, got {ticks}")

@@ -187,6 +187,8 @@ class SoftArmEnv(gym.Env):
         n_act = self.n if self.control_mode == "curvature" else 2 * self.n
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
         self.observation_space, self.obs_layout = self._build_observation_space(n_act)
+        self._obs_low = self.observation_space.low.astype(np.float64)
+        self._obs_high = self.observation_space.high.astype(np.float64)
 
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
@@ -263,14 +265,23 @@ class SoftArmEnv(gym.Env):
         return self._last_obs.copy(), info
 
     def step(self, action):
-        action = self._check_action(action)
-        self._command(action)
+        action = self.begin_step(action)
         try:
             measurement = self.backend.advance()
         except BackendFault as fault:
-            info = {"fault": str(fault), "diverged": isinstance(fault, SimulationDiverged),
-                    "time": self._state.time, "reward_terms": {}}
-            return self._last_obs.copy(), -self.divergence_penalty, True, False, info
+            return self.fault_step(fault)
+        return self.end_step(action, measurement)
+
+    # The three parts of a step, public to the native vector env (softarm_gym.vector), which
+    # runs begin_step for every arm, advances all arms' physics at once, then end_step.
+    def begin_step(self, action) -> np.ndarray:
+        """Validate ``action`` and command the backend for the next period; returns the clipped action."""
+        action = self._check_action(action)
+        self._command(action)
+        return action
+
+    def end_step(self, action: np.ndarray, measurement: Measurement):
+        """Finish a step from the period's ``measurement``: estimate, evaluate the task, observe."""
         clean, rejected = self.integrity.update(measurement.markers)
         self.estimator.update(clean, measurement.piston_positions)
         self._state = self._arm_state(measurement, clean)
@@ -286,13 +297,19 @@ class SoftArmEnv(gym.Env):
             self.render()
         return self._last_obs.copy(), float(sum(terms.values())), False, False, info
 
+    def fault_step(self, fault: BackendFault):
+        """The step result when the backend failed during the period (episode ends)."""
+        info = {"fault": str(fault), "diverged": isinstance(fault, SimulationDiverged),
+                "time": self._state.time, "reward_terms": {}}
+        return self._last_obs.copy(), -self.divergence_penalty, True, False, info
+
     def _check_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
+        if not np.isfinite(a).all():
             raise ValueError(f"action contains NaN or inf: {a}")
-        return np.clip(a, -1.0, 1.0)
+        return np.minimum(np.maximum(a, -1.0), 1.0)
 
     def _command(self, a: np.ndarray) -> None:
         b = self.backend
@@ -319,7 +336,9 @@ class SoftArmEnv(gym.Env):
             truth = self.backend.privileged_state()
             parts += [truth["curvatures"], truth["channel_pressures"] / 1e3]
         obs = np.concatenate(parts)
-        return np.clip(obs, self.observation_space.low, self.observation_space.high).astype(np.float32)
+        np.maximum(obs, self._obs_low, out=obs)
+        np.minimum(obs, self._obs_high, out=obs)
+        return obs.astype(np.float32)
 
     # ------------------------------------------------------------ queries
     @property
@@ -344,6 +363,7 @@ class SoftArmEnv(gym.Env):
     def _render_model(self):
         sim_model = getattr(self.backend, "model", None)
         if sim_model is not None:
+            self.backend.sync_derived()
             return sim_model, self.backend.data
         # No MuJoCo model behind the backend (the rig): draw the estimated arm.
         import mujoco

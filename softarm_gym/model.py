@@ -18,7 +18,7 @@ velocity-damping actuators on the marker site (body-frame x and y).
 Names (all elements are named): bodies ``base``, ``seg{i}_link{j}``; joints
 ``seg{i}_hinge{j}``; tendons ``seg{i}_bend``; actuators ``seg{i}_moment`` and
 ``marker{m}_drag_{x,y}``; sites ``marker{m}`` (m = 0 is the base); sensors
-``marker{m}_pos``; in the scene also ``floor``, ``target`` (mocap body with
+``marker{m}_pos`` and ``seg{i}_bend_angle`` (the tendon length k L, rad); in the scene also ``floor``, ``target`` (mocap body with
 site ``target_site``), camera ``top``, light ``top_light``.
 """
 
@@ -139,6 +139,11 @@ def robot_spec(arm: ArmParams | None = None, model: ModelParams | None = None) -
         spec.add_sensor(
             name=f"marker{m}_pos", type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
             objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"marker{m}",
+        )
+    for i in range(arm.n_segments):
+        spec.add_sensor(
+            name=f"seg{i}_bend_angle", type=mujoco.mjtSensor.mjSENS_TENDONPOS,
+            objtype=mujoco.mjtObj.mjOBJ_TENDON, objname=f"seg{i}_bend",
         )
     return spec
 

@@ -26,11 +26,14 @@ def measure_markers(
     """
     true_positions = np.asarray(true_positions, dtype=float)
     shape = true_positions.shape
-    noise = rng.standard_normal(shape) * params.noise_std
-    dropped = rng.random(shape[:-1]) < params.dropout_prob
-    jumped = rng.random(shape[:-1]) < params.outlier_prob
-    direction = rng.uniform(-np.pi, np.pi, shape[:-1])
-    measured = true_positions + noise
-    jump = params.outlier_magnitude * np.stack([np.cos(direction), np.sin(direction)], axis=-1)
-    measured = np.where(jumped[..., None], measured + jump, measured)
-    return np.where(dropped[..., None], np.nan, measured)
+    measured = true_positions + rng.standard_normal(shape) * params.noise_std
+    # One draw for the three per-marker effects: the same stream as three calls
+    # (random, random, uniform(-pi, pi)) in that order, at a third of the cost.
+    u = rng.random((3, *shape[:-1]))
+    dropped = u[0] < params.dropout_prob
+    jumped = u[1] < params.outlier_prob
+    if jumped.any():
+        direction = -np.pi + 2.0 * np.pi * u[2][jumped]
+        measured[jumped] += params.outlier_magnitude * np.stack([np.cos(direction), np.sin(direction)], axis=-1)
+    measured[dropped] = np.nan
+    return measured

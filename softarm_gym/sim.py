@@ -2,18 +2,25 @@
 
 One control period (default 50 ms) first runs the inner 1 kHz ticks of all
 drive units, cylinders with their PIDs (:class:`~softarm_gym.cylinder.DriveBank`;
-the cylinders do not depend on the arm), then steps the arm through the period
-with the bending moment of every segment, ``M_i = c_m (P1_antagonist -
-P1_agonist)``, taken from the mean channel pressures over each physics step.
+the cylinders do not depend on the arm), which gives the bending moment of every
+segment over every physics step, ``M_i = c_m (P1_antagonist - P1_agonist)``
+from the mean channel pressures over the step. The arm is then stepped through
+the period in one call of ``mujoco.rollout`` with that control sequence, so no
+Python runs between physics steps; a batch of arms (the native vector env)
+goes through the same call on a thread pool (:class:`PeriodBuffers`,
+:func:`rollout_period`).
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import mujoco
+import numba
 import numpy as np
+from mujoco import rollout
 from numpy.typing import ArrayLike, NDArray
 
 from .backend import Backend, Measurement, SimulationDiverged
@@ -22,9 +29,72 @@ from .model import build_model
 from .params import SystemParams
 from .sensors import measure_markers
 
-__all__ = ["SimBackend"]
+__all__ = ["SimBackend", "PeriodBuffers", "rollout_period"]
 
 Array = NDArray[np.float64]
+
+_FULL_STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS.value
+_CONTROL = mujoco.mjtState.mjSTATE_CTRL.value
+
+
+@dataclass(frozen=True)
+class PeriodBuffers:
+    """One control period of ``B`` arms in the layout ``mujoco.rollout`` reads and writes.
+
+    ``initial_state`` ``(B, nstate)`` (full physics state), ``control`` ``(B, nstep, nu)``,
+    ``states`` ``(B, nstep, nstate)`` and ``sensordata`` ``(B, nstep, nsensordata)``:
+    the state and sensors after each physics step (MuJoCo computes the sensors
+    of a step at the state it starts from). All C-contiguous, so ``arm(i)`` is a
+    view that one arm's backend fills and reads while the batch is rolled out at once.
+    """
+
+    initial_state: Array
+    control: Array
+    states: Array
+    sensordata: Array
+
+    @classmethod
+    def allocate(cls, model: mujoco.MjModel, batch: int, nstep: int) -> PeriodBuffers:
+        nstate = mujoco.mj_stateSize(model, _FULL_STATE)
+        return cls(np.zeros((batch, nstate)), np.zeros((batch, nstep, model.nu)),
+                   np.zeros((batch, nstep, nstate)), np.zeros((batch, nstep, model.nsensordata)))
+
+    def arm(self, i: int) -> PeriodBuffers:
+        """The views of arm ``i`` (leading dimension 1, still contiguous)."""
+        return PeriodBuffers(self.initial_state[i:i + 1], self.control[i:i + 1],
+                             self.states[i:i + 1], self.sensordata[i:i + 1])
+
+
+def rollout_period(pool: rollout.Rollout, models: Sequence[mujoco.MjModel], scratch: Sequence[mujoco.MjData],
+                   buffers: PeriodBuffers) -> None:
+    """Step every arm of ``buffers`` through its control sequence (one ``mujoco.rollout`` call).
+
+    ``scratch`` holds one ``MjData`` per pool thread (one for a pool without
+    threads); ``models`` one model per arm. Shapes are the caller's contract
+    (checked once when the buffers are allocated), so the checks are skipped.
+    """
+    pool.rollout(list(models), list(scratch), buffers.initial_state, buffers.control,
+                 control_spec=_CONTROL, skip_checks=True, nstep=buffers.control.shape[1],
+                 initial_warmstart=None, state=buffers.states, sensordata=buffers.sensordata, chunk_size=1)
+
+
+@numba.njit(cache=True)
+def _period_moments(p1, ticks, gain, limit, control):  # pragma: no cover - compiled
+    """Tick history of channel pressures ``(steps * ticks, 2n)`` -> segment moments per physics step.
+
+    Writes ``M_i = gain (mean P1_antagonist - mean P1_agonist)`` (saturated as
+    ``limit tanh(M / limit)`` when ``limit`` is finite) into ``control[:, :n]``.
+    """
+    n = p1.shape[1] // 2
+    for s in range(control.shape[0]):
+        for i in range(n):
+            total = 0.0
+            for t in range(s * ticks, (s + 1) * ticks):
+                total += p1[t, 2 * i + 1] - p1[t, 2 * i]
+            moment = gain * total / ticks
+            if math.isfinite(limit):
+                moment = limit * math.tanh(moment / limit)
+            control[s, i] = moment
 
 
 class SimBackend(Backend):
@@ -47,14 +117,15 @@ class SimBackend(Backend):
         self.model = build_model(params.arm, params.model)
         self.data = mujoco.MjData(self.model)
         self.drive = DriveBank(params.cylinder, params.pid, self.n_cylinders)
-        self._moment_ids = np.array(
-            [self.model.actuator(f"seg{i}_moment").id for i in range(self.n_segments)]
-        )
-        # The moment actuators are the model's first n (a view avoids fancy indexing in the hot loop).
-        assert np.array_equal(self._moment_ids, np.arange(self.n_segments))
-        self._moment_ctrl = self.data.ctrl[: self.n_segments]
-        self._tendon_ids = np.array([self.model.tendon(f"seg{i}_bend").id for i in range(self.n_segments)])
-        self._marker_ids = np.array([self.model.site(f"marker{m}").id for m in range(self.n_segments + 1)])
+        moment_ids = [self.model.actuator(f"seg{i}_moment").id for i in range(self.n_segments)]
+        # The moment actuators are the model's first n, so a period's moments are control[:, :n].
+        if moment_ids != list(range(self.n_segments)):
+            raise AssertionError("the model's first actuators must be the segment moments")
+        self._marker_sensors = self._sensor_slices([f"marker{m}_pos" for m in range(self.n_segments + 1)])
+        self._bend_sensors = self._sensor_slices([f"seg{i}_bend_angle" for i in range(self.n_segments)])
+        self._sensors = np.zeros(self.model.nsensordata)  # sensor readings at the last measurement
+        self._pool = rollout.Rollout(nthread=0)  # rolls out on the calling thread, into self.data
+        self.attach(PeriodBuffers.allocate(self.model, 1, self.physics_steps))
         self._nominal = {
             "jnt_stiffness": self.model.jnt_stiffness.copy(),
             "dof_damping": self.model.dof_damping.copy(),
@@ -70,10 +141,27 @@ class SimBackend(Backend):
         self.time = 0.0
 
     # ----------------------------------------------------------- commands
+    def _sensor_slices(self, names: list[str]) -> NDArray[np.intp]:
+        """Indices into ``sensordata`` of the named sensors, concatenated."""
+        m = self.model
+        return np.concatenate([np.arange(m.sensor(k).adr[0], m.sensor(k).adr[0] + m.sensor(k).dim[0]) for k in names])
+
+    def attach(self, buffers: PeriodBuffers) -> None:
+        """Use ``buffers`` (one arm's views, leading dimension 1) for the control periods.
+
+        A batch owner (the native vector env) hands each arm its row of shared
+        buffers and then rolls out all arms in one call; see :meth:`begin_period`.
+        """
+        if buffers.control.shape != (1, self.physics_steps, self.model.nu):
+            raise ValueError(f"period buffers have control shape {buffers.control.shape}, "
+                             f"need {(1, self.physics_steps, self.model.nu)}")
+        self._io = buffers
+
     def reset(self, rng: np.random.Generator) -> Measurement:
         self._rng = rng
         mujoco.mj_resetData(self.model, self.data)
         mujoco.mj_forward(self.model, self.data)
+        self._sensors = self.data.sensordata.copy()
         self.drive.reset()
         self._targets[:] = 0.0
         self._voltages = None
@@ -83,9 +171,9 @@ class SimBackend(Backend):
 
     def set_piston_targets(self, targets: ArrayLike) -> Array:
         targets = np.asarray(targets, dtype=float)
-        if targets.shape != (self.n_cylinders,) or not np.all(np.isfinite(targets)):
+        if targets.shape != (self.n_cylinders,) or not np.isfinite(targets).all():
             raise ValueError(f"piston targets must be {self.n_cylinders} finite values (m), got {targets!r}")
-        self._targets = np.clip(targets, 0.0, self.stroke)
+        self._targets = np.minimum(np.maximum(targets, 0.0), self.stroke)
         self._voltages = None
         return self._targets.copy()
 
@@ -95,13 +183,20 @@ class SimBackend(Backend):
 
     def set_voltages(self, voltages: ArrayLike) -> Array:
         voltages = np.asarray(voltages, dtype=float)
-        if voltages.shape != (self.n_cylinders,) or not np.all(np.isfinite(voltages)):
+        if voltages.shape != (self.n_cylinders,) or not np.isfinite(voltages).all():
             raise ValueError(f"voltages must be {self.n_cylinders} finite values (V), got {voltages!r}")
         limit = self.params.cylinder.max_voltage
-        self._voltages = np.clip(voltages, -limit, limit)
+        self._voltages = np.minimum(np.maximum(voltages, -limit), limit)
         return self._voltages.copy()
 
     def advance(self) -> Measurement:
+        self.begin_period()
+        rollout_period(self._pool, [self.model], [self.data], self._io)
+        return self.end_period()
+
+    def begin_period(self) -> None:
+        """First half of :meth:`advance`: run the drive units through the period and
+        write the arm's initial state and moment sequence into its period buffers."""
         ticks = self.params.ticks_per_physics_step
         total = ticks * self.physics_steps
         if self._voltages is None and self._enabled is not None:
@@ -110,14 +205,26 @@ class SimBackend(Backend):
             p1 = self.drive.run_pid(self._targets, total)
         else:
             p1 = self.drive.run_voltages(self._voltages, total)
-        moments = self._moments(p1.reshape(self.physics_steps, ticks, -1).mean(axis=1))
-        m, d, ctrl = self.model, self.data, self._moment_ctrl
-        for moment in moments:
-            ctrl[:] = moment
-            mujoco.mj_step(m, d)
+        gain, limit = self._moment_gain()
+        _period_moments(p1, ticks, gain, limit, self._io.control[0])
+        mujoco.mj_getState(self.model, self.data, self._io.initial_state[0], _FULL_STATE)
+
+    def end_period(self) -> Measurement:
+        """Second half of :meth:`advance`, after the rollout: take the final state, check it, measure."""
+        io = self._io
+        final = io.states[0, -1]
+        mujoco.mj_setState(self.model, self.data, final, _FULL_STATE)  # a no-op copy when rolled out in place
+        self._sensors = io.sensordata[0, -1].copy()
+        start_time = io.initial_state[0, 0]  # the full physics state begins with the time
         self.time += self.control_period
-        self._check_health()
+        self._check_health(final, start_time)
         return self._measure()
+
+    def sync_derived(self) -> None:
+        """Recompute the data's derived quantities (body poses, ...) at the current state, for
+        rendering: after a rollout they belong to the start of the last physics step. Does
+        not change the state or the measurements."""
+        mujoco.mj_forward(self.model, self.data)
 
     def randomize(self, rng: np.random.Generator, spread: float) -> dict[str, Array]:
         """Draw new physical parameters around the nominal ones (domain randomization).
@@ -157,22 +264,28 @@ class SimBackend(Backend):
         """Bending moment on each segment from its current channel pressures, N m (SPEC 1.3)."""
         return self._moments(self.drive.channel_pressure[None])[0]
 
+    def _moment_gain(self) -> tuple[float, float]:
+        """``(c_m, saturation moment)``: N m per Pa and N m (inf for the linear map)."""
+        arm = self.params.arm
+        gain = self._moment_scale * arm.moment_per_pascal
+        return gain, gain * arm.pressure_saturation
+
     def _moments(self, p1: Array) -> Array:
         """``M = c_m (P1_antagonist - P1_agonist)`` for rows of channel pressures ``(..., 2n)``."""
-        arm = self.params.arm
-        moment = self._moment_scale * arm.moment_per_pascal * (p1[..., 1::2] - p1[..., 0::2])
-        if math.isfinite(arm.pressure_saturation):
-            limit = self._moment_scale * arm.moment_per_pascal * arm.pressure_saturation
+        gain, limit = self._moment_gain()
+        moment = gain * (p1[..., 1::2] - p1[..., 0::2])
+        if math.isfinite(limit):
             moment = limit * np.tanh(moment / limit)
         return moment
 
     def true_marker_positions(self) -> Array:
-        """Exact marker positions, m, shape (n+1, 2)."""
-        return self.data.site_xpos[self._marker_ids, :2].copy()
+        """Exact marker positions at the last measurement (sensors ``marker{m}_pos``), m, shape (n+1, 2)."""
+        return self._sensors[self._marker_sensors].reshape(-1, 3)[:, :2]
 
     def true_curvatures(self) -> Array:
-        """Mean curvature of each segment: its bend angle (tendon length) / L, 1/m."""
-        return self.data.ten_length[self._tendon_ids] / self.segment_length
+        """Mean curvature of each segment at the last measurement: its bend angle
+        (sensor ``seg{i}_bend_angle``, the tendon length) / L, 1/m."""
+        return self._sensors[self._bend_sensors] / self.segment_length
 
     def ground_truth(self) -> tuple[Array, Array]:
         """``(true curvatures, true marker positions)``: what the env's info needs each step."""
@@ -201,13 +314,14 @@ class SimBackend(Backend):
             piston_targets=self._targets.copy(),
         )
 
-    def _check_health(self) -> None:
-        d = self.data
-        counts = d.warning.number
-        finite = bool(np.isfinite(d.qvel).all() and np.isfinite(self.drive.state).all())
-        if counts.any() or not finite:
-            warnings = {mujoco.mjtWarning(i).name: int(c) for i, c in enumerate(counts) if c}
+    def _check_health(self, final: Array, start_time: float) -> None:
+        # mujoco.rollout stops stepping an arm at its first MuJoCo warning (and a
+        # bad acceleration resets the data), so a healthy period is one whose
+        # clock advanced all the way and whose state is finite.
+        expected = start_time + self.physics_steps * self.model.opt.timestep
+        finite = math.isfinite(final.sum() + self.drive.state.sum())  # NaN and inf propagate into the sum
+        if abs(final[0] - expected) > 0.5 * self.model.opt.timestep or not finite:
             raise SimulationDiverged(
-                f"simulation diverged at t={self.time:.3f} s (finite state: {finite}, "
-                f"MuJoCo warnings: {warnings or 'none'})"
+                f"simulation diverged at t={self.time:.3f} s (finite state: {finite}; the physics "
+                f"stopped at {final[0] - start_time:.4f} s of the {self.control_period} s period)"
             )

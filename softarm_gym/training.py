@@ -33,7 +33,6 @@ __all__ = [
     "prepare_run",
     "load_config",
     "run_name",
-    "make_env_fn",
     "make_vec_env",
     "AtomicCheckpoint",
     "TaskMetrics",
@@ -71,7 +70,9 @@ def train_parser(doc: str):
     p.add_argument("--env", default="SoftArm-Reach-v0")
     p.add_argument("--timesteps", type=int, default=None, help="total env steps (default: the config's)")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--n-envs", type=int, default=None, help="parallel envs (default: the config's)")
+    p.add_argument("--n-envs", type=int, default=None, help="arms of the vector env (default: the config's)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes stepping the arms (default: the config's, else 1; 2 on 2 cores is faster)")
     p.add_argument("--control-mode", default=None, help="curvature / piston / voltage (default: the config's)")
     p.add_argument("--residual", type=float, default=None, help="learn a correction of this scale to the baseline")
     p.add_argument("--runs", default="runs", help="parent folder of run directories")
@@ -109,10 +110,12 @@ def prepare_run(args, algo: str) -> tuple[Path, dict]:
         "algo": algo, "env_id": args.env, "env_kwargs": env_kwargs, "seed": args.seed,
         "residual": residual,
         "n_envs": args.n_envs or hp.pop("n_envs", 2),
+        "workers": args.workers or hp.pop("workers", 1),
         "total_timesteps": args.timesteps or hp.pop("total_timesteps", 100_000),
         "hyperparameters": hp,
     }
     hp.pop("n_envs", None)
+    hp.pop("workers", None)
     hp.pop("total_timesteps", None)
     run_dir = Path(args.runs) / run_name(args.env, algo, args.seed)
     run_dir.mkdir(parents=True, exist_ok=False)
@@ -121,9 +124,10 @@ def prepare_run(args, algo: str) -> tuple[Path, dict]:
 
 
 def make_train_eval_envs(config: dict, run_dir: Path):
-    """Training envs (n_envs workers, monitored) and one evaluation env, unnormalized."""
+    """Training envs (the native vector env, n_envs arms, monitored) and one evaluation env, unnormalized."""
     env_args = (config["env_id"], config["env_kwargs"])
-    train_env = make_vec_env(*env_args, config["n_envs"], config["seed"], config["residual"], str(run_dir / "monitor"))
+    train_env = make_vec_env(*env_args, config["n_envs"], config["seed"], config["residual"], str(run_dir / "monitor"),
+                             workers=config.get("workers", 1))
     eval_env = make_vec_env(*env_args, 1, config["seed"] + 10_000, config["residual"])
     return train_env, eval_env
 
@@ -156,23 +160,6 @@ def run_name(env_id: str, algo: str, seed: int) -> str:
     return f"{env_id}__{algo}__{seed}__{time.strftime('%Y%m%d-%H%M%S')}"
 
 
-def make_env_fn(env_id: str, env_kwargs: dict, residual: float | None, seed: int, monitor_dir: str | None = None):
-    """A picklable env factory for vectorized envs: make, optionally wrap as residual, monitor."""
-    def _make():
-        import softarm_gym  # noqa: F401  (registers the ids in a fresh worker)
-        from stable_baselines3.common.monitor import Monitor
-
-        from .wrappers import ResidualWrapper
-
-        env = gym.make(env_id, **env_kwargs)
-        if residual:
-            env = ResidualWrapper(env, residual)
-        env = Monitor(env, monitor_dir and os.path.join(monitor_dir, str(seed)), info_keywords=_INFO_KEYS[env_id])
-        env.reset(seed=seed)
-        return env
-    return _make
-
-
 _INFO_KEYS = {
     "SoftArm-Reach-v0": ("is_success", "pos_error_m", "rot_error_rad"),
     "SoftArm-PathTrack-v0": ("pos_error_m", "rot_error_rad"),
@@ -181,12 +168,20 @@ _INFO_KEYS = {
 
 
 def make_vec_env(env_id: str, env_kwargs: dict, n_envs: int, seed: int, residual: float | None = None,
-                 monitor_dir: str | None = None):
-    """``n_envs`` copies in worker processes (``SubprocVecEnv``; one env stays in-process)."""
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+                 monitor_dir: str | None = None, workers: int = 1):
+    """``n_envs`` arms of the native vector env (:mod:`softarm_gym.vector`, ``workers`` processes)
+    as a Stable-Baselines3 ``VecEnv``: seeded ``seed + i``, optionally residual, monitored."""
+    from stable_baselines3.common.vec_env import VecMonitor
 
-    fns = [make_env_fn(env_id, env_kwargs, residual, seed + i, monitor_dir) for i in range(n_envs)]
-    return DummyVecEnv(fns) if n_envs == 1 else SubprocVecEnv(fns, start_method="forkserver")
+    from .sb3 import VecResidual, make_sb3_vec_env
+
+    venv = make_sb3_vec_env(env_id, n_envs, workers=min(workers, n_envs), **env_kwargs)
+    venv.seed(seed)
+    if residual:
+        venv = VecResidual(venv, residual)
+    if monitor_dir:
+        os.makedirs(monitor_dir, exist_ok=True)
+    return VecMonitor(venv, monitor_dir and os.path.join(monitor_dir, "train"), info_keywords=_INFO_KEYS[env_id])
 
 
 def _atomic_save(model, vecnormalize, folder: Path, stem: str) -> None:

@@ -91,7 +91,7 @@ def test_every_element_is_named():
         first = 1 if obj == mujoco.mjtObj.mjOBJ_BODY else 0  # body 0 is the world
         for i in range(first, count):
             assert mujoco.mj_id2name(m, obj, i), f"unnamed {obj.name} {i}"
-    assert m.nu == 6 + 2 * 6 and m.ntendon == 6 and m.nsensor == 7 and m.njnt == 6 * K_DEFAULT
+    assert m.nu == 6 + 2 * 6 and m.ntendon == 6 and m.nsensor == 7 + 6 and m.njnt == 6 * K_DEFAULT
 
 
 def test_committed_assets_equal_generator_output():

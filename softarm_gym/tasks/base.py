@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import abc
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -58,8 +59,8 @@ class ArmState:
         markers = self.true_markers if truth else self.markers
         segment, s = int(point[0]), float(point[1])
         if abs(s - geometry.segment_length) < 1e-12:
-            x, y = markers[segment + 1]
-            return np.array([x, y, geometry.base_angle + geometry.segment_length * float(k[: segment + 1].sum())])
+            x, y = markers[segment + 1].tolist()
+            return np.array([x, y, geometry.base_angle + geometry.segment_length * sum(k[: segment + 1].tolist())])
         return geometry.point_pose(k, point)
 
     @property
@@ -69,14 +70,16 @@ class ArmState:
 
 def pose_error(target: Array, pose: Array) -> tuple[Array, float, float]:
     """``(error vector (dx, dy, dtheta wrapped), position error m, |rotation error| rad)``."""
-    err = np.asarray(target, dtype=float) - pose
-    err[2] = float(kin.wrap_angle(err[2]))
-    return err, float(np.hypot(err[0], err[1])), abs(float(err[2]))
+    dx, dy = float(target[0]) - float(pose[0]), float(target[1]) - float(pose[1])
+    dtheta = float(target[2]) - float(pose[2])
+    dtheta = math.pi - (math.pi - dtheta) % (2.0 * math.pi)  # wrap to (-pi, pi], as kinematics.wrap_angle
+    return np.array([dx, dy, dtheta]), math.hypot(dx, dy), abs(dtheta)
 
 
 def pose_features(pose: Array) -> Array:
     """A pose as (x, y, cos theta, sin theta): continuous in theta."""
-    return np.array([pose[0], pose[1], np.cos(pose[2]), np.sin(pose[2])])
+    theta = float(pose[2])
+    return np.array([float(pose[0]), float(pose[1]), math.cos(theta), math.sin(theta)])
 
 
 def apply_weights(weights: object, overrides: dict[str, float]) -> object:
