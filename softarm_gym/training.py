@@ -81,7 +81,25 @@ def train_parser(doc: str):
     p.add_argument("--eval-episodes", type=int, default=10)
     p.add_argument("--checkpoint-freq", type=int, default=10_000, help="env steps between checkpoints")
     p.add_argument("--no-progress", action="store_true")
+    p.add_argument("--hp", action="append", default=[], metavar="KEY=VALUE", type=parse_override,
+                   help="override a hyperparameter of the config (TOML value), e.g. --hp learning_rate=1e-3")
+    p.add_argument("--run-name", default=None, help="run directory name (default: <env>__<algo>__<seed>__<time>)")
     return p
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``"key=value"`` -> ``(key, value)`` with the value read as TOML (``1e-3``, ``[64, 64]``,
+    ``"auto"``); a bare word that is not TOML is taken as a string."""
+    import argparse
+
+    key, sep, value = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
+    try:
+        parsed = tomllib.loads(f"v = {value}")["v"]
+    except tomllib.TOMLDecodeError:
+        parsed = value
+    return key.strip(), parsed
 
 
 def prepare_run(args, algo: str) -> tuple[Path, dict]:
@@ -98,6 +116,7 @@ def prepare_run(args, algo: str) -> tuple[Path, dict]:
             (run_dir / "config.json").write_text(json.dumps(config, indent=2))
         return run_dir, config
     hp = load_config(args.env, algo)
+    hp.update(dict(getattr(args, "hp", [])))
     env_kwargs = dict(hp.pop("env_kwargs", {}))
     if args.control_mode:
         env_kwargs["control_mode"] = args.control_mode
@@ -117,7 +136,7 @@ def prepare_run(args, algo: str) -> tuple[Path, dict]:
     hp.pop("n_envs", None)
     hp.pop("workers", None)
     hp.pop("total_timesteps", None)
-    run_dir = Path(args.runs) / run_name(args.env, algo, args.seed)
+    run_dir = Path(args.runs) / (getattr(args, "run_name", None) or run_name(args.env, algo, args.seed))
     run_dir.mkdir(parents=True, exist_ok=False)
     (run_dir / "config.json").write_text(json.dumps(config, indent=2))
     return run_dir, config

@@ -65,3 +65,36 @@ def test_divergence_is_reported_not_returned_as_nan():
     with pytest.raises(SimulationDiverged, match="diverged"):
         for _ in range(100):
             backend.advance()
+
+
+def test_rollout_period_equals_a_plain_mj_step_loop_with_the_drive_moments():
+    """The rollout path against an independent reference: the same drive units, the moment
+    formula of SPEC 1.3 written out, and one mj_step per physics step."""
+    import mujoco
+
+    from softarm_gym.cylinder import DriveBank
+
+    params = SystemParams()
+    backend = SimBackend(params)
+    backend.reset(np.random.default_rng(0))
+    model, data = backend.model, mujoco.MjData(backend.model)
+    drive = DriveBank(params.cylinder, params.pid, 12)
+    targets = np.random.default_rng(1).uniform(0, 0.05, 12)
+    ticks = params.ticks_per_physics_step
+    for _ in range(10):
+        backend.set_piston_targets(targets)
+        measurement = backend.advance()
+        p1 = drive.run_pid(targets, ticks * backend.physics_steps).reshape(backend.physics_steps, ticks, 12).mean(1)
+        moments = params.arm.moment_per_pascal * (p1[:, 1::2] - p1[:, 0::2])
+        for m in moments:
+            data.ctrl[:6] = m
+            mujoco.mj_step(model, data)
+    np.testing.assert_allclose(backend.data.qpos, data.qpos, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(backend.data.qvel, data.qvel, rtol=0, atol=1e-9)
+    # the measurement is the sensors' reading in the last physics step, as site_xpos after mj_step
+    np.testing.assert_allclose(backend.true_marker_positions(), data.site_xpos[
+        [model.site(f"marker{i}").id for i in range(7)], :2], rtol=0, atol=1e-12)
+    tendons = [model.tendon(f"seg{i}_bend").id for i in range(6)]
+    np.testing.assert_allclose(backend.true_curvatures(), data.ten_length[tendons] / params.arm.segment_length,
+                               rtol=0, atol=1e-9)
+    assert measurement.time == pytest.approx(0.5)

@@ -95,3 +95,95 @@ def test_outer_pi_anti_windup():
     # once the error reverses the command leaves saturation at once
     ctl.update([0.0], [40.0])
     assert ctl.command[0] < 0.05
+
+
+# ---------------------------------------------------------------- compiled kernels vs numpy references
+def _reference_integrity(state: dict, m: np.ndarray, p: IntegrityParams, min_chord: float, max_chord: float):
+    """The integrity check written with numpy arrays (the form the compiled kernel replaced)."""
+    predicted = state["accepted"] + state["velocity"]
+    rejected = ~np.all(np.isfinite(m), axis=-1)
+    residual = np.hypot(*np.where(rejected[:, None], 0.0, m - predicted).T)
+    rejected |= residual > p.max_jump
+    clean = np.where(rejected[:, None], predicted, m)
+    clean[0] = 0.0
+    rejected[0] = False
+    for i in range(1, len(m)):
+        chord = float(np.hypot(*(clean[i] - clean[i - 1])))
+        if not rejected[i] and not (min_chord <= chord <= max_chord):
+            rejected[i] = True
+            clean[i] = predicted[i]
+    stale = rejected & (state["rejections"] >= p.reacquire_after) & np.all(np.isfinite(m), axis=-1)
+    clean[stale] = m[stale]
+    rejected &= ~stale
+    state["rejections"] = np.where(rejected, state["rejections"] + 1, 0)
+    state["velocity"] = np.where(rejected[:, None], 0.5 * state["velocity"], clean - state["accepted"])
+    state["velocity"][stale] = 0.0
+    state["accepted"] = clean.copy()
+    return clean, rejected
+
+
+def test_integrity_kernel_equals_the_numpy_reference_on_noisy_sequences():
+    rng = np.random.default_rng(3)
+    check = MarkerIntegrity(6, L)
+    p = check.params
+    truth = [kin.marker_positions(10 * np.sin(0.3 * t + np.arange(6)) + 5, L) for t in range(200)]
+    check.reset(truth[0])
+    state = {"accepted": check.accepted.copy(), "velocity": check.velocity.copy(),
+             "rejections": np.zeros(7, int)}
+    rejected_total = 0
+    for markers in truth[1:]:
+        m = markers + rng.normal(0, 2e-4, markers.shape)
+        m[rng.random(7) < 0.05] = np.nan  # dropouts
+        jumps = rng.random(7) < 0.05
+        m[jumps] += 0.02 * rng.standard_normal((jumps.sum(), 2))  # outliers
+        clean, rejected = check.update(m)
+        ref_clean, ref_rejected = _reference_integrity(state, m, p, check._min_chord, check._max_chord)
+        np.testing.assert_array_equal(rejected, ref_rejected)
+        np.testing.assert_allclose(clean, ref_clean, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(check.velocity, state["velocity"], rtol=0, atol=1e-15)
+        rejected_total += rejected.sum()
+    assert rejected_total > 20  # the sequence exercised the rejection paths
+
+
+def test_chained_curvature_kernel_equals_kinematics():
+    from softarm_gym.control import _chained_curvatures
+
+    rng = np.random.default_rng(0)
+    for _ in range(200):
+        k = rng.uniform(-45, 45, 6)
+        markers = kin.marker_positions(k, L) + rng.normal(0, 5e-4, (7, 2))
+        out = np.empty(6)
+        _chained_curvatures(markers, np.pi / 2, out)
+        np.testing.assert_allclose(out, kin.curvatures_from_markers(markers)[0], rtol=1e-12, atol=1e-9)
+
+
+def test_estimator_and_outer_pi_kernels_equal_their_equations():
+    rng = np.random.default_rng(1)
+    period = 0.05
+    est = CurvatureEstimator(6, np.pi / 2, period)
+    pi = SegmentController(6, 0.05, period)
+    p, g = est.params, pi.gains
+    a_lag, a_bias = 1 - np.exp(-period / p.lag), 1 - np.exp(-period / p.bias_time_constant)
+    model, bias, integral = np.zeros(6), np.zeros(6), np.zeros(6)
+    markers0 = kin.marker_positions(np.zeros(6), L)
+    est.reset(markers0, np.zeros(12))
+    for _ in range(100):
+        k_true = rng.uniform(-30, 30, 6)
+        markers = kin.marker_positions(k_true, L)
+        x = rng.uniform(0, 0.05, 12)
+        estimate = est.update(markers, x)
+        target = p.curvature_per_metre * (x[1::2] - x[0::2])
+        model = model + a_lag * (target - model)
+        raw = kin.curvatures_from_markers(markers)[0]
+        settled = np.abs(target - model) < p.settled_band
+        bias = np.where(settled, bias + a_bias * (raw - model - bias), bias)
+        np.testing.assert_allclose(estimate, model + bias, rtol=1e-12, atol=1e-9)
+
+        k_ref = rng.uniform(-35, 35, 6)
+        targets = pi.update(k_ref, estimate)
+        error = k_ref - estimate
+        trial = integral + error * period
+        q = g.feedforward_gain * k_ref + g.kp * error + g.ki * trial
+        integral = np.where((np.abs(q) > 0.05) & (np.sign(q) == np.sign(error)), integral, trial)
+        q = np.clip(g.feedforward_gain * k_ref + g.kp * error + g.ki * integral, -0.05, 0.05)
+        np.testing.assert_allclose(targets, SegmentController.piston_targets(q), rtol=1e-12, atol=1e-15)

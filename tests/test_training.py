@@ -92,3 +92,31 @@ def test_residual_wrapper_with_zero_correction_is_the_baseline():
         obs, *_ = plain.step(action)
         wobs, *_ = wrapped.step(np.zeros(6, np.float32))
         np.testing.assert_array_equal(wobs[: obs.shape[0]], obs)
+
+
+def test_ray_sweep_runs_two_trials_locally_and_writes_the_combined_table(tmp_path):
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, str(REPO / "train" / "sweep.py"), "--seeds", "3", "--grid", "n_steps=32,64",
+           "--timesteps", "64", "--n-envs", "2", "--eval-freq", "64", "--eval-episodes", "1",
+           "--checkpoint-freq", "64", "--num-cpus", "2", "--out", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env={**os.environ, "MUJOCO_GL": "egl"})
+    assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
+    rows = json.loads((out / "results.json").read_text())
+    assert [r["overrides"] for r in rows] == ["n_steps=32", "n_steps=64"]
+    for row, n_steps in zip(rows, (32, 64)):
+        assert row["exit"] == 0 and np.isfinite(row["best_eval_reward"]) and row["steps"] >= 64
+        config = json.loads((Path(row["run_dir"]) / "config.json").read_text())
+        assert config["hyperparameters"]["n_steps"] == n_steps and config["seed"] == 3
+    table = (out / "results.md").read_text()
+    assert table.count("\n") == 4 and "n_steps=64" in table
+    assert (out / "results.csv").read_text().startswith("trial,seed,overrides")
+
+
+def test_hyperparameter_overrides_parse_as_toml():
+    from softarm_gym.training import parse_override
+
+    assert parse_override("learning_rate=1e-3") == ("learning_rate", 1e-3)
+    assert parse_override("net=[64, 64]") == ("net", [64, 64])
+    assert parse_override("schedule=linear") == ("schedule", "linear")
+    with pytest.raises(Exception, match="KEY=VALUE"):
+        parse_override("no-equals-sign")

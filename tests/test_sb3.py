@@ -1,0 +1,58 @@
+"""Stable-Baselines3 on the native vector env: the adapter against SB3's own DummyVecEnv, and PPO training."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+from gymnasium.utils.env_checker import data_equivalence
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import DummyVecEnv
+
+import softarm_gym  # noqa: F401
+from softarm_gym.sb3 import SB3VecEnv, VecResidual, make_sb3_vec_env
+from softarm_gym.wrappers import ResidualWrapper
+
+ID = "SoftArm-Reach-v0"
+
+
+def _run(venv, steps, seed=0):
+    venv.seed(seed)
+    rng = np.random.default_rng(5)
+    out = [venv.reset()]
+    for _ in range(steps):
+        out.append(venv.step(rng.uniform(-1, 1, (venv.num_envs, *venv.action_space.shape)).astype(np.float32)))
+    return out
+
+
+def test_adapter_equals_dummy_vec_env_through_an_episode_end():
+    # 12 steps with episodes of 5: terminal observations, TimeLimit.truncated and the reset obs.
+    ours = _run(make_sb3_vec_env(ID, 3, max_episode_steps=5, workers=2), 12)
+    theirs = _run(DummyVecEnv([lambda: gym.make(ID, max_episode_steps=5) for _ in range(3)]), 12)
+    assert data_equivalence(ours, theirs, exact=True)
+    _, _, dones, infos = ours[5]
+    assert dones.all() and all(i["TimeLimit.truncated"] and "terminal_observation" in i for i in infos)
+
+
+def test_vectorized_residual_equals_the_single_env_wrapper():
+    ours = _run(VecResidual(make_sb3_vec_env(ID, 2, max_episode_steps=4), 0.1), 9)
+    theirs = _run(DummyVecEnv([lambda: ResidualWrapper(gym.make(ID, max_episode_steps=4), 0.1) for _ in range(2)]), 9)
+    assert data_equivalence(ours, theirs, exact=True)
+
+
+def test_adapter_needs_same_step_autoreset():
+    with pytest.raises(ValueError, match="SAME_STEP"):
+        SB3VecEnv(gym.make_vec(ID, num_envs=2))
+    with pytest.raises(TypeError, match="SoftArmVectorEnv"):
+        SB3VecEnv(DummyVecEnv([lambda: gym.make(ID)]))
+
+
+def test_ppo_trains_on_the_vector_env():
+    venv = make_sb3_vec_env(ID, 4, workers=2)
+    model = PPO("MlpPolicy", venv, n_steps=32, batch_size=64, n_epochs=2, seed=0, device="cpu")
+    before = [p.detach().clone() for p in model.policy.parameters()]
+    model.learn(256)
+    assert model.num_timesteps == 256
+    assert any(not torch.equal(a, b) for a, b in zip(before, model.policy.parameters()))
+    venv.close()
