@@ -16,10 +16,11 @@ For each env id and control mode, in one process on one core:
   run, not absolute numbers across runs.
 
 Then, for SoftArm-Reach-v0 in curvature mode, total env steps per wall second of
-the native vector env (``gym.make_vec``, 8 arms) with 1, 2, 4 physics threads,
-and of Gymnasium's process-based ``AsyncVectorEnv`` with 2 workers, each as a
-multiple of the single env timed right before it (median of the repeats); and
-the resident memory one env adds.
+the native vector env (``gym.make_vec``, 16 arms) with 1, 2, 4 worker processes,
+with one process and 2 physics threads, with 8 arms and 2 workers, and of
+Gymnasium's ``AsyncVectorEnv`` with 2 processes, each as a multiple of the
+single env timed right before it (median of the per-repeat ratios); and the
+resident memory one env adds.
 """
 
 from __future__ import annotations
@@ -79,14 +80,15 @@ def physics_speed(env_id: str, steps: int) -> float:
     return steps / elapsed
 
 
-def vector_speed(steps: int, num_envs: int = 8, threads: int | None = None, processes: int | None = None,
+def vector_speed(steps: int, num_envs: int = 16, workers: int = 1, threads: int = 1, processes: int | None = None,
                  env_id: str = VECTOR_ID) -> float:
-    """Total env steps per wall second: the native vector env with ``threads`` physics
-    threads, or (``processes`` given) Gymnasium's ``AsyncVectorEnv`` with that many workers."""
+    """Total env steps per wall second: the native vector env (``workers`` processes with
+    ``threads`` physics threads each), or (``processes`` given) Gymnasium's ``AsyncVectorEnv``
+    with that many worker processes, one env each."""
     if processes is not None:
         envs = gym.make_vec(env_id, num_envs=processes, vectorization_mode="async")
     else:
-        envs = gym.make_vec(env_id, num_envs=num_envs, num_threads=threads)
+        envs = gym.make_vec(env_id, num_envs=num_envs, workers=workers, num_threads=threads)
     envs.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, *envs.action_space.shape)).astype(np.float32)
     envs.step(actions[0])
@@ -110,7 +112,7 @@ def memory_per_env(count: int = 8) -> float:
     return (after - before) / 1024 / count  # ru_maxrss is in KiB on Linux
 
 
-def run(steps: int = 2000, repeats: int = 5, threads: tuple[int, ...] = (1, 2, 4), num_envs: int = 8) -> dict:
+def run(steps: int = 2000, repeats: int = 5, workers: tuple[int, ...] = (1, 2, 4), num_envs: int = 16) -> dict:
     out: dict = {
         "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
                     "python": platform.python_version(), "mujoco": mujoco.__version__},
@@ -125,14 +127,16 @@ def run(steps: int = 2000, repeats: int = 5, threads: tuple[int, ...] = (1, 2, 4
                 "env_steps_per_cpu_s": round(env, 1), "physics_steps_per_cpu_s": round(physics, 1),
                 "overhead": round(statistics.median(p / e for p, e in pairs), 3),
             }
-    vector_steps = max(steps // num_envs, 50)
-    configs = {f"native, {num_envs} arms, {t} thread{'s' if t > 1 else ''}": {"threads": t} for t in threads}
-    configs["AsyncVectorEnv, 2 processes"] = {"processes": 2}
-    for name, kwargs in configs.items():
+    configs = {f"native, {num_envs} arms, {w} worker{'s' if w > 1 else ''}": (num_envs, {"workers": w})
+               for w in workers}
+    configs[f"native, {num_envs} arms, 1 worker, 2 physics threads"] = (num_envs, {"threads": 2})
+    configs["native, 8 arms, 2 workers"] = (8, {"workers": 2})
+    configs["AsyncVectorEnv, 2 processes"] = (2, {"processes": 2})
+    for name, (arms, kwargs) in configs.items():
         pairs = []
         for _ in range(repeats):
             single = env_speed(VECTOR_ID, "curvature", steps // 2, clock=time.perf_counter)
-            pairs.append((single, vector_speed(vector_steps, num_envs, **kwargs)))
+            pairs.append((single, vector_speed(max(steps // arms, 50), arms, **kwargs)))
         out["vector"][name] = {
             "env_steps_per_s": round(statistics.median(v for _, v in pairs), 1),
             "single_env_steps_per_s": round(statistics.median(s for s, _ in pairs), 1),
@@ -158,13 +162,13 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--repeats", type=int, default=5)
-    p.add_argument("--threads", type=int, nargs="+", default=[1, 2, 4], help="physics threads of the vector env")
-    p.add_argument("--num-envs", type=int, default=8, help="arms in the vector env")
+    p.add_argument("--workers", type=int, nargs="+", default=[1, 2, 4], help="processes of the vector env")
+    p.add_argument("--num-envs", type=int, default=16, help="arms in the vector env")
     p.add_argument("--quick", action="store_true", help="500 steps, 1 repeat")
     p.add_argument("--out", default=None, help="write the JSON here")
     args = p.parse_args(argv)
     steps, repeats = (500, 1) if args.quick else (args.steps, args.repeats)
-    result = run(steps, repeats, tuple(args.threads), args.num_envs)
+    result = run(steps, repeats, tuple(args.workers), args.num_envs)
     print(_table(result))
     if args.out:
         os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)

@@ -399,6 +399,14 @@ class SoftArmVectorEnv(VectorEnv):
         """The envs of the arms stepped in this process (all of them with ``workers=1``)."""
         return self._local.envs
 
+    def __del__(self) -> None:
+        # Like AsyncVectorEnv: an env dropped without close() still stops its worker processes.
+        if not getattr(self, "closed", True):
+            try:
+                self.close()
+            except Exception:  # noqa: BLE001 - never raise from a finalizer (interpreter shutdown)
+                pass
+
     def close_extras(self, **kwargs: Any) -> None:
         if getattr(self, "_local", None) is not None:
             self._local.close()

@@ -28,7 +28,9 @@ def _run(venv, steps, seed=0):
 
 def test_adapter_equals_dummy_vec_env_through_an_episode_end():
     # 12 steps with episodes of 5: terminal observations, TimeLimit.truncated and the reset obs.
-    ours = _run(make_sb3_vec_env(ID, 3, max_episode_steps=5, workers=2), 12)
+    venv = make_sb3_vec_env(ID, 3, max_episode_steps=5, workers=2)
+    ours = _run(venv, 12)
+    venv.close()
     theirs = _run(DummyVecEnv([lambda: gym.make(ID, max_episode_steps=5) for _ in range(3)]), 12)
     assert data_equivalence(ours, theirs, exact=True)
     _, _, dones, infos = ours[5]

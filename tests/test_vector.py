@@ -66,13 +66,18 @@ def test_trajectories_equal_eight_single_envs_across_the_time_limit_and_autorese
     assert np.all(native[121][1] == 0.0)  # the autoreset step has reward 0
 
 
+def _children() -> set:
+    return {p.pid for p in mp.active_children() if p.is_alive()}
+
+
 def test_worker_processes_and_threads_give_identical_results():
+    before = _children()
     reference = _rollout(_sync(5, control_mode="piston"), 20, seed=7)
     for kwargs in ({"workers": 2}, {"workers": 3, "num_threads": 2}, {"workers": 1, "num_threads": 2}):
         envs = gym.make_vec(ID, num_envs=5, control_mode="piston", **kwargs)
         assert data_equivalence(_rollout(envs, 20, seed=7), reference, exact=True), kwargs
         envs.close()
-    assert not [p for p in mp.active_children() if p.is_alive()]
+    assert _children() <= before  # close() stopped every worker
 
 
 def test_same_step_autoreset_matches_gymnasium_with_final_obs():
@@ -113,9 +118,10 @@ def test_invalid_arguments_are_refused(kwargs, message):
 
 
 def test_an_error_in_a_worker_is_raised_here_and_leaves_no_process():
+    before = _children()
     with pytest.raises(ValueError, match="control_mode"):
         gym.make_vec(ID, num_envs=2, workers=2, control_mode="bogus")
-    assert not [p for p in mp.active_children() if p.is_alive()]
+    assert _children() <= before
 
 
 def test_a_diverged_arm_terminates_alone_and_is_reset_next_step():
