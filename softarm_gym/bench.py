@@ -10,10 +10,10 @@ For each env id and control mode, in one process on one core:
   with random actions, through ``gym.make`` (the wrappers users get);
 * ``physics_steps_per_cpu_s``: the same number of control periods of raw
   ``mj_step(model, data, nstep)`` on the same model (what the physics alone costs);
-* ``overhead``: env time / physics time. Each repeat times the physics and then
-  the env back to back, and the figure is the median of the per-repeat ratios,
-  because these machines are shared and noisy: compare ratios measured in one
-  run, not absolute numbers across runs.
+* ``overhead``: env time / physics time, the two interleaved in chunks of 50
+  steps and the ratio taken per chunk (:func:`env_and_physics`), because these
+  machines are shared and noisy: compare ratios measured in one run, not
+  absolute numbers across runs. Each figure is the median of ``--repeats`` runs.
 
 Then, for SoftArm-Reach-v0 in curvature mode, total env steps per wall second of
 the native vector env (``gym.make_vec``, 16 arms) with 1, 2, 4 worker processes,
@@ -39,7 +39,7 @@ import numpy as np
 
 import softarm_gym
 
-__all__ = ["env_speed", "physics_speed", "vector_speed", "memory_per_env", "run", "main"]
+__all__ = ["env_speed", "env_and_physics", "physics_speed", "vector_speed", "memory_per_env", "run", "main"]
 
 MODES = ("curvature", "piston", "voltage")
 VECTOR_ID = "SoftArm-Reach-v0"
@@ -52,32 +52,56 @@ def env_speed(env_id: str, mode: str, steps: int, seed: int = 0, clock=time.proc
     env.reset(seed=seed)
     env.step(actions[0])  # warm-up (numba kernel load, first allocations)
     start = clock()
-    for a in actions:
-        _, _, terminated, truncated, _ = env.step(a)
-        if terminated or truncated:
-            env.reset()
+    _run_env(env, actions)
     elapsed = clock() - start
     env.close()
     return steps / elapsed
 
 
-def physics_speed(env_id: str, steps: int) -> float:
-    """Control periods per CPU second of raw ``mj_step`` on the env's own model."""
-    env = gym.make(env_id)
+def _run_env(env: gym.Env, actions: np.ndarray) -> None:
+    for a in actions:
+        _, _, terminated, truncated, _ = env.step(a)
+        if terminated or truncated:
+            env.reset()
+
+
+def env_and_physics(env_id: str, mode: str, steps: int, chunk: int = 50, seed: int = 0) -> tuple[float, float, float]:
+    """``(env steps per CPU s, physics-only periods per CPU s, overhead)`` measured interleaved.
+
+    The env (through ``gym.make``, random actions) and raw ``mj_step(model, data, nstep)``
+    on a second ``MjData`` of the same model alternate in chunks of ``chunk`` steps, so
+    both see the same machine conditions; the overhead is the median over chunks of
+    env time / physics time (on a shared VM the speed drifts by tens of percent within
+    seconds, so ratios of separate runs are much noisier).
+    """
+    env = gym.make(env_id, control_mode=mode)
     backend = env.unwrapped.backend
-    m = backend.model
-    d = mujoco.MjData(m)
-    ids = [m.actuator(f"seg{i}_moment").id for i in range(backend.n_segments)]
-    rng = np.random.default_rng(0)
-    moments = rng.uniform(-0.05, 0.05, (steps, len(ids)))
+    model = backend.model
+    data = mujoco.MjData(model)
+    ids = [model.actuator(f"seg{i}_moment").id for i in range(backend.n_segments)]
     nstep = backend.physics_steps
-    start = time.process_time()
-    for k in range(steps):
-        d.ctrl[ids] = moments[k]
-        mujoco.mj_step(m, d, nstep)
-    elapsed = time.process_time() - start
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1, 1, (steps, *env.action_space.shape)).astype(np.float32)
+    moments = rng.uniform(-0.05, 0.05, (steps, len(ids)))
+    env.reset(seed=seed)
+    _run_env(env, actions[:chunk])  # warm-up (numba kernel load, first allocations)
+    env_time = physics_time = 0.0
+    ratios = []
+    for start in range(0, steps - chunk + 1, chunk):
+        t0 = time.process_time()
+        _run_env(env, actions[start:start + chunk])
+        t1 = time.process_time()
+        for k in range(start, start + chunk):
+            data.ctrl[ids] = moments[k]
+            mujoco.mj_step(model, data, nstep)
+        t2 = time.process_time()
+        env_time += t1 - t0
+        physics_time += t2 - t1
+        if t2 > t1:
+            ratios.append((t1 - t0) / (t2 - t1))
     env.close()
-    return steps / elapsed
+    n = len(ratios) * chunk
+    return n / env_time, n / physics_time, statistics.median(ratios)
 
 
 def vector_speed(steps: int, num_envs: int = 16, workers: int = 1, threads: int = 1, processes: int | None = None,
@@ -120,12 +144,11 @@ def run(steps: int = 2000, repeats: int = 5, workers: tuple[int, ...] = (1, 2, 4
     }
     for env_id in softarm_gym.ENV_IDS:
         for mode in MODES:
-            pairs = [(physics_speed(env_id, steps), env_speed(env_id, mode, steps)) for _ in range(repeats)]
-            physics = statistics.median(p for p, _ in pairs)
-            env = statistics.median(e for _, e in pairs)
+            runs = [env_and_physics(env_id, mode, steps) for _ in range(repeats)]
             out["envs"][f"{env_id}/{mode}"] = {
-                "env_steps_per_cpu_s": round(env, 1), "physics_steps_per_cpu_s": round(physics, 1),
-                "overhead": round(statistics.median(p / e for p, e in pairs), 3),
+                "env_steps_per_cpu_s": round(statistics.median(r[0] for r in runs), 1),
+                "physics_steps_per_cpu_s": round(statistics.median(r[1] for r in runs), 1),
+                "overhead": round(statistics.median(r[2] for r in runs), 3),
             }
     configs = {f"native, {num_envs} arms, {w} worker{'s' if w > 1 else ''}": (num_envs, {"workers": w})
                for w in workers}

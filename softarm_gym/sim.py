@@ -123,7 +123,7 @@ class SimBackend(Backend):
             raise AssertionError("the model's first actuators must be the segment moments")
         self._marker_sensors = self._sensor_slices([f"marker{m}_pos" for m in range(self.n_segments + 1)])
         self._bend_sensors = self._sensor_slices([f"seg{i}_bend_angle" for i in range(self.n_segments)])
-        self._sensors = np.zeros(self.model.nsensordata)  # sensor readings at the last measurement
+        self._read_sensors(np.zeros(self.model.nsensordata))
         self._pool = rollout.Rollout(nthread=0)  # rolls out on the calling thread, into self.data
         self.attach(PeriodBuffers.allocate(self.model, 1, self.physics_steps))
         self._nominal = {
@@ -161,7 +161,7 @@ class SimBackend(Backend):
         self._rng = rng
         mujoco.mj_resetData(self.model, self.data)
         mujoco.mj_forward(self.model, self.data)
-        self._sensors = self.data.sensordata.copy()
+        self._read_sensors(self.data.sensordata)
         self.drive.reset()
         self._targets[:] = 0.0
         self._voltages = None
@@ -214,11 +214,16 @@ class SimBackend(Backend):
         io = self._io
         final = io.states[0, -1]
         mujoco.mj_setState(self.model, self.data, final, _FULL_STATE)  # a no-op copy when rolled out in place
-        self._sensors = io.sensordata[0, -1].copy()
+        self._read_sensors(io.sensordata[0, -1])
         start_time = io.initial_state[0, 0]  # the full physics state begins with the time
         self.time += self.control_period
         self._check_health(final, start_time)
         return self._measure()
+
+    def _read_sensors(self, sensordata: Array) -> None:
+        """Keep the truth of this measurement: marker positions and segment curvatures."""
+        self._true_markers = sensordata[self._marker_sensors].reshape(-1, 3)[:, :2].copy()
+        self._true_curvatures = sensordata[self._bend_sensors] / self.segment_length
 
     def sync_derived(self) -> None:
         """Recompute the data's derived quantities (body poses, ...) at the current state, for
@@ -280,16 +285,17 @@ class SimBackend(Backend):
 
     def true_marker_positions(self) -> Array:
         """Exact marker positions at the last measurement (sensors ``marker{m}_pos``), m, shape (n+1, 2)."""
-        return self._sensors[self._marker_sensors].reshape(-1, 3)[:, :2]
+        return self._true_markers.copy()
 
     def true_curvatures(self) -> Array:
         """Mean curvature of each segment at the last measurement: its bend angle
         (sensor ``seg{i}_bend_angle``, the tendon length) / L, 1/m."""
-        return self._sensors[self._bend_sensors] / self.segment_length
+        return self._true_curvatures.copy()
 
     def ground_truth(self) -> tuple[Array, Array]:
-        """``(true curvatures, true marker positions)``: what the env's info needs each step."""
-        return self.true_curvatures(), self.true_marker_positions()
+        """``(true curvatures, true marker positions)``: what the env's info needs each step
+        (new arrays every period, shared with the measurement: read, do not modify)."""
+        return self._true_curvatures, self._true_markers
 
     def privileged_state(self) -> dict[str, Array]:
         c = self.drive
@@ -306,7 +312,7 @@ class SimBackend(Backend):
 
     # ----------------------------------------------------------- internals
     def _measure(self) -> Measurement:
-        markers = measure_markers(self.true_marker_positions(), self.params.sensor, self._rng)
+        markers = measure_markers(self._true_markers, self.params.sensor, self._rng)
         return Measurement(
             time=self.time,
             markers=markers,
@@ -315,13 +321,14 @@ class SimBackend(Backend):
         )
 
     def _check_health(self, final: Array, start_time: float) -> None:
-        # mujoco.rollout stops stepping an arm at its first MuJoCo warning (and a
-        # bad acceleration resets the data), so a healthy period is one whose
-        # clock advanced all the way and whose state is finite.
+        # MuJoCo checks every step for NaN or huge positions, velocities and accelerations
+        # (non-finite moments from the drive end up there too) and then warns and resets
+        # the data; mujoco.rollout stops an arm at its first warning. So a healthy period
+        # is one whose clock advanced all the way: one comparison instead of scanning the state.
         expected = start_time + self.physics_steps * self.model.opt.timestep
-        finite = math.isfinite(final.sum() + self.drive.state.sum())  # NaN and inf propagate into the sum
-        if abs(final[0] - expected) > 0.5 * self.model.opt.timestep or not finite:
+        if not abs(final[0] - expected) < 0.5 * self.model.opt.timestep:
             raise SimulationDiverged(
-                f"simulation diverged at t={self.time:.3f} s (finite state: {finite}; the physics "
-                f"stopped at {final[0] - start_time:.4f} s of the {self.control_period} s period)"
+                f"simulation diverged at t={self.time:.3f} s: MuJoCo stopped the physics after "
+                f"{final[0] - start_time:.4f} s of the {self.control_period} s period (a warning: "
+                f"non-finite or huge state)"
             )

@@ -98,3 +98,12 @@ def test_rollout_period_equals_a_plain_mj_step_loop_with_the_drive_moments():
     np.testing.assert_allclose(backend.true_curvatures(), data.ten_length[tendons] / params.arm.segment_length,
                                rtol=0, atol=1e-9)
     assert measurement.time == pytest.approx(0.5)
+
+
+def test_non_finite_drive_state_is_caught_as_divergence():
+    backend = SimBackend(SystemParams())
+    backend.reset(np.random.default_rng(0))
+    backend.advance()
+    backend.drive.state[2, 3] = np.nan  # a channel pressure: the moment of segment 1 becomes NaN
+    with pytest.raises(SimulationDiverged, match="diverged"):
+        backend.advance()
