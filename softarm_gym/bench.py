@@ -124,16 +124,24 @@ def vector_speed(steps: int, num_envs: int = 16, workers: int = 1, threads: int 
     return envs.num_envs * steps / elapsed
 
 
-def memory_per_env(count: int = 8) -> float:
-    """Resident memory (MiB) added per env, from the peak RSS before and after making ``count``."""
+def _resident_mib() -> float:
+    """Current resident set size, MiB (Linux ``/proc/self/statm``; else the peak from getrusage)."""
+    try:
+        with open("/proc/self/statm") as f:
+            return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+    except OSError:
+        return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # KiB on Linux
+
+
+def memory_per_env(count: int = 16) -> float:
+    """Resident memory (MiB) added per env: the RSS before and after making and stepping ``count``."""
     gym.make(VECTOR_ID).reset(seed=0)  # import and first-use costs out of the way
-    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    before = _resident_mib()
     envs = [gym.make(VECTOR_ID) for _ in range(count)]
     for e in envs:
         e.reset(seed=0)
         e.step(e.action_space.sample())
-    after = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-    return (after - before) / 1024 / count  # ru_maxrss is in KiB on Linux
+    return (_resident_mib() - before) / count
 
 
 def run(steps: int = 2000, repeats: int = 5, workers: tuple[int, ...] = (1, 2, 4), num_envs: int = 16) -> dict:

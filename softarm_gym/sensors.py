@@ -8,6 +8,9 @@ generator passed in, so a seeded env reproduces its measurements exactly.
 
 from __future__ import annotations
 
+import math
+
+import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
@@ -25,15 +28,29 @@ def measure_markers(
     changing a rate does not shift the random stream of the other effects.
     """
     true_positions = np.asarray(true_positions, dtype=float)
-    shape = true_positions.shape
-    measured = true_positions + rng.standard_normal(shape) * params.noise_std
+    if true_positions.ndim != 2 or true_positions.shape[1] != 2:
+        raise ValueError(f"true positions must have shape (m, 2), got {true_positions.shape}")
+    m = true_positions.shape[0]
+    normal = rng.standard_normal((m, 2))
     # One draw for the three per-marker effects: the same stream as three calls
     # (random, random, uniform(-pi, pi)) in that order, at a third of the cost.
-    u = rng.random((3, *shape[:-1]))
-    dropped = u[0] < params.dropout_prob
-    jumped = u[1] < params.outlier_prob
-    if jumped.any():
-        direction = -np.pi + 2.0 * np.pi * u[2][jumped]
-        measured[jumped] += params.outlier_magnitude * np.stack([np.cos(direction), np.sin(direction)], axis=-1)
-    measured[dropped] = np.nan
+    uniform = rng.random((3, m))
+    measured = np.empty((m, 2))
+    _apply(true_positions, normal, uniform, params.noise_std, params.dropout_prob, params.outlier_prob,
+           params.outlier_magnitude, measured)
     return measured
+
+
+@numba.njit(cache=True)
+def _apply(true_positions, normal, uniform, std, dropout_prob, outlier_prob, magnitude, out):  # pragma: no cover
+    """The mocap model for pre-drawn random numbers (compiled: a dozen numpy calls a frame otherwise)."""
+    for i in range(true_positions.shape[0]):
+        x = true_positions[i, 0] + normal[i, 0] * std
+        y = true_positions[i, 1] + normal[i, 1] * std
+        if uniform[1, i] < outlier_prob:
+            direction = -math.pi + 2.0 * math.pi * uniform[2, i]
+            x += magnitude * math.cos(direction)
+            y += magnitude * math.sin(direction)
+        if uniform[0, i] < dropout_prob:
+            x = y = math.nan
+        out[i, 0], out[i, 1] = x, y

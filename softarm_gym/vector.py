@@ -147,21 +147,22 @@ class ArmBatch:
 
 
 _SPIN_S = 0.005
-"""How long a waiting process polls its pipe before it blocks, s. On virtual machines
-a blocked process's idle vCPU takes hundreds of microseconds to wake (measured here:
-0.36 ms to start a worker, 0.47 ms to get its reply), a tenth of a step's work;
-polling through the short gaps between steps avoids that (docs/performance.md)."""
+"""How long a waiting process polls its pipe before it blocks, s, when there is a core
+for every process. On virtual machines a blocked process's idle vCPU takes hundreds of
+microseconds to wake (measured here: 0.36 ms to start a worker, 0.47 ms to get its
+reply), a tenth of a step's work; polling through the short gaps between steps avoids
+that. With more processes than cores polling would steal their time, so they block."""
 
 
-def _recv(conn: Connection) -> Any:
-    """``conn.recv()``, polling for up to ``_SPIN_S`` before blocking."""
-    deadline = time.perf_counter() + _SPIN_S
-    while not conn.poll(0) and time.perf_counter() < deadline:
+def _recv(conn: Connection, spin: float) -> Any:
+    """``conn.recv()``, polling for up to ``spin`` seconds before blocking."""
+    deadline = time.perf_counter() + spin
+    while spin and not conn.poll(0) and time.perf_counter() < deadline:
         pass
     return conn.recv()
 
 
-def _worker(conn: Connection, batch_args: tuple) -> None:  # pragma: no cover - runs in the worker process
+def _worker(conn: Connection, batch_args: tuple, spin: float) -> None:  # pragma: no cover - runs in the worker process
     """Serve one :class:`ArmBatch` over ``conn`` until told to close (or the parent goes away)."""
     try:
         batch = ArmBatch(*batch_args)
@@ -171,7 +172,7 @@ def _worker(conn: Connection, batch_args: tuple) -> None:  # pragma: no cover - 
     conn.send(("ok", None))
     try:
         while True:
-            command, payload = _recv(conn)
+            command, payload = _recv(conn, spin)
             try:
                 if command == "step":
                     reply = batch.step(payload)
@@ -247,6 +248,7 @@ class SoftArmVectorEnv(VectorEnv):
         self.num_envs = num_envs
         self.workers = workers
         self._context = context
+        self._spin = _SPIN_S if workers <= (os.cpu_count() or 1) else 0.0
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.metadata = {**self.metadata, "autoreset_mode": autoreset_mode}
         self.autoreset_mode = autoreset_mode
@@ -279,7 +281,7 @@ class SoftArmVectorEnv(VectorEnv):
         context = mp.get_context(self._context)
         for batch_args in args:
             parent, child = context.Pipe()
-            process = context.Process(target=_worker, args=(child, batch_args), daemon=True)
+            process = context.Process(target=_worker, args=(child, batch_args, self._spin), daemon=True)
             process.start()
             child.close()
             self._conns.append(parent)
@@ -295,7 +297,7 @@ class SoftArmVectorEnv(VectorEnv):
         replies, error = [], None
         for i, conn in enumerate(self._conns):
             try:
-                status, payload = _recv(conn)
+                status, payload = _recv(conn, self._spin)
             except EOFError:
                 status, payload = "error", RuntimeError(
                     f"vector env worker {i} died (exit code {self._processes[i].exitcode})")

@@ -107,3 +107,25 @@ def test_non_finite_drive_state_is_caught_as_divergence():
     backend.drive.state[2, 3] = np.nan  # a channel pressure: the moment of segment 1 becomes NaN
     with pytest.raises(SimulationDiverged, match="diverged"):
         backend.advance()
+
+
+def test_mocap_model_noise_dropouts_and_outliers():
+    from softarm_gym.sensors import measure_markers
+
+    truth = np.random.default_rng(0).uniform(-0.1, 0.1, (7, 2))
+    rng = np.random.default_rng(1)
+    frames = np.array([measure_markers(truth, SensorParams(), rng) for _ in range(4000)])
+    dropped = np.isnan(frames[..., 0])
+    assert dropped.mean() == pytest.approx(0.01, abs=0.003)
+    assert np.nanstd(frames - truth) == pytest.approx(2e-4, rel=0.03)
+    jumps = measure_markers(truth, SensorParams(noise_std=0.0, outlier_prob=1.0), rng) - truth
+    np.testing.assert_allclose(np.hypot(*jumps.T), 0.02, rtol=1e-12)  # every marker, 2 cm, random directions
+    assert np.isnan(measure_markers(truth, SensorParams(dropout_prob=1.0), rng)).all()
+    # the stream: normals first, then dropout, outlier and direction draws per marker
+    a, b = np.random.default_rng(5), np.random.default_rng(5)
+    out = measure_markers(truth, SensorParams(outlier_prob=0.5), a)
+    noise = b.standard_normal((7, 2)) * 2e-4
+    drop, jump, direction = b.random(7) < 0.01, b.random(7) < 0.5, b.uniform(-np.pi, np.pi, 7)
+    expected = truth + noise + jump[:, None] * 0.02 * np.stack([np.cos(direction), np.sin(direction)], -1)
+    expected[drop] = np.nan
+    np.testing.assert_allclose(out, expected, rtol=0, atol=1e-15)
