@@ -290,7 +290,7 @@ class SoftArmEnv(gym.Env):
         self._steps += 1
         self._last_obs = self._observation(self._state, task_obs)
         info.update(
-            reward_terms=terms, time=self._state.time, rejected_markers=int(rejected.sum()),
+            reward_terms=terms, time=self._state.time, rejected_markers=int(np.count_nonzero(rejected)),
             piston_targets=measurement.piston_targets, **measurement.extras,
         )
         if self.render_mode == "human":

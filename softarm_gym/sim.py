@@ -114,6 +114,7 @@ class SimBackend(Backend):
         self.stroke = params.cylinder.stroke
         self.control_period = control_period
         self.physics_steps = round(steps)
+        self._timestep = params.model.timestep
         self.model = build_model(params.arm, params.model)
         self.data = mujoco.MjData(self.model)
         self.drive = DriveBank(params.cylinder, params.pid, self.n_cylinders)
@@ -325,8 +326,8 @@ class SimBackend(Backend):
         # (non-finite moments from the drive end up there too) and then warns and resets
         # the data; mujoco.rollout stops an arm at its first warning. So a healthy period
         # is one whose clock advanced all the way: one comparison instead of scanning the state.
-        expected = start_time + self.physics_steps * self.model.opt.timestep
-        if not abs(final[0] - expected) < 0.5 * self.model.opt.timestep:
+        dt = self._timestep
+        if not abs(final[0] - (start_time + self.physics_steps * dt)) < 0.5 * dt:
             raise SimulationDiverged(
                 f"simulation diverged at t={self.time:.3f} s: MuJoCo stopped the physics after "
                 f"{final[0] - start_time:.4f} s of the {self.control_period} s period (a warning: "

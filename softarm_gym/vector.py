@@ -11,11 +11,15 @@ and seed (``reset(seed=s)`` seeds arm ``i`` with ``s + i``, as Gymnasium's
 1. per arm, in Python: check the action, run the outer loop and the 1 kHz drive
    units (compiled), write the period's moment sequence into shared buffers;
 2. all arms at once: one ``mujoco.rollout`` call over the batch, on a pool of
-   ``num_threads`` threads (MuJoCo releases the GIL), which is where the time goes;
+   ``num_threads`` threads (MuJoCo releases the GIL), which is most of the time;
 3. per arm: measurement, integrity check, estimator, task, observation.
 
-Phases 1 and 3 cost about a tenth of the physics, so the speed-up from threads
-is close to the number of cores (docs/performance.md; ``python -m softarm_gym.bench``).
+Threads parallelize phase 2 only; phases 1 and 3 are a quarter to a third of a
+step and hold the GIL. ``workers=W`` splits the arms over W processes (this one
+and W - 1 children, each running the three phases for its share), which
+parallelizes everything: on 2 cores ``workers=2`` with 16 arms gives about 1.8x
+the steps per second of one env, against about 1.4x for 2 threads
+(``python -m softarm_gym.bench``, docs/performance.md).
 
 Autoreset: ``metadata["autoreset_mode"]`` is ``AutoresetMode.NEXT_STEP`` by
 default (Gymnasium's convention: the step after an episode ends returns the

@@ -57,7 +57,8 @@ class ArmState:
         and the tangent is ``theta0 + L sum_(j <= segment) k_j``, so no FK is needed."""
         k = self.true_curvatures if truth else self.curvatures
         markers = self.true_markers if truth else self.markers
-        segment, s = int(point[0]), float(point[1])
+        segment, s = point.tolist() if isinstance(point, np.ndarray) else point
+        segment = int(segment)
         if abs(s - geometry.segment_length) < 1e-12:
             x, y = markers[segment + 1].tolist()
             return np.array([x, y, geometry.base_angle + geometry.segment_length * sum(k[: segment + 1].tolist())])
@@ -68,11 +69,15 @@ class ArmState:
         return self.true_curvatures is not None
 
 
+def wrap(angle: float) -> float:
+    """One angle wrapped to (-pi, pi], as :func:`kinematics.wrap_angle` (same floor-mod, on a float)."""
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
+
+
 def pose_error(target: Array, pose: Array) -> tuple[Array, float, float]:
     """``(error vector (dx, dy, dtheta wrapped), position error m, |rotation error| rad)``."""
-    dx, dy = float(target[0]) - float(pose[0]), float(target[1]) - float(pose[1])
-    dtheta = float(target[2]) - float(pose[2])
-    dtheta = math.pi - (math.pi - dtheta) % (2.0 * math.pi)  # wrap to (-pi, pi], as kinematics.wrap_angle
+    (tx, ty, tt), (px, py, pt) = target.tolist(), pose.tolist()
+    dx, dy, dtheta = tx - px, ty - py, wrap(tt - pt)
     return np.array([dx, dy, dtheta]), math.hypot(dx, dy), abs(dtheta)
 
 

@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import bisect
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import kinematics as kin
-from .base import ArmGeometry, ArmState, Task, pose_error, pose_features
+from .base import ArmGeometry, ArmState, Task, pose_error, pose_features, wrap
 from .reach import POSITION_SCALE, ROTATION_SCALE
 
 __all__ = ["PosePath", "l_path", "random_path", "PathWeights", "PathTask"]
@@ -23,23 +24,27 @@ class PosePath:
 
     times: np.ndarray
     poses: np.ndarray
+    _knots: tuple = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if self.times.ndim != 1 or self.poses.shape != (self.times.shape[0], 3) or np.any(np.diff(self.times) < 0):
             raise ValueError("PosePath needs increasing times (K,) and poses (K, 3)")
+        # Python lists for the per-step lookup (bisect and float arithmetic beat numpy calls on 3 numbers).
+        object.__setattr__(self, "_knots", (self.times.tolist(), self.poses.tolist()))
 
     @property
     def duration(self) -> float:
         return float(self.times[-1])
 
     def __call__(self, t: float) -> np.ndarray:
-        t = float(np.clip(t, self.times[0], self.times[-1]))
-        i = int(np.clip(np.searchsorted(self.times, t, side="right") - 1, 0, len(self.times) - 2))
-        t0, t1 = self.times[i], self.times[i + 1]
+        times, poses = self._knots
+        t = min(max(float(t), times[0]), times[-1])
+        i = min(max(bisect.bisect_right(times, t) - 1, 0), len(times) - 2)
+        t0, t1 = times[i], times[i + 1]
         f = 0.0 if t1 == t0 else (t - t0) / (t1 - t0)
-        a, b = self.poses[i], self.poses[i + 1]
-        theta = a[2] + f * float(kin.wrap_angle(b[2] - a[2]))
-        return np.array([a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), float(kin.wrap_angle(theta))])
+        a, b = poses[i], poses[i + 1]
+        theta = a[2] + f * wrap(b[2] - a[2])
+        return np.array([a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), wrap(theta)])
 
 
 def l_path() -> PosePath:

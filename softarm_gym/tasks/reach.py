@@ -62,10 +62,11 @@ class ReachTask(Task):
         if self.fixed_target is not None:
             self.target = self.fixed_target.copy()
             self.target_curvatures = None
-            return
-        self.target_curvatures = rng.uniform(-self.sample_range, self.sample_range, n)
-        self.target = geometry.point_pose(self.target_curvatures, self.point)
-        self.target[2] = float(np.arctan2(np.sin(self.target[2]), np.cos(self.target[2])))
+        else:
+            self.target_curvatures = rng.uniform(-self.sample_range, self.sample_range, n)
+            self.target = geometry.point_pose(self.target_curvatures, self.point)
+            self.target[2] = float(np.arctan2(np.sin(self.target[2]), np.cos(self.target[2])))
+        self._target_features = pose_features(self.target)
 
     def observation_size(self) -> int:
         return 7
@@ -77,7 +78,7 @@ class ReachTask(Task):
     def evaluate(self, state: ArmState, action_change: np.ndarray):
         w = self.weights
         err, pos, rot = pose_error(self.target, state.point_pose(self.geometry, self.point))
-        obs = np.concatenate([pose_features(self.target), err])
+        obs = np.concatenate([self._target_features, err])
         success = pos < self.success_position and rot < self.success_rotation
         terms = {
             "pos": -w.pos * pos / POSITION_SCALE,
