@@ -39,7 +39,7 @@ import numpy as np
 
 import softarm_gym
 
-__all__ = ["env_speed", "env_and_physics", "physics_speed", "vector_speed", "memory_per_env", "run", "main"]
+__all__ = ["env_speed", "env_and_physics", "vector_speed", "memory_per_env", "run", "main"]
 
 MODES = ("curvature", "piston", "voltage")
 VECTOR_ID = "SoftArm-Reach-v0"

@@ -268,21 +268,15 @@ class SimBackend(Backend):
     # ------------------------------------------------------------ queries
     def segment_moments(self) -> Array:
         """Bending moment on each segment from its current channel pressures, N m (SPEC 1.3)."""
-        return self._moments(self.drive.channel_pressure[None])[0]
+        moments = np.zeros((1, self.n_segments))
+        _period_moments(self.drive.channel_pressure[None], 1, *self._moment_gain(), moments)
+        return moments[0]
 
     def _moment_gain(self) -> tuple[float, float]:
         """``(c_m, saturation moment)``: N m per Pa and N m (inf for the linear map)."""
         arm = self.params.arm
         gain = self._moment_scale * arm.moment_per_pascal
         return gain, gain * arm.pressure_saturation
-
-    def _moments(self, p1: Array) -> Array:
-        """``M = c_m (P1_antagonist - P1_agonist)`` for rows of channel pressures ``(..., 2n)``."""
-        gain, limit = self._moment_gain()
-        moment = gain * (p1[..., 1::2] - p1[..., 0::2])
-        if math.isfinite(limit):
-            moment = limit * np.tanh(moment / limit)
-        return moment
 
     def true_marker_positions(self) -> Array:
         """Exact marker positions at the last measurement (sensors ``marker{m}_pos``), m, shape (n+1, 2)."""

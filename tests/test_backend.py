@@ -129,3 +129,19 @@ def test_mocap_model_noise_dropouts_and_outliers():
     expected = truth + noise + jump[:, None] * 0.02 * np.stack([np.cos(direction), np.sin(direction)], -1)
     expected[drop] = np.nan
     np.testing.assert_allclose(out, expected, rtol=0, atol=1e-15)
+
+
+def test_saturating_pressure_map_follows_its_tanh_law_and_bends_less():
+    params = SystemParams(arm=replace(ArmParams(), pressure_saturation=8e3))
+    c_m = params.arm.moment_per_pascal
+    curvature = {}
+    for name, p in (("linear", SystemParams()), ("saturating", params)):
+        backend = SimBackend(p)
+        backend.reset(np.random.default_rng(0))
+        backend.set_piston_targets(np.tile([0.0, 0.05], 6))
+        for _ in range(80):  # 4 s: settled
+            backend.advance()
+        curvature[name] = backend.true_curvatures()
+    dp = backend.drive.channel_pressure[1::2] - backend.drive.channel_pressure[0::2]
+    np.testing.assert_allclose(backend.segment_moments(), c_m * 8e3 * np.tanh(dp / 8e3), rtol=1e-12)
+    assert np.all(curvature["saturating"] < 0.9 * curvature["linear"])
