@@ -255,7 +255,8 @@ def _chained_curvatures(markers, theta0, k):  # pragma: no cover - compiled
         dx = markers[i + 1, 0] - markers[i, 0]
         dy = markers[i + 1, 1] - markers[i, 1]
         d = math.hypot(dx, dy)
-        phi = math.pi - (math.pi - (math.atan2(dy, dx) - theta)) % (2.0 * math.pi)  # wrap to (-pi, pi]
+        # wrap to (-pi, pi], as kinematics.wrap_scalar (written out: compiled code cannot call it)
+        phi = math.pi - (math.pi - (math.atan2(dy, dx) - theta)) % (2.0 * math.pi)
         theta += 2.0 * phi
         k[i] = 2.0 * math.sin(phi) / d if d > 0 else math.nan
 

@@ -25,6 +25,7 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "wrap_angle",
+    "wrap_scalar",
     "arc_functions",
     "boundary_poses",
     "point_poses",
@@ -49,6 +50,11 @@ def wrap_angle(angle: ArrayLike) -> Array:
     """Wrap angles to (-pi, pi]."""
     wrapped = np.pi - np.remainder(np.pi - np.asarray(angle, dtype=float), 2 * np.pi)
     return wrapped
+
+
+def wrap_scalar(angle: float) -> float:
+    """:func:`wrap_angle` for one Python float (the same floor-mod; no array overhead in per-step code)."""
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
 
 def _sin_cos_integrals(u: Array) -> tuple[Array, Array]:
@@ -286,9 +292,9 @@ def curvatures_from_markers(
     tangents[..., 0] = theta0
     phi = np.empty(chi.shape)
     if chi.ndim == 1:  # one arm: the recursion on Python floats is 10x cheaper than on 0-d arrays
-        theta, two_pi = float(theta0), 2.0 * math.pi
+        theta = float(theta0)
         for i, c in enumerate(chi.tolist()):
-            p = math.pi - (math.pi - (c - theta)) % two_pi  # wrap to (-pi, pi], as wrap_angle
+            p = wrap_scalar(c - theta)
             phi[i] = p
             theta += 2.0 * p
             tangents[i + 1] = theta

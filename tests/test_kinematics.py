@@ -163,3 +163,8 @@ def test_bad_inputs_raise_clearly():
         kin.solve_ik([[np.nan, 0, 0]], L, [[5, L]], np.zeros(6))
     with pytest.raises(ValueError, match="markers"):
         kin.curvatures_from_markers(np.zeros((7, 3)))
+
+
+def test_wrap_scalar_equals_wrap_angle():
+    angles = np.concatenate([np.linspace(-20, 20, 2001), [np.pi, -np.pi, 3 * np.pi, 0.0]])
+    assert [kin.wrap_scalar(float(a)) for a in angles] == kin.wrap_angle(angles).tolist()

@@ -69,15 +69,10 @@ class ArmState:
         return self.true_curvatures is not None
 
 
-def wrap(angle: float) -> float:
-    """One angle wrapped to (-pi, pi], as :func:`kinematics.wrap_angle` (same floor-mod, on a float)."""
-    return math.pi - (math.pi - angle) % (2.0 * math.pi)
-
-
 def pose_error(target: Array, pose: Array) -> tuple[Array, float, float]:
     """``(error vector (dx, dy, dtheta wrapped), position error m, |rotation error| rad)``."""
     (tx, ty, tt), (px, py, pt) = target.tolist(), pose.tolist()
-    dx, dy, dtheta = tx - px, ty - py, wrap(tt - pt)
+    dx, dy, dtheta = tx - px, ty - py, kin.wrap_scalar(tt - pt)
     return np.array([dx, dy, dtheta]), math.hypot(dx, dy), abs(dtheta)
 
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import kinematics as kin
-from .base import ArmGeometry, ArmState, Task, pose_error, pose_features, wrap
+from .base import ArmGeometry, ArmState, Task, pose_error, pose_features
 from .reach import POSITION_SCALE, ROTATION_SCALE
 
 __all__ = ["PosePath", "l_path", "random_path", "PathWeights", "PathTask"]
@@ -43,8 +43,8 @@ class PosePath:
         t0, t1 = times[i], times[i + 1]
         f = 0.0 if t1 == t0 else (t - t0) / (t1 - t0)
         a, b = poses[i], poses[i + 1]
-        theta = a[2] + f * wrap(b[2] - a[2])
-        return np.array([a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), wrap(theta)])
+        theta = a[2] + f * kin.wrap_scalar(b[2] - a[2])
+        return np.array([a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), kin.wrap_scalar(theta)])
 
 
 def l_path() -> PosePath:
