@@ -11,7 +11,9 @@ Cylinder order, used everywhere: cylinder ``2 i`` is segment i's *agonist*
 from __future__ import annotations
 
 import abc
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from types import MappingProxyType
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -43,9 +45,9 @@ class SimulationDiverged(BackendFault):
     """The physics produced non-finite state or MuJoCo raised a warning."""
 
 
-@dataclass(frozen=True)
-class Measurement:
-    """What the rig can measure at the end of a control period."""
+class Measurement(NamedTuple):
+    """What the rig can measure at the end of a control period (immutable; a named
+    tuple rather than a frozen dataclass because one is made every step)."""
 
     time: float
     """Time since reset, s."""
@@ -55,7 +57,7 @@ class Measurement:
     """Piston position feedback, m, shape (2n,) (cylinder order: agonist, antagonist per segment)."""
     piston_targets: Array
     """Piston targets in force during the period, m, shape (2n,)."""
-    extras: dict = field(default_factory=dict)
+    extras: Mapping[str, Any] = MappingProxyType({})
     """Backend-specific diagnostics (e.g. the rig's overrun count); not for policies."""
 
 

@@ -34,6 +34,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
+from .arrays import all_finite
 from .params import CylinderParams, PIDGains
 
 __all__ = ["continuous_matrices", "zoh", "quantize", "DriveBank"]
@@ -88,45 +89,54 @@ def _run_ticks(state, integral, last, command, use_pid, ticks, Ad, Bd, Ad_locked
     kp, ki, kd, h, u_limit, q_step = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
     v_max, stroke, motor_gain, back_emf, area, c_fluid = (
         limits[0], limits[1], limits[2], limits[3], limits[4], limits[5])
-    for j in range(state.shape[1]):
-        x, v, p1, p2 = state[0, j], state[1, j], state[2, j], state[3, j]
-        integ, y_prev = integral[j], last[j]
-        u = command[j]
-        for t in range(ticks):
+    # The matrices as scalars: the compiler cannot keep array entries in registers
+    # across the p1_out stores (it cannot rule out that they alias).
+    a00, a01, a02, a03 = Ad[0, 0], Ad[0, 1], Ad[0, 2], Ad[0, 3]
+    a10, a11, a12, a13 = Ad[1, 0], Ad[1, 1], Ad[1, 2], Ad[1, 3]
+    a20, a21, a22, a23 = Ad[2, 0], Ad[2, 1], Ad[2, 2], Ad[2, 3]
+    a30, a31, a32, a33 = Ad[3, 0], Ad[3, 1], Ad[3, 2], Ad[3, 3]
+    b0, b1, b2, b3 = Bd[0], Bd[1], Bd[2], Bd[3]
+    l00, l01, l10, l11 = Ad_locked[0, 0], Ad_locked[0, 1], Ad_locked[1, 0], Ad_locked[1, 1]
+    # Ticks outer, units inner: the units are independent, so the processor overlaps
+    # their updates instead of waiting on one unit's chain of dependent ticks.
+    xs, vs, p1s, p2s = state[0].copy(), state[1].copy(), state[2].copy(), state[3].copy()
+    us = command.copy()
+    for t in range(ticks):
+        for j in range(xs.shape[0]):
+            x, v, p1, p2, u = xs[j], vs[j], p1s[j], p2s[j], us[j]
             if use_pid[j]:
                 y = x
                 if q_step > 0.0:
                     y = np.rint(min(max(x, 0.0), stroke) / q_step) * q_step
                 err = command[j] - y
-                rate = (y - y_prev) / h
-                trial = integ + err * h
+                rate = (y - last[j]) / h
+                trial = integral[j] + err * h
                 u = kp * err + ki * trial - kd * rate
-                if not (abs(u) > u_limit and np.sign(u) == np.sign(err)):
-                    integ = trial
-                u = min(max(kp * err + ki * integ - kd * rate, -u_limit), u_limit)
-                y_prev = y
+                if not (abs(u) > u_limit and u * err > 0.0):  # saturated in the error's direction
+                    integral[j] = trial
+                u = min(max(kp * err + ki * integral[j] - kd * rate, -u_limit), u_limit)
+                last[j] = y
             u = min(max(u, -v_max), v_max)
             force = motor_gain * (u - back_emf * v) - area * p2
             if (x <= 0.0 and force <= 0.0) or (x >= stroke and force >= 0.0):
                 # resting on a stop and pushed into it: only the pressures evolve
                 v = 0.0
-                p1, p2 = (Ad_locked[0, 0] * p1 + Ad_locked[0, 1] * p2,
-                          Ad_locked[1, 0] * p1 + Ad_locked[1, 1] * p2)
+                p1, p2 = l00 * p1 + l01 * p2, l10 * p1 + l11 * p2
             else:
-                nx = Ad[0, 0] * x + Ad[0, 1] * v + Ad[0, 2] * p1 + Ad[0, 3] * p2 + Bd[0] * u
-                nv = Ad[1, 0] * x + Ad[1, 1] * v + Ad[1, 2] * p1 + Ad[1, 3] * p2 + Bd[1] * u
-                n1 = Ad[2, 0] * x + Ad[2, 1] * v + Ad[2, 2] * p1 + Ad[2, 3] * p2 + Bd[2] * u
-                n2 = Ad[3, 0] * x + Ad[3, 1] * v + Ad[3, 2] * p1 + Ad[3, 3] * p2 + Bd[3] * u
+                nx = a00 * x + a01 * v + a02 * p1 + a03 * p2 + b0 * u
+                nv = a10 * x + a11 * v + a12 * p1 + a13 * p2 + b1 * u
+                n1 = a20 * x + a21 * v + a22 * p1 + a23 * p2 + b2 * u
+                n2 = a30 * x + a31 * v + a32 * p1 + a33 * p2 + b3 * u
                 stop = min(max(nx, 0.0), stroke)
                 if stop != nx:
                     # crossed a stop: park there and remove the volume not displaced
                     n2 -= area * (nx - stop) / c_fluid
                     nx, nv = stop, 0.0
                 x, v, p1, p2 = nx, nv, n1, n2
+            xs[j], vs[j], p1s[j], p2s[j], us[j] = x, v, p1, p2, u
             p1_out[t, j] = p1
-        state[0, j], state[1, j], state[2, j], state[3, j] = x, v, p1, p2
-        integral[j], last[j] = integ, y_prev
-        volts_out[j] = u
+    state[0], state[1], state[2], state[3] = xs, vs, p1s, p2s
+    volts_out[:] = us
 
 
 class DriveBank:
@@ -189,7 +199,9 @@ class DriveBank:
         return self.state[P2]
 
     def feedback(self) -> Array:
-        """The position feedback the motor controllers read, m (quantized if configured)."""
+        """The position feedback the motor controllers read, m (quantized if configured); a new array."""
+        if self.gains.feedback_bits is None:
+            return self.position.copy()  # not a view of the state, which the next period overwrites
         return quantize(self.position, self.params.stroke, self.gains.feedback_bits)
 
     # ------------------------------------------------------------ dynamics
@@ -224,7 +236,7 @@ class DriveBank:
         return history
 
     def _run(self, command: Array, use_pid: NDArray[np.bool_], ticks: int) -> Array:
-        if command.shape != (self.n,) or not np.isfinite(command).all():
+        if command.shape != (self.n,) or not all_finite(command):
             raise ValueError(f"drive command must be {self.n} finite values, got {command!r}")
         if ticks < 1:
             raise ValueError(f"ticks must be >= 1, got {ticks}")

@@ -22,6 +22,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from .arrays import checked_clip, concatenate_clipped
 from .backend import Backend, BackendFault, Measurement, SimulationDiverged
 from .control import (
     CurvatureEstimator,
@@ -186,6 +187,7 @@ class SoftArmEnv(gym.Env):
 
         n_act = self.n if self.control_mode == "curvature" else 2 * self.n
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
+        self._action_shape = (n_act,)
         self.observation_space, self.obs_layout = self._build_observation_space(n_act)
         self._obs_low = self.observation_space.low.astype(np.float64)
         self._obs_high = self.observation_space.high.astype(np.float64)
@@ -252,11 +254,11 @@ class SoftArmEnv(gym.Env):
         self.task.reset(self.np_random, self.geometry)
         self.integrity.reset(None)
         clean, _ = self.integrity.update(measurement.markers)
-        self.estimator.reset(clean, measurement.piston_positions)
+        curvatures = self.estimator.reset(clean, measurement.piston_positions).copy()
         self.segment_control.reset()
         self._last_action = np.zeros(self.action_space.shape[0])
         self._steps = 0
-        self._state = self._arm_state(measurement, clean)
+        self._state = self._arm_state(measurement, clean, curvatures)
         task_obs, _, info = self.task.evaluate(self._state, np.zeros_like(self._last_action))
         self._last_obs = self._observation(self._state, task_obs)
         info = {**info, "time": 0.0}
@@ -283,8 +285,8 @@ class SoftArmEnv(gym.Env):
     def end_step(self, action: np.ndarray, measurement: Measurement):
         """Finish a step from the period's ``measurement``: estimate, evaluate the task, observe."""
         clean, rejected = self.integrity.update(measurement.markers)
-        self.estimator.update(clean, measurement.piston_positions)
-        self._state = self._arm_state(measurement, clean)
+        curvatures = self.estimator.update(clean, measurement.piston_positions)
+        self._state = self._arm_state(measurement, clean, curvatures)
         task_obs, terms, info = self.task.evaluate(self._state, action - self._last_action)
         self._last_action = action
         self._steps += 1
@@ -305,11 +307,12 @@ class SoftArmEnv(gym.Env):
 
     def _check_action(self, action) -> np.ndarray:
         a = np.asarray(action, dtype=np.float64)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.isfinite(a).all():
+        if a.shape != self._action_shape:
+            raise ValueError(f"action must have shape {self._action_shape}, got {a.shape}")
+        clipped = checked_clip(a, -1.0, 1.0)
+        if clipped is None:
             raise ValueError(f"action contains NaN or inf: {a}")
-        return np.minimum(np.maximum(a, -1.0), 1.0)
+        return clipped
 
     def _command(self, a: np.ndarray) -> None:
         b = self.backend
@@ -321,24 +324,28 @@ class SoftArmEnv(gym.Env):
         else:
             b.set_voltages(a * 12.0)
 
-    def _arm_state(self, m: Measurement, clean: np.ndarray) -> ArmState:
+    def _arm_state(self, m: Measurement, clean: np.ndarray, curvatures: np.ndarray) -> ArmState:
         truth = self.backend.ground_truth()
         return ArmState(
-            time=m.time, markers=clean, curvatures=self.estimator.estimate.copy(),
+            time=m.time, markers=clean, curvatures=curvatures,
             piston_positions=m.piston_positions,
             true_curvatures=None if truth is None else truth[0], true_markers=None if truth is None else truth[1],
         )
 
     def _observation(self, state: ArmState, task_obs: np.ndarray) -> np.ndarray:
-        parts = [state.markers[1:].ravel(), state.curvatures, state.piston_positions,
-                 task_obs, self._last_action]
+        # The backend's and the task's arrays may come in any float dtype or layout; the kernel needs
+        # contiguous float64 (markers and curvatures are this env's own, from the integrity check and estimator).
+        parts = (state.markers[1:].ravel(), state.curvatures,
+                 np.ascontiguousarray(state.piston_positions, dtype=np.float64),
+                 np.ascontiguousarray(task_obs, dtype=np.float64), self._last_action)
         if self.privileged_obs:
             truth = self.backend.privileged_state()
-            parts += [truth["curvatures"], truth["channel_pressures"] / 1e3]
-        obs = np.concatenate(parts)
-        np.maximum(obs, self._obs_low, out=obs)
-        np.minimum(obs, self._obs_high, out=obs)
-        return obs.astype(np.float32)
+            parts += (truth["curvatures"], truth["channel_pressures"] / 1e3)
+        obs = np.empty(self._obs_low.shape[0], np.float32)
+        if not concatenate_clipped(parts, self._obs_low, self._obs_high, obs):
+            sizes = {name: p.shape for name, p in zip(self.obs_layout, parts)}
+            raise ValueError(f"observation parts have sizes {sizes}; the observation space needs {self.obs_layout}")
+        return obs
 
     # ------------------------------------------------------------ queries
     @property

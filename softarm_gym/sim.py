@@ -23,6 +23,7 @@ import numpy as np
 from mujoco import rollout
 from numpy.typing import ArrayLike, NDArray
 
+from .arrays import checked_clip
 from .backend import Backend, Measurement, SimulationDiverged
 from .cylinder import DriveBank
 from .model import build_model
@@ -66,16 +67,20 @@ class PeriodBuffers:
 
 
 def rollout_period(pool: rollout.Rollout, models: Sequence[mujoco.MjModel], scratch: Sequence[mujoco.MjData],
-                   buffers: PeriodBuffers) -> None:
+                   buffers: PeriodBuffers, record: bool = True) -> None:
     """Step every arm of ``buffers`` through its control sequence (one ``mujoco.rollout`` call).
 
     ``scratch`` holds one ``MjData`` per pool thread (one for a pool without
     threads); ``models`` one model per arm. Shapes are the caller's contract
     (checked once when the buffers are allocated), so the checks are skipped.
+    ``record=False`` leaves ``states`` and ``sensordata`` alone: for one arm
+    rolled out in its own data, which then holds the final state and the last
+    step's sensors itself.
     """
     pool.rollout(list(models), list(scratch), buffers.initial_state, buffers.control,
                  control_spec=_CONTROL, skip_checks=True, nstep=buffers.control.shape[1],
-                 initial_warmstart=None, state=buffers.states, sensordata=buffers.sensordata, chunk_size=1)
+                 initial_warmstart=None, state=buffers.states if record else None,
+                 sensordata=buffers.sensordata if record else None, chunk_size=1)
 
 
 @numba.njit(cache=True)
@@ -122,8 +127,9 @@ class SimBackend(Backend):
         # The moment actuators are the model's first n, so a period's moments are control[:, :n].
         if moment_ids != list(range(self.n_segments)):
             raise AssertionError("the model's first actuators must be the segment moments")
-        self._marker_sensors = self._sensor_slices([f"marker{m}_pos" for m in range(self.n_segments + 1)])
-        self._bend_sensors = self._sensor_slices([f"seg{i}_bend_angle" for i in range(self.n_segments)])
+        self._marker_sensors = self._sensor_block([f"marker{m}_pos" for m in range(self.n_segments + 1)])
+        self._bend_sensors = self._sensor_block([f"seg{i}_bend_angle" for i in range(self.n_segments)])
+        self._ticks = params.ticks_per_physics_step
         self._read_sensors(np.zeros(self.model.nsensordata))
         self._pool = rollout.Rollout(nthread=0)  # rolls out on the calling thread, into self.data
         self.attach(PeriodBuffers.allocate(self.model, 1, self.physics_steps))
@@ -134,7 +140,7 @@ class SimBackend(Backend):
             "body_inertia": self.model.body_inertia.copy(),
             "actuator_biasprm": self.model.actuator_biasprm.copy(),
         }
-        self._moment_scale = 1.0
+        self._set_moment_scale(1.0)
         self._targets = np.zeros(self.n_cylinders)
         self._voltages: Array | None = None
         self._enabled: NDArray[np.bool_] | None = None  # None: every motor on
@@ -142,10 +148,16 @@ class SimBackend(Backend):
         self.time = 0.0
 
     # ----------------------------------------------------------- commands
-    def _sensor_slices(self, names: list[str]) -> NDArray[np.intp]:
-        """Indices into ``sensordata`` of the named sensors, concatenated."""
-        m = self.model
-        return np.concatenate([np.arange(m.sensor(k).adr[0], m.sensor(k).adr[0] + m.sensor(k).dim[0]) for k in names])
+    def _sensor_block(self, names: list[str]) -> slice:
+        """The slice of ``sensordata`` that holds the named sensors, which must be consecutive."""
+        sensors = [self.model.sensor(k) for k in names]
+        start = int(sensors[0].adr[0])
+        stop = start
+        for sensor in sensors:
+            if int(sensor.adr[0]) != stop:
+                raise AssertionError(f"sensors {names} are not consecutive in sensordata")
+            stop += int(sensor.dim[0])
+        return slice(start, stop)
 
     def attach(self, buffers: PeriodBuffers) -> None:
         """Use ``buffers`` (one arm's views, leading dimension 1) for the control periods.
@@ -164,7 +176,7 @@ class SimBackend(Backend):
         mujoco.mj_forward(self.model, self.data)
         self._read_sensors(self.data.sensordata)
         self.drive.reset()
-        self._targets[:] = 0.0
+        self._targets = np.zeros(self.n_cylinders)
         self._voltages = None
         self._enabled = None
         self.time = 0.0
@@ -172,11 +184,12 @@ class SimBackend(Backend):
 
     def set_piston_targets(self, targets: ArrayLike) -> Array:
         targets = np.asarray(targets, dtype=float)
-        if targets.shape != (self.n_cylinders,) or not np.isfinite(targets).all():
+        clipped = checked_clip(targets, 0.0, self.stroke) if targets.shape == (self.n_cylinders,) else None
+        if clipped is None:
             raise ValueError(f"piston targets must be {self.n_cylinders} finite values (m), got {targets!r}")
-        self._targets = np.minimum(np.maximum(targets, 0.0), self.stroke)
+        self._targets = clipped
         self._voltages = None
-        return self._targets.copy()
+        return clipped.copy()
 
     def set_motors_enabled(self, enabled: ArrayLike | None) -> None:
         """Per-cylinder motor on/off (off = 0 V, as a jrk after Motor Off); None = all on."""
@@ -184,41 +197,44 @@ class SimBackend(Backend):
 
     def set_voltages(self, voltages: ArrayLike) -> Array:
         voltages = np.asarray(voltages, dtype=float)
-        if voltages.shape != (self.n_cylinders,) or not np.isfinite(voltages).all():
-            raise ValueError(f"voltages must be {self.n_cylinders} finite values (V), got {voltages!r}")
         limit = self.params.cylinder.max_voltage
-        self._voltages = np.minimum(np.maximum(voltages, -limit), limit)
-        return self._voltages.copy()
+        clipped = checked_clip(voltages, -limit, limit) if voltages.shape == (self.n_cylinders,) else None
+        if clipped is None:
+            raise ValueError(f"voltages must be {self.n_cylinders} finite values (V), got {voltages!r}")
+        self._voltages = clipped
+        return clipped.copy()
 
     def advance(self) -> Measurement:
         self.begin_period()
-        rollout_period(self._pool, [self.model], [self.data], self._io)
-        return self.end_period()
+        # Rolled out in place: self.data ends in the final state, with the sensors of the last step.
+        rollout_period(self._pool, [self.model], [self.data], self._io, record=False)
+        return self._finish_period(self.data.time, self.data.sensordata)
 
     def begin_period(self) -> None:
         """First half of :meth:`advance`: run the drive units through the period and
         write the arm's initial state and moment sequence into its period buffers."""
-        ticks = self.params.ticks_per_physics_step
-        total = ticks * self.physics_steps
+        total = self._ticks * self.physics_steps
         if self._voltages is None and self._enabled is not None:
             p1 = self.drive.run_mixed(self._targets, self._enabled, total)
         elif self._voltages is None:
             p1 = self.drive.run_pid(self._targets, total)
         else:
             p1 = self.drive.run_voltages(self._voltages, total)
-        gain, limit = self._moment_gain()
-        _period_moments(p1, ticks, gain, limit, self._io.control[0])
+        _period_moments(p1, self._ticks, self._gain, self._saturation, self._io.control[0])
         mujoco.mj_getState(self.model, self.data, self._io.initial_state[0], _FULL_STATE)
 
     def end_period(self) -> Measurement:
-        """Second half of :meth:`advance`, after the rollout: take the final state, check it, measure."""
+        """Second half of :meth:`advance`, after the batch rollout recorded this arm's period
+        in its buffers: take the final state, check it, measure."""
         io = self._io
         final = io.states[0, -1]
-        mujoco.mj_setState(self.model, self.data, final, _FULL_STATE)  # a no-op copy when rolled out in place
-        self._read_sensors(io.sensordata[0, -1])
-        start_time = io.initial_state[0, 0]  # the full physics state begins with the time
+        mujoco.mj_setState(self.model, self.data, final, _FULL_STATE)
+        return self._finish_period(final[0], io.sensordata[0, -1])  # the full physics state begins with the time
+
+    def _finish_period(self, end_time: float, sensordata: Array) -> Measurement:
+        self._read_sensors(sensordata)
         self.time += self.control_period
-        self._check_health(final, start_time)
+        self._check_health(end_time, self._io.initial_state[0, 0])
         return self._measure()
 
     def _read_sensors(self, sensordata: Array) -> None:
@@ -258,7 +274,7 @@ class SimBackend(Backend):
         m.body_inertia[:] = nominal["body_inertia"] * factors["mass"]
         m.actuator_biasprm[:] = nominal["actuator_biasprm"] * factors["drag"]
         mujoco.mj_setConst(m, self.data)
-        self._moment_scale = float(factors["moment_per_pascal"])
+        self._set_moment_scale(float(factors["moment_per_pascal"]))
         c = self.params.cylinder
         cylinder = replace(c, tube_resistance=c.tube_resistance * factors["tube_resistance"],
                            channel_compliance=c.channel_compliance * factors["channel_compliance"])
@@ -269,14 +285,15 @@ class SimBackend(Backend):
     def segment_moments(self) -> Array:
         """Bending moment on each segment from its current channel pressures, N m (SPEC 1.3)."""
         moments = np.zeros((1, self.n_segments))
-        _period_moments(self.drive.channel_pressure[None], 1, *self._moment_gain(), moments)
+        _period_moments(self.drive.channel_pressure[None], 1, self._gain, self._saturation, moments)
         return moments[0]
 
-    def _moment_gain(self) -> tuple[float, float]:
-        """``(c_m, saturation moment)``: N m per Pa and N m (inf for the linear map)."""
+    def _set_moment_scale(self, scale: float) -> None:
+        """Scale c_m (domain randomization): sets ``_gain`` (N m per Pa) and
+        ``_saturation`` (N m; inf for the linear map)."""
         arm = self.params.arm
-        gain = self._moment_scale * arm.moment_per_pascal
-        return gain, gain * arm.pressure_saturation
+        self._gain = scale * arm.moment_per_pascal
+        self._saturation = self._gain * arm.pressure_saturation
 
     def true_marker_positions(self) -> Array:
         """Exact marker positions at the last measurement (sensors ``marker{m}_pos``), m, shape (n+1, 2)."""
@@ -315,15 +332,15 @@ class SimBackend(Backend):
             piston_targets=self._targets.copy(),
         )
 
-    def _check_health(self, final: Array, start_time: float) -> None:
+    def _check_health(self, end_time: float, start_time: float) -> None:
         # MuJoCo checks every step for NaN or huge positions, velocities and accelerations
         # (non-finite moments from the drive end up there too) and then warns and resets
         # the data; mujoco.rollout stops an arm at its first warning. So a healthy period
         # is one whose clock advanced all the way: one comparison instead of scanning the state.
         dt = self._timestep
-        if not abs(final[0] - (start_time + self.physics_steps * dt)) < 0.5 * dt:
+        if not abs(end_time - (start_time + self.physics_steps * dt)) < 0.5 * dt:
             raise SimulationDiverged(
                 f"simulation diverged at t={self.time:.3f} s: MuJoCo stopped the physics after "
-                f"{final[0] - start_time:.4f} s of the {self.control_period} s period (a warning: "
+                f"{end_time - start_time:.4f} s of the {self.control_period} s period (a warning: "
                 f"non-finite or huge state)"
             )

@@ -7,7 +7,9 @@ from __future__ import annotations
 import abc
 import dataclasses
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,9 +36,9 @@ class ArmGeometry:
         return kin.point_poses(curvatures, self.segment_length, point[None], self.base_angle)[0]
 
 
-@dataclass(frozen=True)
-class ArmState:
-    """The measured state of the arm at the end of a control period."""
+class ArmState(NamedTuple):
+    """The measured state of the arm at the end of a control period (immutable; a
+    named tuple rather than a frozen dataclass because one is made every step)."""
 
     time: float
     """Time since reset, s."""
@@ -55,25 +57,35 @@ class ArmState:
         """Pose of a ``(segment, s)`` point: orientation from the curvatures; at a
         segment end the position is the marker's itself (a direct measurement)
         and the tangent is ``theta0 + L sum_(j <= segment) k_j``, so no FK is needed."""
-        k = self.true_curvatures if truth else self.curvatures
-        markers = self.true_markers if truth else self.markers
-        segment, s = point.tolist() if isinstance(point, np.ndarray) else point
-        segment = int(segment)
+        segment, s = int(point[0]), float(point[1])
         if abs(s - geometry.segment_length) < 1e-12:
-            x, y = markers[segment + 1].tolist()
-            return np.array([x, y, geometry.base_angle + geometry.segment_length * sum(k[: segment + 1].tolist())])
-        return geometry.point_pose(k, point)
+            return np.array(self.segment_end_pose(geometry, segment, truth))
+        k = self.true_curvatures if truth else self.curvatures
+        return geometry.point_pose(k, np.asarray(point, dtype=float))
+
+    def segment_end_pose(self, geometry: ArmGeometry, segment: int, truth: bool = False) -> tuple[float, float, float]:
+        """``(x, y, theta)`` at the end of ``segment``: its end marker and the tangent
+        ``theta0 + L sum_(j <= segment) k_j`` (the per-step path of :meth:`point_pose`)."""
+        k = self.true_curvatures if truth else self.curvatures
+        x, y = (self.true_markers if truth else self.markers)[segment + 1].tolist()
+        return x, y, geometry.base_angle + geometry.segment_length * sum(k[: segment + 1].tolist())
 
     @property
     def has_truth(self) -> bool:
         return self.true_curvatures is not None
 
 
-def pose_error(target: Array, pose: Array) -> tuple[Array, float, float]:
-    """``(error vector (dx, dy, dtheta wrapped), position error m, |rotation error| rad)``."""
-    (tx, ty, tt), (px, py, pt) = target.tolist(), pose.tolist()
+def pose_error(target: Array | Sequence[float], pose: Array | Sequence[float]) -> tuple[Array, float, float]:
+    """``(error vector (dx, dy, dtheta wrapped), position error m, |rotation error| rad)``
+    of two ``(x, y, theta)`` poses (arrays or sequences of floats)."""
+    (tx, ty, tt), (px, py, pt) = _floats(target), _floats(pose)
     dx, dy, dtheta = tx - px, ty - py, kin.wrap_scalar(tt - pt)
     return np.array([dx, dy, dtheta]), math.hypot(dx, dy), abs(dtheta)
+
+
+def _floats(values: Array | Sequence[float]) -> Sequence[float]:
+    # Python floats: scalar arithmetic on numpy scalars costs several times more.
+    return values.tolist() if isinstance(values, np.ndarray) else values
 
 
 def pose_features(pose: Array) -> Array:

@@ -129,7 +129,8 @@ class PathTask(Task):
     def evaluate(self, state: ArmState, action_change: np.ndarray):
         w = self.weights
         target = self.path(state.time)
-        err, pos, rot = pose_error(target, state.point_pose(self.geometry, self.point))
+        segment = self.geometry.n_segments - 1  # the end effector: its marker and tangent
+        err, pos, rot = pose_error(target, state.segment_end_pose(self.geometry, segment))
         ahead = [pose_features(self.path(state.time + dt)) for dt in self.preview]
         obs = np.concatenate([pose_features(target), err, *ahead])
         terms = {
@@ -139,7 +140,7 @@ class PathTask(Task):
         }
         info = {"pos_error_m": pos, "rot_error_rad": rot, "target": target}
         if state.has_truth:
-            _, tpos, trot = pose_error(target, state.point_pose(self.geometry, self.point, truth=True))
+            _, tpos, trot = pose_error(target, state.segment_end_pose(self.geometry, segment, truth=True))
             info.update(true_pos_error_m=tpos, true_rot_error_rad=trot)
         return obs, terms, info
 

@@ -67,6 +67,10 @@ class ReachTask(Task):
             self.target = geometry.point_pose(self.target_curvatures, self.point)
             self.target[2] = float(np.arctan2(np.sin(self.target[2]), np.cos(self.target[2])))
         self._target_features = pose_features(self.target)
+        self._target_floats = tuple(self.target.tolist())
+        segment, s = int(self.point[0]), float(self.point[1])
+        # The default point (and any segment end) is measured directly: its marker and tangent.
+        self._segment_end = segment if abs(s - L) < 1e-12 else None
 
     def observation_size(self) -> int:
         return 7
@@ -77,20 +81,25 @@ class ReachTask(Task):
 
     def evaluate(self, state: ArmState, action_change: np.ndarray):
         w = self.weights
-        err, pos, rot = pose_error(self.target, state.point_pose(self.geometry, self.point))
-        obs = np.concatenate([self._target_features, err])
+        err, pos, rot = pose_error(self._target_floats, self._pose(state))
+        obs = np.concatenate((self._target_features, err))
         success = pos < self.success_position and rot < self.success_rotation
         terms = {
             "pos": -w.pos * pos / POSITION_SCALE,
             "rot": -w.rot * rot / ROTATION_SCALE,
-            "action": -w.action * float(action_change @ action_change),
+            "action": -w.action * float(action_change.dot(action_change)),
             "success": w.success * float(success),
         }
         info = {"pos_error_m": pos, "rot_error_rad": rot, "is_success": bool(success), "target": self.target.copy()}
         if state.has_truth:
-            _, tpos, trot = pose_error(self.target, state.point_pose(self.geometry, self.point, truth=True))
+            _, tpos, trot = pose_error(self._target_floats, self._pose(state, truth=True))
             info.update(true_pos_error_m=tpos, true_rot_error_rad=trot)
         return obs, terms, info
+
+    def _pose(self, state: ArmState, truth: bool = False):
+        if self._segment_end is not None:
+            return state.segment_end_pose(self.geometry, self._segment_end, truth)
+        return state.point_pose(self.geometry, self.point, truth)
 
     def target_poses(self, time: float):
         return self.target[None]
