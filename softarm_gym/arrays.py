@@ -15,16 +15,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["all_finite", "clip_finite", "checked_clip", "concatenate_clipped"]
-
-
-@numba.njit(cache=True)
-def all_finite(values) -> bool:  # pragma: no cover - compiled
-    """True when no element is NaN or infinite."""
-    for i in range(values.shape[0]):
-        if not math.isfinite(values[i]):
-            return False
-    return True
+__all__ = ["clip_finite", "checked_clip", "concatenate_clipped"]
 
 
 @numba.njit(cache=True)

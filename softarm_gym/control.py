@@ -94,28 +94,32 @@ class MarkerIntegrity:
         self.accepted = straight
         self.velocity = np.zeros((self.n_markers, 2))
         self._rejections = np.zeros(self.n_markers, dtype=int)
+        self.rejected_count = 0
         if markers is not None:
             m = np.asarray(markers, dtype=float)
             self.accepted = np.where(np.isfinite(m), m, straight)
             self.accepted[0] = self.base
 
     def update(self, markers: ArrayLike) -> tuple[Array, Array]:
-        """Check one frame ``(n+1, 2)``; returns ``(clean markers, rejected mask)``."""
+        """Check one frame ``(n+1, 2)``; returns ``(clean markers, rejected mask)``
+        (``rejected_count`` then holds the number of rejected markers)."""
         m = np.asarray(markers, dtype=float)
         if m.shape != (self.n_markers, 2):
             raise ValueError(f"markers must have shape {(self.n_markers, 2)}, got {m.shape}")
         p = self.params
         clean = np.empty((self.n_markers, 2))
         rejected = np.empty(self.n_markers, dtype=np.bool_)
-        _integrity_kernel(m, self.accepted, self.velocity, self._rejections, self.base, p.max_jump,
-                          self._min_chord, self._max_chord, p.reacquire_after, p.enabled, clean, rejected)
+        self.rejected_count = _integrity_kernel(
+            m, self.accepted, self.velocity, self._rejections, self.base, p.max_jump,
+            self._min_chord, self._max_chord, p.reacquire_after, p.enabled, clean, rejected)
         return clean, rejected
 
 
 @numba.njit(cache=True)
 def _integrity_kernel(m, accepted, velocity, rejections, base, max_jump, min_chord, max_chord,
                       reacquire_after, enabled, clean, rejected):  # pragma: no cover - compiled
-    """One frame of :meth:`MarkerIntegrity.update`; updates ``accepted``, ``velocity``, ``rejections``."""
+    """One frame of :meth:`MarkerIntegrity.update`; updates ``accepted``, ``velocity``,
+    ``rejections`` and returns the number of rejected markers."""
     n = m.shape[0]
     predicted = accepted + velocity  # constant velocity over one period
     for i in range(n):
@@ -154,6 +158,10 @@ def _integrity_kernel(m, accepted, velocity, rejections, base, max_jump, min_cho
             else:
                 velocity[i, c] = clean[i, c] - accepted[i, c]
             accepted[i, c] = clean[i, c]
+    count = 0
+    for i in range(n):
+        count += rejected[i]
+    return count
 
 
 @dataclass(frozen=True)

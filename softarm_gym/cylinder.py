@@ -29,12 +29,13 @@ would otherwise cost milliseconds of per-tick numpy overhead.
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
-from .arrays import all_finite
 from .params import CylinderParams, PIDGains
 
 __all__ = ["continuous_matrices", "zoh", "quantize", "DriveBank"]
@@ -85,7 +86,11 @@ def quantize(value: ArrayLike, full_scale: float, bits: int | None) -> Array:
 @numba.njit(cache=True)
 def _run_ticks(state, integral, last, command, use_pid, ticks, Ad, Bd, Ad_locked,
                gains, limits, p1_out, volts_out):  # pragma: no cover - compiled
-    """Advance every unit ``ticks`` ticks in place (see DriveBank for the model)."""
+    """Advance every unit ``ticks`` ticks in place (see DriveBank for the model);
+    returns False, changing nothing, if a command is not finite."""
+    for j in range(command.shape[0]):
+        if not math.isfinite(command[j]):
+            return False
     kp, ki, kd, h, u_limit, q_step = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
     v_max, stroke, motor_gain, back_emf, area, c_fluid = (
         limits[0], limits[1], limits[2], limits[3], limits[4], limits[5])
@@ -137,6 +142,7 @@ def _run_ticks(state, integral, last, command, use_pid, ticks, Ad, Bd, Ad_locked
             p1_out[t, j] = p1
     state[0], state[1], state[2], state[3] = xs, vs, p1s, p2s
     volts_out[:] = us
+    return True
 
 
 class DriveBank:
@@ -236,12 +242,11 @@ class DriveBank:
         return history
 
     def _run(self, command: Array, use_pid: NDArray[np.bool_], ticks: int) -> Array:
-        if command.shape != (self.n,) or not all_finite(command):
-            raise ValueError(f"drive command must be {self.n} finite values, got {command!r}")
         if ticks < 1:
             raise ValueError(f"ticks must be >= 1, got {ticks}")
         history = np.empty((ticks, self.n))
-        _run_ticks(self.state, self.integral, self.last_feedback, command, use_pid, ticks,
-                   self._Ad, self._Bd, self._Ad_locked, self._gains, self._limits,
-                   history, self.last_voltages)
+        if command.shape != (self.n,) or not _run_ticks(
+                self.state, self.integral, self.last_feedback, command, use_pid, ticks,
+                self._Ad, self._Bd, self._Ad_locked, self._gains, self._limits, history, self.last_voltages):
+            raise ValueError(f"drive command must be {self.n} finite values, got {command!r}")
         return history

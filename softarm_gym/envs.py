@@ -284,7 +284,7 @@ class SoftArmEnv(gym.Env):
 
     def end_step(self, action: np.ndarray, measurement: Measurement):
         """Finish a step from the period's ``measurement``: estimate, evaluate the task, observe."""
-        clean, rejected = self.integrity.update(measurement.markers)
+        clean, _ = self.integrity.update(measurement.markers)
         curvatures = self.estimator.update(clean, measurement.piston_positions)
         self._state = self._arm_state(measurement, clean, curvatures)
         task_obs, terms, info = self.task.evaluate(self._state, action - self._last_action)
@@ -292,7 +292,7 @@ class SoftArmEnv(gym.Env):
         self._steps += 1
         self._last_obs = self._observation(self._state, task_obs)
         info.update(
-            reward_terms=terms, time=self._state.time, rejected_markers=int(np.count_nonzero(rejected)),
+            reward_terms=terms, time=self._state.time, rejected_markers=self.integrity.rejected_count,
             piston_targets=measurement.piston_targets, **measurement.extras,
         )
         if self.render_mode == "human":
@@ -306,7 +306,9 @@ class SoftArmEnv(gym.Env):
         return self._last_obs.copy(), -self.divergence_penalty, True, False, info
 
     def _check_action(self, action) -> np.ndarray:
-        a = np.asarray(action, dtype=np.float64)
+        a = np.asarray(action)
+        if a.dtype != np.float32 and a.dtype != np.float64:  # the kernel takes both as they are
+            a = a.astype(np.float64)
         if a.shape != self._action_shape:
             raise ValueError(f"action must have shape {self._action_shape}, got {a.shape}")
         clipped = checked_clip(a, -1.0, 1.0)

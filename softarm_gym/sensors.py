@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .params import SensorParams
 
-__all__ = ["measure_markers"]
+__all__ = ["measure_markers", "mocap_frame"]
 
 
 def measure_markers(
@@ -30,6 +30,13 @@ def measure_markers(
     true_positions = np.asarray(true_positions, dtype=float)
     if true_positions.ndim != 2 or true_positions.shape[1] != 2:
         raise ValueError(f"true positions must have shape (m, 2), got {true_positions.shape}")
+    return mocap_frame(np.ascontiguousarray(true_positions), params, rng)
+
+
+def mocap_frame(true_positions: NDArray[np.float64], params: SensorParams,
+                rng: np.random.Generator) -> NDArray[np.float64]:
+    """:func:`measure_markers` without the input checks, for a contiguous float64 ``(m, 2)``
+    array (the simulator's own, every period)."""
     m = true_positions.shape[0]
     normal = rng.standard_normal((m, 2))
     # One draw for the three per-marker effects: the same stream as three calls

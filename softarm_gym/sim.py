@@ -28,7 +28,7 @@ from .backend import Backend, Measurement, SimulationDiverged
 from .cylinder import DriveBank
 from .model import build_model
 from .params import SystemParams
-from .sensors import measure_markers
+from .sensors import mocap_frame
 
 __all__ = ["SimBackend", "PeriodBuffers", "rollout_period"]
 
@@ -102,6 +102,16 @@ def _period_moments(p1, ticks, gain, limit, control):  # pragma: no cover - comp
             control[s, i] = moment
 
 
+@numba.njit(cache=True)
+def _read_truth(sensordata, marker_start, bend_start, segment_length, markers, curvatures):  # pragma: no cover
+    """Marker (x, y) from consecutive 3-D position sensors; curvature = bend angle / L."""
+    for m in range(markers.shape[0]):
+        markers[m, 0] = sensordata[marker_start + 3 * m]
+        markers[m, 1] = sensordata[marker_start + 3 * m + 1]
+    for i in range(curvatures.shape[0]):
+        curvatures[i] = sensordata[bend_start + i] / segment_length
+
+
 class SimBackend(Backend):
     """The simulated rig. Deterministic given the generator passed to :meth:`reset`."""
 
@@ -129,6 +139,9 @@ class SimBackend(Backend):
             raise AssertionError("the model's first actuators must be the segment moments")
         self._marker_sensors = self._sensor_block([f"marker{m}_pos" for m in range(self.n_segments + 1)])
         self._bend_sensors = self._sensor_block([f"seg{i}_bend_angle" for i in range(self.n_segments)])
+        if (self._marker_sensors.stop - self._marker_sensors.start != 3 * (self.n_segments + 1)
+                or self._bend_sensors.stop - self._bend_sensors.start != self.n_segments):
+            raise AssertionError("marker sensors must be 3-D positions and bend sensors scalars")
         self._ticks = params.ticks_per_physics_step
         self._read_sensors(np.zeros(self.model.nsensordata))
         self._pool = rollout.Rollout(nthread=0)  # rolls out on the calling thread, into self.data
@@ -238,9 +251,12 @@ class SimBackend(Backend):
         return self._measure()
 
     def _read_sensors(self, sensordata: Array) -> None:
-        """Keep the truth of this measurement: marker positions and segment curvatures."""
-        self._true_markers = sensordata[self._marker_sensors].reshape(-1, 3)[:, :2].copy()
-        self._true_curvatures = sensordata[self._bend_sensors] / self.segment_length
+        """Keep the truth of this measurement (new arrays): marker positions (x, y of the
+        ``marker{m}_pos`` sensors) and segment curvatures (``seg{i}_bend_angle`` / L)."""
+        self._true_markers = np.empty((self.n_segments + 1, 2))
+        self._true_curvatures = np.empty(self.n_segments)
+        _read_truth(sensordata, self._marker_sensors.start, self._bend_sensors.start, self.segment_length,
+                    self._true_markers, self._true_curvatures)
 
     def sync_derived(self) -> None:
         """Recompute the data's derived quantities (body poses, ...) at the current state, for
@@ -324,7 +340,7 @@ class SimBackend(Backend):
 
     # ----------------------------------------------------------- internals
     def _measure(self) -> Measurement:
-        markers = measure_markers(self._true_markers, self.params.sensor, self._rng)
+        markers = mocap_frame(self._true_markers, self.params.sensor, self._rng)
         return Measurement(
             time=self.time,
             markers=markers,

@@ -47,6 +47,25 @@ def test_measurement_layout_and_privileged_state():
     assert set(state) >= {"curvatures", "channel_pressures", "cylinder_pressures", "piston_positions", "markers"}
 
 
+def test_truth_is_read_from_the_named_sensors_and_measurements_are_not_views():
+    backend = SimBackend(SystemParams(sensor=SensorParams.noise_free()))
+    backend.reset(np.random.default_rng(0))
+    targets = np.zeros(12)
+    targets[1::2] = np.linspace(0.005, 0.03, 6)
+    backend.set_piston_targets(targets)
+    meas = [backend.advance() for _ in range(10)]
+    # After an in-place rollout the data holds the sensors of the period's last physics step.
+    data, L = backend.data, backend.segment_length
+    markers = np.array([data.sensor(f"marker{m}_pos").data[:2] for m in range(7)])
+    bends = np.array([data.sensor(f"seg{i}_bend_angle").data[0] for i in range(6)])
+    np.testing.assert_array_equal(backend.true_marker_positions(), markers)
+    np.testing.assert_array_equal(backend.true_curvatures(), bends / L)
+    np.testing.assert_array_equal(meas[-1].markers, markers)  # noise-free mocap
+    # Earlier measurements keep their values (new arrays each period, not views of the state).
+    assert not np.array_equal(meas[0].piston_positions, meas[-1].piston_positions)
+    np.testing.assert_array_equal(meas[-1].piston_positions, backend.drive.position)
+
+
 def test_bad_commands_raise():
     backend = SimBackend()
     backend.reset(np.random.default_rng(0))

@@ -139,6 +139,7 @@ def test_integrity_kernel_equals_the_numpy_reference_on_noisy_sequences():
         clean, rejected = check.update(m)
         ref_clean, ref_rejected = _reference_integrity(state, m, p, check._min_chord, check._max_chord)
         np.testing.assert_array_equal(rejected, ref_rejected)
+        assert check.rejected_count == ref_rejected.sum()
         np.testing.assert_allclose(clean, ref_clean, rtol=0, atol=1e-15)
         np.testing.assert_allclose(check.velocity, state["velocity"], rtol=0, atol=1e-15)
         rejected_total += rejected.sum()

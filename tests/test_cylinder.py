@@ -155,7 +155,13 @@ def test_whole_period_equals_tick_by_tick():
 
 def test_bad_drive_commands_raise():
     bank = DriveBank(C, PIDGains(), 12)
+    bank.run_pid(np.full(12, 0.01), 20)
+    before = (bank.state.copy(), bank.integral.copy(), bank.last_feedback.copy())
+    command = np.full(12, 0.01)
+    command[7] = np.nan
     with pytest.raises(ValueError, match="finite"):
-        bank.run_pid(np.full(12, np.nan), 1)
+        bank.run_pid(command, 1)
+    for now, then in zip((bank.state, bank.integral, bank.last_feedback), before):
+        np.testing.assert_array_equal(now, then)  # a refused command changes nothing
     with pytest.raises(ValueError, match="12 finite"):
         bank.run_voltages(np.zeros(3), 1)
