@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -19,14 +20,21 @@ class SineProfile:
     amplitude: np.ndarray
     period: np.ndarray
     phase: np.ndarray
+    _omega: np.ndarray = field(init=False, repr=False, compare=False)
+    _rate_amplitude: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # Per-step constants, computed once (the same expressions as written out in rate()).
+        omega = 2 * np.pi / self.period
+        object.__setattr__(self, "_omega", omega)
+        object.__setattr__(self, "_rate_amplitude", self.amplitude * omega)
 
     def __call__(self, t: float) -> np.ndarray:
         return self.centre + self.amplitude * np.sin(2 * np.pi * t / self.period + self.phase)
 
     def rate(self, t: float) -> np.ndarray:
-        """d k_ref / dt, 1/(m s)."""
-        w = 2 * np.pi / self.period
-        return self.amplitude * w * np.cos(w * t + self.phase)
+        """d k_ref / dt = amplitude w cos(w t + phase) with w = 2 pi / period, 1/(m s)."""
+        return self._rate_amplitude * np.cos(self._omega * t + self.phase)
 
 
 def _single(n: int, segment: int, centre: float) -> SineProfile:
@@ -98,16 +106,26 @@ class CurvatureTask(Task):
         w = self.weights
         ref = self.profile(state.time)
         err = ref - state.curvatures
-        obs = np.concatenate([ref, err, self.profile.rate(state.time)])
+        obs = np.concatenate((ref, err, self.profile.rate(state.time)))
         terms = {
-            "curvature": -w.curvature * float(np.mean(np.abs(err))) / 5.0,
-            "action": -w.action * float(action_change @ action_change),
+            "curvature": -w.curvature * _mean(np.abs(err)) / 5.0,
+            "action": -w.action * float(action_change.dot(action_change)),
         }
-        info = {"curvature_error": err, "curvature_error_rms": float(np.sqrt(np.mean(err**2)))}
+        info = {"curvature_error": err, "curvature_error_rms": _rms(err)}
         if state.has_truth:
-            true_err = self.profile(state.time) - state.true_curvatures
-            info.update(true_curvature_error=true_err, true_curvature_error_rms=float(np.sqrt(np.mean(true_err**2))))
+            true_err = ref - state.true_curvatures
+            info.update(true_curvature_error=true_err, true_curvature_error_rms=_rms(true_err))
         return obs, terms, info
 
     def reference_curvatures(self, time: float):
         return self.profile(time)
+
+
+# np.mean and np.sqrt(np.mean(...)) with the same arithmetic (np.mean is a sum divided by
+# the count) minus np.mean's Python wrapper, which costs more than the sum of six numbers.
+def _mean(values: np.ndarray) -> float:
+    return float(np.add.reduce(values)) / values.shape[0]
+
+
+def _rms(values: np.ndarray) -> float:
+    return math.sqrt(_mean(values * values))

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 import bisect
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .. import kinematics as kin
-from .base import ArmGeometry, ArmState, Task, pose_error, pose_features
+from .base import ArmGeometry, ArmState, Task, pose_error
 from .reach import POSITION_SCALE, ROTATION_SCALE
 
 __all__ = ["PosePath", "l_path", "random_path", "PathWeights", "PathTask"]
@@ -37,6 +38,10 @@ class PosePath:
         return float(self.times[-1])
 
     def __call__(self, t: float) -> np.ndarray:
+        return np.array(self.pose_at(t))
+
+    def pose_at(self, t: float) -> tuple[float, float, float]:
+        """The pose at time ``t`` as Python floats (the per-step form of calling the path)."""
         times, poses = self._knots
         t = min(max(float(t), times[0]), times[-1])
         i = min(max(bisect.bisect_right(times, t) - 1, 0), len(times) - 2)
@@ -44,7 +49,7 @@ class PosePath:
         f = 0.0 if t1 == t0 else (t - t0) / (t1 - t0)
         a, b = poses[i], poses[i + 1]
         theta = a[2] + f * kin.wrap_scalar(b[2] - a[2])
-        return np.array([a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), kin.wrap_scalar(theta)])
+        return a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), kin.wrap_scalar(theta)
 
 
 def l_path() -> PosePath:
@@ -128,17 +133,19 @@ class PathTask(Task):
 
     def evaluate(self, state: ArmState, action_change: np.ndarray):
         w = self.weights
-        target = self.path(state.time)
+        target = self.path.pose_at(state.time)
         segment = self.geometry.n_segments - 1  # the end effector: its marker and tangent
         err, pos, rot = pose_error(target, state.segment_end_pose(self.geometry, segment))
-        ahead = [pose_features(self.path(state.time + dt)) for dt in self.preview]
-        obs = np.concatenate([pose_features(target), err, *ahead])
+        features = [*_features(target), *err.tolist()]
+        for dt in self.preview:
+            features += _features(self.path.pose_at(state.time + dt))
+        obs = np.array(features)
         terms = {
             "pos": -w.pos * pos / POSITION_SCALE,
             "rot": -w.rot * rot / ROTATION_SCALE,
             "action": -w.action * float(action_change @ action_change),
         }
-        info = {"pos_error_m": pos, "rot_error_rad": rot, "target": target}
+        info = {"pos_error_m": pos, "rot_error_rad": rot, "target": np.array(target)}
         if state.has_truth:
             _, tpos, trot = pose_error(target, state.segment_end_pose(self.geometry, segment, truth=True))
             info.update(true_pos_error_m=tpos, true_rot_error_rad=trot)
@@ -146,3 +153,8 @@ class PathTask(Task):
 
     def target_poses(self, time: float):
         return self.path(time)[None]
+
+
+def _features(pose: tuple[float, float, float]) -> tuple[float, float, float, float]:
+    """:func:`~softarm_gym.tasks.base.pose_features` of a pose given as floats."""
+    return pose[0], pose[1], math.cos(pose[2]), math.sin(pose[2])
