@@ -437,14 +437,20 @@ def merge_infos(infos: list[dict[str, Any]]) -> dict[str, Any]:
     a new mask array for every key of every arm; here each key is batched once.
     """
     n = len(infos)
-    keys: dict[str, None] = {}
-    for info in infos:
-        keys.update(dict.fromkeys(info))
+    if n == 0:
+        return {}
+    first_keys = infos[0].keys()
+    same_keys = all(info.keys() == first_keys for info in infos)  # the usual case: every key everywhere
+    keys: dict[str, None] = dict.fromkeys(first_keys)
+    if not same_keys:
+        for info in infos:
+            keys.update(dict.fromkeys(info))
+    all_true = np.ones(n, np.bool_)
     out: dict[str, Any] = {}
     for key in keys:
         values = [info.get(key, _MISSING) for info in infos]
-        everywhere = all(key in info for info in infos)
-        mask = np.ones(n, np.bool_) if everywhere else np.array([v is not _MISSING for v in values], np.bool_)
+        everywhere = same_keys or all(key in info for info in infos)
+        mask = all_true.copy() if everywhere else np.array([v is not _MISSING for v in values], np.bool_)
         first = next(v for v in values if v is not _MISSING)
         if key == "final_obs" or not isinstance(first, (dict, int, float, bool, np.number, np.ndarray)):
             array = np.full(n, None, dtype=object)
@@ -452,7 +458,11 @@ def merge_infos(infos: list[dict[str, Any]]) -> dict[str, Any]:
             out[key], out[f"_{key}"] = merge_infos([{} if v is _MISSING else v for v in values]), mask
             continue
         elif everywhere and isinstance(first, np.ndarray):
-            out[key], out[f"_{key}"] = np.stack(values).astype(first.dtype, copy=False), mask
+            if all(isinstance(v, np.ndarray) and v.shape == first.shape for v in values):
+                out[key] = np.array(values, dtype=first.dtype)  # what np.stack gives, without its wrapper
+            else:
+                out[key] = np.stack(values).astype(first.dtype, copy=False)
+            out[f"_{key}"] = mask
             continue
         elif everywhere:
             out[key], out[f"_{key}"] = np.array(values, dtype=type(first)), mask

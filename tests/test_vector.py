@@ -161,7 +161,9 @@ def test_merge_infos_equals_gymnasiums_add_info():
     infos = [{"a": 1.0, "b": np.arange(3), "c": {"x": True}, "name": "s"},
              {"a": 2.0, "final_obs": np.zeros(2), "c": {"y": 1}},
              {"b": np.arange(3) + 1, "name": None}]
-    reference = {}
-    for i, info in enumerate(infos):
-        reference = envs._add_info(reference, info, i)
-    assert data_equivalence(merge_infos(infos), reference, exact=True)
+    same_keys = [{"a": 1.0, "b": np.arange(3), "c": {"x": np.float32(i)}, "d": np.float32([i, 2])} for i in range(3)]
+    for case in (infos, same_keys):
+        reference = {}
+        for i, info in enumerate(case):
+            reference = envs._add_info(reference, info, i)
+        assert data_equivalence(merge_infos(case), reference, exact=True)
