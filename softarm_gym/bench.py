@@ -18,8 +18,8 @@ For each env id and control mode, in one process on one core:
 Then, for SoftArm-Reach-v0 in curvature mode, total env steps per wall second of
 the native vector env (``gym.make_vec``, 16 arms) with 1, 2, 4 worker processes,
 with one process and 2 physics threads, with 8 arms and 2 workers, and of
-Gymnasium's ``AsyncVectorEnv`` with 2 processes, each as a multiple of the
-single env timed right before it (median of the per-repeat ratios); and the
+Gymnasium's ``AsyncVectorEnv`` with 2 processes, each as a multiple of a single
+env run interleaved with it in chunks (:func:`vector_vs_single`); and the
 resident memory one env adds.
 """
 
@@ -39,7 +39,7 @@ import numpy as np
 
 import softarm_gym
 
-__all__ = ["env_speed", "env_and_physics", "vector_speed", "memory_per_env", "run", "main"]
+__all__ = ["env_speed", "env_and_physics", "vector_speed", "vector_vs_single", "memory_per_env", "run", "main"]
 
 MODES = ("curvature", "piston", "voltage")
 VECTOR_ID = "SoftArm-Reach-v0"
@@ -104,15 +104,18 @@ def env_and_physics(env_id: str, mode: str, steps: int, chunk: int = 50, seed: i
     return n / env_time, n / physics_time, statistics.median(ratios)
 
 
+def _make_vector(num_envs: int, workers: int, threads: int, processes: int | None, env_id: str) -> gym.vector.VectorEnv:
+    if processes is not None:
+        return gym.make_vec(env_id, num_envs=processes, vectorization_mode="async")
+    return gym.make_vec(env_id, num_envs=num_envs, workers=workers, num_threads=threads)
+
+
 def vector_speed(steps: int, num_envs: int = 16, workers: int = 1, threads: int = 1, processes: int | None = None,
                  env_id: str = VECTOR_ID) -> float:
     """Total env steps per wall second: the native vector env (``workers`` processes with
     ``threads`` physics threads each), or (``processes`` given) Gymnasium's ``AsyncVectorEnv``
     with that many worker processes, one env each."""
-    if processes is not None:
-        envs = gym.make_vec(env_id, num_envs=processes, vectorization_mode="async")
-    else:
-        envs = gym.make_vec(env_id, num_envs=num_envs, workers=workers, num_threads=threads)
+    envs = _make_vector(num_envs, workers, threads, processes, env_id)
     envs.reset(seed=0)
     actions = np.random.default_rng(0).uniform(-1, 1, (steps, *envs.action_space.shape)).astype(np.float32)
     envs.step(actions[0])
@@ -122,6 +125,45 @@ def vector_speed(steps: int, num_envs: int = 16, workers: int = 1, threads: int 
     elapsed = time.perf_counter() - start
     envs.close()
     return envs.num_envs * steps / elapsed
+
+
+def vector_vs_single(single_steps: int, num_envs: int = 16, workers: int = 1, threads: int = 1,
+                     processes: int | None = None, chunk: int = 100,
+                     env_id: str = VECTOR_ID) -> tuple[float, float, float]:
+    """``(vector env steps per wall s, single env steps per wall s, vector / single)``, interleaved.
+
+    A single env (curvature mode, ``gym.make``) and the vector env (as in
+    :func:`vector_speed`) alternate: ``chunk`` single-env steps, then about as
+    many arm-steps of the vector env; the ratio is the median over chunk pairs
+    (as :func:`env_and_physics`: both see the same machine conditions).
+    """
+    single = gym.make(env_id, control_mode="curvature")
+    envs = _make_vector(num_envs, workers, threads, processes, env_id)
+    rng = np.random.default_rng(0)
+    chunks = max(single_steps // chunk, 1)
+    vector_chunk = max(chunk // envs.num_envs, 2)
+    actions = rng.uniform(-1, 1, (chunks * chunk, *single.action_space.shape)).astype(np.float32)
+    vector_actions = rng.uniform(-1, 1, (chunks * vector_chunk, *envs.action_space.shape)).astype(np.float32)
+    single.reset(seed=0)
+    envs.reset(seed=0)
+    _run_env(single, actions[:chunk])  # warm-up
+    for a in vector_actions[:vector_chunk]:
+        envs.step(a)
+    single_time = vector_time = 0.0
+    ratios = []
+    for c in range(chunks):
+        t0 = time.perf_counter()
+        _run_env(single, actions[c * chunk:(c + 1) * chunk])
+        t1 = time.perf_counter()
+        for a in vector_actions[c * vector_chunk:(c + 1) * vector_chunk]:
+            envs.step(a)
+        t2 = time.perf_counter()
+        single_time += t1 - t0
+        vector_time += t2 - t1
+        ratios.append((envs.num_envs * vector_chunk / (t2 - t1)) / (chunk / (t1 - t0)))
+    envs.close()
+    single.close()
+    return envs.num_envs * vector_chunk * chunks / vector_time, chunk * chunks / single_time, statistics.median(ratios)
 
 
 def _resident_mib() -> float:
@@ -164,14 +206,11 @@ def run(steps: int = 2000, repeats: int = 5, workers: tuple[int, ...] = (1, 2, 4
     configs["native, 8 arms, 2 workers"] = (8, {"workers": 2})
     configs["AsyncVectorEnv, 2 processes"] = (2, {"processes": 2})
     for name, (arms, kwargs) in configs.items():
-        pairs = []
-        for _ in range(repeats):
-            single = env_speed(VECTOR_ID, "curvature", steps // 2, clock=time.perf_counter)
-            pairs.append((single, vector_speed(max(steps // arms, 50), arms, **kwargs)))
+        runs = [vector_vs_single(steps // 2, arms, **kwargs) for _ in range(repeats)]
         out["vector"][name] = {
-            "env_steps_per_s": round(statistics.median(v for _, v in pairs), 1),
-            "single_env_steps_per_s": round(statistics.median(s for s, _ in pairs), 1),
-            "vs_single_env": round(statistics.median(v / s for s, v in pairs), 2),
+            "env_steps_per_s": round(statistics.median(r[0] for r in runs), 1),
+            "single_env_steps_per_s": round(statistics.median(r[1] for r in runs), 1),
+            "vs_single_env": round(statistics.median(r[2] for r in runs), 2),
         }
     out["memory_mib_per_env"] = round(memory_per_env(), 2)
     return out
