@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from .. import kinematics as kin
 
-__all__ = ["ArmGeometry", "ArmState", "Task", "apply_weights", "pose_features", "pose_error"]
+__all__ = ["ArmGeometry", "ArmState", "Task", "apply_weights", "pose_features", "pose_error", "pose_delta"]
 
 Array = NDArray[np.float64]
 
@@ -78,9 +78,14 @@ class ArmState(NamedTuple):
 def pose_error(target: Array | Sequence[float], pose: Array | Sequence[float]) -> tuple[Array, float, float]:
     """``(error vector (dx, dy, dtheta wrapped), position error m, |rotation error| rad)``
     of two ``(x, y, theta)`` poses (arrays or sequences of floats)."""
-    (tx, ty, tt), (px, py, pt) = _floats(target), _floats(pose)
-    dx, dy, dtheta = tx - px, ty - py, kin.wrap_scalar(tt - pt)
+    dx, dy, dtheta = pose_delta(target, pose)
     return np.array([dx, dy, dtheta]), math.hypot(dx, dy), abs(dtheta)
+
+
+def pose_delta(target: Array | Sequence[float], pose: Array | Sequence[float]) -> tuple[float, float, float]:
+    """``target - pose`` as floats ``(dx, dy, dtheta)``, dtheta wrapped to (-pi, pi] (the per-step form)."""
+    (tx, ty, tt), (px, py, pt) = _floats(target), _floats(pose)
+    return tx - px, ty - py, kin.wrap_scalar(tt - pt)
 
 
 def _floats(values: Array | Sequence[float]) -> Sequence[float]:

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import kinematics as kin
-from .base import ArmGeometry, ArmState, Task, pose_error
+from .base import ArmGeometry, ArmState, Task, pose_delta
 from .reach import POSITION_SCALE, ROTATION_SCALE
 
 __all__ = ["PosePath", "l_path", "random_path", "PathWeights", "PathTask"]
@@ -135,8 +135,9 @@ class PathTask(Task):
         w = self.weights
         target = self.path.pose_at(state.time)
         segment = self.geometry.n_segments - 1  # the end effector: its marker and tangent
-        err, pos, rot = pose_error(target, state.segment_end_pose(self.geometry, segment))
-        features = [*_features(target), *err.tolist()]
+        dx, dy, dtheta = pose_delta(target, state.segment_end_pose(self.geometry, segment))
+        pos, rot = math.hypot(dx, dy), abs(dtheta)
+        features = [*_features(target), dx, dy, dtheta]
         for dt in self.preview:
             features += _features(self.path.pose_at(state.time + dt))
         obs = np.array(features)
@@ -147,8 +148,8 @@ class PathTask(Task):
         }
         info = {"pos_error_m": pos, "rot_error_rad": rot, "target": np.array(target)}
         if state.has_truth:
-            _, tpos, trot = pose_error(target, state.segment_end_pose(self.geometry, segment, truth=True))
-            info.update(true_pos_error_m=tpos, true_rot_error_rad=trot)
+            tdx, tdy, tdtheta = pose_delta(target, state.segment_end_pose(self.geometry, segment, truth=True))
+            info.update(true_pos_error_m=math.hypot(tdx, tdy), true_rot_error_rad=abs(tdtheta))
         return obs, terms, info
 
     def target_poses(self, time: float):

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
-from .base import ArmGeometry, ArmState, Task, pose_error, pose_features
+from .base import ArmGeometry, ArmState, Task, pose_delta, pose_features
 
 __all__ = ["ReachWeights", "ReachTask"]
 
@@ -66,7 +67,7 @@ class ReachTask(Task):
             self.target_curvatures = rng.uniform(-self.sample_range, self.sample_range, n)
             self.target = geometry.point_pose(self.target_curvatures, self.point)
             self.target[2] = float(np.arctan2(np.sin(self.target[2]), np.cos(self.target[2])))
-        self._target_features = pose_features(self.target)
+        self._feature_floats = tuple(pose_features(self.target).tolist())
         self._target_floats = tuple(self.target.tolist())
         segment, s = int(self.point[0]), float(self.point[1])
         # The default point (and any segment end) is measured directly: its marker and tangent.
@@ -81,8 +82,9 @@ class ReachTask(Task):
 
     def evaluate(self, state: ArmState, action_change: np.ndarray):
         w = self.weights
-        err, pos, rot = pose_error(self._target_floats, self._pose(state))
-        obs = np.concatenate((self._target_features, err))
+        dx, dy, dtheta = pose_delta(self._target_floats, self._pose(state))
+        pos, rot = math.hypot(dx, dy), abs(dtheta)
+        obs = np.array((*self._feature_floats, dx, dy, dtheta))
         success = pos < self.success_position and rot < self.success_rotation
         terms = {
             "pos": -w.pos * pos / POSITION_SCALE,
@@ -92,8 +94,8 @@ class ReachTask(Task):
         }
         info = {"pos_error_m": pos, "rot_error_rad": rot, "is_success": bool(success), "target": self.target.copy()}
         if state.has_truth:
-            _, tpos, trot = pose_error(self._target_floats, self._pose(state, truth=True))
-            info.update(true_pos_error_m=tpos, true_rot_error_rad=trot)
+            tdx, tdy, tdtheta = pose_delta(self._target_floats, self._pose(state, truth=True))
+            info.update(true_pos_error_m=math.hypot(tdx, tdy), true_rot_error_rad=abs(tdtheta))
         return obs, terms, info
 
     def _pose(self, state: ArmState, truth: bool = False):
