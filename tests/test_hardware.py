@@ -70,16 +70,33 @@ def test_command_parser_survives_any_stream(data, crc):
     assert all(isinstance(x, (jrk.Command, jrk.ProtocolError)) for x in out)
 
 
-@settings(max_examples=200, deadline=None)
-@given(st.lists(st.integers(0, 4095), min_size=1, max_size=8), st.integers(0, 10_000), st.integers(1, 255))
-def test_corrupted_stream_with_crc_never_yields_a_wrong_command(targets, where, xor):
-    packets = [jrk.set_target(t, 11, crc=True) for t in targets]
-    stream = bytearray(b"".join(packets))
+def _wrong_commands(targets, where, xor, crc=True):
+    """Commands a jrk would read from a stream of set-target packets with one byte corrupted
+    that are not among those sent (device 11)."""
+    stream = bytearray(b"".join(jrk.set_target(t, 11, crc=crc) for t in targets))
     stream[where % len(stream)] ^= xor
     good = {(11, t) for t in targets}
-    for item in jrk.CommandParser(crc=True).feed(bytes(stream)):
-        if isinstance(item, jrk.Command):
-            assert (item.device, item.target) in good
+    return [(c.device, c.target) for c in jrk.CommandParser(crc=crc).feed(bytes(stream))
+            if isinstance(c, jrk.Command) and (c.device, c.target) not in good]
+
+
+def test_crc_rejects_almost_every_corrupted_stream():
+    # CRC-7 cannot reject everything: after a corrupted header the parser (as a jrk) resyncs
+    # on the next command byte, and a misframed packet passes a 7-bit CRC 1 time in 128.
+    # One such case (found by Hypothesis): the device byte 0x0B ^ 0xD9 = 0xD2 reads as a
+    # compact-protocol set-target (every jrk) whose CRC happens to match.
+    assert _wrong_commands([260], 1, 217) == [(None, 2194)]
+    rng = np.random.default_rng(0)
+    trials, bad, bad_streams, addressed = 5000, 0, 0, 0
+    for _ in range(trials):
+        targets = rng.integers(0, 4096, rng.integers(1, 9)).tolist()
+        wrong = _wrong_commands(targets, int(rng.integers(10_000)), int(rng.integers(1, 256)))
+        bad_streams += bool(wrong)
+        addressed += sum(device is not None for device, _ in wrong)
+    # measured: 2 of 5000 (0.04 %), none addressed to a device; without CRC every
+    # corrupted data byte is a wrong target.
+    assert bad_streams / trials < 0.002 and addressed == 0
+    assert all(_wrong_commands([1000, 2000], 3, xor, crc=False) for xor in range(1, 128))
 
 
 def test_marker_frames_round_trip_and_reject_garbage():
