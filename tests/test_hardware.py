@@ -87,7 +87,7 @@ def test_crc_rejects_almost_every_corrupted_stream():
     # compact-protocol set-target (every jrk) whose CRC happens to match.
     assert _wrong_commands([260], 1, 217) == [(None, 2194)]
     rng = np.random.default_rng(0)
-    trials, bad, bad_streams, addressed = 5000, 0, 0, 0
+    trials, bad_streams, addressed = 5000, 0, 0
     for _ in range(trials):
         targets = rng.integers(0, 4096, rng.integers(1, 9)).tolist()
         wrong = _wrong_commands(targets, int(rng.integers(10_000)), int(rng.integers(1, 256)))
