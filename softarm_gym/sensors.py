@@ -16,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from .params import SensorParams
 
-__all__ = ["measure_markers", "mocap_frame"]
+__all__ = ["measure_markers", "mocap_frame", "draw_mocap_noise", "apply_mocap_model"]
 
 
 def measure_markers(
@@ -37,20 +37,26 @@ def mocap_frame(true_positions: NDArray[np.float64], params: SensorParams,
                 rng: np.random.Generator) -> NDArray[np.float64]:
     """:func:`measure_markers` without the input checks, for a contiguous float64 ``(m, 2)``
     array (the simulator's own, every period)."""
-    m = true_positions.shape[0]
-    normal = rng.standard_normal((m, 2))
-    # One draw for the three per-marker effects: the same stream as three calls
-    # (random, random, uniform(-pi, pi)) in that order, at a third of the cost.
-    uniform = rng.random((3, m))
-    measured = np.empty((m, 2))
-    _apply(true_positions, normal, uniform, params.noise_std, params.dropout_prob, params.outlier_prob,
-           params.outlier_magnitude, measured)
+    normal, uniform = draw_mocap_noise(rng, true_positions.shape[0])
+    measured = np.empty(true_positions.shape)
+    apply_mocap_model(true_positions, normal, uniform, params.noise_std, params.dropout_prob, params.outlier_prob,
+                      params.outlier_magnitude, measured)
     return measured
 
 
+def draw_mocap_noise(rng: np.random.Generator, m: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The random numbers of one frame of ``m`` markers: ``(normal (m, 2), uniform (3, m))``."""
+    normal = rng.standard_normal((m, 2))
+    # One draw for the three per-marker effects: the same stream as three calls
+    # (random, random, uniform(-pi, pi)) in that order, at a third of the cost.
+    return normal, rng.random((3, m))
+
+
 @numba.njit(cache=True)
-def _apply(true_positions, normal, uniform, std, dropout_prob, outlier_prob, magnitude, out):  # pragma: no cover
-    """The mocap model for pre-drawn random numbers (compiled: a dozen numpy calls a frame otherwise)."""
+def apply_mocap_model(true_positions, normal, uniform, std, dropout_prob, outlier_prob, magnitude,
+                      out):  # pragma: no cover - compiled
+    """The mocap model for pre-drawn random numbers (:func:`draw_mocap_noise`) into ``out``
+    (compiled: a dozen numpy calls a frame otherwise; callable from other compiled code)."""
     for i in range(true_positions.shape[0]):
         x = true_positions[i, 0] + normal[i, 0] * std
         y = true_positions[i, 1] + normal[i, 1] * std

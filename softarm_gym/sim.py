@@ -28,7 +28,7 @@ from .backend import Backend, Measurement, SimulationDiverged
 from .cylinder import DriveBank
 from .model import build_model
 from .params import SystemParams
-from .sensors import mocap_frame
+from .sensors import apply_mocap_model, draw_mocap_noise, mocap_frame
 
 __all__ = ["SimBackend", "PeriodBuffers", "rollout_period"]
 
@@ -110,6 +110,14 @@ def _read_truth(sensordata, marker_start, bend_start, segment_length, markers, c
         markers[m, 1] = sensordata[marker_start + 3 * m + 1]
     for i in range(curvatures.shape[0]):
         curvatures[i] = sensordata[bend_start + i] / segment_length
+
+
+@numba.njit(cache=True)
+def _read_and_measure(sensordata, marker_start, bend_start, segment_length, markers, curvatures,
+                      normal, uniform, std, dropout_prob, outlier_prob, magnitude, measured):  # pragma: no cover
+    """:func:`_read_truth`, then the mocap model on the true markers: one call a period."""
+    _read_truth(sensordata, marker_start, bend_start, segment_length, markers, curvatures)
+    apply_mocap_model(markers, normal, uniform, std, dropout_prob, outlier_prob, magnitude, measured)
 
 
 class SimBackend(Backend):
@@ -245,10 +253,22 @@ class SimBackend(Backend):
         return self._finish_period(final[0], io.sensordata[0, -1])  # the full physics state begins with the time
 
     def _finish_period(self, end_time: float, sensordata: Array) -> Measurement:
-        self._read_sensors(sensordata)
         self.time += self.control_period
-        self._check_health(end_time, self._io.initial_state[0, 0])
-        return self._measure()
+        try:
+            self._check_health(end_time, self._io.initial_state[0, 0])
+        except SimulationDiverged:
+            self._read_sensors(sensordata)
+            raise
+        # The truth and the mocap frame of it in one compiled call (the per-step form of
+        # _read_sensors + measure_markers; the same random stream).
+        n = self.n_segments
+        sensor = self.params.sensor
+        normal, uniform = draw_mocap_noise(self._rng, n + 1)
+        self._true_markers, self._true_curvatures, markers = np.empty((n + 1, 2)), np.empty(n), np.empty((n + 1, 2))
+        _read_and_measure(sensordata, self._marker_sensors.start, self._bend_sensors.start, self.segment_length,
+                          self._true_markers, self._true_curvatures, normal, uniform, sensor.noise_std,
+                          sensor.dropout_prob, sensor.outlier_prob, sensor.outlier_magnitude, markers)
+        return self._measurement(markers)
 
     def _read_sensors(self, sensordata: Array) -> None:
         """Keep the truth of this measurement (new arrays): marker positions (x, y of the
@@ -340,7 +360,9 @@ class SimBackend(Backend):
 
     # ----------------------------------------------------------- internals
     def _measure(self) -> Measurement:
-        markers = mocap_frame(self._true_markers, self.params.sensor, self._rng)
+        return self._measurement(mocap_frame(self._true_markers, self.params.sensor, self._rng))
+
+    def _measurement(self, markers: Array) -> Measurement:
         return Measurement(
             time=self.time,
             markers=markers,
