@@ -17,8 +17,8 @@ and seed (``reset(seed=s)`` seeds arm ``i`` with ``s + i``, as Gymnasium's
 Threads parallelize phase 2 only; phases 1 and 3 are a quarter to a third of a
 step and hold the GIL. ``workers=W`` splits the arms over W processes (this one
 and W - 1 children, each running the three phases for its share), which
-parallelizes everything: on 2 cores ``workers=2`` with 16 arms gave 1.7x to 1.8x
-the steps per second of one env, against 1.3x to 1.6x for 2 threads
+parallelizes everything: on 2 cores ``workers=2`` with 16 arms gave 1.67x to 1.78x
+the steps per second of one env, against about 1.5x for 2 threads
 (``python -m softarm_gym.bench``, docs/performance.md).
 
 Autoreset: ``metadata["autoreset_mode"]`` is ``AutoresetMode.NEXT_STEP`` by
