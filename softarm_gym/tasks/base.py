@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from .. import kinematics as kin
 
-__all__ = ["ArmGeometry", "ArmState", "Task", "apply_weights", "pose_features", "pose_error", "pose_delta"]
+__all__ = ["ArmGeometry", "ArmState", "Task", "apply_weights", "pose_features", "pose_feature_floats", "pose_error", "pose_delta"]
 
 Array = NDArray[np.float64]
 
@@ -93,10 +93,15 @@ def _floats(values: Array | Sequence[float]) -> Sequence[float]:
     return values.tolist() if isinstance(values, np.ndarray) else values
 
 
-def pose_features(pose: Array) -> Array:
+def pose_features(pose: Array | Sequence[float]) -> Array:
     """A pose as (x, y, cos theta, sin theta): continuous in theta."""
-    theta = float(pose[2])
-    return np.array([float(pose[0]), float(pose[1]), math.cos(theta), math.sin(theta)])
+    return np.array(pose_feature_floats(pose))
+
+
+def pose_feature_floats(pose: Array | Sequence[float]) -> tuple[float, float, float, float]:
+    """:func:`pose_features` as Python floats (the per-step form)."""
+    x, y, theta = _floats(pose)
+    return float(x), float(y), math.cos(theta), math.sin(theta)
 
 
 def apply_weights(weights: object, overrides: dict[str, float]) -> object:

@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .. import kinematics as kin
-from .base import ArmGeometry, ArmState, Task, pose_delta
+from .base import ArmGeometry, ArmState, Task, pose_delta, pose_feature_floats
 from .reach import POSITION_SCALE, ROTATION_SCALE
 
 __all__ = ["PosePath", "l_path", "random_path", "PathWeights", "PathTask"]
@@ -117,6 +117,7 @@ class PathTask(Task):
     def reset(self, rng: np.random.Generator, geometry: ArmGeometry) -> None:
         self.geometry = geometry
         self.point = kin.end_effector(geometry.n_segments, geometry.segment_length)[0]
+        self._segment = int(self.point[0])
         if isinstance(self.path_arg, PosePath):
             self.path = self.path_arg
         elif self.path_arg == "L":
@@ -134,12 +135,12 @@ class PathTask(Task):
     def evaluate(self, state: ArmState, action_change: np.ndarray):
         w = self.weights
         target = self.path.pose_at(state.time)
-        segment = self.geometry.n_segments - 1  # the end effector: its marker and tangent
+        segment = self._segment  # the end effector: its marker and tangent, measured directly
         dx, dy, dtheta = pose_delta(target, state.segment_end_pose(self.geometry, segment))
         pos, rot = math.hypot(dx, dy), abs(dtheta)
-        features = [*_features(target), dx, dy, dtheta]
+        features = [*pose_feature_floats(target), dx, dy, dtheta]
         for dt in self.preview:
-            features += _features(self.path.pose_at(state.time + dt))
+            features += pose_feature_floats(self.path.pose_at(state.time + dt))
         obs = np.array(features)
         terms = {
             "pos": -w.pos * pos / POSITION_SCALE,
@@ -154,8 +155,3 @@ class PathTask(Task):
 
     def target_poses(self, time: float):
         return self.path(time)[None]
-
-
-def _features(pose: tuple[float, float, float]) -> tuple[float, float, float, float]:
-    """:func:`~softarm_gym.tasks.base.pose_features` of a pose given as floats."""
-    return pose[0], pose[1], math.cos(pose[2]), math.sin(pose[2])

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import ArmGeometry, ArmState, Task, pose_delta, pose_features
+from .base import ArmGeometry, ArmState, Task, pose_delta, pose_feature_floats
 
 __all__ = ["ReachWeights", "ReachTask"]
 
@@ -67,7 +67,7 @@ class ReachTask(Task):
             self.target_curvatures = rng.uniform(-self.sample_range, self.sample_range, n)
             self.target = geometry.point_pose(self.target_curvatures, self.point)
             self.target[2] = float(np.arctan2(np.sin(self.target[2]), np.cos(self.target[2])))
-        self._feature_floats = tuple(pose_features(self.target).tolist())
+        self._feature_floats = pose_feature_floats(self.target)
         self._target_floats = tuple(self.target.tolist())
         segment, s = int(self.point[0]), float(self.point[1])
         # The default point (and any segment end) is measured directly: its marker and tangent.
