@@ -1,0 +1,116 @@
+"""Record and compare reference trajectories: the proof that a refactor changed no number.
+
+    python -m softarm_gym.trajectories record before.npz     # on the old commit
+    python -m softarm_gym.trajectories record after.npz      # on the new one
+    python -m softarm_gym.trajectories compare before.npz after.npz
+
+The recording holds, for the classical baseline on the three tasks and for
+seeded random actions in every control mode of every task, each step's
+observation, reward and every numeric info value, all in float64.
+``compare`` demands exact equality (bit-identical, NaN equal to NaN) and
+names the first difference. The set of runs is fixed here; changing it
+invalidates older recordings, so add runs only at the end.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import softarm_gym  # noqa: F401  (registers the ids)
+
+__all__ = ["RUNS", "record", "compare", "main"]
+
+RUNS: tuple[tuple[str, str, str, int, dict], ...] = (
+    # (name, env id, policy, steps, env kwargs)
+    ("classical-reach", "SoftArm-Reach-v0", "classical", 120, {}),
+    ("classical-path", "SoftArm-PathTrack-v0", "classical", 200, {"path": "L"}),
+    ("classical-curvature", "SoftArm-Curvature-v0", "classical", 120, {"control_mode": "curvature"}),
+    ("classical-piston-reach", "SoftArm-Reach-v0", "classical", 80, {"control_mode": "piston"}),
+    *((f"random-{mode}-{env_id}", env_id, "random", 130, {"control_mode": mode})
+      for env_id in ("SoftArm-Reach-v0", "SoftArm-PathTrack-v0", "SoftArm-Curvature-v0")
+      for mode in ("curvature", "piston", "voltage")),
+)
+
+
+def _numeric_items(prefix: str, value) -> Iterator[tuple[str, np.ndarray]]:
+    if isinstance(value, dict):
+        for key in sorted(value):
+            yield from _numeric_items(f"{prefix}.{key}", value[key])
+        return
+    array = np.asarray(value)
+    if array.dtype.kind in "biuf":
+        yield prefix, array.astype(np.float64).ravel()
+
+
+def _run(env_id: str, policy_name: str, steps: int, kwargs: dict, seed: int = 0) -> dict[str, np.ndarray]:
+    from .baseline import ClassicalPolicy, RandomPolicy
+
+    env = gym.make(env_id, **kwargs)
+    policy = ClassicalPolicy(env) if policy_name == "classical" else RandomPolicy(env, seed=seed)
+    columns: dict[str, list[np.ndarray]] = {}
+    obs, info = env.reset(seed=seed)
+    for step in range(steps):
+        action, _ = policy.predict(obs, episode_start=np.array([step == 0]))
+        obs, reward, terminated, truncated, info = env.step(action)
+        row = {"obs": obs, "reward": reward, "terminated": terminated, "info": info}
+        for key, values in _numeric_items("", row):
+            columns.setdefault(key, []).append(values)
+        if terminated or truncated:
+            obs, info = env.reset()
+    env.close()
+    return {key: np.concatenate(values) for key, values in columns.items()}
+
+
+def record(path: Path | str) -> int:
+    """Run every entry of :data:`RUNS` and save the columns to ``path`` (npz); returns the value count."""
+    arrays = {}
+    for name, env_id, policy, steps, kwargs in RUNS:
+        for key, values in _run(env_id, policy, steps, kwargs).items():
+            arrays[f"{name}/{key}"] = values
+    np.savez_compressed(path, **arrays)
+    return sum(a.size for a in arrays.values())
+
+
+def compare(before: Path | str, after: Path | str) -> list[str]:
+    """Differences between two recordings (empty: bit-identical)."""
+    a, b = np.load(before), np.load(after)
+    problems = [f"{key}: only in {before}" for key in sorted(set(a.files) - set(b.files))]
+    problems += [f"{key}: only in {after}" for key in sorted(set(b.files) - set(a.files))]
+    for key in sorted(set(a.files) & set(b.files)):
+        x, y = a[key], b[key]
+        if x.shape != y.shape:
+            problems.append(f"{key}: {x.size} values against {y.size}")
+        elif not np.array_equal(x.view(np.uint64), y.view(np.uint64)):
+            i = int(np.flatnonzero(x.view(np.uint64) != y.view(np.uint64))[0])
+            problems.append(f"{key}: first difference at value {i}: {x[i]!r} against {y[i]!r}")
+    return problems
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(prog="python -m softarm_gym.trajectories", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("record").add_argument("out")
+    p = sub.add_parser("compare")
+    p.add_argument("before")
+    p.add_argument("after")
+    args = parser.parse_args(argv)
+    if args.command == "record":
+        print(f"recorded {record(args.out)} values to {args.out}")
+        return
+    problems = compare(args.before, args.after)
+    if problems:
+        print("\n".join(problems))
+        sys.exit(1)
+    total = sum(v.size for v in np.load(args.before).values())
+    print(f"bit-identical: {total} values in {len(np.load(args.before).files)} columns")
+
+
+if __name__ == "__main__":
+    main()
