@@ -16,6 +16,18 @@ to the segment controllers:
 For the curvature-tracking task there is no IK: the set-points are the
 reference curvatures (the outer PI alone).
 
+The baseline is honest: it knows only what it could know on the rig. Its
+static map (the estimator's piston part and the feedforward) comes from a
+calibration run through the backend (:func:`softarm_gym.calibration.calibrate`),
+never from the simulator's parameters. ``ClassicalPolicy(env)`` switches the
+env to ``calibration="auto"``: the env calibrates itself at its next reset and
+whenever a reset brings a new rig instance (72 s of arm time, about 0.6 s of CPU
+in simulation, each time); ``ClassicalPolicy(env, calibration=cal)`` uses a
+given :class:`~softarm_gym.calibration.ArmCalibration` (or its file);
+``calibration="env"`` keeps whatever the env was configured with (for wrappers
+that configured it already). With the env's ``segment_control="paper"`` (Alg. 1 estimate and a pure PI) no map is
+needed and nothing is calibrated.
+
 The interface is Stable-Baselines3's: ``predict(obs, state=None,
 episode_start=None, deterministic=True) -> (action, state)`` for one
 observation or a batch, so ``stable_baselines3.common.evaluation.evaluate_policy``
@@ -28,7 +40,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from pathlib import Path
+
 from . import kinematics as kin
+from .calibration import ArmCalibration
 from .control import OuterPIGains, SegmentController
 from .tasks import CurvatureTask, PathTask, ReachTask
 
@@ -69,11 +84,15 @@ class _Memory:
 class ClassicalPolicy:
     """The paper's cascaded controller for a softarm env (built from the env: it needs the layout)."""
 
-    def __init__(self, env, ik: IKSettings | None = None, outer_gains: OuterPIGains | None = None) -> None:
+    def __init__(self, env, calibration: ArmCalibration | str | Path | None = None, ik: IKSettings | None = None,
+                 outer_gains: OuterPIGains | None = None) -> None:
         base = env.unwrapped
         self.level = base.control_mode
         if self.level not in ("curvature", "piston"):
             raise ValueError(f"the classical baseline drives curvature or piston mode, not {self.level!r}")
+        self.env = base
+        if base.segment_control_mode != "paper" and not (isinstance(calibration, str) and calibration == "env"):
+            base.set_calibration("auto" if calibration is None else calibration)
         self.task = base.task
         self.layout = base.obs_layout
         self.geometry = base.geometry
@@ -115,8 +134,9 @@ class ClassicalPolicy:
         k_set = self._setpoints(obs, k_measured, mem)
         if self.level == "curvature":
             return np.clip(k_set / self.curvature_limit, -1.0, 1.0)
-        if mem.controller is None:
-            mem.controller = SegmentController(self.geometry.n_segments, self.stroke, self.period, self.outer_gains)
+        if mem.controller is None:  # the env's calibration in force for this episode
+            mem.controller = SegmentController(self.geometry.n_segments, self.stroke, self.period, self.outer_gains,
+                                               self.env.calibration.static_map)
         targets = mem.controller.update(k_set, k_measured)
         return np.clip(2.0 * targets / self.stroke - 1.0, -1.0, 1.0)
 

@@ -94,7 +94,7 @@ def classical_spec(control_mode: str = "curvature", **ik) -> PolicySpec:
     from .baseline import ClassicalPolicy, IKSettings
 
     settings = IKSettings(**ik)
-    return PolicySpec(f"classical-{control_mode}", control_mode, lambda env: ClassicalPolicy(env, settings))
+    return PolicySpec(f"classical-{control_mode}", control_mode, lambda env: ClassicalPolicy(env, ik=settings))
 
 
 def random_spec(control_mode: str = "curvature", seed: int = 0) -> PolicySpec:

@@ -28,13 +28,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from . import kinematics as kin
 
-CALIBRATED_CURVATURE_PER_METRE = 35.0 / 0.05
-"""Steady curvature per piston displacement of the free arm, (1/m)/m: the SPEC 1.3
-calibration (full stroke = 35 1/m). The estimator's static map and the outer
-loop's feedforward both use it; on the rig it comes from the calibration file."""
-
 __all__ = [
-    "CALIBRATED_CURVATURE_PER_METRE",
+    "StaticMap",
     "IntegrityParams",
     "MarkerIntegrity",
     "EstimatorParams",
@@ -44,6 +39,44 @@ __all__ = [
 ]
 
 Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class StaticMap:
+    """What the controller assumes of the arm: steady curvature per piston displacement of
+    each channel group, ``k_i = g_ant,i x_ant,i - g_ago,i x_ago,i`` (1/m per m), and the
+    first-order lag from piston to curvature (s). It comes from a calibration
+    (:class:`softarm_gym.calibration.ArmCalibration`); the controllers hold no default."""
+
+    gain_agonist: tuple[float, ...]
+    """(1/m)/m, one per segment: how far the agonist piston bends the segment negative."""
+    gain_antagonist: tuple[float, ...]
+    """(1/m)/m, one per segment: how far the antagonist piston bends the segment positive."""
+    lag: float
+    """First-order lag from piston to curvature (tube and arm), s."""
+
+    def __post_init__(self) -> None:
+        n = len(self.gain_agonist)
+        if n == 0 or len(self.gain_antagonist) != n:
+            raise ValueError("StaticMap needs one agonist and one antagonist gain per segment")
+        for g in (*self.gain_agonist, *self.gain_antagonist):
+            if not (math.isfinite(g) and g > 0):
+                raise ValueError(f"StaticMap gains must be positive and finite, got {g!r}")
+        if not (math.isfinite(self.lag) and self.lag >= 0):
+            raise ValueError(f"StaticMap.lag must be finite and >= 0, got {self.lag!r}")
+
+    @property
+    def n_segments(self) -> int:
+        return len(self.gain_agonist)
+
+    def mean_and_difference(self) -> tuple[Array, Array]:
+        """``(g_ant + g_ago) / 2`` and ``(g_ant - g_ago) / 2``: the map is ``m (x_ant - x_ago) + d (x_ant + x_ago)``."""
+        ago, ant = np.asarray(self.gain_agonist), np.asarray(self.gain_antagonist)
+        return (ant + ago) / 2.0, (ant - ago) / 2.0
+
+    def feedforward(self) -> tuple[Array, Array]:
+        """Piston per curvature for a positive reference (antagonist, 1 / g_ant) and a negative one (1 / g_ago), m m."""
+        return 1.0 / np.asarray(self.gain_antagonist), 1.0 / np.asarray(self.gain_agonist)
 
 
 @dataclass(frozen=True)
@@ -171,13 +204,9 @@ class EstimatorParams:
     mode: str = "fused"
     """``"mocap"``: the paper's curvature algorithm (Alg. 1, chained) low-pass filtered.
     ``"fused"``: a complementary filter; piston feedback through the calibrated
-    static map gives the fast part, mocap corrects its bias slowly (beyond the paper)."""
+    static map (:class:`StaticMap`) gives the fast part, mocap corrects its bias slowly (beyond the paper)."""
     time_constant: float = 0.1
     """Low-pass filter of the mocap estimate (``"mocap"``), s."""
-    curvature_per_metre: float = CALIBRATED_CURVATURE_PER_METRE
-    """Calibration of the static map k = g (x_antagonist - x_agonist), (1/m)/m (35 1/m at 50 mm)."""
-    lag: float = 0.15
-    """First-order lag from piston to curvature in the model (tube + arm), s."""
     bias_time_constant: float = 3.0
     """How fast mocap corrects the model's bias (``"fused"``), s."""
     settled_band: float = 1.0
@@ -186,7 +215,7 @@ class EstimatorParams:
     def __post_init__(self) -> None:
         if self.mode not in ("mocap", "fused"):
             raise ValueError(f"EstimatorParams.mode must be 'mocap' or 'fused', got {self.mode!r}")
-        for name in ("time_constant", "curvature_per_metre", "lag", "bias_time_constant", "settled_band"):
+        for name in ("time_constant", "bias_time_constant", "settled_band"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"EstimatorParams.{name} must be finite and >= 0, got {value!r}")
@@ -208,29 +237,46 @@ class CurvatureEstimator:
     it: ``k = lag(g (x_ant - x_ago)) + b``, where the bias ``b`` follows the
     mocap residual with a time constant of seconds, so the estimate is unbiased
     against the markers while its noise is the mocap noise averaged over that
-    time. ``raw`` always holds the unfiltered Alg. 1 estimate.
+    time. ``raw`` always holds the unfiltered Alg. 1 estimate. The ``"fused"`` mode
+    needs a :class:`StaticMap` (:meth:`set_map`); ``"mocap"`` needs none.
     """
 
     def __init__(self, n_segments: int, base_angle: float, period: float,
-                 params: EstimatorParams | None = None) -> None:
+                 params: EstimatorParams | None = None, static_map: StaticMap | None = None) -> None:
         self.n_segments = n_segments
         self.base_angle = base_angle
+        self.period = period
         self.params = p = params or EstimatorParams()
         self._alpha = _smoothing(period, p.time_constant)
-        self._alpha_lag = _smoothing(period, p.lag)
         self._alpha_bias = _smoothing(period, p.bias_time_constant)
+        self.static_map: StaticMap | None = None
+        if static_map is not None:
+            self.set_map(static_map)
         self.raw = np.zeros(n_segments)
         self.estimate = np.zeros(n_segments)
         self.model = np.zeros(n_segments)
         self.bias = np.zeros(n_segments)
 
+    def set_map(self, static_map: StaticMap) -> None:
+        """Use ``static_map`` (from a calibration) for the piston part of the ``"fused"`` estimate."""
+        if static_map.n_segments != self.n_segments:
+            raise ValueError(f"static map is for {static_map.n_segments} segments, the estimator has {self.n_segments}")
+        self.static_map = static_map
+        self._map_mean, self._map_difference = static_map.mean_and_difference()
+        self._alpha_lag = _smoothing(self.period, static_map.lag)
+
+    def _require_map(self) -> None:
+        if self.static_map is None and self.params.mode == "fused":
+            raise RuntimeError("the fused estimator needs a static map from a calibration (set_map)")
+
     def _static_map(self, pistons: ArrayLike | None) -> Array:
-        if pistons is None:
+        if pistons is None or self.static_map is None:
             return np.zeros(self.n_segments)
         x = np.asarray(pistons, dtype=float)
-        return self.params.curvature_per_metre * (x[1::2] - x[0::2])
+        return self._map_mean * (x[1::2] - x[0::2]) + self._map_difference * (x[1::2] + x[0::2])
 
     def reset(self, markers: ArrayLike, pistons: ArrayLike | None = None) -> Array:
+        self._require_map()
         self.raw = kin.curvatures_from_markers(markers, self.base_angle)[0]
         self.model = self._static_map(pistons)
         # Episodes start from the depressurized rest state, where the static map
@@ -247,8 +293,9 @@ class CurvatureEstimator:
         p = self.params
         if p.mode == "fused":
             x = np.zeros(2 * self.n_segments) if pistons is None else np.asarray(pistons, dtype=float)
-            _fused_kernel(m, self.base_angle, x, p.curvature_per_metre, self._alpha_lag, self._alpha_bias,
-                          p.settled_band, self.raw, self.model, self.bias, self.estimate)
+            self._require_map()
+            _fused_kernel(m, self.base_angle, x, self._map_mean, self._map_difference, self._alpha_lag,
+                          self._alpha_bias, p.settled_band, self.raw, self.model, self.bias, self.estimate)
         else:
             _chained_curvatures(m, self.base_angle, self.raw)
             self.estimate += self._alpha * (self.raw - self.estimate)
@@ -270,12 +317,14 @@ def _chained_curvatures(markers, theta0, k):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _fused_kernel(markers, theta0, pistons, gain, alpha_lag, alpha_bias, settled_band,
+def _fused_kernel(markers, theta0, pistons, gain_mean, gain_difference, alpha_lag, alpha_bias, settled_band,
                   raw, model, bias, estimate):  # pragma: no cover - compiled
-    """One frame of the ``"fused"`` estimator: ``k = lag(g (x_ant - x_ago)) + b``."""
+    """One frame of the ``"fused"`` estimator: ``k = lag(g_ant x_ant - g_ago x_ago) + b``, the map
+    written as mean and difference so that equal gains give ``g (x_ant - x_ago)`` to the bit."""
     _chained_curvatures(markers, theta0, raw)
     for i in range(raw.shape[0]):
-        target = gain * (pistons[2 * i + 1] - pistons[2 * i])
+        x_ago, x_ant = pistons[2 * i], pistons[2 * i + 1]
+        target = gain_mean[i] * (x_ant - x_ago) + gain_difference[i] * (x_ant + x_ago)
         model[i] += alpha_lag * (target - model[i])
         # Learn the bias only where the model is quasi-static: in transients the
         # lag model and the arm's 0.7 Hz mode disagree, and that is no bias.
@@ -293,20 +342,21 @@ class OuterPIGains:
     is about 700 (1/m)/m, so ki gives a loop rate near 2 1/s. Gains were chosen
     on the default model with noise on (docs/control.md): set-point steps of
     both signs and across zero settle within 0.6 1/m in 3 s (pure PI); the
-    calibrated feedforward then removes most of the tracking lag.
+    feedforward from the calibrated static map then removes most of the tracking lag.
     """
 
     kp: float = 4.0e-4
     """Proportional gain, m per (1/m)."""
     ki: float = 3.0e-3
     """Integral gain, m per (1/m) per s."""
-    feedforward_gain: float = 1.0 / CALIBRATED_CURVATURE_PER_METRE
-    """Feedforward q_ff = feedforward_gain * k_ref, m per (1/m): the calibrated steady-state
-    piston for the reference, so the PI only corrects the residual (beyond the paper:
-    Fig. 10 RMS 0.2 instead of 1.2 1/m; docs/control.md). 0 gives the paper's pure PI."""
+    feedforward: bool = True
+    """Add q_ff = k_ref / g, the calibrated steady-state piston for the reference (g of the
+    channel group the reference's sign selects), so the PI only corrects the residual
+    (beyond the paper: Fig. 10 RMS 0.2 instead of 1.2 1/m; docs/control.md). False: the
+    paper's pure PI. The map comes from :meth:`SegmentController.set_map`."""
 
     def __post_init__(self) -> None:
-        for name in ("kp", "ki", "feedforward_gain"):
+        for name in ("kp", "ki"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"OuterPIGains.{name} must be finite and >= 0, got {value!r}")
@@ -325,15 +375,30 @@ class SegmentController:
     in steady state they agree, and at a zero crossing q passes continuously
     through 0 where both pistons are at rest, so the handover is smooth.
     Anti-windup: the integrator stops while q is clamped in the error's direction.
+    The feedforward needs a :class:`StaticMap` (:meth:`set_map`).
     """
 
-    def __init__(self, n_segments: int, stroke: float, period: float, gains: OuterPIGains | None = None) -> None:
+    def __init__(self, n_segments: int, stroke: float, period: float, gains: OuterPIGains | None = None,
+                 static_map: StaticMap | None = None) -> None:
         self.n_segments = n_segments
         self.stroke = stroke
         self.period = period
         self.gains = gains or OuterPIGains()
         self.integral = np.zeros(n_segments)
         self.command = np.zeros(n_segments)
+        self._ff_positive = np.zeros(n_segments)
+        self._ff_negative = np.zeros(n_segments)
+        self.static_map: StaticMap | None = None
+        if static_map is not None:
+            self.set_map(static_map)
+
+    def set_map(self, static_map: StaticMap) -> None:
+        """Take the feedforward from ``static_map`` (ignored when the gains have ``feedforward=False``)."""
+        if static_map.n_segments != self.n_segments:
+            raise ValueError(f"static map is for {static_map.n_segments} segments, the controller has {self.n_segments}")
+        self.static_map = static_map
+        if self.gains.feedforward:
+            self._ff_positive, self._ff_negative = static_map.feedforward()
 
     def reset(self) -> None:
         self.integral[:] = 0.0
@@ -346,9 +411,12 @@ class SegmentController:
         k_measured = np.asarray(k_measured, dtype=float)
         if k_ref.shape != (self.n_segments,) or k_measured.shape != (self.n_segments,):
             raise ValueError(f"curvatures must have shape {(self.n_segments,)}, got {k_ref.shape}, {k_measured.shape}")
+        if g.feedforward and self.static_map is None:
+            raise RuntimeError("the feedforward needs a static map from a calibration (set_map), "
+                               "or OuterPIGains(feedforward=False)")
         targets = np.empty(2 * self.n_segments)
-        _outer_pi_kernel(k_ref, k_measured, g.kp, g.ki, g.feedforward_gain, self.period, self.stroke,
-                         self.integral, self.command, targets)
+        _outer_pi_kernel(k_ref, k_measured, g.kp, g.ki, self._ff_positive, self._ff_negative, self.period,
+                         self.stroke, self.integral, self.command, targets)
         return targets
 
     @staticmethod
@@ -361,12 +429,13 @@ class SegmentController:
 
 
 @numba.njit(cache=True)
-def _outer_pi_kernel(k_ref, k_measured, kp, ki, feedforward, period, stroke,
+def _outer_pi_kernel(k_ref, k_measured, kp, ki, ff_positive, ff_negative, period, stroke,
                      integral, command, targets):  # pragma: no cover - compiled
     """One step of :meth:`SegmentController.update` for every segment."""
     for i in range(k_ref.shape[0]):
         error = k_ref[i] - k_measured[i]
         trial = integral[i] + error * period
+        feedforward = ff_positive[i] if k_ref[i] >= 0.0 else ff_negative[i]
         q = feedforward * k_ref[i] + kp * error + ki * trial
         # anti-windup: hold the integrator while q is clamped in the error's direction
         if not (abs(q) > stroke and np.sign(q) == np.sign(error)):

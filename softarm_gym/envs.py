@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 import os
 from dataclasses import replace
+from pathlib import Path
 from typing import Any
 
 import gymnasium as gym
@@ -24,6 +25,7 @@ from gymnasium import spaces
 
 from .arrays import checked_clip, concatenate_clipped
 from .backend import Backend, BackendFault, Measurement, SimulationDiverged
+from .calibration import ArmCalibration, calibrate
 from .control import (
     CurvatureEstimator,
     EstimatorParams,
@@ -33,12 +35,14 @@ from .control import (
     SegmentController,
 )
 from .params import SensorParams, SystemParams
+from .realism import REALISM_PRESETS, RealismRanges, RigInstance, draw_instance, rig_instance_from
 from .tasks import ArmGeometry, ArmState, CurvatureTask, PathTask, ReachTask, Task
 from .tasks.base import apply_weights
 
-__all__ = ["SoftArmEnv", "CurvatureEnv", "ReachEnv", "PathTrackEnv", "CONTROL_MODES"]
+__all__ = ["SoftArmEnv", "CurvatureEnv", "ReachEnv", "PathTrackEnv", "CONTROL_MODES", "SEGMENT_CONTROLS"]
 
 CONTROL_MODES = ("curvature", "piston", "voltage")
+SEGMENT_CONTROLS = ("default", "paper")
 
 _MARKER_BOUND = 0.25  # m; the arm is 0.198 m long
 _CURVATURE_BOUND = 60.0  # 1/m; the actuated range is about +-35
@@ -113,8 +117,30 @@ class SoftArmEnv(gym.Env):
     * ``params``: :class:`~softarm_gym.params.SystemParams` for the simulator.
     * ``noise``: ``"default"`` (0.2 mm, 1% dropouts), ``"noise_free"`` or a
       :class:`~softarm_gym.params.SensorParams`.
-    * ``randomize``: domain-randomization spread (0 = off; e.g. 0.1 draws each
-      physical factor in [0.9, 1.1] every reset; see ``SimBackend.randomize``).
+    * ``realism``: ``"ideal"`` (default: the paper's equations, nothing else) or
+      ``"rig"``: the real arm's non-idealities (ball-transfer friction with
+      stiction, elastomer hysteresis and creep, channel gain differences,
+      marker offsets, mocap misregistration and latency; docs/realism.md).
+      Under ``"rig"`` every reset draws a new rig instance from the ranges
+      of :class:`~softarm_gym.realism.RealismRanges` with the env's seed.
+    * ``rig_instance``: a :class:`~softarm_gym.realism.RigInstance` (or its dict
+      or JSON file) to use at every reset instead of drawing one.
+    * ``randomize``: width in [0, 1] of those draws (the one meaning of domain
+      randomization here): every value is drawn within that fraction of its
+      range around the nominal value. Default 1 for ``"rig"`` (the whole
+      ranges), 0 for ``"ideal"`` (under ``"ideal"`` only the physical spread
+      of the ideal model's own parameters is drawn).
+    * ``segment_control``: the built-in estimator and outer loop (curvature
+      mode; the estimate is in every observation). ``"default"``: the fused
+      estimator and the feedforward of a static map; ``"paper"``: the paper's
+      way, Alg. 1 from the markers and a pure PI (no map needed).
+    * ``calibration``: the static map the ``"default"`` stack assumes:
+      ``"nominal"`` (default: the design figure, 35 1/m at full stroke, not a
+      measurement), ``"auto"`` (the env calibrates itself through its backend,
+      :func:`softarm_gym.calibration.calibrate`, at the first reset and at
+      every reset with a new rig instance: 72 s of arm time, about 0.6 s of
+      CPU each), or an :class:`~softarm_gym.calibration.ArmCalibration` or
+      its JSON file. The classical baseline sets ``"auto"`` unless given one.
     * ``control_period``: seconds per step (a multiple of the physics step).
     * ``curvature_limit``: curvature action scale, 1/m.
     * ``integrity``, ``estimator``, ``outer_gains``: parameters of the
@@ -127,7 +153,11 @@ class SoftArmEnv(gym.Env):
     * ``reward_<term>_weight``: task reward weights.
 
     ## Version history
-    * v0: initial release.
+    * v0: initial release. ``realism``, ``rig_instance``, ``segment_control`` and
+      ``calibration`` added with the defaults that keep v0 trajectories
+      bit-identical; ``randomize`` became a width over the realism ranges
+      (it was a +- spread of seven factors). The ``-Rig-v0`` ids are the
+      same envs with ``realism="rig"``.
     """
 
     metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
@@ -139,7 +169,11 @@ class SoftArmEnv(gym.Env):
         backend: str | Backend = "sim",
         params: SystemParams | None = None,
         noise: str | SensorParams = "default",
-        randomize: float = 0.0,
+        realism: str = "ideal",
+        rig_instance: RigInstance | dict | str | None = None,
+        randomize: float | None = None,
+        segment_control: str = "default",
+        calibration: str | ArmCalibration = "nominal",
         control_period: float = 0.05,
         curvature_limit: float = 35.0,
         integrity: IntegrityParams | None = None,
@@ -168,10 +202,21 @@ class SoftArmEnv(gym.Env):
             weights[key[len("reward_"):-len("_weight")]] = float(value)
         task.weights = apply_weights(task.weights, weights)
 
-        self.backend = self._make_backend(backend, params, noise, control_period)
-        self.randomize = float(randomize)
-        if self.randomize and not hasattr(self.backend, "randomize"):
-            raise ValueError("domain randomization needs the simulation backend")
+        if realism not in REALISM_PRESETS:
+            raise ValueError(f"realism must be one of {REALISM_PRESETS}, got {realism!r}")
+        if segment_control not in SEGMENT_CONTROLS:
+            raise ValueError(f"segment_control must be one of {SEGMENT_CONTROLS}, got {segment_control!r}")
+        self.realism = realism
+        self.backend = self._make_backend(backend, params, noise, control_period, realism)
+        self.randomize = self._check_randomize(randomize, realism)
+        self.fixed_instance = None if rig_instance is None else rig_instance_from(
+            rig_instance, self.backend.n_segments, RealismRanges())
+        needs_sim = self.fixed_instance is not None or self.randomize > 0 or realism == "rig"
+        if needs_sim and not hasattr(self.backend, "apply_instance"):
+            raise ValueError("realism, rig_instance and randomize need the simulation backend")
+        if self.fixed_instance is not None and realism == "ideal" and not self.fixed_instance.is_ideal():
+            if self.fixed_instance.has_friction:
+                raise ValueError("a rig instance with friction needs realism='rig'")
         b = self.backend
         self.n = b.n_segments
         self.curvature_limit = float(curvature_limit)
@@ -182,8 +227,17 @@ class SoftArmEnv(gym.Env):
         self.geometry = ArmGeometry(b.n_segments, b.segment_length, b.base_angle, self.curvature_limit)
         task.configure(self.geometry)
         self.integrity = MarkerIntegrity(self.n, b.segment_length, integrity)
-        self.estimator = CurvatureEstimator(self.n, b.base_angle, b.control_period, estimator)
-        self.segment_control = SegmentController(self.n, b.stroke, b.control_period, outer_gains)
+        self.segment_control_mode = segment_control
+        paper = segment_control == "paper"
+        self.estimator = CurvatureEstimator(self.n, b.base_angle, b.control_period,
+                                            estimator or EstimatorParams(mode="mocap" if paper else "fused"))
+        self.segment_control = SegmentController(self.n, b.stroke, b.control_period,
+                                                 outer_gains or OuterPIGains(feedforward=not paper))
+        self.calibration: ArmCalibration | None = None
+        self._calibrated_for: RigInstance | None = None
+        self._auto_calibrate = False
+        self.set_calibration(calibration)
+        self.rig_instance: RigInstance | None = None
 
         n_act = self.n if self.control_mode == "curvature" else 2 * self.n
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
@@ -202,8 +256,53 @@ class SoftArmEnv(gym.Env):
         self._steps = 0
 
     # ----------------------------------------------------------- building
+    def set_calibration(self, calibration: str | ArmCalibration | Path) -> None:
+        """The static map of the built-in estimator and outer loop: ``"nominal"``, ``"auto"``,
+        an :class:`ArmCalibration` or a path to one (see the class docstring). Takes effect
+        now (``"auto"``: at the next reset)."""
+        b = self.backend
+        if isinstance(calibration, str) and calibration in ("nominal", "auto"):
+            self._auto_calibrate = calibration == "auto"
+            self._calibrated_for = None
+            cal = ArmCalibration.nominal(b.n_segments, b.segment_length, b.stroke)
+        elif isinstance(calibration, ArmCalibration):
+            cal, self._auto_calibrate = calibration, False
+        elif isinstance(calibration, (str, Path)):
+            cal, self._auto_calibrate = ArmCalibration.load(calibration), False
+        else:
+            raise TypeError(f"calibration must be 'nominal', 'auto', an ArmCalibration or a path, got {calibration!r}")
+        cal.check_fits(b)
+        self._install(cal)
+
+    def _install(self, calibration: ArmCalibration) -> None:
+        self.calibration = calibration
+        self.estimator.set_map(calibration.static_map)
+        self.segment_control.set_map(calibration.static_map)
+
+    @property
+    def calibration_mode(self) -> str:
+        """``"auto"`` while the env calibrates itself at resets, else ``"fixed"``."""
+        return "auto" if self._auto_calibrate else "fixed"
+
     @staticmethod
-    def _make_backend(backend, params, noise, control_period) -> Backend:
+    def _check_randomize(randomize: float | None, realism: str) -> float:
+        if randomize is None:
+            return 1.0 if realism == "rig" else 0.0
+        if isinstance(randomize, bool) or not isinstance(randomize, (int, float)) or not 0.0 <= randomize <= 1.0:
+            raise ValueError(f"randomize must be a width in [0, 1] (a fraction of the realism ranges), got {randomize!r}")
+        return float(randomize)
+
+    def _draw_instance(self) -> RigInstance | None:
+        if self.fixed_instance is not None:
+            return self.fixed_instance
+        if self.realism == "rig":
+            return draw_instance(self.np_random, self.randomize, self.n, rig=True)
+        if self.randomize > 0:
+            return draw_instance(self.np_random, self.randomize, self.n, rig=False)
+        return None
+
+    @staticmethod
+    def _make_backend(backend, params, noise, control_period, realism: str = "ideal") -> Backend:
         if isinstance(backend, Backend):
             if params is not None:
                 raise ValueError("params apply to the simulator; a Backend instance brings its own")
@@ -222,7 +321,7 @@ class SoftArmEnv(gym.Env):
             sensor = SensorParams.noise_free()
         else:
             raise ValueError(f"noise must be 'default', 'noise_free' or SensorParams, got {noise!r}")
-        return SimBackend(replace(params, sensor=sensor), control_period=control_period)
+        return SimBackend(replace(params, sensor=sensor), control_period=control_period, rig_model=realism == "rig")
 
     def _build_observation_space(self, n_act: int):
         n = self.n
@@ -248,8 +347,17 @@ class SoftArmEnv(gym.Env):
     # ------------------------------------------------------------ episodes
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        if self.randomize:
-            self.backend.randomize(self.np_random, self.randomize)
+        if options:
+            raise ValueError(f"reset options are not supported by this env, got {options!r}")
+        if hasattr(self.backend, "apply_instance"):
+            instance = self._draw_instance()
+            if instance is not None or self.rig_instance is not None:
+                self.backend.apply_instance(instance)
+            self.rig_instance = instance
+        if self._auto_calibrate and (self._calibrated_for is None or self._calibrated_for != self.rig_instance):
+            # Calibrate through the backend on its own stream, then start the episode from rest.
+            self._install(calibrate(self.backend, rng=np.random.default_rng(self.np_random.integers(2**63))))
+            self._calibrated_for = self.rig_instance if self.rig_instance is not None else RigInstance.ideal(self.n)
         measurement = self.backend.reset(self.np_random)
         self.task.reset(self.np_random, self.geometry)
         self.integrity.reset(None)

@@ -59,8 +59,10 @@ def _box_inertia(mass: float, length: float, height: float, thickness: float) ->
     ]
 
 
-def robot_spec(arm: ArmParams | None = None, model: ModelParams | None = None) -> mujoco.MjSpec:
-    """Build the arm (no scene) as an :class:`mujoco.MjSpec`."""
+def robot_spec(arm: ArmParams | None = None, model: ModelParams | None = None,
+               friction: bool = False) -> mujoco.MjSpec:
+    """Build the arm (no scene) as an :class:`mujoco.MjSpec`; ``friction`` adds the
+    ball-transfer friction actuators of the rig-grade model (:func:`add_transfer_friction`)."""
     arm = arm or ArmParams()
     model = model or ModelParams()
     K = model.links_per_segment
@@ -134,6 +136,8 @@ def robot_spec(arm: ArmParams | None = None, model: ModelParams | None = None) -
             drag.gainprm[0] = 0.0
             drag.biastype = mujoco.mjtBias.mjBIAS_AFFINE
             drag.biasprm[2] = -arm.transfer_drag  # force = -c * (site velocity along axis)
+    if friction:
+        add_transfer_friction(spec, arm.n_segments)
 
     for m in range(arm.n_segments + 1):
         spec.add_sensor(
@@ -146,6 +150,42 @@ def robot_spec(arm: ArmParams | None = None, model: ModelParams | None = None) -
             objtype=mujoco.mjtObj.mjOBJ_TENDON, objname=f"seg{i}_bend",
         )
     return spec
+
+
+FRICTION_STIFFNESS = 200.0
+"""Pre-sliding stiffness of a ball transfer, N/m: the friction holds a foot within
+F / k (25 um at 5 mN) of its anchor before it slides. Stiff enough to be stiction,
+soft enough for the explicit step (k dt^2 / m ~ 0.2 at the tip)."""
+FRICTION_DAMPING = 1.0
+"""Damping of the pre-sliding spring, N s/m (damping ratio about 0.5 at the tip)."""
+
+
+def add_transfer_friction(spec: mujoco.MjSpec, n_segments: int) -> None:
+    """Ball-transfer friction at every foot (segment end), as elasto-plastic springs.
+
+    Per foot and axis, an actuator on the marker site, measured against the
+    world site ``table`` (so its length is the foot's x or y): force =
+    ``k (ctrl - length) - c velocity`` clamped to ``forcerange``, where ctrl is
+    the foot's friction anchor. Below the limit it is a stiff spring (the foot
+    sticks); at the limit it is Coulomb friction F opposing the slide. The
+    simulator sets the anchors and limits once a control period (the slip
+    update of the anchor, :func:`softarm_gym.sim.update_friction`). Names:
+    ``marker{m}_friction_{x,y}``. Friction is a box in x and y (up to sqrt 2
+    larger on the diagonals), as MuJoCo's per-axis force limits allow.
+    """
+    spec.worldbody.add_site(name="table", size=[0.001], rgba=[0, 0, 0, 0])
+    for m in range(1, n_segments + 1):
+        for axis, gear in (("x", [1, 0, 0, 0, 0, 0]), ("y", [0, 1, 0, 0, 0, 0])):
+            act = spec.add_actuator(name=f"marker{m}_friction_{axis}", target=f"marker{m}", refsite="table")
+            act.trntype = mujoco.mjtTrn.mjTRN_SITE
+            act.gear = gear
+            act.gaintype = mujoco.mjtGain.mjGAIN_FIXED
+            act.gainprm[0] = FRICTION_STIFFNESS
+            act.biastype = mujoco.mjtBias.mjBIAS_AFFINE
+            act.biasprm[1] = -FRICTION_STIFFNESS
+            act.biasprm[2] = -FRICTION_DAMPING
+            act.forcelimited = True
+            act.forcerange = [-1e-12, 1e-12]  # (practically) none until the simulator sets the limits
 
 
 def robot_xml(arm: ArmParams | None = None, model: ModelParams | None = None) -> str:
@@ -184,9 +224,10 @@ def scene_xml(robot_file: str = ROBOT_FILE) -> str:
     return _SCENE_TEMPLATE.format(robot=robot_file)
 
 
-def build_model(arm: ArmParams | None = None, model: ModelParams | None = None) -> mujoco.MjModel:
+def build_model(arm: ArmParams | None = None, model: ModelParams | None = None,
+                friction: bool = False) -> mujoco.MjModel:
     """Compile scene + arm for the given parameters (what the simulator runs)."""
-    robot = robot_xml(arm, model)
+    robot = robot_spec(arm, model, friction).to_xml()
     return mujoco.MjModel.from_xml_string(scene_xml(), {ROBOT_FILE: robot.encode()})
 
 

@@ -118,7 +118,10 @@ class VecResidual(VecEnvWrapper):
                            np.concatenate([inner.high, np.ones(n, np.float32)]), dtype=np.float32)
         super().__init__(venv, observation_space=space)
         self.scale = float(scale)
-        self.base_policy = ClassicalPolicy(venv.venv.envs[0])  # the first share lives in this process
+        # Every arm calibrates itself (at its first reset and on each new rig instance), as
+        # ClassicalPolicy(env) makes a single env do; the first share lives in this process.
+        venv.venv.call("set_calibration", "auto")
+        self.base_policy = ClassicalPolicy(venv.venv.envs[0], calibration="env")
         self._base = np.zeros((venv.num_envs, n), np.float32)
 
     def _augment(self, obs: np.ndarray, starts: np.ndarray) -> np.ndarray:

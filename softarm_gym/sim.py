@@ -27,7 +27,9 @@ from .arrays import checked_clip
 from .backend import Backend, Measurement, SimulationDiverged
 from .cylinder import DriveBank
 from .model import build_model
+from .model import FRICTION_STIFFNESS
 from .params import SystemParams
+from .realism import TRANSFERS_PER_FOOT, RigInstance
 from .sensors import apply_mocap_model, draw_mocap_noise, mocap_frame
 
 __all__ = ["SimBackend", "PeriodBuffers", "rollout_period"]
@@ -120,10 +122,112 @@ def _read_and_measure(sensordata, marker_start, bend_start, segment_length, mark
     apply_mocap_model(markers, normal, uniform, std, dropout_prob, outlier_prob, magnitude, measured)
 
 
-class SimBackend(Backend):
-    """The simulated rig. Deterministic given the generator passed to :meth:`reset`."""
+@numba.njit(cache=True)
+def _rig_moments(p1, ticks, gain_agonist, gain_antagonist, limit, band, creep_alpha, creep_fraction,
+                 played, crept, control):  # pragma: no cover - compiled
+    """:func:`_period_moments` of a rig instance: per-channel gains, then the elastomer.
 
-    def __init__(self, params: SystemParams | None = None, control_period: float = 0.05) -> None:
+    Per physics step and segment: ``M = g_ant P1_ant - g_ago P1_ago`` (mean over the
+    step's ticks; saturated when ``limit`` is finite); hysteresis as a play operator
+    of half-width ``band`` (N m) on it, ``h = clamp(h, M - band, M + band)``; creep as a
+    viscoelastic element, ``z += alpha (h - z)``; applied ``(1 - c) h + c z``.
+    ``played`` and ``crept`` carry h and z across periods.
+    """
+    n = p1.shape[1] // 2
+    for s in range(control.shape[0]):
+        for i in range(n):
+            agonist = 0.0
+            antagonist = 0.0
+            for t in range(s * ticks, (s + 1) * ticks):
+                agonist += p1[t, 2 * i]
+                antagonist += p1[t, 2 * i + 1]
+            moment = (gain_antagonist[i] * antagonist - gain_agonist[i] * agonist) / ticks
+            if math.isfinite(limit):
+                moment = limit * math.tanh(moment / limit)
+            played[i] = min(max(played[i], moment - band[i]), moment + band[i])
+            crept[i] += creep_alpha * (played[i] - crept[i])
+            control[s, i] = (1.0 - creep_fraction) * played[i] + creep_fraction * crept[i]
+
+
+@numba.njit(cache=True)
+def _update_friction(feet, anchors, limits, kinetic, ratio, stiffness, stuck):  # pragma: no cover - compiled
+    """The slip update of the ball-transfer anchors at a period end (see ``model.add_transfer_friction``).
+
+    A foot whose spring carried less than its limit on both axes stuck: its anchor
+    stays and its next limit is the static one. Otherwise it slid: the anchor
+    is dragged to within the kinetic stretch, and the next limit is the kinetic one.
+    """
+    for m in range(feet.shape[0]):
+        dx = feet[m, 0] - anchors[m, 0]
+        dy = feet[m, 1] - anchors[m, 1]
+        reach = limits[m] / stiffness
+        if max(abs(dx), abs(dy)) < reach:
+            stuck[m] = True
+            limits[m] = kinetic[m] * ratio
+        else:
+            stuck[m] = False
+            limits[m] = kinetic[m]
+            slide = kinetic[m] / stiffness
+            anchors[m, 0] = feet[m, 0] - min(max(dx, -slide), slide)
+            anchors[m, 1] = feet[m, 1] - min(max(dy, -slide), slide)
+
+
+@numba.njit(cache=True)
+def _place_markers(true_markers, bends, base_angle, offsets, cos_a, sin_a, shift, out):  # pragma: no cover
+    """Where the mocap sees the markers: each one off its segment end by its offset
+    (tangent, normal) in the local frame of the arm there, then the whole frame
+    rotated and shifted (the registration residual)."""
+    theta = base_angle
+    for m in range(true_markers.shape[0]):
+        if m > 0:
+            theta += bends[m - 1]
+        c, s = math.cos(theta), math.sin(theta)
+        x = true_markers[m, 0] + c * offsets[m, 0] - s * offsets[m, 1]
+        y = true_markers[m, 1] + s * offsets[m, 0] + c * offsets[m, 1]
+        out[m, 0] = cos_a * x - sin_a * y + shift[0]
+        out[m, 1] = sin_a * x + cos_a * y + shift[1]
+
+
+class _RigState:
+    """What a rig instance adds to the simulator, and the memory of its non-idealities."""
+
+    def __init__(self, backend: SimBackend, instance: RigInstance) -> None:
+        arm, n = backend.params.arm, backend.n_segments
+        self.instance = instance
+        self.gain_agonist = arm.moment_per_pascal * np.asarray(instance.agonist_gain)
+        self.gain_antagonist = arm.moment_per_pascal * np.asarray(instance.antagonist_gain)
+        self.limit = arm.moment_per_pascal * arm.pressure_saturation
+        stiffness = np.array([arm.segment_stiffness(i) for i in range(n)]) * np.asarray(instance.stiffness)
+        self.band = stiffness * instance.hysteresis
+        self.creep_alpha = 1.0 - math.exp(-backend.params.model.timestep / instance.creep_time)
+        self.creep_fraction = instance.creep_fraction
+        self.kinetic = instance.transfer_friction * np.asarray(TRANSFERS_PER_FOOT[:n], dtype=float)
+        self.offsets = np.asarray(instance.marker_offsets, dtype=float)
+        self.cos_a, self.sin_a = math.cos(instance.mocap_angle), math.sin(instance.mocap_angle)
+        self.shift = np.asarray(instance.mocap_offset, dtype=float)
+        self.reset(np.zeros((n, 2)))
+
+    def reset(self, feet: Array) -> None:
+        n = feet.shape[0]
+        self.played = np.zeros(n)
+        self.crept = np.zeros(n)
+        self.anchors = feet.copy()
+        self.limits = self.kinetic * self.instance.stiction_ratio  # at rest every foot sticks
+        self.stuck = np.ones(n, np.bool_)
+        self.frames: list[Array] = []
+
+
+class SimBackend(Backend):
+    """The simulated rig. Deterministic given the generator passed to :meth:`reset`.
+
+    ``rig_model=True`` builds the rig-grade model (ball-transfer friction actuators);
+    :meth:`apply_instance` sets the non-idealities and physical spread of a
+    :class:`~softarm_gym.realism.RigInstance`. Without an instance (or with the ideal
+    one) the backend runs the ideal model.
+    """
+
+    def __init__(self, params: SystemParams | None = None, control_period: float = 0.05,
+                 rig_model: bool = False) -> None:
         self.params = params = params or SystemParams()
         steps = control_period / params.model.timestep
         if control_period <= 0 or abs(steps - round(steps)) > 1e-9:
@@ -138,7 +242,8 @@ class SimBackend(Backend):
         self.control_period = control_period
         self.physics_steps = round(steps)
         self._timestep = params.model.timestep
-        self.model = build_model(params.arm, params.model)
+        self.rig_model = bool(rig_model)
+        self.model = build_model(params.arm, params.model, friction=self.rig_model)
         self.data = mujoco.MjData(self.model)
         self.drive = DriveBank(params.cylinder, params.pid, self.n_cylinders)
         moment_ids = [self.model.actuator(f"seg{i}_moment").id for i in range(self.n_segments)]
@@ -161,6 +266,15 @@ class SimBackend(Backend):
             "body_inertia": self.model.body_inertia.copy(),
             "actuator_biasprm": self.model.actuator_biasprm.copy(),
         }
+        n = self.n_segments
+        self._drag_ids = np.array([self.model.actuator(f"marker{m}_drag_{a}").id
+                                   for m in range(1, n + 1) for a in "xy"])
+        if self.rig_model:
+            friction_ids = [self.model.actuator(f"marker{m}_friction_{a}").id for m in range(1, n + 1) for a in "xy"]
+            if friction_ids != list(range(3 * n, 5 * n)):
+                raise AssertionError("the friction actuators must follow the moments and the drags")
+        self._rig: _RigState | None = None
+        self._cylinder = params.cylinder
         self._set_moment_scale(1.0)
         self._targets = np.zeros(self.n_cylinders)
         self._voltages: Array | None = None
@@ -196,6 +310,8 @@ class SimBackend(Backend):
         mujoco.mj_resetData(self.model, self.data)
         mujoco.mj_forward(self.model, self.data)
         self._read_sensors(self.data.sensordata)
+        if self._rig is not None:
+            self._rig.reset(self._true_markers[1:])
         self.drive.reset()
         self._targets = np.zeros(self.n_cylinders)
         self._voltages = None
@@ -241,7 +357,19 @@ class SimBackend(Backend):
             p1 = self.drive.run_pid(self._targets, total)
         else:
             p1 = self.drive.run_voltages(self._voltages, total)
-        _period_moments(p1, self._ticks, self._gain, self._saturation, self._io.control[0])
+        rig = self._rig
+        if rig is None:
+            _period_moments(p1, self._ticks, self._gain, self._saturation, self._io.control[0])
+        else:
+            control = self._io.control[0]
+            _rig_moments(p1, self._ticks, rig.gain_agonist, rig.gain_antagonist, rig.limit, rig.band,
+                         rig.creep_alpha, rig.creep_fraction, rig.played, rig.crept, control)
+            if self.rig_model:
+                n = self.n_segments
+                control[:, 3 * n:5 * n] = rig.anchors.ravel()
+                limits = np.repeat(rig.limits, 2)
+                self.model.actuator_forcerange[3 * n:5 * n, 0] = -limits
+                self.model.actuator_forcerange[3 * n:5 * n, 1] = limits
         mujoco.mj_getState(self.model, self.data, self._io.initial_state[0], _FULL_STATE)
 
     def end_period(self) -> Measurement:
@@ -265,10 +393,40 @@ class SimBackend(Backend):
         sensor = self.params.sensor
         normal, uniform = draw_mocap_noise(self._rng, n + 1)
         self._true_markers, self._true_curvatures, markers = np.empty((n + 1, 2)), np.empty(n), np.empty((n + 1, 2))
+        if self._rig is not None:
+            return self._finish_rig_period(sensordata, normal, uniform, markers)
         _read_and_measure(sensordata, self._marker_sensors.start, self._bend_sensors.start, self.segment_length,
                           self._true_markers, self._true_curvatures, normal, uniform, sensor.noise_std,
                           sensor.dropout_prob, sensor.outlier_prob, sensor.outlier_magnitude, markers)
         return self._measurement(markers)
+
+    def _finish_rig_period(self, sensordata: Array, normal: Array, uniform: Array, markers: Array) -> Measurement:
+        """The period end of a rig instance: truth, friction slip, where the mocap sees the
+        markers, its noise, and its latency (the same random stream as the ideal model)."""
+        rig, sensor = self._rig, self.params.sensor
+        assert rig is not None
+        _read_truth(sensordata, self._marker_sensors.start, self._bend_sensors.start, self.segment_length,
+                    self._true_markers, self._true_curvatures)
+        if self.rig_model:
+            _update_friction(self._true_markers[1:], rig.anchors, rig.limits, rig.kinetic,
+                             rig.instance.stiction_ratio, FRICTION_STIFFNESS, rig.stuck)
+        placed = np.empty_like(markers)
+        _place_markers(self._true_markers, self._true_curvatures * self.segment_length, self.base_angle,
+                       rig.offsets, rig.cos_a, rig.sin_a, rig.shift, placed)
+        apply_mocap_model(placed, normal, uniform, sensor.noise_std, sensor.dropout_prob, sensor.outlier_prob,
+                          sensor.outlier_magnitude, markers)
+        return self._measurement(self._delayed(markers))
+
+    def _delayed(self, markers: Array) -> Array:
+        """The frame ``latency`` periods old (the first frames repeat the one at reset)."""
+        rig = self._rig
+        if rig is None or rig.instance.latency == 0:
+            return markers
+        frames = rig.frames
+        frames.append(markers)
+        while len(frames) < rig.instance.latency + 1:
+            frames.insert(0, markers)
+        return frames.pop(0)
 
     def _read_sensors(self, sensordata: Array) -> None:
         """Keep the truth of this measurement (new arrays): marker positions (x, y of the
@@ -284,49 +442,53 @@ class SimBackend(Backend):
         not change the state or the measurements."""
         mujoco.mj_forward(self.model, self.data)
 
-    def randomize(self, rng: np.random.Generator, spread: float) -> dict[str, Array]:
-        """Draw new physical parameters around the nominal ones (domain randomization).
+    @property
+    def rig_instance(self) -> RigInstance | None:
+        """The rig instance in force (None: the ideal model)."""
+        return None if self._rig is None else self._rig.instance
 
-        Every factor is uniform in ``[1 - spread, 1 + spread]``: bending stiffness
-        per segment (its material damping follows it) and a common damping
-        factor, link mass and inertia, ball-transfer drag, the pressure-to-moment
-        gain c_m, and the cylinders' tube resistance and channel compliance.
-        Call before :meth:`reset`; ``spread = 0`` restores the nominal model.
-        Returns the factors drawn.
+    def apply_instance(self, instance: RigInstance | None) -> None:
+        """Give the simulated arm the values of ``instance`` (None or ideal: the ideal model).
+
+        Call before :meth:`reset`. Factors scale the nominal model: stiffness per
+        segment (its material damping follows it) and a common damping factor,
+        link mass and inertia, ball-transfer drag, per-channel c_m, and the
+        cylinders' tube resistance and channel compliance. Friction needs the
+        rig-grade model (``rig_model=True``).
         """
-        if not 0.0 <= spread < 1.0:
-            raise ValueError(f"randomization spread must be in [0, 1), got {spread}")
+        if instance is not None and instance.n_segments != self.n_segments:
+            raise ValueError(f"rig instance is for {instance.n_segments} segments; the model has {self.n_segments}")
+        if instance is not None and instance.has_friction and not self.rig_model:
+            raise ValueError("ball-transfer friction needs the rig-grade model (SimBackend(rig_model=True))")
+        if instance is None:
+            instance = RigInstance.ideal(self.n_segments)
         m, nominal, n = self.model, self._nominal, self.n_segments
-        links = m.njnt // n
-        draw = lambda size=None: rng.uniform(1.0 - spread, 1.0 + spread, size)  # noqa: E731
-        factors = {
-            "stiffness": draw(n), "damping": draw(), "mass": draw(), "drag": draw(),
-            "moment_per_pascal": draw(), "tube_resistance": draw(), "channel_compliance": draw(),
-        }
-        per_joint = np.repeat(factors["stiffness"], links)
+        per_joint = np.repeat(np.asarray(instance.stiffness), m.njnt // n)
         m.jnt_stiffness[:] = nominal["jnt_stiffness"] * per_joint
-        m.dof_damping[:] = nominal["dof_damping"] * per_joint * factors["damping"]
-        m.body_mass[:] = nominal["body_mass"] * factors["mass"]
-        m.body_inertia[:] = nominal["body_inertia"] * factors["mass"]
-        m.actuator_biasprm[:] = nominal["actuator_biasprm"] * factors["drag"]
+        m.dof_damping[:] = nominal["dof_damping"] * per_joint * instance.damping
+        m.body_mass[:] = nominal["body_mass"] * instance.mass
+        m.body_inertia[:] = nominal["body_inertia"] * instance.mass
+        m.actuator_biasprm[self._drag_ids] = nominal["actuator_biasprm"][self._drag_ids] * instance.drag
         mujoco.mj_setConst(m, self.data)
-        self._set_moment_scale(float(factors["moment_per_pascal"]))
         c = self.params.cylinder
-        cylinder = replace(c, tube_resistance=c.tube_resistance * factors["tube_resistance"],
-                           channel_compliance=c.channel_compliance * factors["channel_compliance"])
-        self.drive = DriveBank(cylinder, self.params.pid, self.n_cylinders)
-        return {k: np.atleast_1d(v) for k, v in factors.items()}
+        cylinder = replace(c, tube_resistance=c.tube_resistance * instance.tube_resistance,
+                           channel_compliance=c.channel_compliance * instance.channel_compliance)
+        if cylinder != self._cylinder:
+            self.drive = DriveBank(cylinder, self.params.pid, self.n_cylinders)
+            self._cylinder = cylinder
+        self._rig = None if instance.is_ideal() and not self.rig_model else _RigState(self, instance)
 
     # ------------------------------------------------------------ queries
     def segment_moments(self) -> Array:
         """Bending moment on each segment from its current channel pressures, N m (SPEC 1.3)."""
+        if self._rig is not None:  # the elastomer's memory: the moment of the last physics step
+            return self._io.control[0, -1, :self.n_segments].copy()
         moments = np.zeros((1, self.n_segments))
         _period_moments(self.drive.channel_pressure[None], 1, self._gain, self._saturation, moments)
         return moments[0]
 
     def _set_moment_scale(self, scale: float) -> None:
-        """Scale c_m (domain randomization): sets ``_gain`` (N m per Pa) and
-        ``_saturation`` (N m; inf for the linear map)."""
+        """Sets ``_gain`` (N m per Pa) and ``_saturation`` (N m; inf for the linear map) of the ideal model."""
         arm = self.params.arm
         self._gain = scale * arm.moment_per_pascal
         self._saturation = self._gain * arm.pressure_saturation
@@ -360,7 +522,13 @@ class SimBackend(Backend):
 
     # ----------------------------------------------------------- internals
     def _measure(self) -> Measurement:
-        return self._measurement(mocap_frame(self._true_markers, self.params.sensor, self._rng))
+        rig = self._rig
+        if rig is None:
+            return self._measurement(mocap_frame(self._true_markers, self.params.sensor, self._rng))
+        placed = np.empty_like(self._true_markers)
+        _place_markers(self._true_markers, self._true_curvatures * self.segment_length, self.base_angle,
+                       rig.offsets, rig.cos_a, rig.sin_a, rig.shift, placed)
+        return self._measurement(self._delayed(mocap_frame(placed, self.params.sensor, self._rng)))
 
     def _measurement(self, markers: Array) -> Measurement:
         return Measurement(

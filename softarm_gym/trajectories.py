@@ -6,7 +6,10 @@
 
 The recording holds, for the classical baseline on the three tasks and for
 seeded random actions in every control mode of every task, each step's
-observation, reward and every numeric info value, all in float64.
+observation, reward and every numeric info value, all in float64. The classical
+runs use the design-nominal calibration (``ArmCalibration.nominal``), the map the
+baseline assumed before it calibrated itself, so they also prove that the
+controller machinery is unchanged.
 ``compare`` demands exact equality (bit-identical, NaN equal to NaN) and
 names the first difference. The set of runs is fixed here; changing it
 invalidates older recordings, so add runs only at the end.
@@ -50,9 +53,12 @@ def _numeric_items(prefix: str, value) -> Iterator[tuple[str, np.ndarray]]:
 
 def _run(env_id: str, policy_name: str, steps: int, kwargs: dict, seed: int = 0) -> dict[str, np.ndarray]:
     from .baseline import ClassicalPolicy, RandomPolicy
+    from .calibration import ArmCalibration
 
     env = gym.make(env_id, **kwargs)
-    policy = ClassicalPolicy(env) if policy_name == "classical" else RandomPolicy(env, seed=seed)
+    b = env.unwrapped.backend
+    nominal = ArmCalibration.nominal(b.n_segments, b.segment_length, b.stroke)
+    policy = ClassicalPolicy(env, nominal) if policy_name == "classical" else RandomPolicy(env, seed=seed)
     columns: dict[str, list[np.ndarray]] = {}
     obs, info = env.reset(seed=seed)
     for step in range(steps):

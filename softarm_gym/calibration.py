@@ -1,0 +1,249 @@
+"""Self-calibration of the controller's static map, the way a lab does it: through the backend only.
+
+    from softarm_gym.calibration import calibrate
+    cal = calibrate(env)            # any env or Backend: simulator, rig emulator, real rig
+    cal.save("arm_calibration.json")
+    softarm-gym calibrate --env SoftArm-Reach-Rig-v0 --seed 3 --out arm_calibration.json
+
+The procedure (:class:`CalibrationSettings`) commands piston steps and reads
+markers and piston feedback, nothing else. The twelve cylinders go in two
+groups that bend neighbouring segments opposite ways (group 0: the agonists of
+even segments and the antagonists of odd ones; group 1: the rest), so the arm
+zig-zags instead of curling up. Each group steps from rest up to two levels,
+back down to the lower one and to rest, holding each level ``settle`` seconds
+and then averaging the markers over ``average`` seconds. Alg. 1 on the
+averaged markers gives each segment's steady curvature; per channel group
+the slope between the two rising levels is its gain (an offset such as the
+elastomer's hysteresis cancels in the slope), the rising and falling values
+at the lower level give the hysteresis band, and the first step's transient
+gives the piston-to-curvature lag. With the defaults a calibration runs 72 s
+of arm time (1440 control periods, about 0.6 s of CPU in simulation).
+
+The same procedure calibrates the real rig: after the jrk counts and mocap
+frame calibration of :mod:`softarm_gym.hardware.calibration`, it runs on the
+:class:`~softarm_gym.hardware.rig.RigBackend` unchanged.
+
+``ArmCalibration.nominal`` is the design-nominal map (full stroke bends a free
+segment to about 35 1/m, SPEC 1.1): what an env's built-in loop assumes when
+nobody calibrated it. The classical baseline never uses it.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import kinematics as kin
+from .backend import Backend
+from .control import StaticMap
+
+__all__ = ["DESIGN_FULL_STROKE_CURVATURE", "ArmCalibration", "CalibrationSettings", "CalibrationError", "calibrate"]
+
+DESIGN_FULL_STROKE_CURVATURE = 35.0
+"""The arm's design figure, 1/m: a full stroke of one cylinder bends a free segment this far (SPEC 1.1)."""
+
+_NOMINAL_LAG = 0.15
+"""Design estimate of the piston-to-curvature lag (tube and arm), s."""
+
+
+class CalibrationError(RuntimeError):
+    """The arm did not respond as a calibration needs (a cylinder bends the wrong way or not at all)."""
+
+
+@dataclass(frozen=True)
+class ArmCalibration:
+    """A calibration of one arm: its static map and what it was measured on."""
+
+    n_segments: int
+    segment_length: float
+    """m."""
+    stroke: float
+    """Piston stroke the map was measured over, m."""
+    gain_agonist: tuple[float, ...]
+    """Steady curvature per metre of agonist piston, (1/m)/m (bends negative), one per segment."""
+    gain_antagonist: tuple[float, ...]
+    """Steady curvature per metre of antagonist piston, (1/m)/m (bends positive), one per segment."""
+    lag: float
+    """First-order lag from piston feedback to curvature, s."""
+    hysteresis: tuple[float, ...] = ()
+    """Measured half-width of the hysteresis band per channel group (agonist, antagonist per segment), 1/m."""
+    source: str = "nominal"
+    """What it was measured on (``nominal``: not measured)."""
+    settings: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not (isinstance(self.n_segments, int) and self.n_segments >= 1):
+            raise ValueError(f"ArmCalibration.n_segments must be a positive int, got {self.n_segments!r}")
+        for name in ("segment_length", "stroke"):
+            value = getattr(self, name)
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and value > 0):
+                raise ValueError(f"ArmCalibration.{name} must be positive and finite, got {value!r}")
+        for name in ("gain_agonist", "gain_antagonist"):
+            if len(getattr(self, name)) != self.n_segments:
+                raise ValueError(f"ArmCalibration.{name} needs {self.n_segments} values")
+        if self.hysteresis and len(self.hysteresis) != 2 * self.n_segments:
+            raise ValueError(f"ArmCalibration.hysteresis needs {2 * self.n_segments} values or none")
+        self.static_map  # validates the gains and the lag  # noqa: B018
+
+    @property
+    def static_map(self) -> StaticMap:
+        return StaticMap(tuple(self.gain_agonist), tuple(self.gain_antagonist), self.lag)
+
+    @classmethod
+    def nominal(cls, n_segments: int, segment_length: float, stroke: float) -> ArmCalibration:
+        """The design-nominal map (not a measurement): every channel ``35 1/m / stroke``."""
+        gain = DESIGN_FULL_STROKE_CURVATURE / stroke
+        return cls(n_segments, segment_length, stroke, (gain,) * n_segments, (gain,) * n_segments, _NOMINAL_LAG)
+
+    def check_fits(self, backend: Backend) -> None:
+        """Raise ``ValueError`` unless this calibration is for an arm like ``backend``'s."""
+        mine = (self.n_segments, self.segment_length, self.stroke)
+        theirs = (backend.n_segments, backend.segment_length, backend.stroke)
+        if mine[0] != theirs[0] or not np.allclose(mine[1:], theirs[1:], rtol=1e-6, atol=0):
+            raise ValueError(
+                f"calibration is for {mine[0]} segments of {mine[1]} m and a {mine[2]} m stroke; "
+                f"this arm has {theirs[0]} segments of {theirs[1]} m and a {theirs[2]} m stroke")
+
+    # ------------------------------------------------------------ files
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(asdict(self), indent=1))
+
+    @classmethod
+    def load(cls, path: str | Path) -> ArmCalibration:
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"arm calibration file not found: {path}")
+        try:
+            data = json.loads(path.read_text())
+            if not isinstance(data, dict):
+                raise TypeError("the file holds no JSON object")
+            for name in ("gain_agonist", "gain_antagonist", "hysteresis"):
+                if name in data:
+                    data[name] = tuple(float(v) for v in data[name])
+            return cls(**data)
+        except (json.JSONDecodeError, TypeError, ValueError) as err:
+            raise ValueError(f"{path} is not a valid arm calibration: {err}") from err
+
+
+@dataclass(frozen=True)
+class CalibrationSettings:
+    """The step program of :func:`calibrate` (defaults: 72 s of arm time)."""
+
+    levels: tuple[float, float] = (0.2, 0.95)
+    """The two piston levels, fractions of the stroke."""
+    settle: float = 3.0
+    """Time to hold a level before averaging, s (the arm settles in 2-3 s)."""
+    average: float = 6.0
+    """Averaging time at each level, s (120 mocap frames at 20 Hz: the distal segments'
+    Alg. 1 estimate has about 3 1/m of noise a frame)."""
+
+    def __post_init__(self) -> None:
+        low, high = self.levels
+        if not 0.0 < low < high <= 1.0:
+            raise ValueError(f"calibration levels must satisfy 0 < low < high <= 1, got {self.levels}")
+        if not (self.settle > 0 and self.average > 0):
+            raise ValueError("calibration settle and average times must be positive")
+
+
+def _groups(n: int) -> tuple[np.ndarray, np.ndarray]:
+    """Cylinder masks of the two groups: neighbouring segments bend opposite ways."""
+    first = np.zeros(2 * n, dtype=bool)
+    for i in range(n):
+        first[2 * i + (i % 2)] = True  # agonist of even segments, antagonist of odd ones
+    return first, ~first
+
+
+def _hold(backend: Backend, targets: np.ndarray, periods: int) -> tuple[np.ndarray, np.ndarray]:
+    """Command ``targets`` for ``periods`` periods; returns every frame's markers and pistons."""
+    backend.set_piston_targets(targets)
+    frames = [backend.advance() for _ in range(periods)]
+    return np.array([m.markers for m in frames]), np.array([m.piston_positions for m in frames])
+
+
+def _steady_curvatures(markers: np.ndarray, base_angle: float) -> np.ndarray:
+    """Alg. 1 on the frame-averaged markers (a missing marker is left out of its average).
+
+    A least-squares PCC fit with the known segment length would halve the noise of
+    the distal segments, but it is biased by up to 5 % wherever the arm is not
+    exactly piecewise constant curvature (the simulated chain's markers are not);
+    Alg. 1 is unbiased to 0.3 %, so the noise is averaged out instead."""
+    mean = np.nanmean(markers, axis=0)
+    if not np.all(np.isfinite(mean)):
+        raise CalibrationError("a marker was missing in every frame of a calibration level")
+    return kin.curvatures_from_markers(mean, base_angle)[0]
+
+
+def _fit_lag(curvatures: np.ndarray, modelled: np.ndarray, period: float) -> float:
+    """The first-order lag that best maps the static map of the piston feedback onto
+    the measured curvatures (least squares over a grid of 10 ms to 1 s; frames with a
+    missing marker, NaN, count nothing)."""
+    best, best_cost = 0.0, math.inf
+    for tau in np.arange(0.01, 1.0, 0.01):
+        alpha = 1.0 - math.exp(-period / tau)
+        lagged = np.zeros(modelled.shape[1])
+        cost = 0.0
+        for k, target in zip(curvatures, modelled, strict=True):
+            lagged += alpha * (target - lagged)
+            cost += float(np.nansum((k - lagged) ** 2))
+        if cost < best_cost:
+            best, best_cost = float(tau), cost
+    return best
+
+
+def calibrate(target: Any, settings: CalibrationSettings | None = None,
+              rng: np.random.Generator | None = None) -> ArmCalibration:
+    """Calibrate the static map of the arm behind ``target`` (an env or a :class:`Backend`).
+
+    Runs the step program of the module docstring through the backend interface
+    and leaves the arm at rest; an env must be reset before its next episode.
+    Raises :class:`CalibrationError` if a channel group does not bend its segment
+    the expected way.
+    """
+    backend = target.unwrapped.backend if hasattr(target, "unwrapped") else target
+    if not isinstance(backend, Backend):
+        raise TypeError(f"calibrate() needs a softarm env or a Backend, got {type(target).__name__}")
+    s = settings or CalibrationSettings()
+    n, stroke, period = backend.n_segments, backend.stroke, backend.control_period
+    settle, average = max(1, round(s.settle / period)), max(1, round(s.average / period))
+    rng = rng if rng is not None else np.random.default_rng(0)
+    backend.reset(rng)
+    sign = np.where(np.arange(2 * n) % 2 == 1, 1.0, -1.0)  # antagonists bend positive
+    rising = np.zeros((2, 2 * n))  # curvature of each cylinder's segment at the two rising levels
+    falling = np.zeros(2 * n)
+    lag_k: list[np.ndarray] = []
+    lag_model: list[np.ndarray] = []
+    low, high = s.levels
+    for g, group in enumerate(_groups(n)):
+        for step, level in enumerate((low, high, low, 0.0)):
+            targets = np.where(group, level * stroke, 0.0)
+            markers, pistons = _hold(backend, targets, settle + average)
+            k = _steady_curvatures(markers[settle:], backend.base_angle)
+            per_cylinder = np.repeat(k, 2)[group]
+            if step < 2:
+                rising[step, group] = per_cylinder
+            elif step == 2:
+                falling[group] = per_cylinder
+            if g == 0 and step == 0:  # the first step's transient gives the lag
+                lag_k = [kin.curvatures_from_markers(m, backend.base_angle)[0] for m in markers[:settle]]
+                lag_model = list(pistons[:settle])
+    backend.set_piston_targets(np.zeros(2 * n))
+    slope = (rising[1] - rising[0]) / ((high - low) * stroke)
+    gains = sign * slope
+    if not np.all(gains > 0):
+        bad = [int(c) for c in np.flatnonzero(~(gains > 0))]
+        raise CalibrationError(f"cylinder(s) {bad} did not bend their segment the expected way "
+                               f"(gains {np.round(gains[bad], 1).tolist()} (1/m)/m)")
+    hysteresis = sign * (falling - rising[0]) / 2.0
+    ago, ant = gains[0::2], gains[1::2]
+    static = StaticMap(tuple(ago.tolist()), tuple(ant.tolist()), 0.0)
+    mean, difference = static.mean_and_difference()
+    modelled = np.array([mean * (x[1::2] - x[0::2]) + difference * (x[1::2] + x[0::2]) for x in lag_model])
+    lag = _fit_lag(np.array(lag_k), modelled, period)
+    return ArmCalibration(n, backend.segment_length, stroke, tuple(ago.tolist()), tuple(ant.tolist()), lag,
+                          tuple(hysteresis.tolist()), type(backend).__name__,
+                          {"levels": list(s.levels), "settle": s.settle, "average": s.average})

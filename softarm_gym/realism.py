@@ -1,0 +1,338 @@
+"""Rig-grade realism: the real arm's non-idealities as one parameter set, a *rig instance* (SPEC 8).
+
+The ideal model (``realism="ideal"``, the default) is the paper's equations
+and nothing else. A real arm adds, each with a documented range below:
+
+* **ball-transfer friction** with stiction at the six feet (eight transfers:
+  paper Sec. III, four feet hold one and two feet two);
+* **hysteresis and creep** of the elastomer in the pressure-to-curvature
+  relation (a play operator on the moment, then a viscoelastic creep element);
+* **gain differences** between the agonist and antagonist channel groups of a
+  segment and between segments, and stiffness spread between segments;
+* **marker effects**: hand-placed markers off the segment ends, a mocap frame
+  registered to the arm within about a degree, and 1-2 frames of latency;
+* the physical spread of the ideal model's own parameters (damping, mass,
+  drag, tube resistance, channel compliance).
+
+A :class:`RigInstance` holds one value of each; :class:`RealismRanges` the
+range each is drawn from. ``draw(rng, width)`` draws an instance: every value
+uniformly in ``[nominal - width (nominal - low), nominal + width (high - nominal)]``,
+so ``width = 0`` is the nominal instance and ``width = 1`` spans the ranges.
+That is the one meaning of the env's ``randomize=``. Under ``realism="ideal"``
+only the physical spread is drawn (the non-idealities stay off).
+
+The nominal non-ideality magnitudes are fitted to the paper's Table IV by
+``python -m softarm_gym.fit_rig`` (docs/realism.md says what was fitted and
+what was held out); the ranges and their sources are in docs/realism.md.
+Piston seal friction and the jrk deadband are left out: 0.1 mm of piston is
+0.07 1/m of curvature, far below the hysteresis band (SPEC 8).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import asdict, dataclass, field, fields, replace
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["FITTED", "REALISM_PRESETS", "TRANSFERS_PER_FOOT", "RigInstance", "RealismRanges", "draw_instance",
+           "rig_instance_from"]
+
+REALISM_PRESETS = ("ideal", "rig")
+
+TRANSFERS_PER_FOOT = (1, 1, 2, 1, 1, 2)
+"""Ball transfers on the foot at the end of each segment (paper Sec. III: four feet hold one
+transfer, two feet hold two; which two is not stated: we take the middle and the tip foot)."""
+
+_SCALARS = ("damping", "mass", "drag", "tube_resistance", "channel_compliance", "transfer_friction",
+            "stiction_ratio", "hysteresis", "creep_fraction", "creep_time", "mocap_angle", "latency")
+_PER_SEGMENT = ("stiffness", "agonist_gain", "antagonist_gain")
+
+
+@dataclass(frozen=True)
+class RigInstance:
+    """The values of every non-ideality and of the physical spread of one arm.
+
+    Factors multiply the ideal model's parameter (1 = nominal). Sequences have
+    one entry per segment (``marker_offsets`` one per marker, base first).
+    """
+
+    stiffness: tuple[float, ...] = (1.0,) * 6
+    """Bending stiffness EI of each segment, factor (molding spread)."""
+    agonist_gain: tuple[float, ...] = (1.0,) * 6
+    """Moment per pascal c_m of each segment's agonist channel group, factor."""
+    antagonist_gain: tuple[float, ...] = (1.0,) * 6
+    """Moment per pascal c_m of each segment's antagonist channel group, factor."""
+    damping: float = 1.0
+    """Material damping, factor."""
+    mass: float = 1.0
+    """Link mass and inertia, factor."""
+    drag: float = 1.0
+    """Viscous ball-transfer drag, factor."""
+    tube_resistance: float = 1.0
+    """Tube flow resistance R_t of every cylinder, factor."""
+    channel_compliance: float = 1.0
+    """Channel compliance C_a of every cylinder, factor."""
+    transfer_friction: float = 0.0
+    """Kinetic Coulomb friction of one ball transfer, N (0: none)."""
+    stiction_ratio: float = 1.0
+    """Static over kinetic friction (>= 1)."""
+    hysteresis: float = 0.0
+    """Half-width of the elastomer's hysteresis band, 1/m of curvature (0: none)."""
+    creep_fraction: float = 0.0
+    """Part of the moment that acts through the creep element (0: no creep)."""
+    creep_time: float = 3.0
+    """Time constant of the creep, s."""
+    marker_offsets: tuple[tuple[float, float], ...] = ((0.0, 0.0),) * 7
+    """Placement of each marker off its segment end, m, (along the tangent, along the normal)."""
+    mocap_angle: float = 0.0
+    """Rotation of the measured frame against the arm frame (registration residual), rad."""
+    mocap_offset: tuple[float, float] = (0.0, 0.0)
+    """Shift of the measured frame against the arm frame, m."""
+    latency: int = 0
+    """Mocap-to-controller latency, control periods (frames)."""
+
+    def __post_init__(self) -> None:
+        n = len(self.stiffness)
+        for name in _PER_SEGMENT:
+            values = getattr(self, name)
+            if not isinstance(values, tuple) or len(values) != n:
+                raise ValueError(f"RigInstance.{name} must be a tuple of {n} factors (one per segment), got {values!r}")
+        if len(self.marker_offsets) != n + 1 or any(len(o) != 2 for o in self.marker_offsets):
+            raise ValueError(f"RigInstance.marker_offsets must hold {n + 1} (x, y) pairs, got {self.marker_offsets!r}")
+        if not isinstance(self.latency, int) or isinstance(self.latency, bool):
+            raise ValueError(f"RigInstance.latency must be an int (frames), got {self.latency!r}")
+        for name, value in self._flat().items():
+            if not math.isfinite(value):
+                raise ValueError(f"RigInstance.{name} must be finite, got {value!r}")
+
+    def _flat(self) -> dict[str, float]:
+        out = {name: float(getattr(self, name)) for name in _SCALARS}
+        for name in _PER_SEGMENT:
+            out.update({f"{name}[{i}]": float(v) for i, v in enumerate(getattr(self, name))})
+        for i, (a, b) in enumerate(self.marker_offsets):
+            out[f"marker_offsets[{i}]"] = math.hypot(a, b)
+        out["mocap_offset"] = math.hypot(*self.mocap_offset)
+        return out
+
+    @property
+    def n_segments(self) -> int:
+        return len(self.stiffness)
+
+    @property
+    def has_friction(self) -> bool:
+        return self.transfer_friction > 0.0
+
+    @classmethod
+    def ideal(cls, n_segments: int = 6) -> RigInstance:
+        """The ideal arm: every factor 1, every non-ideality off."""
+        return cls(stiffness=(1.0,) * n_segments, agonist_gain=(1.0,) * n_segments,
+                   antagonist_gain=(1.0,) * n_segments, marker_offsets=((0.0, 0.0),) * (n_segments + 1))
+
+    def is_ideal(self) -> bool:
+        return self == RigInstance.ideal(self.n_segments)
+
+    # ------------------------------------------------------------ files
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> RigInstance:
+        known = {f.name for f in fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ValueError(f"unknown rig instance field(s) {sorted(unknown)}; known: {sorted(known)}")
+        values = dict(data)
+        for name in _PER_SEGMENT:
+            if name in values:
+                values[name] = tuple(float(v) for v in values[name])
+        if "marker_offsets" in values:
+            values["marker_offsets"] = tuple((float(a), float(b)) for a, b in values["marker_offsets"])
+        if "mocap_offset" in values:
+            values["mocap_offset"] = tuple(float(v) for v in values["mocap_offset"])
+        return cls(**values)
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_dict(), indent=1))
+
+    @classmethod
+    def load(cls, path: str | Path) -> RigInstance:
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"rig instance file not found: {path}")
+        try:
+            return cls.from_dict(json.loads(path.read_text()))
+        except (json.JSONDecodeError, TypeError, ValueError) as err:
+            raise ValueError(f"{path} is not a valid rig instance: {err}") from err
+
+
+FITTED = {"transfer_friction": 2.5e-3, "hysteresis": 0.5, "marker_offset": 0.3e-3}
+"""The three magnitudes fitted to the paper's Table IV (``python -m softarm_gym.fit_rig``;
+docs/realism.md gives what was fitted, what was held out and the fit's figures)."""
+
+
+def _rig_nominal() -> RigInstance:
+    """The rig preset's nominal instance: the fitted magnitudes, the rest at mid-range."""
+    return replace(RigInstance.ideal(), transfer_friction=FITTED["transfer_friction"], stiction_ratio=1.25,
+                   hysteresis=FITTED["hysteresis"], creep_fraction=0.08, creep_time=3.0, latency=1)
+
+
+@dataclass(frozen=True)
+class RealismRanges:
+    """Where each value of a rig instance is drawn from, around the ``nominal`` instance.
+
+    Factors of the ideal model's parameters are ``(low, high)`` around 1. The
+    non-idealities' magnitudes are ``(low, high)`` factors of their nominal
+    value (so a refit moves the whole range), marker and frame effects
+    +-half-widths, latency a range of frames. Sources and reasoning: SPEC 8's
+    physical anchors, in docs/realism.md. Per-segment values are drawn
+    independently for each segment.
+    """
+
+    nominal: RigInstance = field(default_factory=_rig_nominal)
+    stiffness: tuple[float, float] = (0.85, 1.15)
+    """Per-segment EI spread of order 10 % (molding)."""
+    moment_gain: tuple[float, float] = (0.8, 1.2)
+    """c_m of the whole arm: our pressure-to-moment calibration (SPEC 1.3) is an assumption."""
+    channel_gain: tuple[float, float] = (0.95, 1.05)
+    """Each channel group on top of the arm's c_m: agonist and antagonist differ by several percent."""
+    damping: tuple[float, float] = (0.7, 1.3)
+    mass: tuple[float, float] = (0.95, 1.05)
+    drag: tuple[float, float] = (0.5, 1.5)
+    tube_resistance: tuple[float, float] = (0.8, 1.2)
+    channel_compliance: tuple[float, float] = (0.85, 1.15)
+    transfer_friction: tuple[float, float] = (0.6, 1.4)
+    """Factor on the nominal friction per transfer (rolling resistance 0.01-0.05 of the 0.2 N load: 2-10 mN)."""
+    stiction_ratio: tuple[float, float] = (1.0, 1.5)
+    """Static over kinetic friction, absolute."""
+    hysteresis: tuple[float, float] = (0.5, 1.5)
+    """Factor on the nominal band (Ecoflex-class silicone: 0.5-2 1/m on +-35 1/m)."""
+    creep_fraction: tuple[float, float] = (0.4, 1.6)
+    """Factor on the nominal creep fraction (loss factors of soft silicones 0.05-0.2)."""
+    creep_time: tuple[float, float] = (0.5, 2.0)
+    """Factor on the nominal creep time."""
+    marker_offset: float = FITTED["marker_offset"]
+    """Half-width of each marker's placement offset per coordinate, m (fitted: SPEC's 1-2 mm
+    is ruled out by Table IV's rotations; docs/realism.md)."""
+    mocap_angle: float = math.radians(0.5)
+    """Half-width of the registration residual's rotation, rad (registered within about a degree)."""
+    mocap_offset: float = 0.5e-3
+    """Half-width of the registration residual's shift per coordinate, m."""
+    latency: tuple[int, int] = (1, 2)
+    """Frames of mocap-to-controller latency at 20 Hz."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if isinstance(value, tuple):
+                if not (len(value) == 2 and all(math.isfinite(v) for v in value) and 0 <= value[0] <= value[1]):
+                    raise ValueError(f"RealismRanges.{f.name} must be a (low, high) pair with 0 <= low <= high, "
+                                     f"got {value!r}")
+            elif isinstance(value, float) and not (math.isfinite(value) and value >= 0):
+                raise ValueError(f"RealismRanges.{f.name} must be a non-negative half-width, got {value!r}")
+
+    def bounds(self, name: str) -> tuple[float, float]:
+        """The absolute draw range of a scalar non-ideality (relative ranges times the nominal)."""
+        low, high = getattr(self, name)
+        if name in _RELATIVE:
+            value = getattr(self.nominal, name)
+            return low * value, high * value
+        return low, high
+
+    def check(self, instance: RigInstance) -> None:
+        """Raise ``ValueError`` naming every value of ``instance`` outside its range."""
+        problems = []
+
+        def within(name: str, value: float, low: float, high: float) -> None:
+            if not low - 1e-12 <= value <= high + 1e-12:
+                problems.append(f"{name}={value:.6g} outside [{low:.6g}, {high:.6g}]")
+
+        g_low = self.moment_gain[0] * self.channel_gain[0]
+        g_high = self.moment_gain[1] * self.channel_gain[1]
+        for name, (low, high) in (("stiffness", self.stiffness), ("agonist_gain", (g_low, g_high)),
+                                  ("antagonist_gain", (g_low, g_high))):
+            for i, v in enumerate(getattr(instance, name)):
+                within(f"{name}[{i}]", v, low, high)
+        for name in ("damping", "mass", "drag", "tube_resistance", "channel_compliance", "stiction_ratio"):
+            within(name, getattr(instance, name), *getattr(self, name))
+        for name in ("transfer_friction", "hysteresis", "creep_fraction"):  # 0 = off is always allowed
+            value = getattr(instance, name)
+            if value != 0.0:
+                within(name, value, *self.bounds(name))
+        if instance.creep_fraction != 0.0:
+            within("creep_time", instance.creep_time, *self.bounds("creep_time"))
+        for i, (a, b) in enumerate(instance.marker_offsets):
+            within(f"marker_offsets[{i}]", max(abs(a), abs(b)), 0.0, self.marker_offset)
+        within("mocap_angle", abs(instance.mocap_angle), 0.0, self.mocap_angle)
+        within("mocap_offset", max(abs(v) for v in instance.mocap_offset), 0.0, self.mocap_offset)
+        if not (instance.latency == 0 or self.latency[0] <= instance.latency <= self.latency[1]):
+            problems.append(f"latency={instance.latency} outside {{0}} or [{self.latency[0]}, {self.latency[1]}]")
+        if problems:
+            raise ValueError("rig instance outside the realism ranges: " + "; ".join(problems))
+
+
+_RELATIVE = ("transfer_friction", "hysteresis", "creep_fraction", "creep_time")
+
+
+def _around(rng: np.random.Generator, nominal: float, low: float, high: float, width: float, size=None):
+    return rng.uniform(nominal - width * (nominal - low), nominal + width * (high - nominal), size)
+
+
+def draw_instance(rng: np.random.Generator, width: float, n_segments: int = 6, rig: bool = True,
+                  ranges: RealismRanges | None = None) -> RigInstance:
+    """Draw a rig instance (``rig=False``: the physical spread only, non-idealities off).
+
+    ``width`` in [0, 1] scales every range toward the nominal value. The draws
+    come in a fixed order, so the same generator state gives the same instance.
+    """
+    if not (isinstance(width, (int, float)) and 0.0 <= width <= 1.0):
+        raise ValueError(f"randomization width must be in [0, 1], got {width!r}")
+    r = ranges or RealismRanges()
+    nom = r.nominal
+    n = n_segments
+
+    def factor(bounds: tuple[float, float], size=None):
+        return _around(rng, 1.0, bounds[0], bounds[1], width, size)
+
+    stiffness = factor(r.stiffness, n)
+    common = factor(r.moment_gain)
+    agonist = common * factor(r.channel_gain, n)
+    antagonist = common * factor(r.channel_gain, n)
+    spread = {name: float(factor(getattr(r, name)))
+              for name in ("damping", "mass", "drag", "tube_resistance", "channel_compliance")}
+    instance = RigInstance(stiffness=tuple(stiffness.tolist()), agonist_gain=tuple(agonist.tolist()),
+                           antagonist_gain=tuple(antagonist.tolist()), marker_offsets=((0.0, 0.0),) * (n + 1),
+                           **spread)
+    # The non-ideality draws always happen (fixed stream), and are used only for the rig.
+    scalars = {name: float(_around(rng, getattr(nom, name), *r.bounds(name), width))
+               for name in ("transfer_friction", "stiction_ratio", "hysteresis", "creep_fraction", "creep_time")}
+    offsets = rng.uniform(-1.0, 1.0, (n + 1, 2)) * width * r.marker_offset
+    angle = float(rng.uniform(-1.0, 1.0) * width * r.mocap_angle)
+    shift = rng.uniform(-1.0, 1.0, 2) * width * r.mocap_offset
+    low = round(nom.latency - width * (nom.latency - r.latency[0]))
+    high = round(nom.latency + width * (r.latency[1] - nom.latency))
+    latency = int(rng.integers(low, high + 1))
+    if not rig:
+        return instance
+    return replace(instance, **scalars, marker_offsets=tuple(map(tuple, offsets.tolist())), mocap_angle=angle,
+                   mocap_offset=tuple(shift.tolist()), latency=latency)
+
+
+def rig_instance_from(value: RigInstance | dict | str | Path, n_segments: int,
+                      ranges: RealismRanges | None = None) -> RigInstance:
+    """A rig instance from an instance, a dict or a JSON file, checked against the ranges and the arm."""
+    if isinstance(value, (str, Path)):
+        instance = RigInstance.load(value)
+    elif isinstance(value, dict):
+        instance = RigInstance.from_dict(value)
+    elif isinstance(value, RigInstance):
+        instance = value
+    else:
+        raise TypeError(f"rig_instance must be a RigInstance, a dict or a JSON path, got {type(value).__name__}")
+    if instance.n_segments != n_segments:
+        raise ValueError(f"rig instance is for {instance.n_segments} segments; this arm has {n_segments}")
+    (ranges or RealismRanges()).check(instance)
+    return instance
