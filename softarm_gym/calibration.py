@@ -166,13 +166,19 @@ def _hold(backend: Backend, targets: np.ndarray, periods: int) -> tuple[np.ndarr
 
 
 def _steady_curvatures(markers: np.ndarray, base_angle: float) -> np.ndarray:
-    """Alg. 1 on the frame-averaged markers (a missing marker is left out of its average).
+    """Alg. 1 on the frame-averaged markers. A missing marker is left out of its average,
+    and so is an outlier (a frame more than 3 mm from the marker's median: mocap
+    outliers jump about 2 cm, the noise is 0.2 mm).
 
     A least-squares PCC fit with the known segment length would halve the noise of
     the distal segments, but it is biased by up to 5 % wherever the arm is not
     exactly piecewise constant curvature (the simulated chain's markers are not);
     Alg. 1 is unbiased to 0.3 %, so the noise is averaged out instead."""
-    mean = np.nanmean(markers, axis=0)
+    median = np.nanmedian(markers, axis=0)
+    near = np.hypot(*np.moveaxis(markers - median, -1, 0)) <= 3e-3  # (frames, markers)
+    kept = np.where(near[..., None], markers, np.nan)
+    with np.errstate(invalid="ignore"):
+        mean = np.nanmean(kept, axis=0) if near.any(axis=0).all() else median
     if not np.all(np.isfinite(mean)):
         raise CalibrationError("a marker was missing in every frame of a calibration level")
     return kin.curvatures_from_markers(mean, base_angle)[0]
@@ -180,8 +186,9 @@ def _steady_curvatures(markers: np.ndarray, base_angle: float) -> np.ndarray:
 
 def _fit_lag(curvatures: np.ndarray, modelled: np.ndarray, period: float) -> float:
     """The first-order lag that best maps the static map of the piston feedback onto
-    the measured curvatures (least squares over a grid of 10 ms to 1 s; frames with a
-    missing marker, NaN, count nothing)."""
+    the measured curvatures (least squares over a grid of 10 ms to 1 s). A frame with a
+    missing marker (NaN) counts nothing, and a residual beyond 5 1/m counts as 5 1/m
+    (a mocap outlier moves a frame's Alg. 1 estimate by tens of 1/m)."""
     best, best_cost = 0.0, math.inf
     for tau in np.arange(0.01, 1.0, 0.01):
         alpha = 1.0 - math.exp(-period / tau)
@@ -189,7 +196,7 @@ def _fit_lag(curvatures: np.ndarray, modelled: np.ndarray, period: float) -> flo
         cost = 0.0
         for k, target in zip(curvatures, modelled, strict=True):
             lagged += alpha * (target - lagged)
-            cost += float(np.nansum((k - lagged) ** 2))
+            cost += float(np.nansum(np.minimum((k - lagged) ** 2, 25.0)))
         if cost < best_cost:
             best, best_cost = float(tau), cost
     return best

@@ -6,6 +6,7 @@ Subcommands:
 * ``benchmark``  - run one policy on the benchmark suite, write JSON/CSV.
 * ``reproduce``  - the paper reproduction report (classical baseline, whole suite) into a folder.
 * ``compare``    - the classical baseline vs learned and random policies (see ``baselines/compare.py``).
+* ``calibrate``  - measure the controller's static map through the backend, write it to a file.
 * ``bench``      - speed benchmark (see ``softarm_gym.bench``).
 * ``rig-emulator`` - start the jrk/mocap rig emulator on a pseudo-terminal.
 """
@@ -68,6 +69,36 @@ def _reproduce(args) -> None:
     print(f"wrote {path} ({result.wall_time_s:.0f} s)")
 
 
+def _calibrate(args) -> None:
+    import gymnasium as gym
+
+    from .calibration import CalibrationSettings, calibrate
+
+    given = {k: v for k, v in (("settle", args.settle), ("average", args.average)) if v is not None}
+    settings = CalibrationSettings(**given)
+    if args.port:
+        from .hardware.rig import RigBackend
+
+        host, port = args.markers.rsplit(":", 1)
+        backend = RigBackend(args.port, (host, int(port)), args.rig_calibration)
+        try:
+            cal = calibrate(backend, settings)
+        finally:
+            backend.close()
+    else:
+        kwargs = {} if args.rig_instance is None else {"rig_instance": args.rig_instance}
+        env = gym.make(args.env, **kwargs)
+        env.reset(seed=args.seed)  # draws the rig instance of this seed (rig ids)
+        cal = calibrate(env, settings)
+        env.close()
+    cal.save(args.out)
+    gains = [*cal.gain_agonist, *cal.gain_antagonist]
+    print(f"gains (1/m)/m: agonists {[round(g, 1) for g in cal.gain_agonist]}, "
+          f"antagonists {[round(g, 1) for g in cal.gain_antagonist]} (mean {sum(gains) / len(gains):.1f}); "
+          f"lag {cal.lag:.2f} s")
+    print(f"wrote {args.out}")
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(prog="softarm-gym", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -82,6 +113,17 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--quick", action="store_true", help="cut the trial counts (about a minute)")
     p.add_argument("--out", default="results")
     p.set_defaults(run=_benchmark)
+    p = sub.add_parser("calibrate", help="calibrate the controller's static map (simulator, emulator or rig)")
+    p.add_argument("--env", default="SoftArm-Reach-v0", help="env id to calibrate in simulation (e.g. a -Rig-v0 id)")
+    p.add_argument("--seed", type=int, default=0, help="reset seed (under realism='rig' it picks the rig instance)")
+    p.add_argument("--rig-instance", default=None, help="a rig instance JSON file to calibrate instead")
+    p.add_argument("--port", default=None, help="serial port of a rig or emulator: calibrate that instead")
+    p.add_argument("--markers", default="127.0.0.1:9870", help="host:port of the marker stream (with --port)")
+    p.add_argument("--rig-calibration", default="rig.json", help="the rig's jrk/mocap calibration (with --port)")
+    p.add_argument("--settle", type=float, default=None, help="seconds to hold each level before averaging")
+    p.add_argument("--average", type=float, default=None, help="seconds of averaging at each level")
+    p.add_argument("--out", default="arm_calibration.json")
+    p.set_defaults(run=_calibrate)
     p = sub.add_parser("reproduce", help="paper reproduction report")
     p.add_argument("--out", default="docs/reproduction")
     p.add_argument("--quick", action="store_true")

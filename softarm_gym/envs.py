@@ -130,6 +130,8 @@ class SoftArmEnv(gym.Env):
       range around the nominal value. Default 1 for ``"rig"`` (the whole
       ranges), 0 for ``"ideal"`` (under ``"ideal"`` only the physical spread
       of the ideal model's own parameters is drawn).
+    * ``realism_ranges``: the :class:`~softarm_gym.realism.RealismRanges` to draw
+      from (default: the documented ranges around the fitted nominal rig).
     * ``segment_control``: the built-in estimator and outer loop (curvature
       mode; the estimate is in every observation). ``"default"``: the fused
       estimator and the feedforward of a static map; ``"paper"``: the paper's
@@ -172,6 +174,7 @@ class SoftArmEnv(gym.Env):
         realism: str = "ideal",
         rig_instance: RigInstance | dict | str | None = None,
         randomize: float | None = None,
+        realism_ranges: RealismRanges | None = None,
         segment_control: str = "default",
         calibration: str | ArmCalibration = "nominal",
         control_period: float = 0.05,
@@ -209,14 +212,18 @@ class SoftArmEnv(gym.Env):
         self.realism = realism
         self.backend = self._make_backend(backend, params, noise, control_period, realism)
         self.randomize = self._check_randomize(randomize, realism)
+        if realism_ranges is not None and not isinstance(realism_ranges, RealismRanges):
+            raise TypeError(f"realism_ranges must be a RealismRanges, got {type(realism_ranges).__name__}")
+        self.realism_ranges = realism_ranges or RealismRanges()
         self.fixed_instance = None if rig_instance is None else rig_instance_from(
-            rig_instance, self.backend.n_segments, RealismRanges())
+            rig_instance, self.backend.n_segments, self.realism_ranges)
         needs_sim = self.fixed_instance is not None or self.randomize > 0 or realism == "rig"
         if needs_sim and not hasattr(self.backend, "apply_instance"):
             raise ValueError("realism, rig_instance and randomize need the simulation backend")
-        if self.fixed_instance is not None and realism == "ideal" and not self.fixed_instance.is_ideal():
-            if self.fixed_instance.has_friction:
+        if self.fixed_instance is not None:
+            if self.fixed_instance.has_friction and realism != "rig":
                 raise ValueError("a rig instance with friction needs realism='rig'")
+            self.backend.apply_instance(self.fixed_instance)  # in force from now: calibrate(env) sees it
         b = self.backend
         self.n = b.n_segments
         self.curvature_limit = float(curvature_limit)
@@ -296,9 +303,9 @@ class SoftArmEnv(gym.Env):
         if self.fixed_instance is not None:
             return self.fixed_instance
         if self.realism == "rig":
-            return draw_instance(self.np_random, self.randomize, self.n, rig=True)
+            return draw_instance(self.np_random, self.randomize, self.n, rig=True, ranges=self.realism_ranges)
         if self.randomize > 0:
-            return draw_instance(self.np_random, self.randomize, self.n, rig=False)
+            return draw_instance(self.np_random, self.randomize, self.n, rig=False, ranges=self.realism_ranges)
         return None
 
     @staticmethod
@@ -354,10 +361,11 @@ class SoftArmEnv(gym.Env):
             if instance is not None or self.rig_instance is not None:
                 self.backend.apply_instance(instance)
             self.rig_instance = instance
-        if self._auto_calibrate and (self._calibrated_for is None or self._calibrated_for != self.rig_instance):
+        arm = self.rig_instance if self.rig_instance is not None else RigInstance.ideal(self.n)
+        if self._auto_calibrate and self._calibrated_for != arm:
             # Calibrate through the backend on its own stream, then start the episode from rest.
             self._install(calibrate(self.backend, rng=np.random.default_rng(self.np_random.integers(2**63))))
-            self._calibrated_for = self.rig_instance if self.rig_instance is not None else RigInstance.ideal(self.n)
+            self._calibrated_for = arm
         measurement = self.backend.reset(self.np_random)
         self.task.reset(self.np_random, self.geometry)
         self.integrity.reset(None)

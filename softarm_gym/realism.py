@@ -87,7 +87,7 @@ class RigInstance:
     creep_time: float = 3.0
     """Time constant of the creep, s."""
     marker_offsets: tuple[tuple[float, float], ...] = ((0.0, 0.0),) * 7
-    """Placement of each marker off its segment end, m, (along the tangent, along the normal)."""
+    """Placement of each marker off its segment end, m, (along the arm's tangent there, across it)."""
     mocap_angle: float = 0.0
     """Rotation of the measured frame against the arm frame (registration residual), rad."""
     mocap_offset: tuple[float, float] = (0.0, 0.0)
@@ -195,8 +195,8 @@ class RealismRanges:
     nominal: RigInstance = field(default_factory=_rig_nominal)
     stiffness: tuple[float, float] = (0.85, 1.15)
     """Per-segment EI spread of order 10 % (molding)."""
-    moment_gain: tuple[float, float] = (0.8, 1.2)
-    """c_m of the whole arm: our pressure-to-moment calibration (SPEC 1.3) is an assumption."""
+    moment_gain: tuple[float, float] = (0.7, 1.3)
+    """c_m of the whole arm: our pressure-to-moment calibration (SPEC 1.3) is an assumption, +-30 %."""
     channel_gain: tuple[float, float] = (0.95, 1.05)
     """Each channel group on top of the arm's c_m: agonist and antagonist differ by several percent."""
     damping: tuple[float, float] = (0.7, 1.3)
@@ -215,8 +215,12 @@ class RealismRanges:
     creep_time: tuple[float, float] = (0.5, 2.0)
     """Factor on the nominal creep time."""
     marker_offset: float = FITTED["marker_offset"]
-    """Half-width of each marker's placement offset per coordinate, m (fitted: SPEC's 1-2 mm
-    is ruled out by Table IV's rotations; docs/realism.md)."""
+    """Half-width of each marker's placement offset along the arm (where on the segment
+    interface it sits), m; fitted (SPEC: placed by hand 1-2 mm off)."""
+    marker_offset_normal: float = 0.0
+    """Half-width of the offset across the arm, m. 0 by default: Alg. 1's chained tangents
+    turn a normal offset into an orientation error of about 30 deg per mm at the tip,
+    which Table IV's 1.1 deg mean rotation rules out (docs/realism.md)."""
     mocap_angle: float = math.radians(0.5)
     """Half-width of the registration residual's rotation, rad (registered within about a degree)."""
     mocap_offset: float = 0.5e-3
@@ -265,7 +269,8 @@ class RealismRanges:
         if instance.creep_fraction != 0.0:
             within("creep_time", instance.creep_time, *self.bounds("creep_time"))
         for i, (a, b) in enumerate(instance.marker_offsets):
-            within(f"marker_offsets[{i}]", max(abs(a), abs(b)), 0.0, self.marker_offset)
+            within(f"marker_offsets[{i}] along", abs(a), 0.0, self.marker_offset)
+            within(f"marker_offsets[{i}] across", abs(b), 0.0, self.marker_offset_normal)
         within("mocap_angle", abs(instance.mocap_angle), 0.0, self.mocap_angle)
         within("mocap_offset", max(abs(v) for v in instance.mocap_offset), 0.0, self.mocap_offset)
         if not (instance.latency == 0 or self.latency[0] <= instance.latency <= self.latency[1]):
@@ -309,7 +314,7 @@ def draw_instance(rng: np.random.Generator, width: float, n_segments: int = 6, r
     # The non-ideality draws always happen (fixed stream), and are used only for the rig.
     scalars = {name: float(_around(rng, getattr(nom, name), *r.bounds(name), width))
                for name in ("transfer_friction", "stiction_ratio", "hysteresis", "creep_fraction", "creep_time")}
-    offsets = rng.uniform(-1.0, 1.0, (n + 1, 2)) * width * r.marker_offset
+    offsets = rng.uniform(-1.0, 1.0, (n + 1, 2)) * width * np.array([r.marker_offset, r.marker_offset_normal])
     angle = float(rng.uniform(-1.0, 1.0) * width * r.mocap_angle)
     shift = rng.uniform(-1.0, 1.0, 2) * width * r.mocap_offset
     low = round(nom.latency - width * (nom.latency - r.latency[0]))

@@ -297,9 +297,10 @@ def _find_model(path: Path) -> tuple[Path, Path | None, dict]:
 
 class LearnedPolicy:
     """A trained SB3 model as a benchmark policy: normalizes observations with the saved
-    statistics and, for residual models, adds the correction to the classical baseline."""
+    statistics and, for residual models, adds the correction to the classical baseline
+    (which calibrates the env itself unless given ``calibration``, as ClassicalPolicy)."""
 
-    def __init__(self, env: gym.Env, path: Path | str, name: str | None = None) -> None:
+    def __init__(self, env: gym.Env, path: Path | str, name: str | None = None, calibration=None) -> None:
         from stable_baselines3 import PPO, SAC
 
         model_path, norm_path, config = _find_model(Path(path))
@@ -315,7 +316,7 @@ class LearnedPolicy:
         self.base_env = env
         from .wrappers import ResidualWrapper
 
-        self._wrapper = ResidualWrapper(env, self.residual) if self.residual else None
+        self._wrapper = ResidualWrapper(env, self.residual, calibration) if self.residual else None
         space = self._wrapper.observation_space if self._wrapper else env.observation_space
         check_model_matches(self.model, _Spaces(space, env.action_space), config, env.unwrapped.control_mode)
         label = ("residual-" if self.residual else "") + config.get("algo", "model")

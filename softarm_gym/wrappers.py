@@ -22,15 +22,16 @@ class ResidualWrapper(gym.Wrapper):
     sees what it corrects. A zero correction reproduces the baseline exactly.
 
     Results of residual policies are labelled as such in the comparison:
-    they are not from-scratch learning.
+    they are not from-scratch learning. ``calibration`` goes to the baseline
+    (:class:`~softarm_gym.baseline.ClassicalPolicy`: None calibrates the env itself).
     """
 
-    def __init__(self, env: gym.Env, scale: float = 0.1) -> None:
+    def __init__(self, env: gym.Env, scale: float = 0.1, calibration=None) -> None:
         super().__init__(env)
         if not 0 < scale <= 2:
             raise ValueError(f"residual scale must be in (0, 2], got {scale}")
         self.scale = float(scale)
-        self.base_policy = ClassicalPolicy(env)
+        self.base_policy = ClassicalPolicy(env, calibration)
         inner = env.observation_space
         n = env.action_space.shape[0]
         self.observation_space = spaces.Box(

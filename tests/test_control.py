@@ -11,9 +11,21 @@ from softarm_gym.control import (
     MarkerIntegrity,
     OuterPIGains,
     SegmentController,
+    StaticMap,
 )
 
 L = 0.033
+NOMINAL = StaticMap((700.0,) * 6, (700.0,) * 6, 0.15)
+
+
+def test_controllers_without_a_map_say_so():
+    with pytest.raises(RuntimeError, match="static map"):
+        CurvatureEstimator(6, np.pi / 2, 0.05).reset(kin.marker_positions(np.zeros(6), L), np.zeros(12))
+    with pytest.raises(RuntimeError, match="static map"):
+        SegmentController(6, 0.05, 0.05).update(np.zeros(6), np.zeros(6))
+    SegmentController(6, 0.05, 0.05, OuterPIGains(feedforward=False)).update(np.zeros(6), np.zeros(6))
+    with pytest.raises(ValueError, match="positive"):
+        StaticMap((700.0, -1.0), (700.0, 700.0), 0.1)
 
 
 def test_integrity_rejects_dropouts_and_jumps_and_holds():
@@ -61,7 +73,7 @@ def test_mocap_estimator_is_exact_on_clean_arcs():
 
 
 def test_fused_estimator_learns_a_model_bias():
-    est = CurvatureEstimator(6, np.pi / 2, 0.05, EstimatorParams(bias_time_constant=1.0))
+    est = CurvatureEstimator(6, np.pi / 2, 0.05, EstimatorParams(bias_time_constant=1.0), NOMINAL)
     k = np.full(6, 14.0)
     pistons = np.tile([0.0, 0.02], 6)  # the static map says 700 * 0.02 = 14 ... but the arm is at 16
     est.reset(kin.marker_positions(np.zeros(6), L), np.zeros(12))
@@ -71,12 +83,12 @@ def test_fused_estimator_learns_a_model_bias():
 
 
 def test_four_drive_states_and_smooth_handover():
-    ctl = SegmentController(1, 0.05, 0.05, OuterPIGains(kp=1e-3, ki=0.0, feedforward_gain=0.0))
+    ctl = SegmentController(1, 0.05, 0.05, OuterPIGains(kp=1e-3, ki=0.0, feedforward=False))
     # positive command -> antagonist moves, agonist rests; negative -> the reverse
     assert np.allclose(ctl.update([10.0], [0.0]), [0.0, 0.01])
     assert np.allclose(ctl.update([-10.0], [0.0]), [0.01, 0.0])
     # sweep the error through zero: targets are continuous and never both non-zero
-    ctl = SegmentController(1, 0.05, 0.05, OuterPIGains(kp=1e-3, ki=0.0, feedforward_gain=0.0))
+    ctl = SegmentController(1, 0.05, 0.05, OuterPIGains(kp=1e-3, ki=0.0, feedforward=False))
     prev = None
     for e in np.linspace(-5, 5, 101):
         t = ctl.update([e], [0.0])
@@ -87,7 +99,7 @@ def test_four_drive_states_and_smooth_handover():
 
 
 def test_outer_pi_anti_windup():
-    ctl = SegmentController(1, 0.05, 0.05, OuterPIGains(kp=0.0, ki=1e-2, feedforward_gain=0.0))
+    ctl = SegmentController(1, 0.05, 0.05, OuterPIGains(kp=0.0, ki=1e-2, feedforward=False))
     for _ in range(1000):
         ctl.update([100.0], [0.0])  # unreachable: command saturates at full stroke
     assert ctl.command[0] == pytest.approx(0.05)
@@ -161,10 +173,13 @@ def test_chained_curvature_kernel_equals_kinematics():
 def test_estimator_and_outer_pi_kernels_equal_their_equations():
     rng = np.random.default_rng(1)
     period = 0.05
-    est = CurvatureEstimator(6, np.pi / 2, period)
-    pi = SegmentController(6, 0.05, period)
+    rng_map = np.random.default_rng(2)
+    static = StaticMap(tuple(rng_map.uniform(600, 800, 6)), tuple(rng_map.uniform(600, 800, 6)), 0.15)
+    est = CurvatureEstimator(6, np.pi / 2, period, static_map=static)
+    pi = SegmentController(6, 0.05, period, static_map=static)
     p, g = est.params, pi.gains
-    a_lag, a_bias = 1 - np.exp(-period / p.lag), 1 - np.exp(-period / p.bias_time_constant)
+    g_ago, g_ant = np.array(static.gain_agonist), np.array(static.gain_antagonist)
+    a_lag, a_bias = 1 - np.exp(-period / static.lag), 1 - np.exp(-period / p.bias_time_constant)
     model, bias, integral = np.zeros(6), np.zeros(6), np.zeros(6)
     markers0 = kin.marker_positions(np.zeros(6), L)
     est.reset(markers0, np.zeros(12))
@@ -173,7 +188,7 @@ def test_estimator_and_outer_pi_kernels_equal_their_equations():
         markers = kin.marker_positions(k_true, L)
         x = rng.uniform(0, 0.05, 12)
         estimate = est.update(markers, x)
-        target = p.curvature_per_metre * (x[1::2] - x[0::2])
+        target = g_ant * x[1::2] - g_ago * x[0::2]
         model = model + a_lag * (target - model)
         raw = kin.curvatures_from_markers(markers)[0]
         settled = np.abs(target - model) < p.settled_band
@@ -184,7 +199,8 @@ def test_estimator_and_outer_pi_kernels_equal_their_equations():
         targets = pi.update(k_ref, estimate)
         error = k_ref - estimate
         trial = integral + error * period
-        q = g.feedforward_gain * k_ref + g.kp * error + g.ki * trial
+        feedforward = np.where(k_ref >= 0, 1 / g_ant, 1 / g_ago) * k_ref  # the reference's piston on the static map
+        q = feedforward + g.kp * error + g.ki * trial
         integral = np.where((np.abs(q) > 0.05) & (np.sign(q) == np.sign(error)), integral, trial)
-        q = np.clip(g.feedforward_gain * k_ref + g.kp * error + g.ki * integral, -0.05, 0.05)
+        q = np.clip(feedforward + g.kp * error + g.ki * integral, -0.05, 0.05)
         np.testing.assert_allclose(targets, SegmentController.piston_targets(q), rtol=1e-12, atol=1e-15)

@@ -12,6 +12,10 @@ and feedback are in counts, ``counts = rest + gain * x_mm`` per actuator
 leaves the piston unpowered. The simulated markers go out over UDP at 20 Hz
 in the mocap frame (rotated and shifted from the arm frame).
 
+``rig_instance=`` (``--realism rig`` on the command line: a rig instance drawn
+with ``--seed``) runs rig-grade physics: friction, hysteresis, channel gains,
+marker offsets and misregistration (docs/realism.md).
+
 Fault injection (``Faults``): dropped, corrupted and delayed reply bytes, a
 device that stops answering (it still obeys commands: a dead TX line), marker
 dropouts or a stopped marker stream, and a rig that loses motor power (every
@@ -29,11 +33,12 @@ import socket
 import threading
 import time
 import tty
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from ..params import SensorParams, SystemParams
+from ..realism import RigInstance, draw_instance
 from ..sim import SimBackend
 from . import jrk
 from .calibration import Calibration
@@ -67,7 +72,7 @@ class RigEmulator:
 
     def __init__(self, devices: list[int] | None = None, marker_address: tuple[str, int] = ("127.0.0.1", 9870),
                  crc: bool = False, latency: float = 3e-4, seed: int = 0, params: SystemParams | None = None,
-                 faults: Faults | None = None) -> None:
+                 faults: Faults | None = None, rig_instance: RigInstance | None = None) -> None:
         self.devices = list(devices or range(11, 23))
         self.crc = crc
         self.latency = latency
@@ -80,7 +85,11 @@ class RigEmulator:
         self.mocap_angle = float(rng.uniform(-0.5, 0.5))
         self.mocap_offset = rng.uniform(-0.3, 0.3, 2)
         self._rng = rng
-        self.backend = SimBackend(params or SystemParams(sensor=SensorParams()), control_period=0.01)
+        self.backend = SimBackend(params or SystemParams(sensor=SensorParams()), control_period=0.01,
+                                  rig_model=rig_instance is not None)
+        if rig_instance is not None:
+            # Rig-grade physics and marker placement; the latency is the real stream's, not a modelled one.
+            self.backend.apply_instance(replace(rig_instance, latency=0))
         self.backend.set_motors_enabled(np.zeros(2 * self.backend.n_segments, bool))
         self.backend.advance()  # compile / load the drive kernel before real time starts
         self.backend.reset(np.random.default_rng(seed + 1))
@@ -260,10 +269,14 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--crc", action="store_true", help="require CRC-7 on commands")
     p.add_argument("--latency", type=float, default=3e-4, help="reply latency, s")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--realism", choices=["ideal", "rig"], default="ideal",
+                   help="rig: rig-grade physics, a rig instance drawn with --seed")
     p.add_argument("--write-calibration", default=None, help="write the emulator's true calibration here")
     args = p.parse_args(argv)
     host, port = args.markers.rsplit(":", 1)
-    emulator = RigEmulator(marker_address=(host, int(port)), crc=args.crc, latency=args.latency, seed=args.seed).start()
+    instance = draw_instance(np.random.default_rng(args.seed), 1.0) if args.realism == "rig" else None
+    emulator = RigEmulator(marker_address=(host, int(port)), crc=args.crc, latency=args.latency, seed=args.seed,
+                           rig_instance=instance).start()
     if args.write_calibration:
         emulator.true_calibration.save(args.write_calibration)
     print(f"serial port: {emulator.port}", flush=True)
