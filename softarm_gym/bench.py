@@ -15,6 +15,10 @@ For each env id and control mode, in one process on one core:
   machines are shared and noisy: compare ratios measured in one run, not
   absolute numbers across runs. Each figure is the median of ``--repeats`` runs.
 
+The rig-grade step (``realism="rig"``: friction actuators, the elastomer, marker
+effects, an instance drawn at every reset) against the ideal one, for each env in
+curvature mode, interleaved in chunks (:func:`rig_vs_ideal`): ``rig_step_ratio``.
+
 Then, for SoftArm-Reach-v0 in curvature mode, total env steps per wall second of
 the native vector env (``gym.make_vec``, 16 arms) with 1, 2, 4 worker processes,
 with one process and 2 physics threads, with 8 arms and 2 workers, and of
@@ -39,7 +43,7 @@ import numpy as np
 
 import softarm_gym
 
-__all__ = ["env_speed", "env_and_physics", "vector_speed", "vector_vs_single", "memory_per_env", "run", "main"]
+__all__ = ["env_speed", "env_and_physics", "rig_vs_ideal", "vector_speed", "vector_vs_single", "memory_per_env", "run", "main"]
 
 MODES = ("curvature", "piston", "voltage")
 VECTOR_ID = "SoftArm-Reach-v0"
@@ -102,6 +106,29 @@ def env_and_physics(env_id: str, mode: str, steps: int, chunk: int = 50, seed: i
     env.close()
     n = len(ratios) * chunk
     return n / env_time, n / physics_time, statistics.median(ratios)
+
+
+def rig_vs_ideal(env_id: str, steps: int, chunk: int = 50, seed: int = 0) -> float:
+    """CPU time of a rig-grade env step over an ideal one (``gym.make``, curvature mode, random
+    actions, resets included), the two run interleaved in chunks; the median of the chunk ratios."""
+    envs = [gym.make(env_id, control_mode="curvature", realism=r) for r in ("ideal", "rig")]
+    rng = np.random.default_rng(seed)
+    actions = rng.uniform(-1, 1, (steps, *envs[0].action_space.shape)).astype(np.float32)
+    for env in envs:
+        env.reset(seed=seed)
+        _run_env(env, actions[:chunk])  # warm-up
+    ratios = []
+    for start in range(0, steps - chunk + 1, chunk):
+        times = []
+        for env in envs:
+            t0 = time.process_time()
+            _run_env(env, actions[start:start + chunk])
+            times.append(time.process_time() - t0)
+        if times[0] > 0:
+            ratios.append(times[1] / times[0])
+    for env in envs:
+        env.close()
+    return statistics.median(ratios)
 
 
 def _make_vector(num_envs: int, workers: int, threads: int, processes: int | None, env_id: str) -> gym.vector.VectorEnv:
@@ -200,6 +227,8 @@ def run(steps: int = 2000, repeats: int = 5, workers: tuple[int, ...] = (1, 2, 4
                 "physics_steps_per_cpu_s": round(statistics.median(r[1] for r in runs), 1),
                 "overhead": round(statistics.median(r[2] for r in runs), 3),
             }
+    out["rig_step_ratio"] = {env_id: round(statistics.median(rig_vs_ideal(env_id, steps) for _ in range(repeats)), 3)
+                             for env_id in softarm_gym.ENV_IDS}
     configs = {f"native, {num_envs} arms, {w} worker{'s' if w > 1 else ''}": (num_envs, {"workers": w})
                for w in workers}
     configs[f"native, {num_envs} arms, 1 worker, 2 physics threads"] = (num_envs, {"threads": 2})
@@ -220,6 +249,8 @@ def _table(result: dict) -> str:
     lines = ["| env / control mode | env steps/s (CPU) | physics-only steps/s | overhead (x) |", "|---|---|---|---|"]
     for key, r in result["envs"].items():
         lines.append(f"| {key} | {r['env_steps_per_cpu_s']:.0f} | {r['physics_steps_per_cpu_s']:.0f} | {r['overhead']:.2f} |")
+    lines += ["", "| env (curvature mode) | rig-grade step / ideal step |", "|---|---|"]
+    lines += [f"| {env_id} | {ratio:.2f} |" for env_id, ratio in result["rig_step_ratio"].items()]
     lines += ["", f"| {VECTOR_ID} vector env | env steps/s (wall) | single env (wall) | x single env |",
               "|---|---|---|---|"]
     for name, r in result["vector"].items():

@@ -14,6 +14,13 @@ Parts (each seeded and fixed):
   RMS and max error after the 3 s approach from rest (full-episode RMS too),
   and the largest error within 0.5 s of a zero crossing.
 * ``random_reach`` - 100 seeded reachable targets; ``random_path`` - 20 seeded random paths.
+* ``shifted`` - robustness: 20 fixed rig instances (the "shifted rigs",
+  :func:`shifted_rigs`, which no training or tuning uses) on the rig-grade
+  model, each reaching targets A-D and 5 seeded random targets from rest:
+  mean, worst and s.d. of the error over the sixth second across the rigs.
+
+:func:`steady_point_to_point` is Table IV at steady state (the 10th second,
+200 steps from rest): what ``docs/reproduction`` compares with the paper.
 
 Errors are the simulator's ground truth (``true_*`` in the env info): the
 measured ones include mocap noise and estimator error, and both are reported.
@@ -36,13 +43,15 @@ import numpy as np
 
 from . import __version__
 from . import kinematics as kin
+from .realism import RigInstance
 
 __all__ = ["POINT_TARGETS", "PART_ENVS", "PolicySpec", "BenchmarkResult", "run_suite", "classical_spec", "random_spec",
            "target_pose", "PARTS"]
 
-PARTS = ("p2p", "lpath", "curvature", "random_reach", "random_path")
+PARTS = ("p2p", "lpath", "curvature", "random_reach", "random_path", "shifted")
 PART_ENVS = {"p2p": "SoftArm-Reach-v0", "random_reach": "SoftArm-Reach-v0", "lpath": "SoftArm-PathTrack-v0",
-             "random_path": "SoftArm-PathTrack-v0", "curvature": "SoftArm-Curvature-v0"}
+             "random_path": "SoftArm-PathTrack-v0", "curvature": "SoftArm-Curvature-v0",
+             "shifted": "SoftArm-Reach-v0"}
 """The env each part runs in (a learned policy can only take the parts of the env it was trained on)."""
 
 POINT_TARGETS: dict[str, tuple[float, ...]] = {
@@ -63,7 +72,8 @@ PAPER_TABLE_IV = {  # paper Table IV, hardware: mean +- s.d.
 TRACKING_SETTLE_S = 3.0
 """Curvature-tracking errors are taken after this approach from the straight rest state, s."""
 
-SEEDS = {"p2p": 0, "lpath": 100, "curvature": 200, "random_reach": 10_000, "random_path": 20_000}
+SEEDS = {"p2p": 0, "lpath": 100, "curvature": 200, "random_reach": 10_000, "random_path": 20_000,
+         "shifted": 30_000}
 """First env seed of each part; trial i uses first + i."""
 
 
@@ -89,12 +99,15 @@ class PolicySpec:
         return self.trained_on is None or PART_ENVS[part] == self.trained_on
 
 
-def classical_spec(control_mode: str = "curvature", **ik) -> PolicySpec:
-    """The paper's controller (:class:`~softarm_gym.baseline.ClassicalPolicy`)."""
+def classical_spec(control_mode: str = "curvature", segment_control: str = "default", **ik) -> PolicySpec:
+    """The paper's controller (:class:`~softarm_gym.baseline.ClassicalPolicy`), self-calibrated;
+    ``segment_control="paper"`` runs it the paper's way (Alg. 1 estimate, pure PI)."""
     from .baseline import ClassicalPolicy, IKSettings
 
     settings = IKSettings(**ik)
-    return PolicySpec(f"classical-{control_mode}", control_mode, lambda env: ClassicalPolicy(env, ik=settings))
+    name = "classical" + ("-paper" if segment_control == "paper" else "") + f"-{control_mode}"
+    kwargs = {} if segment_control == "default" else {"segment_control": segment_control}
+    return PolicySpec(name, control_mode, lambda env: ClassicalPolicy(env, ik=settings), env_kwargs=kwargs)
 
 
 def random_spec(control_mode: str = "curvature", seed: int = 0) -> PolicySpec:
@@ -317,6 +330,68 @@ def run_random_path(spec: PolicySpec, n_paths: int = 20, **env_kwargs) -> dict:
             "rot_error_deg": _mean_sd(np.rad2deg(rot)), "trials": trials}
 
 
+TABLE_IV_STEPS = (180, 200)
+"""Steady-state Table IV: the error is averaged over steps 180-200 (the 10th second) from rest."""
+
+
+def steady_point_to_point(spec: PolicySpec, trials: int = 10, targets: tuple[str, ...] = tuple(POINT_TARGETS),
+                          seed: int = SEEDS["p2p"], **env_kwargs) -> dict[str, dict[str, float]]:
+    """Table IV at steady state: per target, mean and s.d. over ``trials`` from rest of the true
+    position (cm) and rotation (deg) error over steps 180-200."""
+    first, last = TABLE_IV_STEPS
+    out = {}
+    for name in targets:
+        env, policy = _make("SoftArm-Reach-v0", spec, target=target_pose(name), max_episode_steps=last, **env_kwargs)
+        pos, rot = [], []
+        for i in range(trials):
+            ep = _episode(env, policy, seed + i, ("true_pos_error_m", "true_rot_error_rad"))
+            if ep["faulted"]:
+                raise RuntimeError(f"{spec.name}: trial {i} on target {name} faulted: {ep['final_info'].get('fault')}")
+            pos.append(100 * float(ep["true_pos_error_m"][first:].mean()))
+            rot.append(float(np.rad2deg(ep["true_rot_error_rad"][first:].mean())))
+        env.close()
+        out[name] = {"pos_cm": float(np.mean(pos)), "pos_sd_cm": float(np.std(pos, ddof=1)) if trials > 1 else 0.0,
+                     "rot_deg": float(np.mean(rot)), "rot_sd_deg": float(np.std(rot, ddof=1)) if trials > 1 else 0.0}
+    return out
+
+
+def shifted_rigs() -> list[RigInstance]:
+    """The 20 fixed rig instances of the robustness split (``shifted_rigs.json`` in the package:
+    drawn once with ``draw_instance(np.random.default_rng([2014, i]), 1.0)``; fixed in the file so
+    that a later change of the ranges leaves the split as it is). No training or tuning uses them."""
+    from importlib import resources
+
+    data = json.loads(resources.files("softarm_gym").joinpath("shifted_rigs.json").read_text())
+    return [RigInstance.from_dict(d) for d in data["instances"]]
+
+
+def run_shifted(spec: PolicySpec, n_rigs: int = 20, random_targets: int = 5, **env_kwargs) -> dict:
+    """Targets A-D and ``random_targets`` seeded random targets on each shifted rig, from rest;
+    the error over the sixth second. Per rig the mean over its targets; across rigs mean, worst, s.d."""
+    kwargs = {**env_kwargs, "realism": "rig"}
+    trials, per_rig = [], []
+    for r, instance in enumerate(shifted_rigs()[:n_rigs]):
+        rows = []
+        cases = [(name, target_pose(name)) for name in POINT_TARGETS] + [(f"target{i}", None)
+                                                                          for i in range(random_targets)]
+        for case, target in cases:
+            extra = {} if target is None else {"target": target}
+            env, policy = _make("SoftArm-Reach-v0", spec, rig_instance=instance, **extra, **kwargs)
+            row, _ = _reach_trial(env, policy, SEEDS["shifted"] + 100 * r + len(rows), "shifted", f"rig{r}-{case}")
+            env.close()
+            rows.append({**row, "rig": r})
+        trials += rows
+        per_rig.append({"rig": r, "pos_error_cm": float(np.mean(_column(rows, "pos_error_cm"))),
+                        "rot_error_deg": float(np.mean(_column(rows, "rot_error_deg"))),
+                        "success_rate": float(np.mean(_column(rows, "success")))})
+    pos = np.array([p["pos_error_cm"] for p in per_rig])
+    rot = np.array([p["rot_error_deg"] for p in per_rig])
+    return {"n_rigs": len(per_rig), "random_targets": random_targets, "per_rig": per_rig, "trials": trials,
+            "pos_error_cm": {"mean": float(pos.mean()), "worst": float(pos.max()), "sd": float(pos.std(ddof=1))},
+            "rot_error_deg": {"mean": float(rot.mean()), "worst": float(rot.max()), "sd": float(rot.std(ddof=1))},
+            "success_rate": float(np.mean([p["success_rate"] for p in per_rig]))}
+
+
 # ---------------------------------------------------------------------- results
 @dataclass
 class BenchmarkResult:
@@ -383,6 +458,11 @@ class BenchmarkResult:
         if "random_path" in p:
             s["random_path_pos_cm"] = p["random_path"]["pos_error_cm"]["mean"]
             s["random_path_rot_deg"] = p["random_path"]["rot_error_deg"]["mean"]
+        if "shifted" in p:
+            for key in ("mean", "worst", "sd"):
+                s[f"shifted_pos_{key}_cm"] = p["shifted"]["pos_error_cm"][key]
+                s[f"shifted_rot_{key}_deg"] = p["shifted"]["rot_error_deg"][key]
+            s["shifted_success"] = p["shifted"]["success_rate"]
         return s
 
 
@@ -399,8 +479,8 @@ def run_suite(spec: PolicySpec, parts: tuple[str, ...] = PARTS, quick: bool = Fa
     unknown = set(parts) - set(PARTS)
     if unknown:
         raise ValueError(f"unknown benchmark part(s) {sorted(unknown)}; choose from {PARTS}")
-    n = {"trials": 2, "lpath": 1, "curv": 1, "targets": 10, "paths": 2} if quick else \
-        {"trials": 10, "lpath": 10, "curv": 3, "targets": 100, "paths": 20}
+    n = {"trials": 2, "lpath": 1, "curv": 1, "targets": 10, "paths": 2, "rigs": 4, "rig_targets": 1} if quick else \
+        {"trials": 10, "lpath": 10, "curv": 3, "targets": 100, "paths": 20, "rigs": 20, "rig_targets": 5}
     start = time.perf_counter()
     results: dict[str, dict] = {}
     if "p2p" in parts:
@@ -413,6 +493,8 @@ def run_suite(spec: PolicySpec, parts: tuple[str, ...] = PARTS, quick: bool = Fa
         results["random_reach"] = run_random_reach(spec, n["targets"], **env_kwargs)
     if "random_path" in parts:
         results["random_path"] = run_random_path(spec, n["paths"], **env_kwargs)
+    if "shifted" in parts:
+        results["shifted"] = run_shifted(spec, n["rigs"], n["rig_targets"], **env_kwargs)
     return BenchmarkResult(
         policy=spec.name, control_mode=spec.control_mode, env_kwargs={**spec.env_kwargs, **env_kwargs},
         parts=results, settings={"quick": quick, **n}, wall_time_s=time.perf_counter() - start,

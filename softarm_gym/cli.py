@@ -53,20 +53,28 @@ def _benchmark(args) -> None:
 
 
 def _reproduce(args) -> None:
+    import json
+    import time
+
     from .benchmark import classical_spec, run_suite
     from .plots import plot_all
     from .report import reproduction_report
+    from .reproduction import nonideality_costs, table_iv_columns
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
     result = run_suite(classical_spec(), quick=args.quick)
     result.to_json(out / "results.json")
     result.to_csv(out / "results.csv")
+    realism = {"table_iv": table_iv_columns(2 if args.quick else 10),
+               "costs": nonideality_costs(1 if args.quick else 3)}
+    (out / "realism.json").write_text(json.dumps(realism, indent=1))
     figures = plot_all([result], out)
     command = "python -m softarm_gym reproduce --out " + str(args.out) + (" --quick" if args.quick else "")
-    path = reproduction_report(result, out, figures, command)
+    path = reproduction_report(result, out, figures, command, realism, time.perf_counter() - start)
     print(path.read_text())
-    print(f"wrote {path} ({result.wall_time_s:.0f} s)")
+    print(f"wrote {path} ({time.perf_counter() - start:.0f} s)")
 
 
 def _calibrate(args) -> None:

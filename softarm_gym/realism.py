@@ -38,7 +38,7 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FITTED", "REALISM_PRESETS", "TRANSFERS_PER_FOOT", "RigInstance", "RealismRanges", "draw_instance",
+__all__ = ["FITTED", "LIMITS", "REALISM_PRESETS", "TRANSFERS_PER_FOOT", "RigInstance", "RealismRanges", "draw_instance",
            "rig_instance_from"]
 
 REALISM_PRESETS = ("ideal", "rig")
@@ -169,8 +169,8 @@ class RigInstance:
             raise ValueError(f"{path} is not a valid rig instance: {err}") from err
 
 
-FITTED = {"transfer_friction": 2.5e-3, "hysteresis": 0.5, "marker_offset": 0.3e-3}
-"""The three magnitudes fitted to the paper's Table IV (``python -m softarm_gym.fit_rig``;
+FITTED = {"transfer_friction": 0.0066, "hysteresis": 0.25, "marker_offset": 0.00046, "mocap_angle": 0.01289}
+"""The four magnitudes fitted to the paper's Table IV (``python -m softarm_gym.fit_rig``;
 docs/realism.md gives what was fitted, what was held out and the fit's figures)."""
 
 
@@ -195,11 +195,14 @@ class RealismRanges:
     nominal: RigInstance = field(default_factory=_rig_nominal)
     stiffness: tuple[float, float] = (0.85, 1.15)
     """Per-segment EI spread of order 10 % (molding)."""
-    moment_gain: tuple[float, float] = (0.7, 1.3)
-    """c_m of the whole arm: our pressure-to-moment calibration (SPEC 1.3) is an assumption, +-30 %."""
+    moment_gain: tuple[float, float] = (0.9, 1.1)
+    """c_m of the whole arm, arm to arm (silicone batches): +-10 %. Our c_m itself (SPEC 1.3) is an
+    assumption good to perhaps +-30 %: that is for calibration to find (it is tested over that span)
+    and for system identification, not a spread between arms built alike."""
     channel_gain: tuple[float, float] = (0.95, 1.05)
     """Each channel group on top of the arm's c_m: agonist and antagonist differ by several percent."""
-    damping: tuple[float, float] = (0.7, 1.3)
+    damping: tuple[float, float] = (0.85, 1.15)
+    """Material damping arm to arm, as the stiffness (the loss factor of one silicone)."""
     mass: tuple[float, float] = (0.95, 1.05)
     drag: tuple[float, float] = (0.5, 1.5)
     tube_resistance: tuple[float, float] = (0.8, 1.2)
@@ -221,12 +224,13 @@ class RealismRanges:
     """Half-width of the offset across the arm, m. 0 by default: Alg. 1's chained tangents
     turn a normal offset into an orientation error of about 30 deg per mm at the tip,
     which Table IV's 1.1 deg mean rotation rules out (docs/realism.md)."""
-    mocap_angle: float = math.radians(0.5)
-    """Half-width of the registration residual's rotation, rad (registered within about a degree)."""
+    mocap_angle: float = FITTED["mocap_angle"]
+    """Half-width of the registration residual's rotation, rad (registered within about a degree); fitted."""
     mocap_offset: float = 0.5e-3
     """Half-width of the registration residual's shift per coordinate, m."""
-    latency: tuple[int, int] = (1, 2)
-    """Frames of mocap-to-controller latency at 20 Hz."""
+    latency: tuple[int, int] = (1, 1)
+    """Frames of mocap-to-controller latency at 20 Hz. SPEC 8 says 1-2; with 2 the paper's pure PI
+    oscillates (0.8 cm and 3.8 deg from latency alone), which its 0.71 cm rules out, so one frame."""
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -247,36 +251,42 @@ class RealismRanges:
         return low, high
 
     def check(self, instance: RigInstance) -> None:
-        """Raise ``ValueError`` naming every value of ``instance`` outside its range."""
+        """Raise ``ValueError`` naming every value of ``instance`` outside its physical limits
+        (:data:`LIMITS`: what any arm of this design may have; the draw ranges above are the
+        narrower population of the rig preset)."""
         problems = []
 
         def within(name: str, value: float, low: float, high: float) -> None:
             if not low - 1e-12 <= value <= high + 1e-12:
                 problems.append(f"{name}={value:.6g} outside [{low:.6g}, {high:.6g}]")
 
-        g_low = self.moment_gain[0] * self.channel_gain[0]
-        g_high = self.moment_gain[1] * self.channel_gain[1]
-        for name, (low, high) in (("stiffness", self.stiffness), ("agonist_gain", (g_low, g_high)),
-                                  ("antagonist_gain", (g_low, g_high))):
+        for name in _PER_SEGMENT:
             for i, v in enumerate(getattr(instance, name)):
-                within(f"{name}[{i}]", v, low, high)
-        for name in ("damping", "mass", "drag", "tube_resistance", "channel_compliance", "stiction_ratio"):
-            within(name, getattr(instance, name), *getattr(self, name))
-        for name in ("transfer_friction", "hysteresis", "creep_fraction"):  # 0 = off is always allowed
-            value = getattr(instance, name)
-            if value != 0.0:
-                within(name, value, *self.bounds(name))
-        if instance.creep_fraction != 0.0:
-            within("creep_time", instance.creep_time, *self.bounds("creep_time"))
+                within(f"{name}[{i}]", v, *LIMITS["factor"])
+        for name in ("damping", "mass", "drag", "tube_resistance", "channel_compliance"):
+            within(name, getattr(instance, name), *LIMITS["factor"])
+        for name in ("transfer_friction", "stiction_ratio", "hysteresis", "creep_fraction", "creep_time", "latency"):
+            within(name, getattr(instance, name), *LIMITS[name])
         for i, (a, b) in enumerate(instance.marker_offsets):
-            within(f"marker_offsets[{i}] along", abs(a), 0.0, self.marker_offset)
-            within(f"marker_offsets[{i}] across", abs(b), 0.0, self.marker_offset_normal)
-        within("mocap_angle", abs(instance.mocap_angle), 0.0, self.mocap_angle)
-        within("mocap_offset", max(abs(v) for v in instance.mocap_offset), 0.0, self.mocap_offset)
-        if not (instance.latency == 0 or self.latency[0] <= instance.latency <= self.latency[1]):
-            problems.append(f"latency={instance.latency} outside {{0}} or [{self.latency[0]}, {self.latency[1]}]")
+            within(f"marker_offsets[{i}]", math.hypot(a, b), *LIMITS["marker_offset"])
+        within("mocap_angle", abs(instance.mocap_angle), *LIMITS["mocap_angle"])
+        within("mocap_offset", math.hypot(*instance.mocap_offset), *LIMITS["marker_offset"])
         if problems:
-            raise ValueError("rig instance outside the realism ranges: " + "; ".join(problems))
+            raise ValueError("rig instance outside its physical limits: " + "; ".join(problems))
+
+
+LIMITS: dict[str, tuple[float, float]] = {
+    "factor": (0.5, 1.5),  # any factor on an ideal-model parameter
+    "transfer_friction": (0.0, 0.02),  # N per transfer: 0.1 of the 0.2 N load
+    "stiction_ratio": (1.0, 3.0),
+    "hysteresis": (0.0, 3.0),  # 1/m
+    "creep_fraction": (0.0, 0.5),
+    "creep_time": (0.1, 60.0),  # s
+    "latency": (0, 5),  # frames
+    "marker_offset": (0.0, 5e-3),  # m
+    "mocap_angle": (0.0, math.radians(5.0)),
+}
+"""Physical limits of a rig instance's values (:meth:`RealismRanges.check`)."""
 
 
 _RELATIVE = ("transfer_friction", "hysteresis", "creep_fraction", "creep_time")

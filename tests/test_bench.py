@@ -22,4 +22,6 @@ def test_bench_command_writes_every_figure(tmp_path):
     assert {"native, 4 arms, 2 workers", "AsyncVectorEnv, 2 processes"} <= set(result["vector"])
     assert all(v["vs_single_env"] > 0 for v in result["vector"].values())
     assert math.isfinite(result["memory_mib_per_env"])
+    assert set(result["rig_step_ratio"]) == {"SoftArm-Curvature-v0", "SoftArm-Reach-v0", "SoftArm-PathTrack-v0"}
+    assert all(r > 0 for r in result["rig_step_ratio"].values())
     assert "| SoftArm-Reach-v0/curvature |" in proc.stdout

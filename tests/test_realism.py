@@ -192,7 +192,7 @@ def test_randomize_is_a_width_over_the_ranges():
     ({"realism": "real"}, "realism must be one of"),
     ({"randomize": 1.5}, "randomize must be a width"),
     ({"randomize": float("nan")}, "randomize must be a width"),
-    ({"realism": "rig", "rig_instance": {"transfer_friction": 1.0}}, "outside the realism ranges"),
+    ({"realism": "rig", "rig_instance": {"transfer_friction": 1.0}}, "outside its physical limits"),
     ({"realism": "rig", "rig_instance": {"hysteresis": float("nan")}}, "must be finite"),
     ({"realism": "rig", "rig_instance": {"warp": 1.0}}, "unknown rig instance field"),
     ({"realism": "rig", "rig_instance": {"stiffness": (1.0, 1.0)}}, "one per segment"),
