@@ -210,6 +210,20 @@ def test_the_emulator_runs_rig_grade_physics_and_the_baseline_sees_it():
         emulator.stop()
 
 
+def test_the_same_calibration_procedure_runs_on_the_rig_backend(rig):
+    from softarm_gym.calibration import CalibrationSettings
+
+    emulator, markers = rig
+    env = make_env(emulator, markers)
+    # A short program (real time on the emulator: 8 levels x 1.5 s); the default takes 72 s.
+    cal = calibrate_arm(env, CalibrationSettings(settle=1.0, average=0.5))
+    assert cal.source == "RigBackend"
+    gains = np.array([*cal.gain_agonist, *cal.gain_antagonist])
+    assert np.all((gains > 0.75 * 700) & (gains < 1.25 * 700)), gains  # the emulated arm's map is 700 (1/m)/m
+    env.close()
+    assert_all_off_within(emulator, time.monotonic(), limit=0.1)
+
+
 def test_a_trained_policy_runs_through_the_same_path(rig, tmp_path):
     from softarm_gym.training import SHIPPED_POLICY, LearnedPolicy
 
