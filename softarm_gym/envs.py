@@ -9,6 +9,9 @@ id                        task                         default action      steps
 ``SoftArm-Reach-v0``      end-effector pose reach      curvature set-points 120 (6 s)
 ``SoftArm-PathTrack-v0``  end-effector pose path       curvature set-points 600 (30 s)
 ========================  ===========================  ==================  =========
+
+Each has a ``-Rig-v0`` twin (``SoftArm-Reach-Rig-v0`` ...): the same env with
+``realism="rig"``, the real arm's non-idealities (docs/realism.md).
 """
 
 from __future__ import annotations

@@ -316,14 +316,16 @@ def draw_instance(rng: np.random.Generator, width: float, n_segments: int = 6, r
     common = factor(r.moment_gain)
     agonist = common * factor(r.channel_gain, n)
     antagonist = common * factor(r.channel_gain, n)
-    spread = {name: float(factor(getattr(r, name)))
-              for name in ("damping", "mass", "drag", "tube_resistance", "channel_compliance")}
+    damping, mass, drag, tube, compliance = (float(factor(getattr(r, name))) for name in
+                                             ("damping", "mass", "drag", "tube_resistance", "channel_compliance"))
     instance = RigInstance(stiffness=tuple(stiffness.tolist()), agonist_gain=tuple(agonist.tolist()),
-                           antagonist_gain=tuple(antagonist.tolist()), marker_offsets=((0.0, 0.0),) * (n + 1),
-                           **spread)
-    # The non-ideality draws always happen (fixed stream), and are used only for the rig.
-    scalars = {name: float(_around(rng, getattr(nom, name), *r.bounds(name), width))
-               for name in ("transfer_friction", "stiction_ratio", "hysteresis", "creep_fraction", "creep_time")}
+                           antagonist_gain=tuple(antagonist.tolist()), damping=damping, mass=mass, drag=drag,
+                           tube_resistance=tube, channel_compliance=compliance,
+                           marker_offsets=((0.0, 0.0),) * (n + 1))
+    # The non-ideality draws always happen (a fixed stream); they are used only for the rig.
+    friction, stiction, hysteresis, creep, creep_time = (
+        float(_around(rng, getattr(nom, name), *r.bounds(name), width))
+        for name in ("transfer_friction", "stiction_ratio", "hysteresis", "creep_fraction", "creep_time"))
     offsets = rng.uniform(-1.0, 1.0, (n + 1, 2)) * width * np.array([r.marker_offset, r.marker_offset_normal])
     angle = float(rng.uniform(-1.0, 1.0) * width * r.mocap_angle)
     shift = rng.uniform(-1.0, 1.0, 2) * width * r.mocap_offset
@@ -332,8 +334,10 @@ def draw_instance(rng: np.random.Generator, width: float, n_segments: int = 6, r
     latency = int(rng.integers(low, high + 1))
     if not rig:
         return instance
-    return replace(instance, **scalars, marker_offsets=tuple(map(tuple, offsets.tolist())), mocap_angle=angle,
-                   mocap_offset=tuple(shift.tolist()), latency=latency)
+    return replace(instance, transfer_friction=friction, stiction_ratio=stiction, hysteresis=hysteresis,
+                   creep_fraction=creep, creep_time=creep_time,
+                   marker_offsets=tuple((float(a), float(b)) for a, b in offsets.tolist()), mocap_angle=angle,
+                   mocap_offset=(float(shift[0]), float(shift[1])), latency=latency)
 
 
 def rig_instance_from(value: RigInstance | dict | str | Path, n_segments: int,

@@ -52,7 +52,7 @@ def effect_instances(ranges: RealismRanges | None = None) -> dict[str, RigInstan
             antagonist_gain=tuple((r.moment_gain[0] + 0.1) * spread[1])),
         "marker offsets": replace(ideal, marker_offsets=tuple(map(tuple, offsets.tolist()))),
         "mocap misregistration": replace(ideal, mocap_angle=r.mocap_angle, mocap_offset=(r.mocap_offset,) * 2),
-        f"latency, {r.latency[1]} frames": replace(ideal, latency=r.latency[1]),
+        f"latency, {r.latency[1]} frame{'s' if r.latency[1] > 1 else ''}": replace(ideal, latency=r.latency[1]),
     }
 
 

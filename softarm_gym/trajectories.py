@@ -21,6 +21,7 @@ import argparse
 import sys
 from collections.abc import Iterator
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -56,7 +57,8 @@ def _run(env_id: str, policy_name: str, steps: int, kwargs: dict, seed: int = 0)
     from .calibration import ArmCalibration
 
     env = gym.make(env_id, **kwargs)
-    b = env.unwrapped.backend
+    base: Any = env.unwrapped
+    b = base.backend
     nominal = ArmCalibration.nominal(b.n_segments, b.segment_length, b.stroke)
     policy = ClassicalPolicy(env, nominal) if policy_name == "classical" else RandomPolicy(env, seed=seed)
     columns: dict[str, list[np.ndarray]] = {}
@@ -79,13 +81,13 @@ def record(path: Path | str) -> int:
     for name, env_id, policy, steps, kwargs in RUNS:
         for key, values in _run(env_id, policy, steps, kwargs).items():
             arrays[f"{name}/{key}"] = values
-    np.savez_compressed(path, **arrays)
+    np.savez_compressed(path, allow_pickle=False, **arrays)
     return sum(a.size for a in arrays.values())
 
 
 def compare(before: Path | str, after: Path | str) -> list[str]:
     """Differences between two recordings (empty: bit-identical)."""
-    a, b = np.load(before), np.load(after)
+    a, b = np.load(before, allow_pickle=False), np.load(after, allow_pickle=False)
     problems = [f"{key}: only in {before}" for key in sorted(set(a.files) - set(b.files))]
     problems += [f"{key}: only in {after}" for key in sorted(set(b.files) - set(a.files))]
     for key in sorted(set(a.files) & set(b.files)):
