@@ -13,7 +13,8 @@ zig-zags instead of curling up. Each group steps from rest up to two levels,
 back down to the lower one and to rest, holding each level ``settle`` seconds
 and then averaging the markers over ``average`` seconds. Alg. 1 on the
 averaged markers gives each segment's steady curvature; per channel group
-the slope between the two rising levels is its gain (an offset such as the
+the slope between the two rising levels, over the piston travel the feedback
+measured between them (a rig rate-limits its commands), is its gain (an offset such as the
 elastomer's hysteresis cancels in the slope), the rising and falling values
 at the lower level give the hysteresis band, and the first step's transient
 gives the piston-to-curvature lag. With the defaults a calibration runs 72 s
@@ -159,9 +160,12 @@ def _groups(n: int) -> tuple[np.ndarray, np.ndarray]:
 
 
 def _hold(backend: Backend, targets: np.ndarray, periods: int) -> tuple[np.ndarray, np.ndarray]:
-    """Command ``targets`` for ``periods`` periods; returns every frame's markers and pistons."""
-    backend.set_piston_targets(targets)
-    frames = [backend.advance() for _ in range(periods)]
+    """Command ``targets`` every period for ``periods`` periods (as a policy would: the rig rate-limits
+    each command toward them); returns every frame's markers and piston feedback."""
+    frames = []
+    for _ in range(periods):
+        backend.set_piston_targets(targets)
+        frames.append(backend.advance())
     return np.array([m.markers for m in frames]), np.array([m.piston_positions for m in frames])
 
 
@@ -221,6 +225,7 @@ def calibrate(target: Any, settings: CalibrationSettings | None = None,
     backend.reset(rng)
     sign = np.where(np.arange(2 * n) % 2 == 1, 1.0, -1.0)  # antagonists bend positive
     rising = np.zeros((2, 2 * n))  # curvature of each cylinder's segment at the two rising levels
+    pistons_at = np.zeros((2, 2 * n))  # and the piston feedback there (the rig may not reach a command)
     falling = np.zeros(2 * n)
     lag_k: list[np.ndarray] = []
     lag_model: list[np.ndarray] = []
@@ -233,14 +238,19 @@ def calibrate(target: Any, settings: CalibrationSettings | None = None,
             per_cylinder = np.repeat(k, 2)[group]
             if step < 2:
                 rising[step, group] = per_cylinder
+                pistons_at[step, group] = pistons[settle:].mean(axis=0)[group]
             elif step == 2:
                 falling[group] = per_cylinder
             if g == 0 and step == 0:  # the first step's transient gives the lag
                 lag_k = [kin.curvatures_from_markers(m, backend.base_angle)[0] for m in markers[:settle]]
                 lag_model = list(pistons[:settle])
     backend.set_piston_targets(np.zeros(2 * n))
-    slope = (rising[1] - rising[0]) / ((high - low) * stroke)
-    gains = sign * slope
+    travel = pistons_at[1] - pistons_at[0]
+    if not np.all(travel > 0.25 * (high - low) * stroke):
+        short = [int(c) for c in np.flatnonzero(~(travel > 0.25 * (high - low) * stroke))]
+        raise CalibrationError(f"cylinder(s) {short} did not follow the calibration steps "
+                               f"(moved {np.round(travel[short] * 1e3, 2).tolist()} mm)")
+    gains = sign * (rising[1] - rising[0]) / travel
     if not np.all(gains > 0):
         bad = [int(c) for c in np.flatnonzero(~(gains > 0))]
         raise CalibrationError(f"cylinder(s) {bad} did not bend their segment the expected way "

@@ -215,11 +215,12 @@ def test_the_same_calibration_procedure_runs_on_the_rig_backend(rig):
 
     emulator, markers = rig
     env = make_env(emulator, markers)
-    # A short program (real time on the emulator: 8 levels x 1.5 s); the default takes 72 s.
-    cal = calibrate_arm(env, CalibrationSettings(settle=1.0, average=0.5))
+    # A short program (real time on the emulator: 8 levels x 2.5 s); the default takes 72 s.
+    cal = calibrate_arm(env, CalibrationSettings(settle=2.0, average=0.5))
     assert cal.source == "RigBackend"
     gains = np.array([*cal.gain_agonist, *cal.gain_antagonist])
-    assert np.all((gains > 0.75 * 700) & (gains < 1.25 * 700)), gains  # the emulated arm's map is 700 (1/m)/m
+    # The emulated arm's map is 700 (1/m)/m; the short program leaves the arm short of settled.
+    assert np.all((gains > 0.8 * 700) & (gains < 1.2 * 700)), gains
     env.close()
     assert_all_off_within(emulator, time.monotonic(), limit=0.1)
 
