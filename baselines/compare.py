@@ -28,11 +28,11 @@ import gymnasium as gym  # noqa: E402
 import softarm_gym  # noqa: E402,F401
 from softarm_gym.benchmark import PARTS, classical_spec, random_spec, run_suite, target_pose  # noqa: E402
 from softarm_gym.plots import plot_all  # noqa: E402
-from softarm_gym.report import comparison_table, table_iv  # noqa: E402
+from softarm_gym.report import comparison_table, output_folder, table_iv  # noqa: E402
 from softarm_gym.training import SHIPPED_POLICY, learned_spec  # noqa: E402
 
 
-def make_spec(name: str):
+def make_spec(name: str, trust_pickle: bool = False):
     if name == "classical":
         return classical_spec("curvature")
     if name == "classical-piston":
@@ -42,7 +42,7 @@ def make_spec(name: str):
     if name == "shipped":
         return learned_spec(SHIPPED_POLICY, "shipped-residual-ppo")
     if Path(name).exists():
-        return learned_spec(name)
+        return learned_spec(name, trust_pickle=trust_pickle)
     raise SystemExit(f"unknown policy {name!r}: use classical, classical-piston, random, shipped or a model path")
 
 
@@ -72,14 +72,15 @@ def main(argv=None):
     p.add_argument("--quick", action="store_true", help="reduced trial counts (about a minute)")
     p.add_argument("--out", default="results/compare")
     p.add_argument("--rerun", action="store_true", help="write one rerun recording per policy")
+    p.add_argument("--trust-pickle", action="store_true",
+                   help="allow loading SB3 zips / VecNormalize pickles (they run code when loaded: only your own)")
     args = p.parse_args(argv)
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(args.out)
     start = time.perf_counter()
     results = []
     for name in args.policies:
-        spec = make_spec(name)
+        spec = make_spec(name, args.trust_pickle)
         parts = tuple(part for part in args.parts if spec.supports(part))
         print(f"running {spec.name} on {', '.join(parts)} ...", flush=True)
         result = run_suite(spec, parts=parts, quick=args.quick)

@@ -98,5 +98,9 @@ class Backend(abc.ABC):
         """``(true curvatures, true markers)`` where the backend knows them (simulation), else None."""
         return None
 
+    def safe_stop(self, reason: str) -> None:
+        """Put every actuator in its safe state now (hardware: Motor Off), remembering ``reason``;
+        the env calls it when it finds a measurement it cannot use. The simulator has nothing to do."""
+
     def close(self) -> None:
         """Release resources; hardware puts every actuator in its safe state."""

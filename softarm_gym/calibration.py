@@ -16,8 +16,8 @@ averaged markers gives each segment's steady curvature; per channel group
 the slope between the two rising levels, over the piston travel the feedback
 measured between them (a rig rate-limits its commands), is its gain (an offset such as the
 elastomer's hysteresis cancels in the slope), the rising and falling values
-at the lower level give the hysteresis band, and the first step's transient
-gives the piston-to-curvature lag. With the defaults a calibration runs 72 s
+at the lower level give the hysteresis band, and the two big rising steps'
+transients give the piston-to-curvature lag. With the defaults a calibration runs 72 s
 of arm time (1440 control periods, about 0.6 s of CPU in simulation).
 
 The same procedure calibrates the real rig: after the jrk counts and mocap
@@ -188,19 +188,23 @@ def _steady_curvatures(markers: np.ndarray, base_angle: float) -> np.ndarray:
     return kin.curvatures_from_markers(mean, base_angle)[0]
 
 
-def _fit_lag(curvatures: np.ndarray, modelled: np.ndarray, period: float) -> float:
-    """The first-order lag that best maps the static map of the piston feedback onto
-    the measured curvatures (least squares over a grid of 10 ms to 1 s). A frame with a
-    missing marker (NaN) counts nothing, and a residual beyond 5 1/m counts as 5 1/m
-    (a mocap outlier moves a frame's Alg. 1 estimate by tens of 1/m)."""
+def _fit_lag(transients: list[tuple[np.ndarray, np.ndarray]], noise: np.ndarray, period: float) -> float:
+    """The first-order lag that best maps the static map of the piston feedback onto the
+    measured curvatures over the given step transients: weighted least squares over a grid
+    of 10 ms to 1 s. Each segment's residual is weighted by its per-frame noise (Alg. 1 gets
+    noisier along the chain: 0.4 to 3 1/m at 0.2 mm of mocap noise), a residual beyond 5
+    noise s.d. counts as 5 (a mocap outlier), and a frame with a missing marker counts nothing.
+    Each transient starts from the steady state of the level before it."""
+    weight = 1.0 / np.maximum(noise, 1e-3)
     best, best_cost = 0.0, math.inf
     for tau in np.arange(0.01, 1.0, 0.01):
         alpha = 1.0 - math.exp(-period / tau)
-        lagged = np.zeros(modelled.shape[1])
         cost = 0.0
-        for k, target in zip(curvatures, modelled, strict=True):
-            lagged += alpha * (target - lagged)
-            cost += float(np.nansum(np.minimum((k - lagged) ** 2, 25.0)))
+        for curvatures, modelled in transients:
+            lagged = modelled[0].copy()
+            for k, target in zip(curvatures, modelled, strict=True):
+                lagged += alpha * (target - lagged)
+                cost += float(np.nansum(np.minimum(((k - lagged) * weight) ** 2, 25.0)))
         if cost < best_cost:
             best, best_cost = float(tau), cost
     return best
@@ -227,8 +231,8 @@ def calibrate(target: Any, settings: CalibrationSettings | None = None,
     rising = np.zeros((2, 2 * n))  # curvature of each cylinder's segment at the two rising levels
     pistons_at = np.zeros((2, 2 * n))  # and the piston feedback there (the rig may not reach a command)
     falling = np.zeros(2 * n)
-    lag_k: list[np.ndarray] = []
-    lag_model: list[np.ndarray] = []
+    steps: list[tuple[np.ndarray, np.ndarray]] = []  # the rising step's transient of each group
+    spread: list[np.ndarray] = []  # per-frame Alg. 1 s.d. per segment at the steady levels
     low, high = s.levels
     for g, group in enumerate(_groups(n)):
         for step, level in enumerate((low, high, low, 0.0)):
@@ -241,9 +245,10 @@ def calibrate(target: Any, settings: CalibrationSettings | None = None,
                 pistons_at[step, group] = pistons[settle:].mean(axis=0)[group]
             elif step == 2:
                 falling[group] = per_cylinder
-            if g == 0 and step == 0:  # the first step's transient gives the lag
-                lag_k = [kin.curvatures_from_markers(m, backend.base_angle)[0] for m in markers[:settle]]
-                lag_model = list(pistons[:settle])
+            if step == 1:  # the big rising step's transient gives the lag
+                frames = np.array([kin.curvatures_from_markers(m, backend.base_angle)[0] for m in markers])
+                steps.append((frames[:settle], pistons[:settle]))
+                spread.append(np.nanstd(frames[settle:], axis=0))
     backend.set_piston_targets(np.zeros(2 * n))
     travel = pistons_at[1] - pistons_at[0]
     if not np.all(travel > 0.25 * (high - low) * stroke):
@@ -259,8 +264,9 @@ def calibrate(target: Any, settings: CalibrationSettings | None = None,
     ago, ant = gains[0::2], gains[1::2]
     static = StaticMap(tuple(ago.tolist()), tuple(ant.tolist()), 0.0)
     mean, difference = static.mean_and_difference()
-    modelled = np.array([mean * (x[1::2] - x[0::2]) + difference * (x[1::2] + x[0::2]) for x in lag_model])
-    lag = _fit_lag(np.array(lag_k), modelled, period)
+    transients = [(k, np.array([mean * (x[1::2] - x[0::2]) + difference * (x[1::2] + x[0::2]) for x in x_frames]))
+                  for k, x_frames in steps]
+    lag = _fit_lag(transients, np.mean(spread, axis=0), period)
     return ArmCalibration(n, backend.segment_length, stroke, tuple(ago.tolist()), tuple(ant.tolist()), lag,
                           tuple(hysteresis.tolist()), type(backend).__name__,
                           {"levels": list(s.levels), "settle": s.settle, "average": s.average})

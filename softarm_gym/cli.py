@@ -41,10 +41,11 @@ def _demo(args) -> None:
 def _benchmark(args) -> None:
     from .benchmark import classical_spec, random_spec, run_suite
 
+    from .report import output_folder
+
     spec = {"classical": classical_spec, "random": random_spec}[args.policy](args.control_mode)
+    out = output_folder(args.out)
     result = run_suite(spec, parts=tuple(args.parts), quick=args.quick)
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     result.to_json(out / f"{spec.name}.json")
     result.to_csv(out / f"{spec.name}.csv")
     for key, value in result.summary().items():
@@ -59,10 +60,10 @@ def _reproduce(args) -> None:
     from .benchmark import classical_spec, run_suite
     from .plots import plot_all
     from .report import reproduction_report
+    from .report import output_folder
     from .reproduction import nonideality_costs, table_iv_columns
 
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = output_folder(args.out)
     start = time.perf_counter()
     result = run_suite(classical_spec(), quick=args.quick)
     result.to_json(out / "results.json")

@@ -49,6 +49,7 @@ SEGMENT_CONTROLS = ("default", "paper")
 
 _MARKER_BOUND = 0.25  # m; the arm is 0.198 m long
 _CURVATURE_BOUND = 60.0  # 1/m; the actuated range is about +-35
+_MAX_FRAME = 640  # px: the scene's offscreen framebuffer (assets/scene.xml)
 
 
 class SoftArmEnv(gym.Env):
@@ -205,8 +206,28 @@ class SoftArmEnv(gym.Env):
         for key, value in reward_weights.items():
             if not (key.startswith("reward_") and key.endswith("_weight")):
                 raise TypeError(f"unexpected keyword argument {key!r}")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise ValueError(f"{key} must be a finite number, got {value!r}")
             weights[key[len("reward_"):-len("_weight")]] = float(value)
         task.weights = apply_weights(task.weights, weights)
+        if not isinstance(privileged_obs, bool):
+            raise TypeError(f"privileged_obs must be True or False, got {privileged_obs!r}")
+        if isinstance(divergence_penalty, bool) or not isinstance(divergence_penalty, (int, float)) \
+                or not (math.isfinite(divergence_penalty) and divergence_penalty >= 0):
+            raise ValueError(f"divergence_penalty must be a finite number >= 0, got {divergence_penalty!r}")
+        for name, value in (("width", width), ("height", height)):
+            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= _MAX_FRAME:
+                raise ValueError(f"{name} must be an int in 1..{_MAX_FRAME} pixels (the scene's offscreen "
+                                 f"framebuffer), got {value!r}")
+        for name, value, kind in (("integrity", integrity, IntegrityParams), ("estimator", estimator, EstimatorParams),
+                                  ("outer_gains", outer_gains, OuterPIGains)):
+            if value is not None and not isinstance(value, kind):
+                raise TypeError(f"{name} must be {kind.__name__} (or None), got {type(value).__name__}")
+        if params is not None and not isinstance(params, SystemParams):
+            raise TypeError(f"params must be a SystemParams or None, got {type(params).__name__}")
+        if isinstance(control_period, bool) or not isinstance(control_period, (int, float)) \
+                or not math.isfinite(control_period):
+            raise ValueError(f"control_period must be a positive number of seconds, got {control_period!r}")
 
         if realism not in REALISM_PRESETS:
             raise ValueError(f"realism must be one of {REALISM_PRESETS}, got {realism!r}")
@@ -386,10 +407,11 @@ class SoftArmEnv(gym.Env):
         return self._last_obs.copy(), info
 
     def step(self, action):
-        action = self.begin_step(action)
+        action = self._check_action(action)  # bad input raises and changes nothing
         try:
+            self._command(action)
             measurement = self.backend.advance()
-        except BackendFault as fault:
+        except BackendFault as fault:  # every backend fault ends the episode (the rig is already safe)
             return self.fault_step(fault)
         return self.end_step(action, measurement)
 
@@ -405,6 +427,12 @@ class SoftArmEnv(gym.Env):
         """Finish a step from the period's ``measurement``: estimate, evaluate the task, observe."""
         clean, _ = self.integrity.update(measurement.markers)
         curvatures = self.estimator.update(clean, measurement.piston_positions)
+        if not (np.isfinite(curvatures).all() and np.isfinite(clean).all()
+                and np.isfinite(measurement.piston_positions).all()):
+            # e.g. coincident markers accepted again by the integrity check: never observe NaN
+            reason = "non-finite measurement (markers, curvature estimate or piston feedback)"
+            self.backend.safe_stop(reason)
+            return self.fault_step(BackendFault(reason))
         self._state = self._arm_state(measurement, clean, curvatures)
         task_obs, terms, info = self.task.evaluate(self._state, action - self._last_action)
         self._last_action = action
@@ -426,6 +454,8 @@ class SoftArmEnv(gym.Env):
 
     def _check_action(self, action) -> np.ndarray:
         a = np.asarray(action)
+        if a.dtype.kind not in "biuf":
+            raise ValueError(f"action must be real numbers, got dtype {a.dtype}")
         if a.dtype != np.float32 and a.dtype != np.float64:  # the kernel takes both as they are
             a = a.astype(np.float64)
         if a.shape != self._action_shape:

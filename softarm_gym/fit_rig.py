@@ -109,9 +109,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--trials", type=int, default=10)
     p.add_argument("--max-evaluations", type=int, default=40)
     args = p.parse_args(argv)
+    from .report import output_folder
+
     out = Path(args.out)
-    if out.parent and not out.parent.is_dir():
-        raise SystemExit(f"output folder {out.parent} does not exist")
+    output_folder(out.parent)  # fail now, not after the fit
+    if out.is_dir():
+        raise SystemExit(f"--out {out} is a folder; give a file name")
     print(f"fitting {list(FIT_PARAMETERS)} to Table IV's {[' '.join(d) for d in FIT_DATA]}")
     result = fit(args.trials, args.max_evaluations)
     print("fitted: " + ", ".join(f"{k} = {v:.4g}" for k, v in result["fitted"].items()))

@@ -8,7 +8,21 @@ import numpy as np
 
 from .benchmark import PAPER_TABLE_IV, BenchmarkResult
 
-__all__ = ["table_iv", "steady_table_iv", "costs_table", "comparison_table", "reproduction_report"]
+__all__ = ["table_iv", "steady_table_iv", "costs_table", "comparison_table", "reproduction_report", "output_folder"]
+
+
+def output_folder(path: Path | str) -> Path:
+    """Create ``path`` and check that files can be written there, before a long run starts
+    (``SystemExit`` with the reason otherwise, so nothing runs for minutes and then fails)."""
+    folder = Path(path)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+        probe = folder / ".softarm-write-test"
+        probe.write_text("")
+        probe.unlink()
+    except OSError as err:
+        raise SystemExit(f"cannot write results to {folder}: {err}") from None
+    return folder
 
 
 def _pm(d: dict, scale: float = 1.0, digits: int = 2) -> str:

@@ -5,9 +5,11 @@ Run directory layout (``runs/<env>__<algo>__<seed>__<timestamp>/``):
 ==========================  =====================================================
 ``config.json``             the exact settings: env id and kwargs, algorithm,
                             hyperparameters, seed, total timesteps, residual scale
-``last.zip``                the latest checkpoint (written atomically)
-``last_vecnormalize.pkl``   its observation-normalization statistics
-``best.zip``                the best model by evaluation (and ``best_vecnormalize.pkl``)
+``last_policy.json``        the latest checkpoint, pickle-free (with ``last_policy.safetensors``;
+                            :mod:`softarm_gym.policy_io`): what loaders read by default
+``last.zip``                the same checkpoint for resuming (SB3 zip, written atomically)
+``last_vecnormalize.pkl``   its observation-normalization statistics (a pickle)
+``best_policy.json``        the best model by evaluation (and ``best.zip``, ``best_vecnormalize.pkl``)
 ``eval/evaluations.npz``    EvalCallback's history; ``tb/`` TensorBoard logs
 ``monitor/``                per-episode monitor files
 ==========================  =====================================================
@@ -17,7 +19,6 @@ from __future__ import annotations
 
 import json
 import os
-import pickle
 import time
 import tomllib
 from pathlib import Path
@@ -204,8 +205,11 @@ def make_vec_env(env_id: str, env_kwargs: dict, n_envs: int, seed: int, residual
 
 
 def _atomic_save(model, vecnormalize, folder: Path, stem: str) -> None:
-    """Write ``stem.zip`` and ``stem_vecnormalize.pkl`` via temporary files and rename:
-    a run killed at any moment leaves the previous complete pair."""
+    """Write ``stem.zip`` and ``stem_vecnormalize.pkl`` (for resuming) and the pickle-free
+    ``stem_policy.safetensors`` / ``.json`` (for loading) via temporary files and rename:
+    a run killed at any moment leaves the previous complete set."""
+    from .policy_io import export_policy
+
     tmp_model = folder / f".{stem}.tmp.zip"
     model.save(tmp_model)
     if vecnormalize is not None:
@@ -213,6 +217,11 @@ def _atomic_save(model, vecnormalize, folder: Path, stem: str) -> None:
         vecnormalize.save(tmp_norm)
         os.replace(tmp_norm, folder / f"{stem}_vecnormalize.pkl")
     os.replace(tmp_model, folder / f"{stem}.zip")
+    config_path = folder / "config.json"
+    config = json.loads(config_path.read_text()) if config_path.is_file() else {}
+    tmp = export_policy(model, vecnormalize, folder / f".{stem}_policy.tmp", config)
+    os.replace(tmp.with_suffix(".safetensors"), folder / f"{stem}_policy.safetensors")
+    os.replace(tmp, folder / f"{stem}_policy.json")
 
 
 def _callbacks():
@@ -275,57 +284,66 @@ def check_model_matches(model, env: gym.Env | Any, config: dict | None = None, c
         raise ModelMismatch("model does not match the env: " + "; ".join(problems))
 
 
-def _find_model(path: Path) -> tuple[Path, Path | None, dict]:
-    """Accept a run directory or a model .zip; returns (model, vecnormalize or None, config)."""
+def _find_model(path: Path) -> tuple[str, Path, Path | None, dict]:
+    """Accept a run directory, a pickle-free policy (``.json`` / ``.safetensors``) or a model ``.zip``;
+    returns ``(kind, model, vecnormalize or None, config)``, kind ``"safe"`` or ``"pickle"``. In a run
+    directory the pickle-free files come first (best, then last, then ``policy``)."""
     path = Path(path)
     if path.is_dir():
-        for stem in ("best", "last"):
-            if (path / f"{stem}.zip").is_file():
-                model_path = path / f"{stem}.zip"
+        for stem in ("best_policy", "last_policy", "policy"):
+            if (path / f"{stem}.json").is_file():
+                model_path, kind = path / f"{stem}.json", "safe"
                 break
         else:
-            raise FileNotFoundError(f"{path} holds no best.zip or last.zip")
+            for stem in ("best", "last"):
+                if (path / f"{stem}.zip").is_file():
+                    model_path, kind = path / f"{stem}.zip", "pickle"
+                    break
+            else:
+                raise FileNotFoundError(f"{path} holds no policy (best_policy.json, last_policy.json, best.zip, last.zip)")
     elif path.is_file():
         model_path = path
+        kind = "safe" if path.suffix in (".json", ".safetensors") else "pickle"
     else:
         raise FileNotFoundError(f"no model at {path}")
-    norm = model_path.with_name(model_path.stem + "_vecnormalize.pkl")
+    norm = model_path.with_name(model_path.stem + "_vecnormalize.pkl") if kind == "pickle" else None
     config_path = model_path.parent / "config.json"
     config = json.loads(config_path.read_text()) if config_path.is_file() else {}
-    return model_path, (norm if norm.is_file() else None), config
+    return kind, model_path, (norm if norm is not None and norm.is_file() else None), config
 
 
 class LearnedPolicy:
-    """A trained SB3 model as a benchmark policy: normalizes observations with the saved
+    """A trained policy as a benchmark policy: normalizes observations with the saved
     statistics and, for residual models, adds the correction to the classical baseline
-    (which calibrates the env itself unless given ``calibration``, as ClassicalPolicy)."""
+    (which calibrates the env itself unless given ``calibration``, as ClassicalPolicy).
 
-    def __init__(self, env: gym.Env, path: Path | str, name: str | None = None, calibration=None) -> None:
-        from stable_baselines3 import PPO, SAC
+    Loads the pickle-free format (:mod:`softarm_gym.policy_io`) by default; an SB3 zip or a
+    VecNormalize pickle runs code when loaded, so it needs ``trust_pickle=True`` (and warns).
+    """
 
-        model_path, norm_path, config = _find_model(Path(path))
-        algo = {"ppo": PPO, "sac": SAC}[config.get("algo", "ppo")]
-        self.model = algo.load(model_path, device="cpu")
+    def __init__(self, env: gym.Env, path: Path | str, name: str | None = None, calibration=None,
+                 trust_pickle: bool = False) -> None:
+        from .policy_io import load_legacy, load_policy
+
+        kind, model_path, norm_path, config = _find_model(Path(path))
+        if kind == "safe":
+            self.model = load_policy(model_path)
+            config = config or self.model.config
+        else:
+            self.model = load_legacy(model_path, norm_path, config.get("algo", "ppo"), trust_pickle)
         self.config = config
         self.residual = config.get("residual")
-        self.normalizer = None
-        if norm_path is not None:
-            with open(norm_path, "rb") as f:
-                self.normalizer = pickle.load(f)
-            self.normalizer.training = False
-        self.base_env = env
         from .wrappers import ResidualWrapper
 
         self._wrapper = ResidualWrapper(env, self.residual, calibration) if self.residual else None
         space = self._wrapper.observation_space if self._wrapper else env.observation_space
-        check_model_matches(self.model, _Spaces(space, env.action_space), config, env.unwrapped.control_mode)
+        check_model_matches(self.model.policy, _Spaces(space, env.action_space), config, env.unwrapped.control_mode)
         label = ("residual-" if self.residual else "") + config.get("algo", "model")
         self.name = name or label
 
     def reset(self) -> None:
         if self._wrapper is not None:
             self._wrapper.base_policy.reset()
-        self._started = False
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs = np.asarray(observation, dtype=np.float32)
@@ -334,8 +352,7 @@ class LearnedPolicy:
         start = bool(np.asarray(episode_start).reshape(-1)[0]) if episode_start is not None else False
         if self._wrapper is not None:
             obs = self._wrapper._augment(obs, start)
-        x = self.normalizer.normalize_obs(obs) if self.normalizer is not None else obs
-        action, _ = self.model.predict(x, deterministic=deterministic)
+        action = self.model.predict(obs, deterministic=deterministic)
         if self._wrapper is not None:
             action = np.clip(self._wrapper._base_action + self.residual * np.clip(action, -1, 1), -1, 1)
         return np.asarray(action, dtype=np.float32), state
@@ -346,14 +363,15 @@ class _Spaces:
         self.observation_space, self.action_space = observation_space, action_space
 
 
-def learned_spec(path: Path | str, name: str | None = None):
-    """A benchmark :class:`~softarm_gym.benchmark.PolicySpec` for a trained model (run directory or .zip)."""
+def learned_spec(path: Path | str, name: str | None = None, trust_pickle: bool = False):
+    """A benchmark :class:`~softarm_gym.benchmark.PolicySpec` for a trained model (run directory,
+    pickle-free policy, or an SB3 .zip with ``trust_pickle``)."""
     from .benchmark import PolicySpec
 
-    _, _, config = _find_model(Path(path))
+    _, _, _, config = _find_model(Path(path))
     if not config:
         raise FileNotFoundError(f"{path}: no config.json beside the model (needed for its env and control mode)")
     mode = config.get("env_kwargs", {}).get("control_mode", "curvature")
     label = name or ("residual-" if config.get("residual") else "") + f"{config['algo']}-{mode}"
-    return PolicySpec(label, mode, lambda env: LearnedPolicy(env, path, label),
+    return PolicySpec(label, mode, lambda env: LearnedPolicy(env, path, label, trust_pickle=trust_pickle),
                       env_kwargs={}, trained_on=config["env_id"])

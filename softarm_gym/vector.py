@@ -49,7 +49,11 @@ from .backend import BackendFault
 from .envs import CurvatureEnv, PathTrackEnv, ReachEnv, SoftArmEnv
 from .sim import PeriodBuffers, SimBackend, rollout_period
 
-__all__ = ["merge_infos", "ArmBatch", "SoftArmVectorEnv", "CurvatureVectorEnv", "ReachVectorEnv", "PathTrackVectorEnv"]
+__all__ = ["merge_infos", "WorkerError", "ArmBatch", "SoftArmVectorEnv", "CurvatureVectorEnv", "ReachVectorEnv", "PathTrackVectorEnv"]
+
+
+class WorkerError(RuntimeError):
+    """A worker process of the vector env died or stopped answering; the others were shut down."""
 
 
 class ArmBatch:
@@ -158,11 +162,14 @@ reply), a tenth of a step's work; polling through the short gaps between steps a
 that. With more processes than cores polling would steal their time, so they block."""
 
 
-def _recv(conn: Connection, spin: float) -> Any:
-    """``conn.recv()``, polling for up to ``spin`` seconds before blocking."""
+def _recv(conn: Connection, spin: float, timeout: float | None = None) -> Any:
+    """``conn.recv()``, polling for up to ``spin`` seconds before blocking (at most ``timeout``
+    seconds in all when given: ``TimeoutError`` after that)."""
     deadline = time.perf_counter() + spin
     while spin and not conn.poll(0) and time.perf_counter() < deadline:
         pass
+    if timeout is not None and not conn.poll(timeout):
+        raise TimeoutError
     return conn.recv()
 
 
@@ -228,12 +235,19 @@ class SoftArmVectorEnv(VectorEnv):
     def __init__(self, num_envs: int, env_class: type[SoftArmEnv] = ReachEnv, max_episode_steps: int | None = None,
                  workers: int = 1, num_threads: int | None = None,
                  autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, context: str | None = None,
-                 **env_kwargs: Any) -> None:
+                 worker_timeout: float = 120.0, **env_kwargs: Any) -> None:
+        for name, value in (("num_envs", num_envs), ("workers", workers), ("num_threads", num_threads),
+                            ("max_episode_steps", max_episode_steps)):
+            if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer))):
+                raise TypeError(f"{name} must be an int, got {value!r}")
+        if not (isinstance(worker_timeout, (int, float)) and worker_timeout > 0):
+            raise ValueError(f"worker_timeout must be a positive number of seconds, got {worker_timeout!r}")
         num_envs, workers = int(num_envs), int(workers)
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         if not 1 <= workers <= num_envs:
             raise ValueError(f"workers must be in [1, num_envs={num_envs}], got {workers}")
+        self.worker_timeout = float(worker_timeout)
         if env_kwargs.get("backend", "sim") != "sim":
             raise ValueError("the native vector env runs the simulator only; use gymnasium's "
                              "SyncVectorEnv for other backends")
@@ -297,14 +311,21 @@ class SoftArmVectorEnv(VectorEnv):
             raise
 
     def _gather(self) -> list[Any]:
-        """Each worker's reply, in order; a worker's exception is re-raised here."""
+        """Each worker's reply, in order; a worker's exception is re-raised here. A worker that
+        died or gives no reply within ``worker_timeout`` is named in the error, and every worker
+        is shut down (the vector env cannot go on without one)."""
         replies, error = [], None
         for i, conn in enumerate(self._conns):
             try:
-                status, payload = _recv(conn, self._spin)
-            except EOFError:
-                status, payload = "error", RuntimeError(
-                    f"vector env worker {i} died (exit code {self._processes[i].exitcode})")
+                status, payload = _recv(conn, self._spin, self.worker_timeout)
+            except (EOFError, ConnectionError, OSError):
+                self._terminate()
+                raise WorkerError(f"vector env worker {i} (pid {self._processes[i].pid}) died "
+                                  f"(exit code {self._processes[i].exitcode}); all workers shut down") from None
+            except TimeoutError:
+                self._terminate()
+                raise WorkerError(f"vector env worker {i} (pid {self._processes[i].pid}) gave no reply in "
+                                  f"{self.worker_timeout} s (stopped or stuck); all workers shut down") from None
             if status == "error" and error is None:
                 error = payload
             replies.append(payload)
@@ -313,8 +334,13 @@ class SoftArmVectorEnv(VectorEnv):
         return replies
 
     def _send(self, command: str, payloads: list[Any]) -> None:
-        for conn, payload in zip(self._conns, payloads, strict=True):
-            conn.send((command, payload))
+        for i, (conn, payload) in enumerate(zip(self._conns, payloads, strict=True)):
+            try:
+                conn.send((command, payload))
+            except (BrokenPipeError, ConnectionError, OSError):
+                self._terminate()
+                raise WorkerError(f"vector env worker {i} (pid {self._processes[i].pid}) died "
+                                  f"(exit code {self._processes[i].exitcode}); all workers shut down") from None
 
     def _run_everywhere(self, command: str, local, payloads: list[Any]) -> list[Any]:
         """Send ``command`` to the workers, run ``local()`` here meanwhile, and return all
@@ -330,7 +356,10 @@ class SoftArmVectorEnv(VectorEnv):
         for process in self._processes:
             if process.is_alive():
                 process.terminate()
-            process.join(timeout=5)
+            process.join(timeout=2)
+            if process.is_alive():  # a stopped process keeps SIGTERM pending: SIGKILL acts at once
+                process.kill()
+                process.join(timeout=2)
 
     # ------------------------------------------------------------ episodes
     def reset(self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None):

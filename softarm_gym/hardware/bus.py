@@ -3,9 +3,13 @@
 Every failure is a :class:`JrkError` subclass with a clear message: no reply
 (:class:`JrkTimeout`), a short or malformed reply (:class:`JrkReplyError`),
 error flags set (:class:`JrkFlagsError`), or the port gone (:class:`JrkPortError`).
-Reads are retried ``retries`` times; before a retry the bus waits one timeout
-and flushes its input, so a late reply to the failed request is never taken
-for the answer to the new one.
+Reads are retried ``retries`` times. The jrk protocol carries no request ids,
+so a reply is matched to its request by time: after any attempt that got no
+reply or a short one, the bus waits ``guard_time`` and flushes its input
+(before a retry, before giving up, and after a retry that succeeded), so a
+late reply to one request is discarded, never read as the answer to another;
+``discarded`` counts the bytes thrown away. Values are checked per variable
+(a position or target above 4095 is refused).
 Every byte written is kept in ``sent`` (the command actually sent).
 """
 
@@ -44,16 +48,29 @@ class JrkPortError(JrkError):
     """The serial port could not be opened or went away."""
 
 
+def _plausible(device: int, command: int, value: int) -> int:
+    """Refuse a value its variable cannot take (positions and targets are 12-bit)."""
+    if command in (jrk.GET_FEEDBACK, jrk.GET_SCALED_FEEDBACK, jrk.GET_TARGET) and value > jrk.TARGET_MAX:
+        raise JrkReplyError(f"jrk {device}: impossible value {value} for command {command:#04x}")
+    if command in (jrk.GET_ERROR_FLAGS_HALTING, jrk.GET_ERROR_FLAGS_OCCURRED) and value >> 13:
+        raise JrkReplyError(f"jrk {device}: undefined error bits in {value:#06x}")
+    return value
+
+
 class JrkBus:
     """A serial line with several jrks (device numbers ``devices``)."""
 
     def __init__(self, port: str, devices: list[int], baudrate: int = 115200, timeout: float = 0.02,
-                 retries: int = 2, crc: bool = False) -> None:
+                 retries: int = 2, crc: bool = False, guard_time: float | None = None) -> None:
         import serial
 
         self.devices = list(devices)
         self.crc = crc
         self.retries = retries
+        self.guard_time = 3 * timeout if guard_time is None else float(guard_time)
+        """Wait after a failed attempt before the line is trusted again, s (late replies land in it)."""
+        self.discarded = 0
+        """Bytes flushed as late or stray replies."""
         self.sent: deque[tuple[float, bytes]] = deque(maxlen=10_000)
         self.retried = 0
         """Reads that needed a retry (a lost or short reply)."""
@@ -103,32 +120,43 @@ class JrkBus:
         return packet
 
     # --------------------------------------------------------------- reading
+    def _flush(self) -> None:
+        """Throw away whatever is waiting (a stray or late reply)."""
+        waiting = self._port.in_waiting
+        if waiting:
+            self.discarded += waiting
+        self._port.reset_input_buffer()
+
+    def _settle_line(self) -> None:
+        """After a failed attempt: let late replies arrive, then throw them away."""
+        time.sleep(self.guard_time)
+        self._flush()
+
     def _read(self, index: int, command: int) -> int:
         import serial
 
         device = self.devices[index]
         request = jrk.read_command(command, device, self.crc)
         last: Exception | None = None
-        for attempt in range(self.retries + 1):
-            with self._lock:
-                try:
+        with self._lock:
+            try:
+                for attempt in range(self.retries + 1):
                     if attempt:
-                        # A reply to the failed attempt may still be on its way: let it
-                        # arrive and throw it away, so it is never read as this answer.
-                        time.sleep(self._port.timeout)
                         self.retried += 1
-                    self._port.reset_input_buffer()
+                    self._flush()
                     self._write(request)
                     reply = self._port.read(jrk.REPLY_LENGTH[command])
-                except (serial.SerialException, OSError) as err:
-                    raise JrkPortError(f"serial port {self.port_name!r} failed: {err}") from err
-            if len(reply) == 0:
-                last = JrkTimeout(f"jrk {device} did not answer command {command:#04x}")
-                continue
-            try:
-                return jrk.decode_u16(reply)
-            except jrk.ProtocolError as err:
-                last = JrkReplyError(f"jrk {device}: {err}")
+                    if len(reply) != jrk.REPLY_LENGTH[command]:
+                        last = (JrkTimeout(f"jrk {device} did not answer command {command:#04x}") if not reply else
+                                JrkReplyError(f"jrk {device}: short reply {reply.hex()} to command {command:#04x}"))
+                        self._settle_line()
+                        continue
+                    value = jrk.decode_u16(reply)
+                    if attempt:  # replies to the failed attempts may still be on their way
+                        self._settle_line()
+                    return _plausible(device, command, value)
+            except (serial.SerialException, OSError) as err:
+                raise JrkPortError(f"serial port {self.port_name!r} failed: {err}") from err
         assert last is not None
         raise last
 

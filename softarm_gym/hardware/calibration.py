@@ -38,16 +38,44 @@ class Calibration:
     crc: bool = False
 
     def __post_init__(self) -> None:
+        def number(name: str, value, positive: bool = False) -> None:
+            ok = isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+            if not ok or (positive and value <= 0):
+                kind = "a positive finite number" if positive else "a finite number"
+                raise ValueError(f"calibration field {name} must be {kind}, got {value!r}")
+
+        for name in ("devices", "counts_at_rest", "counts_per_mm"):
+            if not isinstance(getattr(self, name), list):
+                raise ValueError(f"calibration field {name} must be a list, got {getattr(self, name)!r}")
         n = len(self.devices)
         if n == 0 or len(self.counts_at_rest) != n or len(self.counts_per_mm) != n:
-            raise ValueError("calibration needs devices, counts_at_rest and counts_per_mm of the same length")
-        if len(set(self.devices)) != n or not all(0 <= d <= 127 for d in self.devices):
-            raise ValueError(f"device numbers must be distinct in 0..127, got {self.devices}")
-        if not all(g > 0 and math.isfinite(g) for g in self.counts_per_mm):
-            raise ValueError("counts_per_mm must be positive")
-        top = [c + g * self.stroke_mm for c, g in zip(self.counts_at_rest, self.counts_per_mm)]
+            raise ValueError("calibration fields devices, counts_at_rest and counts_per_mm need the same, non-zero length")
+        for d in self.devices:
+            if not (isinstance(d, int) and not isinstance(d, bool) and 0 <= d <= 127):
+                raise ValueError(f"calibration field devices must hold ints in 0..127, got {d!r}")
+        if len(set(self.devices)) != n:
+            raise ValueError(f"calibration field devices must be distinct, got {self.devices}")
+        for i, (c, g) in enumerate(zip(self.counts_at_rest, self.counts_per_mm, strict=True)):
+            number(f"counts_at_rest[{i}]", c)
+            number(f"counts_per_mm[{i}]", g, positive=True)
+        number("stroke_mm", self.stroke_mm, positive=True)
+        if not (isinstance(self.mocap_to_arm, dict) and set(self.mocap_to_arm) == {"angle", "offset"}):
+            raise ValueError(f"calibration field mocap_to_arm must be {{'angle': .., 'offset': [x, y]}}, "
+                             f"got {self.mocap_to_arm!r}")
+        number("mocap_to_arm.angle", self.mocap_to_arm["angle"])
+        offset = self.mocap_to_arm["offset"]
+        if not (isinstance(offset, (list, tuple)) and len(offset) == 2):
+            raise ValueError(f"calibration field mocap_to_arm.offset must be [x, y], got {offset!r}")
+        for v in offset:
+            number("mocap_to_arm.offset", v)
+        if not (isinstance(self.baudrate, int) and not isinstance(self.baudrate, bool) and self.baudrate > 0):
+            raise ValueError(f"calibration field baudrate must be a positive int, got {self.baudrate!r}")
+        if not isinstance(self.crc, bool):
+            raise ValueError(f"calibration field crc must be true or false, got {self.crc!r}")
+        top = [c + g * self.stroke_mm for c, g in zip(self.counts_at_rest, self.counts_per_mm, strict=True)]
         if min(self.counts_at_rest) < 0 or max(top) > 4095:
-            raise ValueError("calibrated stroke must map into the jrk's 0..4095 counts")
+            raise ValueError("calibration fields counts_at_rest, counts_per_mm and stroke_mm must map the stroke "
+                             "into the jrk's 0..4095 counts")
 
     # ----------------------------------------------------------- mapping
     def counts(self, position_m: np.ndarray) -> np.ndarray:
@@ -79,8 +107,11 @@ class Calibration:
         if not path.is_file():
             raise FileNotFoundError(f"calibration file not found: {path}")
         try:
-            return cls(**json.loads(path.read_text()))
-        except (json.JSONDecodeError, TypeError) as err:
+            data = json.loads(path.read_text())
+            if not isinstance(data, dict):
+                raise TypeError("the file holds no JSON object")
+            return cls(**data)
+        except (json.JSONDecodeError, TypeError, ValueError) as err:
             raise ValueError(f"{path} is not a valid calibration file: {err}") from err
 
 

@@ -57,6 +57,9 @@ class Faults:
     """Probability that a reply's high byte gets its top bits set (an impossible > 4095 value)."""
     reply_delay: float = 0.0
     """Extra delay before each reply, s."""
+    duplicate_reply_prob: float = 0.0
+    """Probability that a reply is sent a second time, ``duplicate_delay`` s later."""
+    duplicate_delay: float = 0.03
     mute_devices: set = field(default_factory=set)
     """Device numbers that stop answering (they still obey commands)."""
     marker_dropout_prob: float = 0.0
@@ -208,11 +211,15 @@ class RigEmulator:
             reply[1] |= 0xF0
         reply = bytes(b for b in reply if self._rng.random() >= f.drop_reply_prob)
         time.sleep(self.latency + f.reply_delay)
-        try:
-            os.write(self._master, reply)
-        except OSError:
-            return
-        self.log.append((time.monotonic(), "out", reply))
+        copies = 2 if self._rng.random() < f.duplicate_reply_prob else 1
+        for copy in range(copies):
+            if copy:
+                time.sleep(f.duplicate_delay)
+            try:
+                os.write(self._master, reply)
+            except OSError:
+                return
+            self.log.append((time.monotonic(), "out", reply))
 
     def _physics_loop(self) -> None:
         period = self.backend.control_period

@@ -205,6 +205,12 @@ class CommandParser:
                 del self._buf[:cut]
                 yield ProtocolError("command interrupted by a new command byte")
                 continue
+            if self.crc and packet[-1] & 0x80:
+                # A CRC-7 is below 0x80: a byte with the MSB set in the CRC slot is the next
+                # command, and the packet before it lost its CRC. Drop the packet, keep the command.
+                del self._buf[:total - 1]
+                yield ProtocolError(f"CRC missing after {body.hex()}: a command byte came instead")
+                continue
             del self._buf[:total]
             if self.crc and packet[-1] != crc7(body):
                 yield ProtocolError(f"CRC mismatch on {body.hex()}: got {packet[-1]:#04x}, want {crc7(body):#04x}")

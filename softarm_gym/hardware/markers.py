@@ -9,26 +9,46 @@ The wire format of :class:`UdpMarkerSource` (one datagram per frame, little endi
     xy     m x 2 float32, m (mocap frame); NaN = marker not seen
 
 A NatNet (OptiTrack) source can implement the same interface later.
+
+Datagrams are untrusted (docs/security.md). :class:`UdpMarkerSource` binds to
+loopback unless told otherwise, takes datagrams only from its allowed senders
+(binding beyond loopback requires naming them), and rejects, with a count per
+reason in ``rejected``, datagrams from elsewhere, oversize or malformed ones,
+non-finite or implausible coordinates (NaN alone means "not seen"), and frame
+counters that do not follow on. A bridge that restarts (its counter starts
+over) or a stray counter far ahead is followed once ``resync_after``
+consecutive frames agree on the new count.
 """
 
 from __future__ import annotations
 
 import abc
+import math
 import socket
 import struct
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-__all__ = ["MarkerFrame", "MarkerSource", "UdpMarkerSource", "pack_frame", "unpack_frame", "MarkerFormatError"]
+__all__ = ["MarkerFrame", "MarkerSource", "UdpMarkerSource", "pack_frame", "unpack_frame", "MarkerFormatError",
+           "MAX_MARKERS", "MAX_COORDINATE"]
 
 MAGIC = b"SAMK"
 _HEADER = struct.Struct("<4sIdB")
+MAX_MARKERS = 64
+"""The largest marker count a frame may carry (the arm has 7)."""
+MAX_COORDINATE = 10.0
+"""m: a marker farther than this from the mocap origin is implausible (no mocap volume is that large)."""
+MAX_DATAGRAM = _HEADER.size + 8 * MAX_MARKERS
 
 
 class MarkerFormatError(ValueError):
-    """A datagram that is not a marker frame."""
+    """A datagram that is not a marker frame; ``reason`` is the key it is counted under."""
+
+    def __init__(self, message: str, reason: str = "malformed") -> None:
+        super().__init__(message)
+        self.reason = reason
 
 
 @dataclass(frozen=True)
@@ -41,6 +61,8 @@ class MarkerFrame:
     """Local monotonic time of arrival, s."""
     markers: np.ndarray
     """(m, 2) positions in the mocap frame, m; NaN where not seen."""
+    seq: int = 0
+    """Local count of accepted frames (increases by one per frame, across sender restarts)."""
 
 
 def pack_frame(frame: int, stamp: float, markers: np.ndarray) -> bytes:
@@ -49,12 +71,23 @@ def pack_frame(frame: int, stamp: float, markers: np.ndarray) -> bytes:
 
 
 def unpack_frame(data: bytes, received: float) -> MarkerFrame:
+    """Decode one datagram; :class:`MarkerFormatError` (its ``reason`` a short key) for anything but
+    a well-formed frame of at most :data:`MAX_MARKERS` finite-or-NaN, plausible coordinates."""
+    if len(data) > MAX_DATAGRAM:
+        raise MarkerFormatError(f"marker datagram too long ({len(data)} bytes)", "oversize")
     if len(data) < _HEADER.size:
-        raise MarkerFormatError(f"marker datagram too short ({len(data)} bytes)")
+        raise MarkerFormatError(f"marker datagram too short ({len(data)} bytes)", "malformed")
     magic, frame, stamp, count = _HEADER.unpack_from(data)
     if magic != MAGIC or len(data) != _HEADER.size + 8 * count:
-        raise MarkerFormatError("not a softarm marker frame (bad magic or length)")
+        raise MarkerFormatError("not a softarm marker frame (bad magic or length)", "malformed")
+    if not math.isfinite(stamp):
+        raise MarkerFormatError(f"non-finite timestamp {stamp!r}", "non_finite")
     xy = np.frombuffer(data, dtype="<f4", offset=_HEADER.size).reshape(count, 2).astype(float)
+    seen = ~np.isnan(xy)
+    if not np.all(np.isfinite(xy[seen])):
+        raise MarkerFormatError("infinite marker coordinate", "non_finite")
+    if np.any(np.abs(xy[seen]) > MAX_COORDINATE):
+        raise MarkerFormatError(f"marker coordinate beyond {MAX_COORDINATE} m", "implausible")
     return MarkerFrame(frame, stamp, received, xy)
 
 
@@ -70,33 +103,89 @@ class MarkerSource(abc.ABC):
 
 
 class UdpMarkerSource(MarkerSource):
-    """Frames from UDP datagrams on ``address`` (host, port); tests use loopback."""
+    """Frames from UDP datagrams on ``address`` (host, port), by default loopback port 9870.
 
-    def __init__(self, address: tuple[str, int]) -> None:
+    ``allowed_senders``: the host addresses datagrams are taken from (default: the
+    loopback addresses, and then only a loopback ``address`` is allowed; to listen on
+    another interface name the mocap bridge's address). ``max_gap``: how far ahead of
+    the last frame a counter may jump and still follow on (frames lost in between).
+    """
+
+    def __init__(self, address: tuple[str, int] = ("127.0.0.1", 9870),
+                 allowed_senders: tuple[str, ...] | None = None, resync_after: int = 5, max_gap: int = 100) -> None:
+        host = address[0]
+        loopback = host in ("127.0.0.1", "localhost", "::1") or host.startswith("127.")
+        if allowed_senders is None:
+            if not loopback:
+                raise ValueError(f"listening on {host!r} reaches beyond this machine: name the mocap bridge "
+                                 "in allowed_senders (docs/security.md)")
+            allowed_senders = ("127.0.0.1",)
         self.address = address
+        self.allowed_senders = frozenset(allowed_senders)
+        self.resync_after, self.max_gap = int(resync_after), int(max_gap)
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._sock.bind(address)
+        try:
+            self._sock.bind(address)
+        except OSError:
+            self._sock.close()
+            raise
         self._sock.setblocking(False)
         self._latest: MarkerFrame | None = None
-        self.rejected = 0
+        self._candidate: list[MarkerFrame] = []
+        self._seq = 0
+        self.rejected: dict[str, int] = {}
+        """Rejected datagrams per reason: ``sender``, ``oversize``, ``malformed``, ``non_finite``,
+        ``implausible``, ``counter`` (a counter that does not follow on, while no resync took it)."""
+        self.resyncs = 0
 
     @property
     def bound_address(self) -> tuple[str, int]:
         return self._sock.getsockname()
 
+    @property
+    def rejected_total(self) -> int:
+        return sum(self.rejected.values())
+
+    def _reject(self, reason: str) -> None:
+        self.rejected[reason] = self.rejected.get(reason, 0) + 1
+
     def _drain(self) -> None:
         while True:
             try:
-                data = self._sock.recv(65536)
-            except BlockingIOError:
+                data, sender = self._sock.recvfrom(MAX_DATAGRAM + 1)
+            except (BlockingIOError, InterruptedError):
                 return
+            if sender[0] not in self.allowed_senders:
+                self._reject("sender")
+                continue
             try:
                 frame = unpack_frame(data, time.monotonic())
-            except MarkerFormatError:
-                self.rejected += 1
+            except MarkerFormatError as err:
+                self._reject(err.reason)
                 continue
-            if self._latest is None or frame.frame > self._latest.frame:
-                self._latest = frame
+            self._accept(frame)
+
+    def _accept(self, frame: MarkerFrame) -> None:
+        last = self._latest
+        if last is None or 0 < frame.frame - last.frame <= self.max_gap:
+            self._take(frame)
+            self._candidate.clear()
+            return
+        # A counter that went down (a restarted bridge) or far ahead: follow it only once
+        # resync_after consecutive frames agree on it.
+        if self._candidate and frame.frame == self._candidate[-1].frame + 1:
+            self._candidate.append(frame)
+        else:
+            self._candidate = [frame]
+        self._reject("counter")
+        if len(self._candidate) >= self.resync_after:
+            self.resyncs += 1
+            self._take(self._candidate[-1])
+            self._candidate.clear()
+
+    def _take(self, frame: MarkerFrame) -> None:
+        self._seq += 1
+        self._latest = replace(frame, seq=self._seq)
 
     def latest(self, timeout: float) -> MarkerFrame | None:
         deadline = time.monotonic() + timeout

@@ -1,8 +1,9 @@
 """The real rig behind the same :class:`~softarm_gym.backend.Backend` interface as the simulator.
 
     from softarm_gym.hardware import make_rig_env
-    env = make_rig_env("SoftArm-Reach-v0", port="/dev/ttyACM0", markers=("0.0.0.0", 9870),
-                       calibration="rig.json")
+    env = make_rig_env("SoftArm-Reach-v0", port="/dev/ttyACM0",
+                       markers=UdpMarkerSource(("0.0.0.0", 9870), allowed_senders=("192.0.2.10",)),
+                       calibration="rig.json")      # the mocap bridge's address; loopback needs none
 
 The host runs the outer PI and the main control algorithm exactly as in
 simulation (they live in the env); the jrks run the 1 kHz piston PIDs. Each
@@ -28,6 +29,7 @@ import math
 import signal
 import threading
 import time
+import weakref
 from pathlib import Path
 
 import numpy as np
@@ -74,8 +76,15 @@ class RigBackend(Backend):
         self.fault_time: float | None = None
         self.overruns = 0
         self.repeated_frames = 0
+        self.unconfirmed_flags = 0
+        """Error-flag replies with a stop bit that a second read did not confirm."""
+        self._closed = True  # until both the port and the marker source are open
         self._bus = JrkBus(port, c.devices, c.baudrate, serial_timeout, crc=c.crc)
-        self._markers = markers if isinstance(markers, MarkerSource) else UdpMarkerSource(markers)
+        try:
+            self._markers = markers if isinstance(markers, MarkerSource) else UdpMarkerSource(markers)
+        except Exception:
+            self._bus.close()  # a failed start leaks neither the port nor a socket
+            raise
         self._sent = np.zeros(self.n_cylinders)
         self._feedback = np.zeros(self.n_cylinders)
         self._last_frame = -1
@@ -87,11 +96,13 @@ class RigBackend(Backend):
         self._closed = False
         self._lock = threading.RLock()
         self._watchdog_stop = threading.Event()
-        self._watchdog = threading.Thread(target=self._watch, daemon=True)
+        # The watchdog holds only a weak reference, so a dropped backend is collected (and closed).
+        self._watchdog = threading.Thread(target=_watch, args=(weakref.ref(self), self._watchdog_stop,
+                                                                 watchdog / 4), daemon=True)
         self._watchdog.start()
         self._previous_sigint = None
         if threading.current_thread() is threading.main_thread():
-            self._previous_sigint = signal.signal(signal.SIGINT, self._on_sigint)
+            self._previous_sigint = signal.signal(signal.SIGINT, _sigint_handler(weakref.ref(self)))
 
     # ------------------------------------------------------------- safety
     def safe(self, reason: str) -> None:
@@ -109,12 +120,15 @@ class RigBackend(Backend):
         self.safe(reason)
         raise RigFault(f"rig stopped (all motors off): {reason}") from err
 
-    def _watch(self) -> None:
+    def safe_stop(self, reason: str) -> None:
+        """The Backend interface's safe stop: Motor Off to every actuator (:meth:`safe`)."""
+        self.safe(reason)
+
+    def _check_watchdog(self) -> None:
         # Watches the time *between* control steps (a stalled or crashed caller);
         # a step in progress bounds itself with the serial and marker timeouts.
-        while not self._watchdog_stop.wait(self.watchdog_timeout / 4):
-            if self._active and not self._in_step and time.monotonic() - self._alive > self.watchdog_timeout:
-                self.safe(f"watchdog: no control step for {self.watchdog_timeout * 1e3:.0f} ms")
+        if self._active and not self._in_step and time.monotonic() - self._alive > self.watchdog_timeout:
+            self.safe(f"watchdog: no control step for {self.watchdog_timeout * 1e3:.0f} ms")
 
     def _on_sigint(self, signum, frame) -> None:
         self.safe("SIGINT")
@@ -146,7 +160,9 @@ class RigBackend(Backend):
             self._last_frame = -1
             self._deadline = time.monotonic()
             self._alive = time.monotonic()
-            self._active = True
+            # The watchdog is armed by the first command, not here: between reset and the first
+            # step the pistons hold at rest, and the caller may still be loading (JIT, a policy).
+            self._active = False
             self.time = 0.0
         return self._measure(first=True)
 
@@ -166,6 +182,9 @@ class RigBackend(Backend):
                 self._fail(f"serial failure sending targets: {err}", err)
             self._sent = x
             self._alive = time.monotonic()
+            if not self._active:  # the first command of an episode arms the watchdog
+                self._active = True
+                self._deadline = time.monotonic()
         return x.copy()
 
     def advance(self) -> Measurement:
@@ -205,7 +224,12 @@ class RigBackend(Backend):
                 self._flag_cursor = (i + 1) % self.n_cylinders
                 flags = self._bus.error_flags_halting(i)
                 if int(flags) & _FLAGS_THAT_STOP:
-                    self._fail(f"jrk {self.calibration.devices[i]} error flags: {flags!r}")
+                    # A stop is confirmed by a second read: one reply alone could be a stray
+                    # (a late feedback reply reads as plausible flags: both fit in 13 bits).
+                    again = self._bus.error_flags_halting(i)
+                    if int(again) & _FLAGS_THAT_STOP:
+                        self._fail(f"jrk {self.calibration.devices[i]} error flags: {again!r}")
+                    self.unconfirmed_flags += 1
         except JrkError as err:
             self._fail(f"serial: {err}", err)
         serial_time = time.monotonic() - started
@@ -218,18 +242,18 @@ class RigBackend(Backend):
         # Mocap and control both run near 20 Hz without a common clock: wait a little
         # for a frame newer than the last one; a repeat is fine while it is fresh.
         wait_until = time.monotonic() + self.control_period / 2
-        while frame is not None and frame.frame <= self._last_frame and time.monotonic() < wait_until:
+        while frame is not None and frame.seq <= self._last_frame and time.monotonic() < wait_until:
             time.sleep(0.001)
             frame = self._markers.latest(timeout=0.0)
         now = time.monotonic()
         if frame is None or now - frame.received > self.marker_timeout:
             age = "none" if frame is None else f"{(now - frame.received) * 1e3:.0f} ms old"
             self._fail(f"stale marker data (newest frame: {age}, limit {self.marker_timeout * 1e3:.0f} ms)")
-        if frame.frame <= self._last_frame:
+        if frame.seq <= self._last_frame:
             self.repeated_frames += 1
         if frame.markers.shape != (self.n_segments + 1, 2):
             self._fail(f"marker frame holds {frame.markers.shape[0]} markers, expected {self.n_segments + 1}")
-        self._last_frame = frame.frame
+        self._last_frame = frame.seq
         self._alive = time.monotonic()
         return Measurement(
             time=self.time, markers=self.calibration.to_arm(frame.markers), piston_positions=feedback,
@@ -251,11 +275,39 @@ class RigBackend(Backend):
         self._bus.close()
         self._markers.close()
 
+    def __enter__(self) -> RigBackend:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
     def __del__(self) -> None:
         try:
             self.close()
         except Exception:  # noqa: BLE001 - never raise from a finalizer
             pass
+
+
+def _sigint_handler(ref: weakref.ReferenceType[RigBackend]):
+    """A SIGINT handler that holds the backend weakly (a handler is a global: it would keep it alive)."""
+
+    def handler(signum, frame) -> None:
+        backend = ref()
+        if backend is None:
+            raise KeyboardInterrupt
+        backend._on_sigint(signum, frame)
+
+    return handler
+
+
+def _watch(ref: weakref.ReferenceType[RigBackend], stop: threading.Event, interval: float) -> None:
+    """The watchdog thread: checks the backend while it exists and is not closed."""
+    while not stop.wait(interval):
+        backend = ref()
+        if backend is None:
+            return
+        backend._check_watchdog()
+        del backend  # no strong reference between checks
 
 
 def make_rig_env(env_id: str, port: str, markers, calibration, **kwargs):
@@ -269,4 +321,8 @@ def make_rig_env(env_id: str, port: str, markers, calibration, **kwargs):
     rig_keys = {"control_period", "max_speed", "pressure_limit", "marker_timeout", "watchdog", "serial_timeout"}
     rig_kwargs = {k: kwargs.pop(k) for k in list(kwargs) if k in rig_keys}
     backend = RigBackend(port, markers, calibration, **rig_kwargs)
-    return gym.make(env_id, backend=backend, **kwargs)
+    try:
+        return gym.make(env_id, backend=backend, **kwargs)
+    except Exception:
+        backend.close()  # releases the port and the marker socket; the actuators are off
+        raise

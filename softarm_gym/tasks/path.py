@@ -110,7 +110,12 @@ class PathTask(Task):
         if not (isinstance(path, PosePath) or path in ("L", "random")):
             raise ValueError(f"path must be 'L', 'random' or a PosePath, got {path!r}")
         self.path_arg = path
-        self.preview = tuple(float(p) for p in preview)
+        try:
+            self.preview = tuple(float(p) for p in preview)
+        except (TypeError, ValueError) as err:
+            raise ValueError(f"preview must be a sequence of look-ahead times (s), got {preview!r}") from err
+        if not all(math.isfinite(p) and p >= 0 for p in self.preview):
+            raise ValueError(f"preview times must be finite and >= 0 s, got {preview!r}")
         self.weights = weights or PathWeights()
         self.path: PosePath = l_path()
 

@@ -45,6 +45,9 @@ class ReachTask(Task):
                  target: tuple[float, float, float] | None = None, weights: ReachWeights | None = None,
                  success_position: float = 0.005, success_rotation: float = np.deg2rad(3.0)) -> None:
         self.point_arg = point
+        if not (isinstance(sample_range, (int, float)) and not isinstance(sample_range, bool)
+                and math.isfinite(sample_range) and sample_range > 0):
+            raise ValueError(f"sample_range must be a positive curvature (1/m), got {sample_range!r}")
         self.sample_range = sample_range
         self.fixed_target = None if target is None else np.asarray(target, dtype=float)
         if self.fixed_target is not None and (self.fixed_target.shape != (3,) or not np.all(np.isfinite(self.fixed_target))):
@@ -55,6 +58,23 @@ class ReachTask(Task):
         self.point = np.zeros(2)
         self.target = np.zeros(3)
         self.target_curvatures: np.ndarray | None = None
+
+    def configure(self, geometry: ArmGeometry) -> None:
+        """Check the point and the fixed target against the arm: clear errors at make time."""
+        super().configure(geometry)
+        n, L = geometry.n_segments, geometry.segment_length
+        if self.point_arg is not None:
+            point = np.asarray(self.point_arg, dtype=float)
+            if point.shape != (2,) or not (float(point[0]).is_integer() and 0 <= point[0] < n) \
+                    or not (0.0 <= point[1] <= L):
+                raise ValueError(f"point must be (segment in 0..{n - 1}, s in [0, {L}] m), got {self.point_arg!r}")
+        if self.fixed_target is not None:
+            point = self.point_arg if self.point_arg is not None else (n - 1, L)
+            reach = point[0] * L + point[1]  # the arc length from the base: nothing farther is reachable
+            distance = float(np.hypot(*self.fixed_target[:2]))
+            if distance > reach + 1e-9:
+                raise ValueError(f"target {tuple(self.fixed_target.tolist())} is unreachable: {distance:.3f} m from "
+                                 f"the base, the point is {reach:.3f} m along the arm")
 
     def reset(self, rng: np.random.Generator, geometry: ArmGeometry) -> None:
         self.geometry = geometry

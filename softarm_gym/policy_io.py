@@ -1,0 +1,204 @@
+"""Pickle-free policy files: what loading a model from elsewhere may safely read.
+
+A Stable-Baselines3 ``.zip`` keeps cloudpickled objects in its ``data`` file and
+a ``VecNormalize`` ``.pkl`` is a pickle: loading either runs whatever code the
+file's author put in it. This package ships and loads policies as
+
+==========================  =====================================================
+``<stem>.safetensors``      the policy network's weights (safetensors: tensors only)
+``<stem>.json``             format, algorithm, policy kwargs (net_arch,
+                            log_std_init, activation), the observation and action
+                            spaces, and the observation normalization (mean, var,
+                            count, clip, epsilon) as plain numbers
+==========================  =====================================================
+
+:func:`export_policy` writes them from a trained model (the training scripts do
+it next to every checkpoint); :func:`load_policy` rebuilds the SB3 policy
+network from the JSON and loads the weights, without unpickling anything.
+A legacy SB3 zip or ``.pkl`` loads only through :func:`load_legacy` with
+``trust_pickle=True``, which warns and names the file.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+
+__all__ = ["FORMAT", "Normalization", "LoadedPolicy", "export_policy", "load_policy", "load_legacy",
+           "UntrustedFileError"]
+
+FORMAT = "softarm-gym-policy/1"
+_ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU", "GELU", "SiLU")
+
+
+class UntrustedFileError(PermissionError):
+    """Loading this file would unpickle it: pass ``trust_pickle=True`` only for files you made."""
+
+
+@dataclass(frozen=True)
+class Normalization:
+    """Observation normalization as VecNormalize applies it: ``clip((obs - mean) / sqrt(var + eps), +-clip)``."""
+
+    mean: np.ndarray
+    var: np.ndarray
+    clip: float
+    epsilon: float
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return np.clip((obs - self.mean) / np.sqrt(self.var + self.epsilon), -self.clip, self.clip)
+
+
+@dataclass
+class LoadedPolicy:
+    """A policy network with its normalization: ``predict(obs)`` as an SB3 model's."""
+
+    policy: Any
+    normalization: Normalization | None
+    config: dict[str, Any]
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+        x = self.normalization(obs) if self.normalization is not None else obs
+        action, _ = self.policy.predict(x, deterministic=deterministic)
+        return np.asarray(action)
+
+
+def _box(space: spaces.Box) -> dict[str, Any]:
+    return {"low": space.low.tolist(), "high": space.high.tolist(), "dtype": str(space.dtype)}
+
+
+def _read_box(data: Any, name: str, path: Path) -> spaces.Box:
+    try:
+        low = np.asarray(data["low"], dtype=np.float64)
+        high = np.asarray(data["high"], dtype=np.float64)
+        dtype = np.dtype(data["dtype"])
+    except (KeyError, TypeError, ValueError) as err:
+        raise ValueError(f"{path}: {name} is not a Box description: {err}") from err
+    if low.shape != high.shape or low.ndim != 1 or dtype.kind != "f":
+        raise ValueError(f"{path}: {name} must be a 1-D float Box")
+    return spaces.Box(low.astype(dtype), high.astype(dtype), dtype=dtype)
+
+
+def _policy_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
+    """JSON form of the policy kwargs: net_arch, log_std_init and the activation's name only."""
+    out: dict[str, Any] = {}
+    for key, value in kwargs.items():
+        if key == "activation_fn":
+            out[key] = value.__name__
+        elif key in ("net_arch", "log_std_init"):
+            out[key] = value
+        else:
+            raise ValueError(f"policy kwarg {key!r} has no pickle-free form")
+    return out
+
+
+def export_policy(model: Any, normalizer: Any, path: Path | str, config: dict[str, Any] | None = None) -> Path:
+    """Write ``model``'s policy (and a VecNormalize's statistics, or None) as ``<path>.safetensors`` and
+    ``<path>.json``; returns the JSON path. ``config`` (the run's settings) is kept in the JSON."""
+    from safetensors.torch import save_file
+
+    stem = Path(path)
+    algo = type(model).__name__.lower()
+    if algo not in ("ppo", "sac"):
+        raise ValueError(f"only PPO and SAC policies can be exported, got {type(model).__name__}")
+    normalization = None
+    if normalizer is not None:
+        if not normalizer.norm_obs:
+            raise ValueError("the normalizer does not normalize observations: export it as None")
+        normalization = {"mean": normalizer.obs_rms.mean.tolist(), "var": normalizer.obs_rms.var.tolist(),
+                         "count": float(normalizer.obs_rms.count), "clip": float(normalizer.clip_obs),
+                         "epsilon": float(normalizer.epsilon)}
+    meta = {"format": FORMAT, "algo": algo, "policy_kwargs": _policy_kwargs(dict(model.policy_kwargs)),
+            "observation_space": _box(model.observation_space), "action_space": _box(model.action_space),
+            "normalization": normalization, "config": config or {}}
+    state = {k: v.detach().cpu().contiguous() for k, v in model.policy.state_dict().items()}
+    save_file(state, str(stem.with_suffix(".safetensors")))
+    stem.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+    return stem.with_suffix(".json")
+
+
+def _normalization(data: Any, size: int, path: Path) -> Normalization | None:
+    if data is None:
+        return None
+    try:
+        mean = np.asarray(data["mean"], dtype=np.float64)
+        var = np.asarray(data["var"], dtype=np.float64)
+        clip, eps = float(data["clip"]), float(data["epsilon"])
+    except (KeyError, TypeError, ValueError) as err:
+        raise ValueError(f"{path}: bad normalization: {err}") from err
+    if mean.shape != (size,) or var.shape != (size,) or not (np.all(np.isfinite(mean)) and np.all(var >= 0)
+                                                           and math.isfinite(clip) and clip > 0 and eps > 0):
+        raise ValueError(f"{path}: normalization must hold {size} finite means, non-negative variances, "
+                         "a positive clip and epsilon")
+    return Normalization(mean, var, clip, eps)
+
+
+def load_policy(path: Path | str) -> LoadedPolicy:
+    """Load ``<path>.json`` and ``<path>.safetensors`` (either name, or the stem) without unpickling."""
+    import torch
+    from safetensors.torch import load_file
+    from stable_baselines3.ppo.policies import MlpPolicy as PPOPolicy
+    from stable_baselines3.sac.policies import MlpPolicy as SACPolicy
+
+    stem = Path(path).with_suffix("")
+    meta_path, weights = stem.with_suffix(".json"), stem.with_suffix(".safetensors")
+    for p in (meta_path, weights):
+        if not p.is_file():
+            raise FileNotFoundError(f"policy file not found: {p}")
+    try:
+        meta = json.loads(meta_path.read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{meta_path} is not valid JSON: {err}") from err
+    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
+        raise ValueError(f"{meta_path}: not a {FORMAT} file")
+    algo = meta.get("algo")
+    if algo not in ("ppo", "sac"):
+        raise ValueError(f"{meta_path}: unknown algo {algo!r}")
+    obs_space = _read_box(meta.get("observation_space"), "observation_space", meta_path)
+    act_space = _read_box(meta.get("action_space"), "action_space", meta_path)
+    kwargs = dict(meta.get("policy_kwargs") or {})
+    unknown = set(kwargs) - {"net_arch", "log_std_init", "activation_fn"}
+    if unknown:
+        raise ValueError(f"{meta_path}: unsupported policy kwargs {sorted(unknown)}")
+    if "activation_fn" in kwargs:
+        if kwargs["activation_fn"] not in _ACTIVATIONS:
+            raise ValueError(f"{meta_path}: unknown activation {kwargs['activation_fn']!r}")
+        kwargs["activation_fn"] = getattr(torch.nn, kwargs["activation_fn"])
+    policy_class = PPOPolicy if algo == "ppo" else SACPolicy
+    policy = policy_class(obs_space, act_space, lambda _: 0.0, **kwargs)
+    try:
+        policy.load_state_dict(load_file(str(weights)), strict=True)
+    except (RuntimeError, ValueError, OSError) as err:
+        raise ValueError(f"{weights} does not fit the network described in {meta_path}: {err}") from err
+    policy.set_training_mode(False)
+    normalization = _normalization(meta.get("normalization"), obs_space.shape[0], meta_path)
+    return LoadedPolicy(policy, normalization, dict(meta.get("config") or {}))
+
+
+def load_legacy(model_path: Path, norm_path: Path | None, algo: str, trust_pickle: bool = False) -> LoadedPolicy:
+    """An SB3 zip (and VecNormalize pickle): these unpickle, so only with ``trust_pickle=True``, which warns."""
+    if not trust_pickle:
+        raise UntrustedFileError(
+            f"{model_path} is a Stable-Baselines3 zip{' with ' + str(norm_path) if norm_path else ''}: loading it "
+            "unpickles its contents, which runs any code its author put there. Convert it once where you trust it "
+            "(softarm_gym.policy_io.export_policy) or pass trust_pickle=True / --trust-pickle for files you made.")
+    import pickle
+
+    from stable_baselines3 import PPO, SAC
+
+    for p in (model_path, norm_path):
+        if p is not None:
+            warnings.warn(f"unpickling {p} (trust_pickle=True): only do this for files you made", stacklevel=3)
+    model = {"ppo": PPO, "sac": SAC}[algo].load(model_path, device="cpu")
+    normalization = None
+    if norm_path is not None:
+        with open(norm_path, "rb") as f:
+            vec = pickle.load(f)  # noqa: S301 - explicit opt-in above
+        normalization = Normalization(vec.obs_rms.mean, vec.obs_rms.var, float(vec.clip_obs), float(vec.epsilon))
+    return LoadedPolicy(model.policy, normalization, {})
