@@ -36,6 +36,9 @@ __all__ = ["FORMAT", "Normalization", "LoadedPolicy", "export_policy", "load_pol
 
 FORMAT = "softarm-gym-policy/1"
 _ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU", "GELU", "SiLU")
+_SCALAR_KWARGS = ("log_std_init", "use_sde", "use_expln", "clip_mean", "n_critics", "share_features_extractor",
+                  "ortho_init", "squash_output", "full_std")
+"""Policy kwargs that are plain numbers or flags (SAC adds use_sde itself)."""
 
 
 class UntrustedFileError(PermissionError):
@@ -85,13 +88,19 @@ def _read_box(data: Any, name: str, path: Path) -> spaces.Box:
     return spaces.Box(low.astype(dtype), high.astype(dtype), dtype=dtype)
 
 
+def _is_net_arch(value: Any) -> bool:
+    sizes = lambda v: isinstance(v, list) and all(isinstance(x, int) and not isinstance(x, bool) and x > 0  # noqa: E731
+                                                  for x in v)
+    return sizes(value) or (isinstance(value, dict) and all(isinstance(k, str) and sizes(v) for k, v in value.items()))
+
+
 def _policy_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
-    """JSON form of the policy kwargs: net_arch, log_std_init and the activation's name only."""
+    """JSON form of the policy kwargs: net_arch, the activation's name and plain scalars only."""
     out: dict[str, Any] = {}
     for key, value in kwargs.items():
         if key == "activation_fn":
             out[key] = value.__name__
-        elif key in ("net_arch", "log_std_init"):
+        elif key == "net_arch" or (key in _SCALAR_KWARGS and isinstance(value, (bool, int, float))):
             out[key] = value
         else:
             raise ValueError(f"policy kwarg {key!r} has no pickle-free form")
@@ -163,9 +172,14 @@ def load_policy(path: Path | str) -> LoadedPolicy:
     obs_space = _read_box(meta.get("observation_space"), "observation_space", meta_path)
     act_space = _read_box(meta.get("action_space"), "action_space", meta_path)
     kwargs = dict(meta.get("policy_kwargs") or {})
-    unknown = set(kwargs) - {"net_arch", "log_std_init", "activation_fn"}
+    unknown = set(kwargs) - {"net_arch", "activation_fn", *_SCALAR_KWARGS}
     if unknown:
         raise ValueError(f"{meta_path}: unsupported policy kwargs {sorted(unknown)}")
+    for key in _SCALAR_KWARGS:
+        if key in kwargs and not isinstance(kwargs[key], (bool, int, float)):
+            raise ValueError(f"{meta_path}: policy kwarg {key} must be a number or a flag, got {kwargs[key]!r}")
+    if "net_arch" in kwargs and not _is_net_arch(kwargs["net_arch"]):
+        raise ValueError(f"{meta_path}: net_arch must be a list of layer sizes (or a dict of such lists)")
     if "activation_fn" in kwargs:
         if kwargs["activation_fn"] not in _ACTIVATIONS:
             raise ValueError(f"{meta_path}: unknown activation {kwargs['activation_fn']!r}")

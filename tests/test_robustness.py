@@ -317,12 +317,27 @@ def test_bad_step_and_reset_input():
 def test_a_bad_output_path_fails_before_the_run(tmp_path, command):
     blocker = tmp_path / "a_file"
     blocker.write_text("")
-    start = time.monotonic()
     out = subprocess.run([sys.executable, *command, "--out", str(blocker / "results")], capture_output=True, text=True,
                          timeout=300, cwd=os.path.dirname(os.path.dirname(__file__)))
     assert out.returncode != 0 and "cannot write results" in out.stderr + out.stdout
     assert "running" not in out.stdout  # nothing ran
-    del start
+
+
+# 14. ------------------------------------------------------------ no timing decides a test
+def test_no_test_asserts_a_wall_clock_figure():
+    import ast
+    import pathlib
+
+    # wall-clock figures (a modelled latency in frames, e.g. RigInstance.latency, is physics, not timing)
+    timing = ("overrun", "elapsed", "perf_counter", "monotonic", "process_time", "time.time", "wall_time",
+              "serial_time", "io_time", "latency_s")
+    found = []
+    for path in sorted(pathlib.Path(__file__).parent.glob("test_*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Assert):
+                text = ast.unparse(node.test).lower()
+                found += [f"{path.name}:{node.lineno}: {text}" for word in timing if word in text]
+    assert found == [], "timing figures belong in benchmarks (softarm_gym.bench, hardware.latency), not tests"
 
 
 # 13. ------------------------------------------------------------ emulator CRC resync
