@@ -26,8 +26,7 @@ from numpy.typing import ArrayLike, NDArray
 from .arrays import checked_clip
 from .backend import Backend, Measurement, SimulationDiverged
 from .cylinder import DriveBank
-from .model import build_model
-from .model import FRICTION_STIFFNESS
+from .model import FRICTION_STIFFNESS, build_model
 from .params import SystemParams
 from .realism import TRANSFERS_PER_FOOT, RigInstance
 from .sensors import apply_mocap_model, draw_mocap_noise, mocap_frame

@@ -1,5 +1,20 @@
-"""Test-wide setup: headless rendering must be chosen before mujoco is first imported."""
+"""Test-wide setup: headless rendering must be chosen before mujoco is first imported; the
+emulated rig fixture shared by the hardware and robustness tests."""
 
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture
+def rig():
+    """A running rig emulator and the marker source its frames go to (loopback)."""
+    from softarm_gym.hardware.emulator import RigEmulator
+    from softarm_gym.hardware.markers import UdpMarkerSource
+
+    markers = UdpMarkerSource(("127.0.0.1", 0))
+    emulator = RigEmulator(marker_address=markers.bound_address).start()
+    yield emulator, markers
+    emulator.stop()

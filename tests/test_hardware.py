@@ -127,14 +127,6 @@ def test_calibration_file_round_trip_and_validation(tmp_path):
 # ----------------------------------------------------------------- over the pty
 
 
-@pytest.fixture
-def rig():
-    markers = UdpMarkerSource(("127.0.0.1", 0))
-    emulator = RigEmulator(marker_address=markers.bound_address).start()
-    yield emulator, markers
-    emulator.stop()
-
-
 def make_env(emulator, markers, **kwargs):
     return make_rig_env("SoftArm-Reach-v0", emulator.port, markers, emulator.true_calibration, **kwargs)
 

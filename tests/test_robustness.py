@@ -23,18 +23,9 @@ from hypothesis import strategies as st
 from softarm_gym.backend import Backend, Measurement
 from softarm_gym.hardware import Calibration, RigFault, jrk, make_rig_env
 from softarm_gym.hardware.bus import JrkBus, JrkError, _plausible
-from softarm_gym.hardware.emulator import RigEmulator
 from softarm_gym.hardware.markers import (MAX_COORDINATE, MAX_MARKERS, MarkerFormatError, UdpMarkerSource,
                                           pack_frame, unpack_frame)
 from softarm_gym.vector import WorkerError
-
-
-@pytest.fixture
-def rig():
-    markers = UdpMarkerSource(("127.0.0.1", 0))
-    emulator = RigEmulator(marker_address=markers.bound_address).start()
-    yield emulator, markers
-    emulator.stop()
 
 
 def make_env(emulator, markers, **kwargs):
