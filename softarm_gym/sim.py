@@ -149,7 +149,7 @@ def _rig_moments(p1, ticks, gain_agonist, gain_antagonist, limit, band, creep_al
 
 
 @numba.njit(cache=True)
-def _update_friction(feet, anchors, limits, kinetic, ratio, stiffness, stuck):  # pragma: no cover - compiled
+def _update_friction(feet, anchors, limits, kinetic, ratio, stiffness):  # pragma: no cover - compiled
     """The slip update of the ball-transfer anchors at a period end (see ``model.add_transfer_friction``).
 
     A foot whose spring carried less than its limit on both axes stuck: its anchor
@@ -161,10 +161,8 @@ def _update_friction(feet, anchors, limits, kinetic, ratio, stiffness, stuck):  
         dy = feet[m, 1] - anchors[m, 1]
         reach = limits[m] / stiffness
         if max(abs(dx), abs(dy)) < reach:
-            stuck[m] = True
             limits[m] = kinetic[m] * ratio
         else:
-            stuck[m] = False
             limits[m] = kinetic[m]
             slide = kinetic[m] / stiffness
             anchors[m, 0] = feet[m, 0] - min(max(dx, -slide), slide)
@@ -212,7 +210,6 @@ class _RigState:
         self.crept = np.zeros(n)
         self.anchors = feet.copy()
         self.limits = self.kinetic * self.instance.stiction_ratio  # at rest every foot sticks
-        self.stuck = np.ones(n, np.bool_)
         self.frames: list[Array] = []
 
 
@@ -408,7 +405,7 @@ class SimBackend(Backend):
                     self._true_markers, self._true_curvatures)
         if self.rig_model:
             _update_friction(self._true_markers[1:], rig.anchors, rig.limits, rig.kinetic,
-                             rig.instance.stiction_ratio, FRICTION_STIFFNESS, rig.stuck)
+                             rig.instance.stiction_ratio, FRICTION_STIFFNESS)
         placed = np.empty_like(markers)
         _place_markers(self._true_markers, self._true_curvatures * self.segment_length, self.base_angle,
                        rig.offsets, rig.cos_a, rig.sin_a, rig.shift, placed)
