@@ -236,6 +236,10 @@ def test_a_dropped_rig_env_is_collected_and_releases_its_port_and_socket(rig):
     gc.collect()
     assert ref() is None
     UdpMarkerSource(address).close()  # the marker port is free again
+    # The emulator reads the pty on its own thread: wait for it to have seen the Motor Offs.
+    deadline = time.monotonic() + 5.0
+    while not emulator.motors_off().all() and time.monotonic() < deadline:
+        time.sleep(0.005)
     assert emulator.motors_off().all()
 
 
