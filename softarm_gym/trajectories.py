@@ -9,7 +9,8 @@ seeded random actions in every control mode of every task, each step's
 observation, reward and every numeric info value, all in float64. The classical
 runs use the design-nominal calibration (``ArmCalibration.nominal``), the map the
 baseline assumed before it calibrated itself, so they also prove that the
-controller machinery is unchanged.
+controller machinery is unchanged; the last runs are on the ``-Rig-v0`` ids, the
+classical one calibrating itself through the backend.
 ``compare`` demands exact equality (bit-identical, NaN equal to NaN) and
 names the first difference. The set of runs is fixed here; changing it
 invalidates older recordings, so add runs only at the end.
@@ -39,6 +40,10 @@ RUNS: tuple[tuple[str, str, str, int, dict], ...] = (
     *((f"random-{mode}-{env_id}", env_id, "random", 130, {"control_mode": mode})
       for env_id in ("SoftArm-Reach-v0", "SoftArm-PathTrack-v0", "SoftArm-Curvature-v0")
       for mode in ("curvature", "piston", "voltage")),
+    # rig-grade physics: friction, hysteresis, creep, marker effects; the baseline calibrating itself
+    *((f"random-rig-{env_id}", env_id, "random", 100, {})
+      for env_id in ("SoftArm-Reach-Rig-v0", "SoftArm-PathTrack-Rig-v0", "SoftArm-Curvature-Rig-v0")),
+    ("classical-auto-reach-rig", "SoftArm-Reach-Rig-v0", "classical-auto", 120, {}),
 )
 
 
@@ -60,7 +65,10 @@ def _run(env_id: str, policy_name: str, steps: int, kwargs: dict, seed: int = 0)
     base: Any = env.unwrapped
     b = base.backend
     nominal = ArmCalibration.nominal(b.n_segments, b.segment_length, b.stroke)
-    policy = ClassicalPolicy(env, nominal) if policy_name == "classical" else RandomPolicy(env, seed=seed)
+    if policy_name == "random":
+        policy: Any = RandomPolicy(env, seed=seed)
+    else:
+        policy = ClassicalPolicy(env, nominal if policy_name == "classical" else None)
     columns: dict[str, list[np.ndarray]] = {}
     obs, info = env.reset(seed=seed)
     for step in range(steps):
