@@ -26,10 +26,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import gymnasium as gym  # noqa: E402
 
 import softarm_gym  # noqa: E402,F401
-from softarm_gym.benchmark import PARTS, classical_spec, random_spec, run_suite, target_pose  # noqa: E402
-from softarm_gym.plots import plot_all  # noqa: E402
-from softarm_gym.report import comparison_table, output_folder, table_iv  # noqa: E402
-from softarm_gym.training import SHIPPED_POLICY, learned_spec  # noqa: E402
+from softarm_gym.evaluation.suite import PARTS, classical_spec, random_spec, run_suite, target_pose  # noqa: E402
+from softarm_gym.evaluation.plots import plot_all  # noqa: E402
+from softarm_gym.evaluation.report import comparison_table, output_folder, table_iv  # noqa: E402
+from softarm_gym.training.runs import SHIPPED_POLICY, learned_spec  # noqa: E402
 
 
 def make_spec(name: str, trust_pickle: bool = False):
@@ -48,7 +48,7 @@ def make_spec(name: str, trust_pickle: bool = False):
 
 def record(spec, path: Path) -> None:
     """One point-to-point episode (target B) with the rerun recorder."""
-    from softarm_gym.recording import RerunRecorder
+    from softarm_gym.envs.recording import RerunRecorder
 
     env = RerunRecorder(gym.make("SoftArm-Reach-v0", target=target_pose("B"), control_mode=spec.control_mode),
                         path=str(path))

@@ -11,7 +11,15 @@ Importing the package registers the environments::
 ``gym.make("softarm_gym:SoftArm-Reach-v0")`` imports and registers in one go.
 """
 
-from gymnasium.envs.registration import register, registry
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+from gymnasium.envs.registration import registry
+
+from softarm_gym import _compat
+from softarm_gym.envs.registration import register_task
 
 __version__ = "0.1.0"
 
@@ -19,18 +27,46 @@ ENV_IDS = ("SoftArm-Curvature-v0", "SoftArm-Reach-v0", "SoftArm-PathTrack-v0")
 RIG_ENV_IDS = ("SoftArm-Curvature-Rig-v0", "SoftArm-Reach-Rig-v0", "SoftArm-PathTrack-Rig-v0")
 """The same envs with ``realism="rig"``: the real arm's non-idealities, a new rig instance every reset."""
 
-_ENTRY_POINTS = {
-    "SoftArm-Curvature-v0": ("CurvatureEnv", 360),
-    "SoftArm-Reach-v0": ("ReachEnv", 120),
-    "SoftArm-PathTrack-v0": ("PathTrackEnv", 600),
+# gym.make(id) gives the single env; gym.make_vec(id, num_envs=N) the native vector env
+# (softarm_gym.envs.vector: N arms, their physics in one mujoco.rollout call on a thread pool).
+# Strings, so that the envs' modules load on first use.
+for _id, _task, _env in (
+    ("SoftArm-Curvature-v0", "softarm_gym.tasks.curvature:CurvatureTask", "softarm_gym.envs.core:CurvatureEnv"),
+    ("SoftArm-Reach-v0", "softarm_gym.tasks.reach:ReachTask", "softarm_gym.envs.core:ReachEnv"),
+    ("SoftArm-PathTrack-v0", "softarm_gym.tasks.path:PathTask", "softarm_gym.envs.core:PathTrackEnv"),
+):
+    if _id not in registry:
+        register_task(_id, _task, env_class=_env)
+
+_compat.install()
+
+_PUBLIC = {
+    # name: module (imported on first use: ``import softarm_gym`` stays light)
+    "SoftArmEnv": "envs.core", "CurvatureEnv": "envs.core", "ReachEnv": "envs.core", "PathTrackEnv": "envs.core",
+    "SoftArmVectorEnv": "envs.vector", "ResidualWrapper": "envs.wrappers", "RerunRecorder": "envs.recording",
+    "Backend": "backend", "Measurement": "backend", "BackendFault": "backend",
+    "SystemParams": "params", "SensorParams": "params",
+    "SimBackend": "physics.sim", "RigInstance": "physics.realism", "RealismRanges": "physics.realism",
+    "Task": "tasks.base", "ArmState": "tasks.base", "ArmGeometry": "tasks.base",
+    "ClassicalPolicy": "control.classical", "RandomPolicy": "control.classical", "IKSettings": "control.classical",
+    "ArmCalibration": "control.calibration", "calibrate": "control.calibration",
+    "run_suite": "evaluation.suite", "classical_spec": "evaluation.suite", "random_spec": "evaluation.suite",
+    "target_pose": "evaluation.suite", "PolicySpec": "evaluation.suite", "BenchmarkResult": "evaluation.suite",
+    "learned_spec": "training.runs", "LearnedPolicy": "training.runs", "SHIPPED_POLICY": "training.runs",
+    "make_rig_env": "hardware.rig", "Goal": "tasks.base",
 }
 
-# gym.make(id) gives the single env; gym.make_vec(id, num_envs=N) the native vector env
-# (softarm_gym.vector: N arms, their physics in one mujoco.rollout call on a thread pool).
-for _id, (_name, _steps) in _ENTRY_POINTS.items():
-    for _variant, _kwargs in ((_id, {}), (_id.replace("-v0", "-Rig-v0"), {"realism": "rig"})):
-        if _variant not in registry:
-            register(id=_variant, entry_point=f"softarm_gym.envs:{_name}", max_episode_steps=_steps,
-                     vector_entry_point=f"softarm_gym.vector:{_name.replace('Env', 'VectorEnv')}", kwargs=_kwargs)
 
-__all__ = ["ENV_IDS", "RIG_ENV_IDS", "__version__"]
+def __getattr__(name: str) -> Any:
+    if name in _PUBLIC:
+        value = getattr(importlib.import_module(f"softarm_gym.{_PUBLIC[name]}"), name)
+        globals()[name] = value
+        return value
+    raise AttributeError(f"module 'softarm_gym' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_PUBLIC])
+
+
+__all__ = ["ENV_IDS", "RIG_ENV_IDS", "__version__", "register_task", *_PUBLIC]

@@ -1,3 +1,3 @@
-from .cli import main
+from softarm_gym.cli import main
 
 main()

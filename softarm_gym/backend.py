@@ -11,26 +11,17 @@ Cylinder order, used everywhere: cylinder ``2 i`` is segment i's *agonist*
 from __future__ import annotations
 
 import abc
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from types import MappingProxyType
-from typing import Any, NamedTuple
+from typing import Any, ClassVar, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["Measurement", "Backend", "BackendFault", "SimulationDiverged", "UnsupportedCommand", "agonist", "antagonist"]
+__all__ = ["Measurement", "Backend", "BatchedBackend", "PeriodBatch", "SequentialBatch", "BackendFault", "SimulationDiverged",
+           "UnsupportedCommand"]
 
 Array = NDArray[np.float64]
-
-
-def agonist(segment: int) -> int:
-    """Index of the cylinder that bends ``segment`` to negative curvature."""
-    return 2 * segment
-
-
-def antagonist(segment: int) -> int:
-    """Index of the cylinder that bends ``segment`` to positive curvature."""
-    return 2 * segment + 1
 
 
 class BackendFault(RuntimeError):
@@ -62,13 +53,25 @@ class Measurement(NamedTuple):
 
 
 class Backend(abc.ABC):
-    """An arm that can be reset, commanded and measured once per control period."""
+    """An arm that can be reset, commanded and measured once per control period.
+
+    Everything an env, a vector env, a controller or a calibration uses is declared here;
+    the optional parts have defaults that say "not available" (raw voltages, rig instances,
+    ground truth, a scene to draw), and batched stepping is the optional capability
+    :class:`BatchedBackend`.
+    """
 
     n_segments: int
     segment_length: float
+    """m"""
     base_angle: float
+    """Tangent angle of the arm at its base, rad."""
     stroke: float
+    """Piston stroke, m (targets are in [0, stroke])."""
     control_period: float
+    """s"""
+    supports_instances: ClassVar[bool] = False
+    """Whether :meth:`apply_instance` can set a rig instance (the simulator)."""
 
     @property
     def n_cylinders(self) -> int:
@@ -98,9 +101,66 @@ class Backend(abc.ABC):
         """``(true curvatures, true markers)`` where the backend knows them (simulation), else None."""
         return None
 
+    def apply_instance(self, instance: Any) -> None:
+        """Give the arm the non-idealities of a :class:`~softarm_gym.physics.realism.RigInstance`
+        (None: the ideal arm); only where :attr:`supports_instances`."""
+        raise UnsupportedCommand(f"{type(self).__name__} is a physical arm: it cannot take a rig instance")
+
+    def scene(self) -> tuple[Any, Any] | None:
+        """``(mujoco.MjModel, mujoco.MjData)`` at the current state, to draw; None where there is
+        no model behind the backend (the env then draws the arm from its curvature estimate)."""
+        return None
+
     def safe_stop(self, reason: str) -> None:
         """Put every actuator in its safe state now (hardware: Motor Off), remembering ``reason``;
         the env calls it when it finds a measurement it cannot use. The simulator has nothing to do."""
 
     def close(self) -> None:
         """Release resources; hardware puts every actuator in its safe state."""
+
+
+class PeriodBatch(abc.ABC):
+    """One control period of many arms, run together: :meth:`begin` for every arm that steps,
+    one :meth:`run`, then :meth:`end` for each of them."""
+
+    @abc.abstractmethod
+    def begin(self, arm: int) -> None:
+        """Run arm ``arm``'s commands up to the shared part of the period."""
+
+    @abc.abstractmethod
+    def run(self) -> None:
+        """The shared part: every arm's period at once."""
+
+    @abc.abstractmethod
+    def end(self, arm: int) -> Measurement:
+        """Finish arm ``arm``'s period and measure it (may raise :class:`BackendFault`)."""
+
+    def close(self) -> None:
+        """Release the batch's resources (thread pools, buffers)."""
+
+
+class BatchedBackend(Backend):
+    """The optional capability of advancing many arms of one kind together (the simulator:
+    one ``mujoco.rollout`` call on a thread pool). The vector env uses it when its arms'
+    backends have it and steps them one by one with :meth:`advance` otherwise."""
+
+    @classmethod
+    @abc.abstractmethod
+    def batch(cls, backends: Sequence[BatchedBackend], num_threads: int) -> PeriodBatch:
+        """A :class:`PeriodBatch` over ``backends`` (all of this class, built alike)."""
+
+
+class SequentialBatch(PeriodBatch):
+    """Any backends, one after another: what the vector env does without :class:`BatchedBackend`."""
+
+    def __init__(self, backends: Sequence[Backend]) -> None:
+        self.backends = list(backends)
+
+    def begin(self, arm: int) -> None:
+        pass
+
+    def run(self) -> None:
+        pass
+
+    def end(self, arm: int) -> Measurement:
+        return self.backends[arm].advance()

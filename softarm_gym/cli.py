@@ -7,7 +7,7 @@ Subcommands:
 * ``reproduce``  - the paper reproduction report (classical baseline, whole suite) into a folder.
 * ``compare``    - the classical baseline vs learned and random policies (see ``baselines/compare.py``).
 * ``calibrate``  - measure the controller's static map through the backend, write it to a file.
-* ``bench``      - speed benchmark (see ``softarm_gym.bench``).
+* ``bench``      - speed benchmark (see ``softarm_gym.evaluation.speed``).
 * ``rig-emulator`` - start the jrk/mocap rig emulator on a pseudo-terminal.
 """
 
@@ -22,8 +22,8 @@ def _demo(args) -> None:
     import gymnasium as gym
     import numpy as np
 
-    from .baseline import ClassicalPolicy
-    from .benchmark import target_pose
+    from softarm_gym.control.classical import ClassicalPolicy
+    from softarm_gym.evaluation.suite import target_pose
 
     env = gym.make("SoftArm-Reach-v0", target=target_pose("B"))
     policy = ClassicalPolicy(env)
@@ -39,9 +39,9 @@ def _demo(args) -> None:
 
 
 def _benchmark(args) -> None:
-    from .benchmark import classical_spec, random_spec, run_suite
+    from softarm_gym.evaluation.suite import classical_spec, random_spec, run_suite
 
-    from .report import output_folder
+    from softarm_gym.evaluation.report import output_folder
 
     spec = {"classical": classical_spec, "random": random_spec}[args.policy](args.control_mode)
     out = output_folder(args.out)
@@ -57,11 +57,11 @@ def _reproduce(args) -> None:
     import json
     import time
 
-    from .benchmark import classical_spec, run_suite
-    from .plots import plot_all
-    from .report import reproduction_report
-    from .report import output_folder
-    from .reproduction import nonideality_costs, table_iv_columns
+    from softarm_gym.evaluation.suite import classical_spec, run_suite
+    from softarm_gym.evaluation.plots import plot_all
+    from softarm_gym.evaluation.report import reproduction_report
+    from softarm_gym.evaluation.report import output_folder
+    from softarm_gym.evaluation.reproduction import nonideality_costs, table_iv_columns
 
     out = output_folder(args.out)
     start = time.perf_counter()
@@ -81,12 +81,12 @@ def _reproduce(args) -> None:
 def _calibrate(args) -> None:
     import gymnasium as gym
 
-    from .calibration import CalibrationSettings, calibrate
+    from softarm_gym.control.calibration import CalibrationSettings, calibrate
 
     given = {k: v for k, v in (("settle", args.settle), ("average", args.average)) if v is not None}
     settings = CalibrationSettings(**given)
     if args.port:
-        from .hardware.rig import RigBackend
+        from softarm_gym.hardware.rig import RigBackend
 
         host, port = args.markers.rsplit(":", 1)
         backend = RigBackend(args.port, (host, int(port)), args.rig_calibration)
@@ -137,7 +137,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", default="docs/reproduction")
     p.add_argument("--quick", action="store_true")
     p.set_defaults(run=_reproduce)
-    for name, module in (("compare", "baselines.compare"), ("bench", "softarm_gym.bench"),
+    for name, module in (("compare", "baselines.compare"), ("bench", "softarm_gym.evaluation.speed"),
                          ("rig-emulator", "softarm_gym.hardware.emulator")):
         p = sub.add_parser(name, help=f"see python -m {module} --help", add_help=False)
         p.set_defaults(run=None, module=module)

@@ -25,7 +25,6 @@ from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "wrap_angle",
-    "wrap_scalar",
     "arc_functions",
     "boundary_poses",
     "point_poses",
@@ -52,7 +51,7 @@ def wrap_angle(angle: ArrayLike) -> Array:
     return wrapped
 
 
-def wrap_scalar(angle: float) -> float:
+def _wrap_scalar(angle: float) -> float:
     """:func:`wrap_angle` for one Python float (the same floor-mod; no array overhead in per-step code)."""
     return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
@@ -294,7 +293,7 @@ def curvatures_from_markers(
     if chi.ndim == 1:  # one arm: the recursion on Python floats is 10x cheaper than on 0-d arrays
         theta = float(theta0)
         for i, c in enumerate(chi.tolist()):
-            p = wrap_scalar(c - theta)
+            p = _wrap_scalar(c - theta)
             phi[i] = p
             theta += 2.0 * p
             tangents[i + 1] = theta

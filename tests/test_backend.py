@@ -7,7 +7,7 @@ import pytest
 
 from softarm_gym.backend import SimulationDiverged, agonist, antagonist
 from softarm_gym.params import ArmParams, SensorParams, SystemParams
-from softarm_gym.sim import SimBackend
+from softarm_gym.physics.sim import SimBackend
 
 
 def run(seed, commands, params=None):
@@ -91,7 +91,7 @@ def test_rollout_period_equals_a_plain_mj_step_loop_with_the_drive_moments():
     formula of SPEC 1.3 written out, and one mj_step per physics step."""
     import mujoco
 
-    from softarm_gym.cylinder import DriveBank
+    from softarm_gym.physics.drive import DriveBank
 
     params = SystemParams()
     backend = SimBackend(params)
@@ -129,7 +129,7 @@ def test_non_finite_drive_state_is_caught_as_divergence():
 
 
 def test_mocap_model_noise_dropouts_and_outliers():
-    from softarm_gym.sensors import measure_markers
+    from softarm_gym.physics.sensors import measure_markers
 
     truth = np.random.default_rng(0).uniform(-0.1, 0.1, (7, 2))
     rng = np.random.default_rng(1)

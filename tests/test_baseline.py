@@ -4,8 +4,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from softarm_gym.baseline import ClassicalPolicy
-from softarm_gym.benchmark import (
+from softarm_gym.control.classical import ClassicalPolicy
+from softarm_gym.evaluation.suite import (
     BenchmarkResult,
     classical_spec,
     random_spec,
@@ -15,7 +15,7 @@ from softarm_gym.benchmark import (
     run_suite,
     target_pose,
 )
-from softarm_gym.control import IntegrityParams
+from softarm_gym.control.loops import IntegrityParams
 from softarm_gym.params import SensorParams
 
 
@@ -64,7 +64,7 @@ def test_evaluate_policy_accepts_the_baseline():
 
     from stable_baselines3.common.monitor import Monitor
 
-    from softarm_gym.baseline import RandomPolicy
+    from softarm_gym.control.classical import RandomPolicy
 
     env = Monitor(gym.make("SoftArm-Reach-v0", target=target_pose("C")))
     classical, _ = evaluate_policy(ClassicalPolicy(env), env, n_eval_episodes=2)

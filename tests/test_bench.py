@@ -9,7 +9,7 @@ import sys
 def test_bench_command_writes_every_figure(tmp_path):
     out = tmp_path / "bench.json"
     proc = subprocess.run(
-        [sys.executable, "-m", "softarm_gym.bench", "--steps", "60", "--repeats", "1", "--workers", "1", "2",
+        [sys.executable, "-m", "softarm_gym.evaluation.speed", "--steps", "60", "--repeats", "1", "--workers", "1", "2",
          "--num-envs", "4", "--out", str(out)],
         capture_output=True, text=True, timeout=600,
     )

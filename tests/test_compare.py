@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from softarm_gym.benchmark import classical_spec, run_suite
+from softarm_gym.evaluation.suite import classical_spec, run_suite
 
 REPO = Path(__file__).resolve().parent.parent
 
@@ -25,7 +25,7 @@ def test_classical_rows_equal_the_baselines_own_benchmark(tmp_path):
     assert "point to point: mean position error (cm)" in stdout
     reported = json.loads((tmp_path / "classical-curvature.json").read_text())
     own = run_suite(classical_spec(), parts=("p2p", "random_reach"), quick=True)
-    from softarm_gym.benchmark import BenchmarkResult
+    from softarm_gym.evaluation.suite import BenchmarkResult
 
     assert BenchmarkResult(**reported).summary() == pytest.approx(own.summary(), rel=0, abs=0)
 

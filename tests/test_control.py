@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from softarm_gym import kinematics as kin
-from softarm_gym.control import (
+from softarm_gym.control.loops import (
     CurvatureEstimator,
     EstimatorParams,
     IntegrityParams,
@@ -159,7 +159,7 @@ def test_integrity_kernel_equals_the_numpy_reference_on_noisy_sequences():
 
 
 def test_chained_curvature_kernel_equals_kinematics():
-    from softarm_gym.control import _chained_curvatures
+    from softarm_gym.control.loops import _chained_curvatures
 
     rng = np.random.default_rng(0)
     for _ in range(200):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from softarm_gym.cylinder import DriveBank, continuous_matrices, quantize
+from softarm_gym.physics.drive import DriveBank, continuous_matrices, quantize
 from softarm_gym.params import CylinderParams, PIDGains
 
 C = CylinderParams()

@@ -11,7 +11,7 @@ import pytest
 
 import softarm_gym
 from softarm_gym import kinematics as kin
-from softarm_gym.envs import CONTROL_MODES
+from softarm_gym.envs.core import CONTROL_MODES
 from softarm_gym.params import ArmParams, SensorParams, SystemParams
 
 HEADLESS_NOTICE = "render_mode='human' needs a display"
@@ -221,7 +221,7 @@ def test_rendered_frame_shows_the_arm_where_fk_says():
 def test_rerun_recording_reads_back(tmp_path):
     from rerun.chunk import RrdReader
 
-    from softarm_gym.recording import RerunRecorder
+    from softarm_gym.envs.recording import RerunRecorder
 
     path = tmp_path / "episode.rrd"
     env = RerunRecorder(gym.make("SoftArm-Reach-v0"), path=str(path))

@@ -12,9 +12,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from softarm_gym.baseline import ClassicalPolicy
-from softarm_gym.benchmark import target_pose
-from softarm_gym.calibration import calibrate as calibrate_arm
+from softarm_gym.control.classical import ClassicalPolicy
+from softarm_gym.evaluation.suite import target_pose
+from softarm_gym.control.calibration import calibrate as calibrate_arm
 from softarm_gym.hardware import Calibration, RigFault, calibrate, jrk, make_rig_env
 from softarm_gym.hardware.bus import JrkBus, JrkReplyError, JrkTimeout
 from softarm_gym.hardware.emulator import RigEmulator
@@ -189,7 +189,7 @@ def test_baseline_reaches_b_on_the_emulated_rig_like_in_simulation(rig):
 def test_the_emulator_runs_rig_grade_physics_and_the_baseline_sees_it():
     from dataclasses import replace as dc_replace
 
-    from softarm_gym.realism import draw_instance
+    from softarm_gym.physics.realism import draw_instance
 
     instance = dc_replace(draw_instance(np.random.default_rng(5), 1.0), latency=0)
     markers = UdpMarkerSource(("127.0.0.1", 0))
@@ -211,7 +211,7 @@ def test_the_emulator_runs_rig_grade_physics_and_the_baseline_sees_it():
 
 
 def test_the_same_calibration_procedure_runs_on_the_rig_backend(rig):
-    from softarm_gym.calibration import CalibrationSettings
+    from softarm_gym.control.calibration import CalibrationSettings
 
     emulator, markers = rig
     env = make_env(emulator, markers)
@@ -226,7 +226,7 @@ def test_the_same_calibration_procedure_runs_on_the_rig_backend(rig):
 
 
 def test_a_trained_policy_runs_through_the_same_path(rig, tmp_path):
-    from softarm_gym.training import SHIPPED_POLICY, LearnedPolicy
+    from softarm_gym.training.runs import SHIPPED_POLICY, LearnedPolicy
 
     emulator, markers = rig
     env = make_env(emulator, markers)

@@ -119,7 +119,7 @@ def test_jacobian_matches_central_differences(scale):
 
 
 def test_ik_dls_reaches_random_reachable_targets():
-    from softarm_gym.measure import ik_success
+    from softarm_gym.evaluation.model_figures import ik_success
 
     frac, results = ik_success(n=100, seed=0, method="dls", position_tolerance=5e-5, rotation_tolerance=np.deg2rad(0.05))
     assert frac >= 0.95
@@ -129,7 +129,7 @@ def test_ik_dls_reaches_random_reachable_targets():
 
 
 def test_ik_transpose_residual_decreases_with_iterations():
-    from softarm_gym.measure import ik_transpose_residuals
+    from softarm_gym.evaluation.model_figures import ik_transpose_residuals
 
     table = ik_transpose_residuals(n=20, seed=1, checkpoints=(1, 10, 100))
     medians = [table[c]["median_m"] for c in (1, 10, 100)]
@@ -167,4 +167,4 @@ def test_bad_inputs_raise_clearly():
 
 def test_wrap_scalar_equals_wrap_angle():
     angles = np.concatenate([np.linspace(-20, 20, 2001), [np.pi, -np.pi, 3 * np.pi, 0.0]])
-    assert [kin.wrap_scalar(float(a)) for a in angles] == kin.wrap_angle(angles).tolist()
+    assert [kin._wrap_scalar(float(a)) for a in angles] == kin.wrap_angle(angles).tolist()

@@ -11,7 +11,7 @@ import pytest
 
 from softarm_gym import kinematics as kin
 from softarm_gym import model as M
-from softarm_gym.measure import (
+from softarm_gym.evaluation.model_figures import (
     first_mode,
     release_settling_time,
     static_marker_error,
@@ -62,7 +62,7 @@ def test_release_from_bend_settles_in_two_to_three_seconds():
 
 
 def test_no_warnings_under_random_piston_commands():
-    from softarm_gym.sim import SimBackend
+    from softarm_gym.physics.sim import SimBackend
 
     backend = SimBackend(SystemParams())
     rng = np.random.default_rng(0)

@@ -25,7 +25,7 @@ from softarm_gym.hardware import Calibration, RigFault, jrk, make_rig_env
 from softarm_gym.hardware.bus import JrkBus, JrkError, _plausible
 from softarm_gym.hardware.markers import (MAX_COORDINATE, MAX_MARKERS, MarkerFormatError, UdpMarkerSource,
                                           pack_frame, unpack_frame)
-from softarm_gym.vector import WorkerError
+from softarm_gym.envs.vector import WorkerError
 
 
 def make_env(emulator, markers, **kwargs):
@@ -332,7 +332,7 @@ def test_no_test_asserts_a_wall_clock_figure():
             if isinstance(node, ast.Assert):
                 text = ast.unparse(node.test).lower()
                 found += [f"{path.name}:{node.lineno}: {text}" for word in timing if word in text]
-    assert found == [], "timing figures belong in benchmarks (softarm_gym.bench, hardware.latency), not tests"
+    assert found == [], "timing figures belong in benchmarks (softarm_gym.evaluation.speed, hardware.latency), not tests"
 
 
 # 13. ------------------------------------------------------------ emulator CRC resync

@@ -14,8 +14,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from softarm_gym.policy_io import UntrustedFileError, export_policy, load_policy
-from softarm_gym.training import SHIPPED_POLICY, LearnedPolicy
+from softarm_gym.training.policy_io import UntrustedFileError, export_policy, load_policy
+from softarm_gym.training.runs import SHIPPED_POLICY, LearnedPolicy
 
 REPO = Path(__file__).resolve().parent.parent
 

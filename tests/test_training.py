@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from softarm_gym.training import LearnedPolicy, ModelMismatch
+from softarm_gym.training.runs import LearnedPolicy, ModelMismatch
 
 REPO = Path(__file__).resolve().parent.parent
 TINY = ["--no-progress", "--eval-episodes", "1", "--n-envs", "1"]
@@ -79,8 +79,8 @@ def test_model_for_another_control_mode_is_refused(tmp_path):
 
 
 def test_residual_wrapper_with_zero_correction_is_the_baseline():
-    from softarm_gym.baseline import ClassicalPolicy
-    from softarm_gym.wrappers import ResidualWrapper
+    from softarm_gym.control.classical import ClassicalPolicy
+    from softarm_gym.envs.wrappers import ResidualWrapper
 
     plain = gym.make("SoftArm-Reach-v0")
     wrapped = ResidualWrapper(gym.make("SoftArm-Reach-v0"), scale=0.1)
@@ -113,7 +113,7 @@ def test_ray_sweep_runs_two_trials_locally_and_writes_the_combined_table(tmp_pat
 
 
 def test_hyperparameter_overrides_parse_as_toml():
-    from softarm_gym.training import parse_override
+    from softarm_gym.training.runs import parse_override
 
     assert parse_override("learning_rate=1e-3") == ("learning_rate", 1e-3)
     assert parse_override("net=[64, 64]") == ("net", [64, 64])

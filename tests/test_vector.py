@@ -15,7 +15,7 @@ from gymnasium.vector.utils import batch_space
 
 import softarm_gym  # noqa: F401
 from softarm_gym.params import ArmParams, SystemParams
-from softarm_gym.vector import SoftArmVectorEnv, merge_infos
+from softarm_gym.envs.vector import SoftArmVectorEnv, merge_infos
 
 ID = "SoftArm-Reach-v0"
 

@@ -5,7 +5,7 @@
     python train/ppo.py --resume runs/SoftArm-Reach-v0__ppo__0__20261213-101500
 
 Hyperparameters: train/configs/<env>.toml, table [ppo]. A run directory
-holds everything needed to reproduce or resume it (see softarm_gym.training):
+holds everything needed to reproduce or resume it (see softarm_gym.training.runs):
 config.json, last.zip (atomic checkpoint), best.zip, their VecNormalize
 statistics, TensorBoard logs (tb/) and the evaluation history (eval/).
 """
@@ -16,7 +16,7 @@ import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecNormalize
 
-from softarm_gym.training import check_model_matches, make_train_eval_envs, prepare_run, standard_callbacks, train_parser
+from softarm_gym.training.runs import check_model_matches, make_train_eval_envs, prepare_run, standard_callbacks, train_parser
 
 
 def main():

@@ -14,7 +14,7 @@ import torch
 from stable_baselines3 import SAC
 from stable_baselines3.common.vec_env import VecNormalize
 
-from softarm_gym.training import check_model_matches, make_train_eval_envs, prepare_run, standard_callbacks, train_parser
+from softarm_gym.training.runs import check_model_matches, make_train_eval_envs, prepare_run, standard_callbacks, train_parser
 
 
 def main():

@@ -4,7 +4,7 @@ Needs the ``hardware`` extra (pyserial): ``pip install "softarm-gym[hardware]"``
 See docs/hardware.md for wiring, jrk settings, calibration and the bring-up checklist.
 """
 
-from .calibration import Calibration, calibrate
-from .rig import RigBackend, RigFault, make_rig_env
+from softarm_gym.hardware.calibration import Calibration, calibrate
+from softarm_gym.hardware.rig import RigBackend, RigFault, make_rig_env
 
 __all__ = ["Calibration", "calibrate", "RigBackend", "RigFault", "make_rig_env"]

@@ -19,7 +19,7 @@ import threading
 import time
 from collections import deque
 
-from . import jrk
+from softarm_gym.hardware import jrk
 
 __all__ = ["JrkError", "JrkTimeout", "JrkReplyError", "JrkFlagsError", "JrkPortError", "JrkBus"]
 

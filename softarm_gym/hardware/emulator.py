@@ -37,12 +37,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from ..params import SensorParams, SystemParams
-from ..realism import RigInstance, draw_instance
-from ..sim import SimBackend
-from . import jrk
-from .calibration import Calibration
-from .markers import pack_frame
+from softarm_gym.params import SensorParams, SystemParams
+from softarm_gym.physics.realism import RigInstance, draw_instance
+from softarm_gym.physics.sim import SimBackend
+from softarm_gym.hardware import jrk
+from softarm_gym.hardware.calibration import Calibration
+from softarm_gym.hardware.markers import pack_frame
 
 __all__ = ["Faults", "RigEmulator", "main"]
 

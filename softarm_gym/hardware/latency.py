@@ -16,9 +16,9 @@ import time
 
 import numpy as np
 
-from .emulator import RigEmulator
-from .markers import UdpMarkerSource
-from .rig import make_rig_env
+from softarm_gym.hardware.emulator import RigEmulator
+from softarm_gym.hardware.markers import UdpMarkerSource
+from softarm_gym.hardware.rig import make_rig_env
 
 
 def _rig():

@@ -35,12 +35,12 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ..backend import Backend, BackendFault, Measurement
-from ..params import CylinderParams
-from . import jrk
-from .bus import JrkBus, JrkError, JrkReplyError
-from .calibration import Calibration
-from .markers import MarkerSource, UdpMarkerSource
+from softarm_gym.backend import Backend, BackendFault, Measurement
+from softarm_gym.params import CylinderParams
+from softarm_gym.hardware import jrk
+from softarm_gym.hardware.bus import JrkBus, JrkError, JrkReplyError
+from softarm_gym.hardware.calibration import Calibration
+from softarm_gym.hardware.markers import MarkerSource, UdpMarkerSource
 
 __all__ = ["RigFault", "RigBackend", "make_rig_env"]
 

@@ -14,9 +14,9 @@ from typing import NamedTuple
 import numpy as np
 from numpy.typing import NDArray
 
-from .. import kinematics as kin
+from softarm_gym import kinematics as kin
 
-__all__ = ["ArmGeometry", "ArmState", "Task", "apply_weights", "pose_features", "pose_feature_floats", "pose_error", "pose_delta"]
+__all__ = ["ArmGeometry", "ArmState", "Goal", "Task", "apply_weights", "pose_error"]
 
 Array = NDArray[np.float64]
 
@@ -78,14 +78,14 @@ class ArmState(NamedTuple):
 def pose_error(target: Array | Sequence[float], pose: Array | Sequence[float]) -> tuple[Array, float, float]:
     """``(error vector (dx, dy, dtheta wrapped), position error m, |rotation error| rad)``
     of two ``(x, y, theta)`` poses (arrays or sequences of floats)."""
-    dx, dy, dtheta = pose_delta(target, pose)
+    dx, dy, dtheta = _pose_delta(target, pose)
     return np.array([dx, dy, dtheta]), math.hypot(dx, dy), abs(dtheta)
 
 
-def pose_delta(target: Array | Sequence[float], pose: Array | Sequence[float]) -> tuple[float, float, float]:
+def _pose_delta(target: Array | Sequence[float], pose: Array | Sequence[float]) -> tuple[float, float, float]:
     """``target - pose`` as floats ``(dx, dy, dtheta)``, dtheta wrapped to (-pi, pi] (the per-step form)."""
     (tx, ty, tt), (px, py, pt) = _floats(target), _floats(pose)
-    return tx - px, ty - py, kin.wrap_scalar(tt - pt)
+    return tx - px, ty - py, kin._wrap_scalar(tt - pt)
 
 
 def _floats(values: Array | Sequence[float]) -> Sequence[float]:
@@ -93,13 +93,8 @@ def _floats(values: Array | Sequence[float]) -> Sequence[float]:
     return values.tolist() if isinstance(values, np.ndarray) else values
 
 
-def pose_features(pose: Array | Sequence[float]) -> Array:
-    """A pose as (x, y, cos theta, sin theta): continuous in theta."""
-    return np.array(pose_feature_floats(pose))
-
-
-def pose_feature_floats(pose: Array | Sequence[float]) -> tuple[float, float, float, float]:
-    """:func:`pose_features` as Python floats (the per-step form)."""
+def _pose_feature_floats(pose: Array | Sequence[float]) -> tuple[float, float, float, float]:
+    """A pose as Python floats (x, y, cos theta, sin theta): continuous in theta."""
     x, y, theta = _floats(pose)
     return float(x), float(y), math.cos(theta), math.sin(theta)
 
@@ -116,13 +111,35 @@ def apply_weights(weights: object, overrides: dict[str, float]) -> object:
     return dataclasses.replace(weights, **overrides)
 
 
-class Task(abc.ABC):
-    """A task: targets, observation part, reward terms and success."""
+class Goal(NamedTuple):
+    """What the classical baseline steers to, read from the task's part of one observation:
+    reference curvatures (the outer PI alone), or a target pose for the IK."""
 
-    name: str
+    curvatures: Array | None = None
+    """Reference curvatures, 1/m, (n,)."""
+    pose: Array | None = None
+    """Target pose ``(x, y, theta)`` of ``point``, m and rad."""
+    point: Array | None = None
+    """The controlled point ``(segment, s)`` (s in m along the segment)."""
+
+
+class Task(abc.ABC):
+    """A task: targets, observation part, reward terms and success; everything task-specific.
+
+    A new task is a subclass of this in one file plus one
+    :func:`softarm_gym.register_task` call; the env, the vector env, the classical
+    baseline, training and rendering read what they need from the attributes and
+    methods below. Its constructor's keyword arguments become ``gym.make`` kwargs.
+    """
+
     default_control_mode: str
+    """The control mode of the registered env: ``"curvature"``, ``"piston"`` or ``"voltage"``."""
     max_episode_steps: int
+    """Episode length of the registered env, control periods."""
     weights: object
+    """A frozen dataclass of reward weights (env kwargs ``reward_<term>_weight``)."""
+    info_keys: tuple[str, ...] = ()
+    """Scalar info entries that summarize an episode (logged per episode by training)."""
 
     def configure(self, geometry: ArmGeometry) -> None:
         """Bind the task to an arm (called once by the env, before the spaces are built)."""
@@ -131,10 +148,6 @@ class Task(abc.ABC):
     @abc.abstractmethod
     def reset(self, rng: np.random.Generator, geometry: ArmGeometry) -> None:
         """Sample this episode's targets."""
-
-    @abc.abstractmethod
-    def observation_size(self) -> int:
-        """Length of the task's part of the observation."""
 
     @abc.abstractmethod
     def observation_bounds(self) -> tuple[Array, Array]:
@@ -148,6 +161,15 @@ class Task(abc.ABC):
     def target_poses(self, time: float) -> Array | None:
         """Target pose(s) to draw at ``time`` ((P, 3)), or None."""
         return None
+
+    def render_path(self) -> Array | None:
+        """A polyline ``(P, 2)`` (m) to draw under the arm (a path task's path), or None."""
+        return None
+
+    def baseline_goal(self, task_observation: Array) -> Goal:
+        """The classical baseline's goal from the task's part of one observation (what the
+        policy sees, so the baseline works on any backend). Tasks without one raise."""
+        raise NotImplementedError(f"{type(self).__name__} gives the classical baseline no goal")
 
     def reference_curvatures(self, time: float) -> Array | None:
         """Reference curvatures at ``time`` (curvature task), or None."""

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .base import ArmGeometry, ArmState, Task
+from softarm_gym.tasks.base import ArmGeometry, ArmState, Goal, Task
 
 __all__ = ["SineProfile", "fig10_profile", "fig11_profile", "CurvatureWeights", "CurvatureTask"]
 
@@ -68,9 +68,9 @@ class CurvatureTask(Task):
     (each segment a sinusoid with centre in +-15, amplitude 0-8, period 4-12 s,
     random phase, every episode)."""
 
-    name = "curvature"
     default_control_mode = "piston"
     max_episode_steps = 360
+    info_keys = ("curvature_error_rms",)
 
     def __init__(self, profile: str | SineProfile = "random", weights: CurvatureWeights | None = None) -> None:
         if not (isinstance(profile, SineProfile) or profile in ("fig10", "fig11", "random")):
@@ -94,9 +94,6 @@ class CurvatureTask(Task):
                 period=rng.uniform(4, 12, n), phase=rng.uniform(0, 2 * np.pi, n),
             )
 
-    def observation_size(self) -> int:
-        return 3 * self.geometry.n_segments
-
     def observation_bounds(self):
         n = self.geometry.n_segments
         high = np.concatenate([np.full(n, 60.0), np.full(n, 120.0), np.full(n, 60.0)])
@@ -119,6 +116,9 @@ class CurvatureTask(Task):
 
     def reference_curvatures(self, time: float):
         return self.profile(time)
+
+    def baseline_goal(self, task_observation: np.ndarray) -> Goal:
+        return Goal(curvatures=task_observation[: self.geometry.n_segments])
 
 
 # np.mean and np.sqrt(np.mean(...)) with the same arithmetic (np.mean is a sum divided by

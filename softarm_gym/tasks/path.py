@@ -8,9 +8,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .. import kinematics as kin
-from .base import ArmGeometry, ArmState, Task, pose_delta, pose_feature_floats
-from .reach import POSITION_SCALE, ROTATION_SCALE
+from softarm_gym import kinematics as kin
+from softarm_gym.tasks.base import ArmGeometry, ArmState, Goal, Task, _pose_delta, _pose_feature_floats
+from softarm_gym.tasks.reach import POSITION_SCALE, ROTATION_SCALE
 
 __all__ = ["PosePath", "l_path", "random_path", "PathWeights", "PathTask"]
 
@@ -38,9 +38,9 @@ class PosePath:
         return float(self.times[-1])
 
     def __call__(self, t: float) -> np.ndarray:
-        return np.array(self.pose_at(t))
+        return np.array(self._pose_at(t))
 
-    def pose_at(self, t: float) -> tuple[float, float, float]:
+    def _pose_at(self, t: float) -> tuple[float, float, float]:
         """The pose at time ``t`` as Python floats (the per-step form of calling the path)."""
         times, poses = self._knots
         t = min(max(float(t), times[0]), times[-1])
@@ -48,8 +48,8 @@ class PosePath:
         t0, t1 = times[i], times[i + 1]
         f = 0.0 if t1 == t0 else (t - t0) / (t1 - t0)
         a, b = poses[i], poses[i + 1]
-        theta = a[2] + f * kin.wrap_scalar(b[2] - a[2])
-        return a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), kin.wrap_scalar(theta)
+        theta = a[2] + f * kin._wrap_scalar(b[2] - a[2])
+        return a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), kin._wrap_scalar(theta)
 
 
 def l_path() -> PosePath:
@@ -101,9 +101,9 @@ class PathTask(Task):
     path each episode; or a :class:`PosePath`). The observation holds the
     current target and a preview of the targets ``preview`` seconds ahead."""
 
-    name = "path"
     default_control_mode = "curvature"
     max_episode_steps = 600
+    info_keys = ("pos_error_m", "rot_error_rad")
 
     def __init__(self, path: str | PosePath = "random", preview: tuple[float, ...] = (0.5, 1.0),
                  weights: PathWeights | None = None) -> None:
@@ -130,22 +130,19 @@ class PathTask(Task):
         else:
             self.path = random_path(rng, geometry)
 
-    def observation_size(self) -> int:
-        return 7 + 4 * len(self.preview)
-
     def observation_bounds(self):
         low = np.concatenate([[-0.25, -0.25, -1, -1, -0.5, -0.5, -np.pi], np.tile([-0.25, -0.25, -1, -1], len(self.preview))])
         return low, -low
 
     def evaluate(self, state: ArmState, action_change: np.ndarray):
         w = self.weights
-        target = self.path.pose_at(state.time)
+        target = self.path._pose_at(state.time)
         segment = self._segment  # the end effector: its marker and tangent, measured directly
-        dx, dy, dtheta = pose_delta(target, state.segment_end_pose(self.geometry, segment))
+        dx, dy, dtheta = _pose_delta(target, state.segment_end_pose(self.geometry, segment))
         pos, rot = math.hypot(dx, dy), abs(dtheta)
-        features = [*pose_feature_floats(target), dx, dy, dtheta]
+        features = [*_pose_feature_floats(target), dx, dy, dtheta]
         for dt in self.preview:
-            features += pose_feature_floats(self.path.pose_at(state.time + dt))
+            features += _pose_feature_floats(self.path._pose_at(state.time + dt))
         obs = np.array(features)
         terms = {
             "pos": -w.pos * pos / POSITION_SCALE,
@@ -154,9 +151,16 @@ class PathTask(Task):
         }
         info = {"pos_error_m": pos, "rot_error_rad": rot, "target": np.array(target)}
         if state.has_truth:
-            tdx, tdy, tdtheta = pose_delta(target, state.segment_end_pose(self.geometry, segment, truth=True))
+            tdx, tdy, tdtheta = _pose_delta(target, state.segment_end_pose(self.geometry, segment, truth=True))
             info.update(true_pos_error_m=math.hypot(tdx, tdy), true_rot_error_rad=abs(tdtheta))
         return obs, terms, info
 
     def target_poses(self, time: float):
         return self.path(time)[None]
+
+    def render_path(self) -> np.ndarray:
+        return np.array([self.path(s)[:2] for s in np.linspace(0.0, self.path.duration, 60)])
+
+    def baseline_goal(self, task_observation: np.ndarray) -> Goal:
+        x, y, c, s = task_observation[:4]
+        return Goal(pose=np.array([x, y, np.arctan2(s, c)]), point=self.point)

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import ArmGeometry, ArmState, Task, pose_delta, pose_feature_floats
+from softarm_gym.tasks.base import ArmGeometry, ArmState, Goal, Task, _pose_delta, _pose_feature_floats
 
 __all__ = ["ReachWeights", "ReachTask"]
 
@@ -37,9 +37,9 @@ class ReachTask(Task):
     error below ``success_rotation`` (3 deg), both measured.
     """
 
-    name = "reach"
     default_control_mode = "curvature"
     max_episode_steps = 120
+    info_keys = ("is_success", "pos_error_m", "rot_error_rad")
 
     def __init__(self, point: tuple[int, float] | None = None, sample_range: float = 25.0,
                  target: tuple[float, float, float] | None = None, weights: ReachWeights | None = None,
@@ -87,14 +87,11 @@ class ReachTask(Task):
             self.target_curvatures = rng.uniform(-self.sample_range, self.sample_range, n)
             self.target = geometry.point_pose(self.target_curvatures, self.point)
             self.target[2] = float(np.arctan2(np.sin(self.target[2]), np.cos(self.target[2])))
-        self._feature_floats = pose_feature_floats(self.target)
+        self._feature_floats = _pose_feature_floats(self.target)
         self._target_floats = tuple(self.target.tolist())
         segment, s = int(self.point[0]), float(self.point[1])
         # The default point (and any segment end) is measured directly: its marker and tangent.
         self._segment_end = segment if abs(s - L) < 1e-12 else None
-
-    def observation_size(self) -> int:
-        return 7
 
     def observation_bounds(self):
         low = np.array([-0.25, -0.25, -1, -1, -0.5, -0.5, -np.pi])
@@ -102,7 +99,7 @@ class ReachTask(Task):
 
     def evaluate(self, state: ArmState, action_change: np.ndarray):
         w = self.weights
-        dx, dy, dtheta = pose_delta(self._target_floats, self._pose(state))
+        dx, dy, dtheta = _pose_delta(self._target_floats, self._pose(state))
         pos, rot = math.hypot(dx, dy), abs(dtheta)
         obs = np.array((*self._feature_floats, dx, dy, dtheta))
         success = pos < self.success_position and rot < self.success_rotation
@@ -114,7 +111,7 @@ class ReachTask(Task):
         }
         info = {"pos_error_m": pos, "rot_error_rad": rot, "is_success": bool(success), "target": self.target.copy()}
         if state.has_truth:
-            tdx, tdy, tdtheta = pose_delta(self._target_floats, self._pose(state, truth=True))
+            tdx, tdy, tdtheta = _pose_delta(self._target_floats, self._pose(state, truth=True))
             info.update(true_pos_error_m=math.hypot(tdx, tdy), true_rot_error_rad=abs(tdtheta))
         return obs, terms, info
 
@@ -125,3 +122,7 @@ class ReachTask(Task):
 
     def target_poses(self, time: float):
         return self.target[None]
+
+    def baseline_goal(self, task_observation: np.ndarray) -> Goal:
+        x, y, c, s = task_observation[:4]
+        return Goal(pose=np.array([x, y, np.arctan2(s, c)]), point=self.point)

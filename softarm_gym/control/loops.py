@@ -8,7 +8,7 @@
   curvature error with the paper's four drive states (Fig. 5).
 
 The 1 kHz inner piston-position PID belongs to the drive unit (on the rig it
-runs inside each jrk motor controller): see :class:`softarm_gym.cylinder.DriveBank`.
+runs inside each jrk motor controller): see :class:`softarm_gym.physics.drive.DriveBank`.
 None of these know whether they drive the simulator or the rig.
 
 Their per-frame updates are small scalar loops compiled with numba (the
@@ -26,7 +26,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from . import kinematics as kin
+from softarm_gym import kinematics as kin
 
 __all__ = [
     "StaticMap",
@@ -46,7 +46,7 @@ class StaticMap:
     """What the controller assumes of the arm: steady curvature per piston displacement of
     each channel group, ``k_i = g_ant,i x_ant,i - g_ago,i x_ago,i`` (1/m per m), and the
     first-order lag from piston to curvature (s). It comes from a calibration
-    (:class:`softarm_gym.calibration.ArmCalibration`); the controllers hold no default."""
+    (:class:`softarm_gym.control.calibration.ArmCalibration`); the controllers hold no default."""
 
     gain_agonist: tuple[float, ...]
     """(1/m)/m, one per segment: how far the agonist piston bends the segment negative."""
@@ -310,7 +310,7 @@ def _chained_curvatures(markers, theta0, k):  # pragma: no cover - compiled
         dx = markers[i + 1, 0] - markers[i, 0]
         dy = markers[i + 1, 1] - markers[i, 1]
         d = math.hypot(dx, dy)
-        # wrap to (-pi, pi], as kinematics.wrap_scalar (written out: compiled code cannot call it)
+        # wrap to (-pi, pi], as kinematics._wrap_scalar (written out: compiled code cannot call it)
         phi = math.pi - (math.pi - (math.atan2(dy, dx) - theta)) % (2.0 * math.pi)
         theta += 2.0 * phi
         k[i] = 2.0 * math.sin(phi) / d if d > 0 else math.nan

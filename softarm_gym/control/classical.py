@@ -10,7 +10,7 @@ to the segment controllers:
   outer PI and inner PIDs track the set-points.
 * ``level="piston"`` (env ``control_mode="piston"``): the policy runs the
   outer PI with the four drive states itself (the same
-  :class:`~softarm_gym.control.SegmentController` the env uses) and outputs
+  :class:`~softarm_gym.control.loops.SegmentController` the env uses) and outputs
   piston set-points.
 
 For the curvature-tracking task there is no IK: the set-points are the
@@ -18,12 +18,12 @@ reference curvatures (the outer PI alone).
 
 The baseline is honest: it knows only what it could know on the rig. Its
 static map (the estimator's piston part and the feedforward) comes from a
-calibration run through the backend (:func:`softarm_gym.calibration.calibrate`),
+calibration run through the backend (:func:`softarm_gym.control.calibration.calibrate`),
 never from the simulator's parameters. ``ClassicalPolicy(env)`` switches the
 env to ``calibration="auto"``: the env calibrates itself at its next reset and
 whenever a reset brings a new rig instance (72 s of arm time, about 0.6 s of CPU
 in simulation, each time); ``ClassicalPolicy(env, calibration=cal)`` uses a
-given :class:`~softarm_gym.calibration.ArmCalibration` (or its file);
+given :class:`~softarm_gym.control.calibration.ArmCalibration` (or its file);
 ``calibration="env"`` keeps whatever the env was configured with (for wrappers
 that configured it already). With the env's ``segment_control="paper"`` (Alg. 1 estimate and a pure PI) no map is
 needed and nothing is calibrated.
@@ -42,10 +42,9 @@ import numpy as np
 
 from pathlib import Path
 
-from . import kinematics as kin
-from .calibration import ArmCalibration
-from .control import OuterPIGains, SegmentController
-from .tasks import CurvatureTask, PathTask, ReachTask
+from softarm_gym import kinematics as kin
+from softarm_gym.control.calibration import ArmCalibration
+from softarm_gym.control.loops import OuterPIGains, SegmentController
 
 __all__ = ["IKSettings", "ClassicalPolicy", "RandomPolicy"]
 
@@ -102,9 +101,6 @@ class ClassicalPolicy:
         self.ik = ik or IKSettings()
         self.outer_gains = outer_gains or base.segment_control.gains
         self.name = f"classical-{self.level}"
-        if isinstance(self.task, (ReachTask, PathTask)):
-            self.point = np.asarray(self.task.point_arg if getattr(self.task, "point_arg", None) is not None
-                                    else (self.geometry.n_segments - 1, self.geometry.segment_length), dtype=float)
         self._memory: dict[int, _Memory] = {}
 
     # --------------------------------------------------------------- SB3 API
@@ -141,14 +137,14 @@ class ClassicalPolicy:
         return np.clip(2.0 * targets / self.stroke - 1.0, -1.0, 1.0)
 
     def _setpoints(self, obs: np.ndarray, k_measured: np.ndarray, mem: _Memory) -> np.ndarray:
-        task_obs = obs[self.layout["task"]]
-        if isinstance(self.task, CurvatureTask):
-            return task_obs[: self.geometry.n_segments]  # the reference: outer PI alone
-        x, y, c, s = task_obs[:4]
-        target = np.array([[x, y, np.arctan2(s, c)]])
+        goal = self.task.baseline_goal(obs[self.layout["task"]])
+        if goal.curvatures is not None:
+            return goal.curvatures  # the reference: outer PI alone
+        assert goal.pose is not None and goal.point is not None, "a Goal holds curvatures or a pose and its point"
         start = k_measured if mem.k is None else mem.k
         g, ik = self.geometry, self.ik
-        result = kin.solve_ik(target, g.segment_length, self.point[None], start, g.base_angle,
+        result = kin.solve_ik(goal.pose[None], g.segment_length, np.asarray(goal.point, dtype=float)[None], start,
+                              g.base_angle,
                               method=ik.method, rotation_weight=ik.rotation_weight,
                               k_limit=ik.curvature_limit, max_iterations=ik.iterations,
                               position_tolerance=2e-4, rotation_tolerance=np.deg2rad(0.2))

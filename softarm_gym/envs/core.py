@@ -16,6 +16,7 @@ Each has a ``-Rig-v0`` twin (``SoftArm-Reach-Rig-v0`` ...): the same env with
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 from dataclasses import replace
@@ -26,26 +27,19 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .arrays import checked_clip, concatenate_clipped
-from .backend import Backend, BackendFault, Measurement, SimulationDiverged
-from .calibration import ArmCalibration, calibrate
-from .control import (
-    CurvatureEstimator,
-    EstimatorParams,
-    IntegrityParams,
-    MarkerIntegrity,
-    OuterPIGains,
-    SegmentController,
-)
-from .params import SensorParams, SystemParams
-from .realism import REALISM_PRESETS, RealismRanges, RigInstance, draw_instance, rig_instance_from
-from .tasks import ArmGeometry, ArmState, CurvatureTask, PathTask, ReachTask, Task
-from .tasks.base import apply_weights
+from softarm_gym.arrays import checked_clip, concatenate_clipped
+from softarm_gym.backend import Backend, BackendFault, Measurement, SimulationDiverged
+from softarm_gym.control.calibration import ArmCalibration
+from softarm_gym.control.loops import EstimatorParams, IntegrityParams, OuterPIGains
+from softarm_gym.control.stack import SEGMENT_CONTROLS, ControlStack
+from softarm_gym.params import SensorParams, SystemParams
+from softarm_gym.physics.realism import REALISM_PRESETS, RealismRanges, RigInstance, draw_instance, rig_instance_from
+from softarm_gym.tasks import ArmGeometry, ArmState, CurvatureTask, PathTask, ReachTask, Task
+from softarm_gym.tasks.base import apply_weights
 
 __all__ = ["SoftArmEnv", "CurvatureEnv", "ReachEnv", "PathTrackEnv", "CONTROL_MODES", "SEGMENT_CONTROLS"]
 
 CONTROL_MODES = ("curvature", "piston", "voltage")
-SEGMENT_CONTROLS = ("default", "paper")
 
 _MARKER_BOUND = 0.25  # m; the arm is 0.198 m long
 _CURVATURE_BOUND = 60.0  # 1/m; the actuated range is about +-35
@@ -126,15 +120,15 @@ class SoftArmEnv(gym.Env):
       stiction, elastomer hysteresis and creep, channel gain differences,
       marker offsets, mocap misregistration and latency; docs/realism.md).
       Under ``"rig"`` every reset draws a new rig instance from the ranges
-      of :class:`~softarm_gym.realism.RealismRanges` with the env's seed.
-    * ``rig_instance``: a :class:`~softarm_gym.realism.RigInstance` (or its dict
+      of :class:`~softarm_gym.physics.realism.RealismRanges` with the env's seed.
+    * ``rig_instance``: a :class:`~softarm_gym.physics.realism.RigInstance` (or its dict
       or JSON file) to use at every reset instead of drawing one.
     * ``randomize``: width in [0, 1] of those draws (the one meaning of domain
       randomization here): every value is drawn within that fraction of its
       range around the nominal value. Default 1 for ``"rig"`` (the whole
       ranges), 0 for ``"ideal"`` (under ``"ideal"`` only the physical spread
       of the ideal model's own parameters is drawn).
-    * ``realism_ranges``: the :class:`~softarm_gym.realism.RealismRanges` to draw
+    * ``realism_ranges``: the :class:`~softarm_gym.physics.realism.RealismRanges` to draw
       from (default: the documented ranges around the fitted nominal rig).
     * ``segment_control``: the built-in estimator and outer loop (curvature
       mode; the estimate is in every observation). ``"default"``: the fused
@@ -143,9 +137,9 @@ class SoftArmEnv(gym.Env):
     * ``calibration``: the static map the ``"default"`` stack assumes:
       ``"nominal"`` (default: the design figure, 35 1/m at full stroke, not a
       measurement), ``"auto"`` (the env calibrates itself through its backend,
-      :func:`softarm_gym.calibration.calibrate`, at the first reset and at
+      :func:`softarm_gym.control.calibration.calibrate`, at the first reset and at
       every reset with a new rig instance: 72 s of arm time, about 0.6 s of
-      CPU each), or an :class:`~softarm_gym.calibration.ArmCalibration` or
+      CPU each), or an :class:`~softarm_gym.control.calibration.ArmCalibration` or
       its JSON file. The classical baseline sets ``"auto"`` unless given one.
     * ``control_period``: seconds per step (a multiple of the physics step).
     * ``curvature_limit``: curvature action scale, 1/m.
@@ -194,7 +188,9 @@ class SoftArmEnv(gym.Env):
         **reward_weights: float,
     ) -> None:
         super().__init__()
-        self.task = task
+        if not isinstance(task, Task):
+            raise TypeError(f"task must be a softarm_gym Task, got {type(task).__name__}")
+        self.task = task = copy.deepcopy(task)  # the env owns its task: the caller's is never changed
         self.control_mode = control_mode or task.default_control_mode
         if self.control_mode not in CONTROL_MODES:
             raise ValueError(f"control_mode must be one of {CONTROL_MODES}, got {self.control_mode!r}")
@@ -209,7 +205,8 @@ class SoftArmEnv(gym.Env):
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ValueError(f"{key} must be a finite number, got {value!r}")
             weights[key[len("reward_"):-len("_weight")]] = float(value)
-        task.weights = apply_weights(task.weights, weights)
+        if weights:
+            task.weights = apply_weights(task.weights, weights)
         if not isinstance(privileged_obs, bool):
             raise TypeError(f"privileged_obs must be True or False, got {privileged_obs!r}")
         if isinstance(divergence_penalty, bool) or not isinstance(divergence_penalty, (int, float)) \
@@ -219,10 +216,6 @@ class SoftArmEnv(gym.Env):
             if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= _MAX_FRAME:
                 raise ValueError(f"{name} must be an int in 1..{_MAX_FRAME} pixels (the scene's offscreen "
                                  f"framebuffer), got {value!r}")
-        for name, value, kind in (("integrity", integrity, IntegrityParams), ("estimator", estimator, EstimatorParams),
-                                  ("outer_gains", outer_gains, OuterPIGains)):
-            if value is not None and not isinstance(value, kind):
-                raise TypeError(f"{name} must be {kind.__name__} (or None), got {type(value).__name__}")
         if params is not None and not isinstance(params, SystemParams):
             raise TypeError(f"params must be a SystemParams or None, got {type(params).__name__}")
         if isinstance(control_period, bool) or not isinstance(control_period, (int, float)) \
@@ -231,8 +224,6 @@ class SoftArmEnv(gym.Env):
 
         if realism not in REALISM_PRESETS:
             raise ValueError(f"realism must be one of {REALISM_PRESETS}, got {realism!r}")
-        if segment_control not in SEGMENT_CONTROLS:
-            raise ValueError(f"segment_control must be one of {SEGMENT_CONTROLS}, got {segment_control!r}")
         self.realism = realism
         self.backend = self._make_backend(backend, params, noise, control_period, realism)
         self.randomize = self._check_randomize(randomize, realism)
@@ -242,7 +233,7 @@ class SoftArmEnv(gym.Env):
         self.fixed_instance = None if rig_instance is None else rig_instance_from(
             rig_instance, self.backend.n_segments, self.realism_ranges)
         needs_sim = self.fixed_instance is not None or self.randomize > 0 or realism == "rig"
-        if needs_sim and not hasattr(self.backend, "apply_instance"):
+        if needs_sim and not self.backend.supports_instances:
             raise ValueError("realism, rig_instance and randomize need the simulation backend")
         if self.fixed_instance is not None:
             if self.fixed_instance.has_friction and realism != "rig":
@@ -257,17 +248,7 @@ class SoftArmEnv(gym.Env):
             raise ValueError("privileged_obs needs a backend with ground truth (the simulator)")
         self.geometry = ArmGeometry(b.n_segments, b.segment_length, b.base_angle, self.curvature_limit)
         task.configure(self.geometry)
-        self.integrity = MarkerIntegrity(self.n, b.segment_length, integrity)
-        self.segment_control_mode = segment_control
-        paper = segment_control == "paper"
-        self.estimator = CurvatureEstimator(self.n, b.base_angle, b.control_period,
-                                            estimator or EstimatorParams(mode="mocap" if paper else "fused"))
-        self.segment_control = SegmentController(self.n, b.stroke, b.control_period,
-                                                 outer_gains or OuterPIGains(feedforward=not paper))
-        self.calibration: ArmCalibration | None = None
-        self._calibrated_for: RigInstance | None = None
-        self._auto_calibrate = False
-        self.set_calibration(calibration)
+        self.control = ControlStack(b, segment_control, integrity, estimator, outer_gains, calibration)
         self.rig_instance: RigInstance | None = None
 
         n_act = self.n if self.control_mode == "curvature" else 2 * self.n
@@ -281,6 +262,7 @@ class SoftArmEnv(gym.Env):
         self.width, self.height = int(width), int(height)
         self._renderer = None
         self._viewer = None
+        self._estimated_arm = None
         self._last_action = np.zeros(n_act)
         self._last_obs: np.ndarray | None = None
         self._state: ArmState | None = None
@@ -291,29 +273,35 @@ class SoftArmEnv(gym.Env):
         """The static map of the built-in estimator and outer loop: ``"nominal"``, ``"auto"``,
         an :class:`ArmCalibration` or a path to one (see the class docstring). Takes effect
         now (``"auto"``: at the next reset)."""
-        b = self.backend
-        if isinstance(calibration, str) and calibration in ("nominal", "auto"):
-            self._auto_calibrate = calibration == "auto"
-            self._calibrated_for = None
-            cal = ArmCalibration.nominal(b.n_segments, b.segment_length, b.stroke)
-        elif isinstance(calibration, ArmCalibration):
-            cal, self._auto_calibrate = calibration, False
-        elif isinstance(calibration, (str, Path)):
-            cal, self._auto_calibrate = ArmCalibration.load(calibration), False
-        else:
-            raise TypeError(f"calibration must be 'nominal', 'auto', an ArmCalibration or a path, got {calibration!r}")
-        cal.check_fits(b)
-        self._install(cal)
+        self.control.set_calibration(calibration)
 
-    def _install(self, calibration: ArmCalibration) -> None:
-        self.calibration = calibration
-        self.estimator.set_map(calibration.static_map)
-        self.segment_control.set_map(calibration.static_map)
+    @property
+    def calibration(self) -> ArmCalibration | None:
+        """The static map in force."""
+        return self.control.calibration
 
     @property
     def calibration_mode(self) -> str:
         """``"auto"`` while the env calibrates itself at resets, else ``"fixed"``."""
-        return "auto" if self._auto_calibrate else "fixed"
+        return "auto" if self.control.auto_calibrate else "fixed"
+
+    @property
+    def segment_control_mode(self) -> str:
+        """``"default"`` or ``"paper"`` (the ``segment_control`` argument)."""
+        return self.control.mode
+
+    # The stack's parts, as attributes of the env since v0.
+    @property
+    def integrity(self):  # noqa: ANN201
+        return self.control.integrity
+
+    @property
+    def estimator(self):  # noqa: ANN201
+        return self.control.estimator
+
+    @property
+    def segment_control(self):  # noqa: ANN201
+        return self.control.segment_control
 
     @staticmethod
     def _check_randomize(randomize: float | None, realism: str) -> float:
@@ -341,7 +329,7 @@ class SoftArmEnv(gym.Env):
         if backend != "sim":
             raise ValueError(f"backend must be 'sim' or a Backend instance, got {backend!r} "
                              "(for the rig use softarm_gym.hardware.make_rig_env)")
-        from .sim import SimBackend
+        from softarm_gym.physics.sim import SimBackend
 
         params = params or SystemParams()
         if isinstance(noise, SensorParams):
@@ -380,22 +368,17 @@ class SoftArmEnv(gym.Env):
         super().reset(seed=seed)
         if options:
             raise ValueError(f"reset options are not supported by this env, got {options!r}")
-        if hasattr(self.backend, "apply_instance"):
+        if self.backend.supports_instances:
             instance = self._draw_instance()
             if instance is not None or self.rig_instance is not None:
                 self.backend.apply_instance(instance)
             self.rig_instance = instance
         arm = self.rig_instance if self.rig_instance is not None else RigInstance.ideal(self.n)
-        if self._auto_calibrate and self._calibrated_for != arm:
-            # Calibrate through the backend on its own stream, then start the episode from rest.
-            self._install(calibrate(self.backend, rng=np.random.default_rng(self.np_random.integers(2**63))))
-            self._calibrated_for = arm
+        if self.control.auto_calibrate:  # through the backend on its own stream, then from rest
+            self.control.calibrate_for(arm, lambda: np.random.default_rng(self.np_random.integers(2**63)))
         measurement = self.backend.reset(self.np_random)
         self.task.reset(self.np_random, self.geometry)
-        self.integrity.reset(None)
-        clean, _ = self.integrity.update(measurement.markers)
-        curvatures = self.estimator.reset(clean, measurement.piston_positions).copy()
-        self.segment_control.reset()
+        clean, curvatures = self.control.reset(measurement.markers, measurement.piston_positions)
         self._last_action = np.zeros(self.action_space.shape[0])
         self._steps = 0
         self._state = self._arm_state(measurement, clean, curvatures)
@@ -415,7 +398,7 @@ class SoftArmEnv(gym.Env):
             return self.fault_step(fault)
         return self.end_step(action, measurement)
 
-    # The three parts of a step, public to the native vector env (softarm_gym.vector), which
+    # The three parts of a step, public to the native vector env (softarm_gym.envs.vector), which
     # runs begin_step for every arm, advances all arms' physics at once, then end_step.
     def begin_step(self, action) -> np.ndarray:
         """Validate ``action`` and command the backend for the next period; returns the clipped action."""
@@ -425,8 +408,7 @@ class SoftArmEnv(gym.Env):
 
     def end_step(self, action: np.ndarray, measurement: Measurement):
         """Finish a step from the period's ``measurement``: estimate, evaluate the task, observe."""
-        clean, _ = self.integrity.update(measurement.markers)
-        curvatures = self.estimator.update(clean, measurement.piston_positions)
+        clean, curvatures = self.control.measure(measurement.markers, measurement.piston_positions)
         if not (np.isfinite(curvatures).all() and np.isfinite(clean).all()
                 and np.isfinite(measurement.piston_positions).all()):
             # e.g. coincident markers accepted again by the integrity check: never observe NaN
@@ -439,7 +421,7 @@ class SoftArmEnv(gym.Env):
         self._steps += 1
         self._last_obs = self._observation(self._state, task_obs)
         info.update(
-            reward_terms=terms, time=self._state.time, rejected_markers=self.integrity.rejected_count,
+            reward_terms=terms, time=self._state.time, rejected_markers=self.control.rejected_count,
             piston_targets=measurement.piston_targets, **measurement.extras,
         )
         if self.render_mode == "human":
@@ -468,8 +450,7 @@ class SoftArmEnv(gym.Env):
     def _command(self, a: np.ndarray) -> None:
         b = self.backend
         if self.control_mode == "curvature":
-            targets = self.segment_control.update(a * self.curvature_limit, self.estimator.estimate)
-            b.set_piston_targets(targets)
+            b.set_piston_targets(self.control.command(a * self.curvature_limit))
         elif self.control_mode == "piston":
             b.set_piston_targets((a + 1.0) / 2.0 * b.stroke)
         else:
@@ -519,35 +500,24 @@ class SoftArmEnv(gym.Env):
         return self._render_frame()
 
     def _render_model(self):
-        sim_model = getattr(self.backend, "model", None)
-        if sim_model is not None:
-            self.backend.sync_derived()
-            return sim_model, self.backend.data
+        scene = self.backend.scene()
+        if scene is not None:
+            return scene
         # No MuJoCo model behind the backend (the rig): draw the estimated arm.
-        import mujoco
+        from softarm_gym.envs.render import EstimatedArm
 
-        from .model import build_model
-        from .render import pose_model_from_curvatures
-
-        if not hasattr(self, "_shadow"):
-            model = build_model()
-            self._shadow = (model, mujoco.MjData(model))
-        model, data = self._shadow
-        pose_model_from_curvatures(model, data, self.estimator.estimate, self.backend.segment_length)
-        return model, data
+        if self._estimated_arm is None:
+            self._estimated_arm = EstimatedArm(self.n, self.backend.segment_length)
+        return self._estimated_arm.pose(self.control.estimate)
 
     def _render_frame(self):
-        from .render import ArmRenderer
+        from softarm_gym.envs.render import ArmRenderer
 
         model, data = self._render_model()
         if self._renderer is None:
             self._renderer = ArmRenderer(model, data, self.width, self.height)
         t = 0.0 if self._state is None else self._state.time
-        path = None
-        if isinstance(self.task, PathTask):
-            times = np.linspace(0.0, self.task.path.duration, 60)
-            path = np.array([self.task.path(s)[:2] for s in times])
-        return self._renderer.render(self.task.target_poses(t), path)
+        return self._renderer.render(self.task.target_poses(t), self.task.render_path())
 
     def _render_human(self):
         # The MuJoCo viewer needs a display; without one GLFW aborts the process,

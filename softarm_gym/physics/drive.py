@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
-from .params import CylinderParams, PIDGains
+from softarm_gym.params import CylinderParams, PIDGains
 
 __all__ = ["continuous_matrices", "zoh", "quantize", "DriveBank"]
 

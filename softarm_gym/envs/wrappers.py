@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .baseline import ClassicalPolicy
+from softarm_gym.control.classical import ClassicalPolicy
 
 __all__ = ["ResidualWrapper"]
 
@@ -15,7 +15,7 @@ class ResidualWrapper(gym.Wrapper):
     """Residual policy learning: the agent corrects the classical baseline's action.
 
     The env runs with the baseline's command ``a_c`` (from
-    :class:`~softarm_gym.baseline.ClassicalPolicy` on the same observation) plus
+    :class:`~softarm_gym.control.classical.ClassicalPolicy` on the same observation) plus
     the agent's correction: ``a = clip(a_c + scale * a_agent, -1, 1)``. With
     ``scale = 0.1`` in curvature mode a correction is at most 3.5 1/m per
     segment. The observation is the env's with ``a_c`` appended, so the agent
@@ -23,7 +23,7 @@ class ResidualWrapper(gym.Wrapper):
 
     Results of residual policies are labelled as such in the comparison:
     they are not from-scratch learning. ``calibration`` goes to the baseline
-    (:class:`~softarm_gym.baseline.ClassicalPolicy`: None calibrates the env itself).
+    (:class:`~softarm_gym.control.classical.ClassicalPolicy`: None calibrates the env itself).
     """
 
     def __init__(self, env: gym.Env, scale: float = 0.1, calibration=None) -> None:

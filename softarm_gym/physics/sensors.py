@@ -14,9 +14,9 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .params import SensorParams
+from softarm_gym.params import SensorParams
 
-__all__ = ["measure_markers", "mocap_frame", "draw_mocap_noise", "apply_mocap_model"]
+__all__ = ["measure_markers", "draw_mocap_noise", "apply_mocap_model"]
 
 
 def measure_markers(
@@ -30,10 +30,10 @@ def measure_markers(
     true_positions = np.asarray(true_positions, dtype=float)
     if true_positions.ndim != 2 or true_positions.shape[1] != 2:
         raise ValueError(f"true positions must have shape (m, 2), got {true_positions.shape}")
-    return mocap_frame(np.ascontiguousarray(true_positions), params, rng)
+    return _mocap_frame(np.ascontiguousarray(true_positions), params, rng)
 
 
-def mocap_frame(true_positions: NDArray[np.float64], params: SensorParams,
+def _mocap_frame(true_positions: NDArray[np.float64], params: SensorParams,
                 rng: np.random.Generator) -> NDArray[np.float64]:
     """:func:`measure_markers` without the input checks, for a contiguous float64 ``(m, 2)``
     array (the simulator's own, every period)."""

@@ -1,4 +1,4 @@
-"""Matplotlib figures in the style of the paper's Fig. 10-14, from :class:`~softarm_gym.benchmark.BenchmarkResult`s.
+"""Matplotlib figures in the style of the paper's Fig. 10-14, from :class:`~softarm_gym.evaluation.suite.BenchmarkResult`s.
 
 Every function takes one or more results (one per policy, drawn side by side)
 and writes a PNG; nothing here runs a simulation.
@@ -14,8 +14,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .benchmark import BenchmarkResult  # noqa: E402
-from .tasks import l_path  # noqa: E402
+from softarm_gym.evaluation.suite import BenchmarkResult  # noqa: E402
+from softarm_gym.tasks import l_path  # noqa: E402
 
 __all__ = ["plot_point_to_point", "plot_l_path", "plot_curvature_tracking", "plot_error_over_time", "plot_all"]
 

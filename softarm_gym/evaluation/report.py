@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .benchmark import PAPER_TABLE_IV, BenchmarkResult
+from softarm_gym.evaluation.suite import PAPER_TABLE_IV, BenchmarkResult
 
 __all__ = ["table_iv", "steady_table_iv", "costs_table", "comparison_table", "reproduction_report", "output_folder"]
 
@@ -145,7 +145,7 @@ from each trial's seed (docs/realism.md). *The paper's controller*: run the pape
 (`segment_control="paper"`: Alg. 1 from the markers and a pure PI). *Default baseline*: the fused
 estimator and the feedforward of a static map it calibrated itself through the backend, per rig
 instance. The rig preset's magnitudes were fitted to the position and rotation means of A and B
-(`python -m softarm_gym.fit_rig`); **C and D and every s.d. are held out**.
+(`python -m softarm_gym.evaluation.fit_rig`); **C and D and every s.d. are held out**.
 
 {steady_table_iv(realism["table_iv"])}
 

@@ -6,7 +6,7 @@ Run directory layout (``runs/<env>__<algo>__<seed>__<timestamp>/``):
 ``config.json``             the exact settings: env id and kwargs, algorithm,
                             hyperparameters, seed, total timesteps, residual scale
 ``last_policy.json``        the latest checkpoint, pickle-free (with ``last_policy.safetensors``;
-                            :mod:`softarm_gym.policy_io`): what loaders read by default
+                            :mod:`softarm_gym.training.policy_io`): what loaders read by default
 ``last.zip``                the same checkpoint for resuming (SB3 zip, written atomically)
 ``last_vecnormalize.pkl``   its observation-normalization statistics (a pickle)
 ``best_policy.json``        the best model by evaluation (and ``best.zip``, ``best_vecnormalize.pkl``)
@@ -42,8 +42,9 @@ __all__ = [
     "ModelMismatch",
 ]
 
-TRAIN_DIR = Path(__file__).resolve().parent.parent / "train"
-SHIPPED_POLICY = Path(__file__).resolve().parent / "policies" / "reach_ppo_residual"
+CONFIG_DIR = Path(__file__).resolve().parent / "configs"
+"""The hyperparameter configs, one TOML per env id (package data)."""
+SHIPPED_POLICY = Path(__file__).resolve().parents[1] / "policies" / "reach_ppo_residual"
 """The PPO policy for SoftArm-Reach-v0 that ships with the package (its README says how it was made)."""
 
 
@@ -53,7 +54,7 @@ class ModelMismatch(ValueError):
 
 def load_config(env_id: str, algo: str, folder: Path | str | None = None) -> dict[str, Any]:
     """Hyperparameters of ``algo`` for ``env_id`` from ``train/configs/<env_id>.toml``."""
-    path = Path(folder or TRAIN_DIR / "configs") / f"{env_id}.toml"
+    path = Path(folder or CONFIG_DIR) / f"{env_id}.toml"
     if not path.is_file():
         raise FileNotFoundError(f"no training config for {env_id}: expected {path}")
     with open(path, "rb") as f:
@@ -180,20 +181,13 @@ def run_name(env_id: str, algo: str, seed: int) -> str:
     return f"{env_id}__{algo}__{seed}__{time.strftime('%Y%m%d-%H%M%S')}"
 
 
-_INFO_KEYS = {
-    "SoftArm-Reach-v0": ("is_success", "pos_error_m", "rot_error_rad"),
-    "SoftArm-PathTrack-v0": ("pos_error_m", "rot_error_rad"),
-    "SoftArm-Curvature-v0": ("curvature_error_rms",),
-}
-
-
 def make_vec_env(env_id: str, env_kwargs: dict, n_envs: int, seed: int, residual: float | None = None,
                  monitor_dir: str | None = None, workers: int = 1):
-    """``n_envs`` arms of the native vector env (:mod:`softarm_gym.vector`, ``workers`` processes)
+    """``n_envs`` arms of the native vector env (:mod:`softarm_gym.envs.vector`, ``workers`` processes)
     as a Stable-Baselines3 ``VecEnv``: seeded ``seed + i``, optionally residual, monitored."""
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from .sb3 import VecResidual, make_sb3_vec_env
+    from softarm_gym.training.sb3 import VecResidual, make_sb3_vec_env
 
     venv = make_sb3_vec_env(env_id, n_envs, workers=min(workers, n_envs), **env_kwargs)
     venv.seed(seed)
@@ -201,14 +195,15 @@ def make_vec_env(env_id: str, env_kwargs: dict, n_envs: int, seed: int, residual
         venv = VecResidual(venv, residual)
     if monitor_dir:
         os.makedirs(monitor_dir, exist_ok=True)
-    return VecMonitor(venv, monitor_dir and os.path.join(monitor_dir, "train"), info_keywords=_INFO_KEYS[env_id])
+    info_keys = venv.get_attr("task", [0])[0].info_keys  # what the task says summarizes an episode
+    return VecMonitor(venv, monitor_dir and os.path.join(monitor_dir, "train"), info_keywords=info_keys)
 
 
 def _atomic_save(model, vecnormalize, folder: Path, stem: str) -> None:
     """Write ``stem.zip`` and ``stem_vecnormalize.pkl`` (for resuming) and the pickle-free
     ``stem_policy.safetensors`` / ``.json`` (for loading) via temporary files and rename:
     a run killed at any moment leaves the previous complete set."""
-    from .policy_io import export_policy
+    from softarm_gym.training.policy_io import export_policy
 
     tmp_model = folder / f".{stem}.tmp.zip"
     model.save(tmp_model)
@@ -317,13 +312,13 @@ class LearnedPolicy:
     statistics and, for residual models, adds the correction to the classical baseline
     (which calibrates the env itself unless given ``calibration``, as ClassicalPolicy).
 
-    Loads the pickle-free format (:mod:`softarm_gym.policy_io`) by default; an SB3 zip or a
+    Loads the pickle-free format (:mod:`softarm_gym.training.policy_io`) by default; an SB3 zip or a
     VecNormalize pickle runs code when loaded, so it needs ``trust_pickle=True`` (and warns).
     """
 
     def __init__(self, env: gym.Env, path: Path | str, name: str | None = None, calibration=None,
                  trust_pickle: bool = False) -> None:
-        from .policy_io import load_legacy, load_policy
+        from softarm_gym.training.policy_io import load_legacy, load_policy
 
         kind, model_path, norm_path, config = _find_model(Path(path))
         if kind == "safe":
@@ -333,7 +328,7 @@ class LearnedPolicy:
             self.model = load_legacy(model_path, norm_path, config.get("algo", "ppo"), trust_pickle)
         self.config = config
         self.residual = config.get("residual")
-        from .wrappers import ResidualWrapper
+        from softarm_gym.envs.wrappers import ResidualWrapper
 
         self._wrapper = ResidualWrapper(env, self.residual, calibration) if self.residual else None
         space = self._wrapper.observation_space if self._wrapper else env.observation_space
@@ -364,9 +359,9 @@ class _Spaces:
 
 
 def learned_spec(path: Path | str, name: str | None = None, trust_pickle: bool = False):
-    """A benchmark :class:`~softarm_gym.benchmark.PolicySpec` for a trained model (run directory,
+    """A benchmark :class:`~softarm_gym.evaluation.suite.PolicySpec` for a trained model (run directory,
     pickle-free policy, or an SB3 .zip with ``trust_pickle``)."""
-    from .benchmark import PolicySpec
+    from softarm_gym.evaluation.suite import PolicySpec
 
     _, _, _, config = _find_model(Path(path))
     if not config:

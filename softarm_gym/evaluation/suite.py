@@ -41,9 +41,9 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
-from . import __version__
-from . import kinematics as kin
-from .realism import RigInstance
+from softarm_gym import __version__
+from softarm_gym import kinematics as kin
+from softarm_gym.physics.realism import RigInstance
 
 __all__ = ["POINT_TARGETS", "PART_ENVS", "PolicySpec", "BenchmarkResult", "run_suite", "classical_spec", "random_spec",
            "target_pose", "PARTS"]
@@ -100,9 +100,9 @@ class PolicySpec:
 
 
 def classical_spec(control_mode: str = "curvature", segment_control: str = "default", **ik) -> PolicySpec:
-    """The paper's controller (:class:`~softarm_gym.baseline.ClassicalPolicy`), self-calibrated;
+    """The paper's controller (:class:`~softarm_gym.control.classical.ClassicalPolicy`), self-calibrated;
     ``segment_control="paper"`` runs it the paper's way (Alg. 1 estimate, pure PI)."""
-    from .baseline import ClassicalPolicy, IKSettings
+    from softarm_gym.control.classical import ClassicalPolicy, IKSettings
 
     settings = IKSettings(**ik)
     name = "classical" + ("-paper" if segment_control == "paper" else "") + f"-{control_mode}"
@@ -112,7 +112,7 @@ def classical_spec(control_mode: str = "curvature", segment_control: str = "defa
 
 def random_spec(control_mode: str = "curvature", seed: int = 0) -> PolicySpec:
     """Uniform random actions."""
-    from .baseline import RandomPolicy
+    from softarm_gym.control.classical import RandomPolicy
 
     return PolicySpec(f"random-{control_mode}", control_mode, lambda env: RandomPolicy(env, seed))
 
@@ -223,7 +223,7 @@ def run_point_to_point(spec: PolicySpec, trials: int = 10, **env_kwargs) -> dict
 
 def run_l_path(spec: PolicySpec, trials: int = 10, **env_kwargs) -> dict:
     """The L path: errors over time (mean over trials) and their time averages after reaching A."""
-    from .tasks import l_path
+    from softarm_gym.tasks import l_path
 
     env, policy = _make("SoftArm-PathTrack-v0", spec, path="L", **env_kwargs)
     path = l_path()
@@ -361,7 +361,7 @@ def shifted_rigs() -> list[RigInstance]:
     that a later change of the ranges leaves the split as it is). No training or tuning uses them."""
     from importlib import resources
 
-    data = json.loads(resources.files("softarm_gym").joinpath("shifted_rigs.json").read_text())
+    data = json.loads(resources.files("softarm_gym.evaluation").joinpath("shifted_rigs.json").read_text())
     return [RigInstance.from_dict(d) for d in data["instances"]]
 
 

@@ -1,7 +1,7 @@
 """MuJoCo simulation backend: the arm, its 12 drive cylinders and their inner PIDs.
 
 One control period (default 50 ms) first runs the inner 1 kHz ticks of all
-drive units, cylinders with their PIDs (:class:`~softarm_gym.cylinder.DriveBank`;
+drive units, cylinders with their PIDs (:class:`~softarm_gym.physics.drive.DriveBank`;
 the cylinders do not depend on the arm), which gives the bending moment of every
 segment over every physics step, ``M_i = c_m (P1_antagonist - P1_agonist)``
 from the mean channel pressures over the step. The arm is then stepped through
@@ -23,13 +23,13 @@ import numpy as np
 from mujoco import rollout
 from numpy.typing import ArrayLike, NDArray
 
-from .arrays import checked_clip
-from .backend import Backend, Measurement, SimulationDiverged
-from .cylinder import DriveBank
-from .model import FRICTION_STIFFNESS, build_model
-from .params import SystemParams
-from .realism import TRANSFERS_PER_FOOT, RigInstance
-from .sensors import apply_mocap_model, draw_mocap_noise, mocap_frame
+from softarm_gym.arrays import checked_clip
+from softarm_gym.backend import BatchedBackend, Measurement, PeriodBatch, SimulationDiverged
+from softarm_gym.physics.drive import DriveBank
+from softarm_gym.physics.model import FRICTION_STIFFNESS, build_model
+from softarm_gym.params import SystemParams
+from softarm_gym.physics.realism import TRANSFERS_PER_FOOT, RigInstance
+from softarm_gym.physics.sensors import apply_mocap_model, draw_mocap_noise, _mocap_frame
 
 __all__ = ["SimBackend", "PeriodBuffers", "rollout_period"]
 
@@ -213,14 +213,43 @@ class _RigState:
         self.frames: list[Array] = []
 
 
-class SimBackend(Backend):
+class _SimBatch(PeriodBatch):
+    """Simulated arms sharing period buffers, rolled out in one ``mujoco.rollout`` call."""
+
+    def __init__(self, backends: Sequence[SimBackend], num_threads: int) -> None:
+        self.backends = list(backends)
+        first = self.backends[0]
+        self.buffers = PeriodBuffers.allocate(first.model, len(self.backends), first.physics_steps)
+        for i, backend in enumerate(self.backends):
+            backend.attach(self.buffers.arm(i))
+        self.models = [b.model for b in self.backends]
+        self.pool = rollout.Rollout(nthread=0 if num_threads == 1 else num_threads)
+        self.scratch = [mujoco.MjData(first.model) for _ in range(num_threads)]
+
+    def begin(self, arm: int) -> None:
+        self.backends[arm].begin_period()
+
+    def run(self) -> None:
+        # arms that do not step this period are rolled out too, and ignored
+        rollout_period(self.pool, self.models, self.scratch, self.buffers)
+
+    def end(self, arm: int) -> Measurement:
+        return self.backends[arm].end_period()
+
+    def close(self) -> None:
+        self.pool.close()
+
+
+class SimBackend(BatchedBackend):
     """The simulated rig. Deterministic given the generator passed to :meth:`reset`.
 
     ``rig_model=True`` builds the rig-grade model (ball-transfer friction actuators);
     :meth:`apply_instance` sets the non-idealities and physical spread of a
-    :class:`~softarm_gym.realism.RigInstance`. Without an instance (or with the ideal
+    :class:`~softarm_gym.physics.realism.RigInstance`. Without an instance (or with the ideal
     one) the backend runs the ideal model.
     """
+
+    supports_instances = True
 
     def __init__(self, params: SystemParams | None = None, control_period: float = 0.05,
                  rig_model: bool = False) -> None:
@@ -432,6 +461,18 @@ class SimBackend(Backend):
         _read_truth(sensordata, self._marker_sensors.start, self._bend_sensors.start, self.segment_length,
                     self._true_markers, self._true_curvatures)
 
+    @classmethod
+    def batch(cls, backends: Sequence[BatchedBackend], num_threads: int) -> PeriodBatch:
+        """The arms' periods in one ``mujoco.rollout`` call on ``num_threads`` threads."""
+        sims = [b for b in backends if isinstance(b, SimBackend)]
+        if len(sims) != len(backends):
+            raise TypeError("a simulator batch takes SimBackend arms only")
+        return _SimBatch(sims, num_threads)
+
+    def scene(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        self.sync_derived()
+        return self.model, self.data
+
     def sync_derived(self) -> None:
         """Recompute the data's derived quantities (body poses, ...) at the current state, for
         rendering: after a rollout they belong to the start of the last physics step. Does
@@ -520,11 +561,11 @@ class SimBackend(Backend):
     def _measure(self) -> Measurement:
         rig = self._rig
         if rig is None:
-            return self._measurement(mocap_frame(self._true_markers, self.params.sensor, self._rng))
+            return self._measurement(_mocap_frame(self._true_markers, self.params.sensor, self._rng))
         placed = np.empty_like(self._true_markers)
         _place_markers(self._true_markers, self._true_curvatures * self.segment_length, self.base_angle,
                        rig.offsets, rig.cos_a, rig.sin_a, rig.shift, placed)
-        return self._measurement(self._delayed(mocap_frame(placed, self.params.sensor, self._rng)))
+        return self._measurement(self._delayed(_mocap_frame(placed, self.params.sensor, self._rng)))
 
     def _measurement(self, markers: Array) -> Measurement:
         return Measurement(

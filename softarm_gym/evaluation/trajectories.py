@@ -1,8 +1,8 @@
 """Record and compare reference trajectories: the proof that a refactor changed no number.
 
-    python -m softarm_gym.trajectories record before.npz     # on the old commit
-    python -m softarm_gym.trajectories record after.npz      # on the new one
-    python -m softarm_gym.trajectories compare before.npz after.npz
+    python -m softarm_gym.evaluation.trajectories record before.npz     # on the old commit
+    python -m softarm_gym.evaluation.trajectories record after.npz      # on the new one
+    python -m softarm_gym.evaluation.trajectories compare before.npz after.npz
 
 The recording holds, for the classical baseline on the three tasks and for
 seeded random actions in every control mode of every task, each step's
@@ -58,8 +58,8 @@ def _numeric_items(prefix: str, value) -> Iterator[tuple[str, np.ndarray]]:
 
 
 def _run(env_id: str, policy_name: str, steps: int, kwargs: dict, seed: int = 0) -> dict[str, np.ndarray]:
-    from .baseline import ClassicalPolicy, RandomPolicy
-    from .calibration import ArmCalibration
+    from softarm_gym.control.classical import ClassicalPolicy, RandomPolicy
+    from softarm_gym.control.calibration import ArmCalibration
 
     env = gym.make(env_id, **kwargs)
     base: Any = env.unwrapped
@@ -109,7 +109,7 @@ def compare(before: Path | str, after: Path | str) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m softarm_gym.trajectories", description=__doc__,
+    parser = argparse.ArgumentParser(prog="python -m softarm_gym.evaluation.trajectories", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("record").add_argument("out")

@@ -1,6 +1,6 @@
 """Model-fidelity and algorithm measurements behind the figures in ``docs/model.md``.
 
-Run ``python -m softarm_gym.measure`` to regenerate them all (a minute or
+Run ``python -m softarm_gym.evaluation.model_figures`` to regenerate them all (a minute or
 two), or one of ``fidelity``, ``convergence``, ``settling``, ``ik``,
 ``alpha``, ``iterations``, ``timing``. The tests call the same functions on smaller inputs.
 """
@@ -16,9 +16,9 @@ from dataclasses import replace
 import mujoco
 import numpy as np
 
-from . import kinematics as kin
-from .model import build_model
-from .params import ArmParams, ModelParams, SystemParams
+from softarm_gym import kinematics as kin
+from softarm_gym.physics.model import build_model
+from softarm_gym.params import ArmParams, ModelParams, SystemParams
 
 __all__ = [
     "static_marker_error",
@@ -177,7 +177,7 @@ def ik_step_size_sweep(
 
 def baseline_iterations_sweep(iterations: tuple[int, ...] = (2, 5, 20, 50, 100), trials: int = 2) -> dict:
     """Closed-loop point-to-point error of the classical baseline vs IK iterations per control step."""
-    from .benchmark import classical_spec, run_point_to_point
+    from softarm_gym.evaluation.suite import classical_spec, run_point_to_point
 
     out = {}
     for its in iterations:
@@ -190,7 +190,7 @@ def baseline_iterations_sweep(iterations: tuple[int, ...] = (2, 5, 20, 50, 100),
 
 def control_step_time(steps: int = 1000, params: SystemParams | None = None) -> float:
     """Median wall time (s) of one 50 ms control period of the simulation backend under random targets."""
-    from .sim import SimBackend
+    from softarm_gym.physics.sim import SimBackend
 
     backend = SimBackend(params)
     rng = np.random.default_rng(0)

@@ -1,6 +1,6 @@
 """Fit the rig preset's uncertain magnitudes to the paper's Table IV, and hold the rest of the table out.
 
-    python -m softarm_gym.fit_rig [--out docs/realism_fit.json] [--trials 10]
+    python -m softarm_gym.evaluation.fit_rig [--out docs/realism_fit.json] [--trials 10]
 
 The paper's controller, run the paper's way (``segment_control="paper"``: Alg. 1
 from the markers and a pure PI, no feedforward), on the rig-grade model
@@ -24,7 +24,7 @@ The data are the position and rotation means of targets A and B (4 of Table
 IV's 16 numbers), as relative residuals, with a weak prior (weight 0.1 in
 units of each range) pulling each magnitude toward the middle of its range.
 Held out: everything of C and D and every s.d. The result, with the held-out comparison, is written as JSON;
-:data:`softarm_gym.realism.FITTED` holds the values in force.
+:data:`softarm_gym.physics.realism.FITTED` holds the values in force.
 """
 
 from __future__ import annotations
@@ -38,8 +38,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .benchmark import PAPER_TABLE_IV, classical_spec, steady_point_to_point
-from .realism import RealismRanges
+from softarm_gym.evaluation.suite import PAPER_TABLE_IV, classical_spec, steady_point_to_point
+from softarm_gym.physics.realism import RealismRanges
 
 __all__ = ["FIT_PARAMETERS", "FIT_DATA", "ranges_with", "table_iv", "fit", "main"]
 
@@ -103,13 +103,13 @@ def fit(trials: int = 10, max_evaluations: int = 40, verbose: bool = True) -> di
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m softarm_gym.fit_rig", description=__doc__,
+    p = argparse.ArgumentParser(prog="python -m softarm_gym.evaluation.fit_rig", description=__doc__,
                                 formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--out", default="docs/realism_fit.json")
     p.add_argument("--trials", type=int, default=10)
     p.add_argument("--max-evaluations", type=int, default=40)
     args = p.parse_args(argv)
-    from .report import output_folder
+    from softarm_gym.evaluation.report import output_folder
 
     out = Path(args.out)
     output_folder(out.parent)  # fail now, not after the fit

@@ -1,7 +1,7 @@
 """Speed benchmark: env steps per second, physics-only cost, env overhead, vector throughput, memory.
 
-    python -m softarm_gym.bench                    # every env and control mode; about 3 minutes
-    python -m softarm_gym.bench --quick            # fewer steps and repeats
+    python -m softarm_gym.evaluation.speed                    # every env and control mode; about 3 minutes
+    python -m softarm_gym.evaluation.speed --quick            # fewer steps and repeats
     softarm-gym bench --out results/bench.json
 
 For each env id and control mode, in one process on one core:

@@ -22,7 +22,7 @@ That is the one meaning of the env's ``randomize=``. Under ``realism="ideal"``
 only the physical spread is drawn (the non-idealities stay off).
 
 The nominal non-ideality magnitudes are fitted to the paper's Table IV by
-``python -m softarm_gym.fit_rig`` (docs/realism.md says what was fitted and
+``python -m softarm_gym.evaluation.fit_rig`` (docs/realism.md says what was fitted and
 what was held out); the ranges and their sources are in docs/realism.md.
 Piston seal friction and the jrk deadband are left out: 0.1 mm of piston is
 0.07 1/m of curvature, far below the hysteresis band (SPEC 8).
@@ -170,7 +170,7 @@ class RigInstance:
 
 
 FITTED = {"transfer_friction": 0.0066, "hysteresis": 0.25, "marker_offset": 0.00046, "mocap_angle": 0.01289}
-"""The four magnitudes fitted to the paper's Table IV (``python -m softarm_gym.fit_rig``;
+"""The four magnitudes fitted to the paper's Table IV (``python -m softarm_gym.evaluation.fit_rig``;
 docs/realism.md gives what was fitted, what was held out and the fit's figures)."""
 
 

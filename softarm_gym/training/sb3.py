@@ -4,7 +4,7 @@ SB3 has its own ``VecEnv`` API (reset returns observations only; a finished
 episode is reset in the same step, its last observation in
 ``infos[i]["terminal_observation"]``; ``infos[i]["TimeLimit.truncated"]``
 separates time limits from terminations). :class:`SB3VecEnv` gives that API over
-a :class:`~softarm_gym.vector.SoftArmVectorEnv` run with
+a :class:`~softarm_gym.envs.vector.SoftArmVectorEnv` run with
 ``AutoresetMode.SAME_STEP``, so PPO / SAC step all arms in one batched call::
 
     from stable_baselines3 import PPO
@@ -28,8 +28,8 @@ from gymnasium.vector import AutoresetMode
 from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
-from .baseline import ClassicalPolicy
-from .vector import SoftArmVectorEnv
+from softarm_gym.control.classical import ClassicalPolicy
+from softarm_gym.envs.vector import SoftArmVectorEnv
 
 __all__ = ["SB3VecEnv", "VecResidual", "make_sb3_vec_env"]
 
@@ -101,11 +101,11 @@ class SB3VecEnv(VecEnv):
 
 
 class VecResidual(VecEnvWrapper):
-    """:class:`~softarm_gym.wrappers.ResidualWrapper` for a whole :class:`SB3VecEnv`.
+    """:class:`~softarm_gym.envs.wrappers.ResidualWrapper` for a whole :class:`SB3VecEnv`.
 
     Every arm runs ``clip(a_c + scale * a_agent, -1, 1)`` where ``a_c`` is the
     classical baseline's action for that arm's observation (one
-    :class:`~softarm_gym.baseline.ClassicalPolicy` keeps each arm's memory), and
+    :class:`~softarm_gym.control.classical.ClassicalPolicy` keeps each arm's memory), and
     observations carry ``a_c`` appended, exactly as the single-env wrapper does
     (a terminal observation is augmented before its arm's memory is reset).
     """

@@ -11,7 +11,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["ArmRenderer", "pose_model_from_curvatures"]
+__all__ = ["ArmRenderer", "EstimatedArm", "pose_model_from_curvatures"]
 
 _TARGET_RGBA = np.array([0.85, 0.1, 0.7, 0.9], dtype=np.float32)
 _PATH_RGBA = np.array([0.2, 0.7, 0.3, 0.8], dtype=np.float32)
@@ -22,6 +22,26 @@ def pose_model_from_curvatures(model: mujoco.MjModel, data: mujoco.MjData, curva
     links = model.njnt // len(curvatures)
     data.qpos[:] = np.repeat(np.asarray(curvatures) * segment_length / links, links)
     mujoco.mj_kinematics(model, data)
+
+
+class EstimatedArm:
+    """A model of the ideal arm posed from curvatures: what the env draws for a backend
+    with no MuJoCo scene of its own (the rig), from its curvature estimate."""
+
+    def __init__(self, n_segments: int, segment_length: float) -> None:
+        from softarm_gym.params import ArmParams, SystemParams
+        from softarm_gym.physics.model import build_model
+
+        arm = SystemParams().arm
+        if (n_segments, segment_length) != (arm.n_segments, arm.segment_length):
+            arm = ArmParams(n_segments=n_segments, segment_length=segment_length)
+        self.model = build_model(arm)
+        self.data = mujoco.MjData(self.model)
+        self.segment_length = segment_length
+
+    def pose(self, curvatures: NDArray) -> tuple[mujoco.MjModel, mujoco.MjData]:
+        pose_model_from_curvatures(self.model, self.data, curvatures, self.segment_length)
+        return self.model, self.data
 
 
 class ArmRenderer:

@@ -2,7 +2,7 @@
 
 ``gym.make_vec("SoftArm-Reach-v0", num_envs=8)`` returns a
 :class:`SoftArmVectorEnv` (each registered id names one as its
-``vector_entry_point``). Every arm is a full :class:`~softarm_gym.envs.SoftArmEnv`
+``vector_entry_point``). Every arm is a full :class:`~softarm_gym.envs.core.SoftArmEnv`
 with its own backend, task, estimator, random stream and seed, so arm ``i``
 follows exactly the trajectory of a single env made with the same arguments
 and seed (``reset(seed=s)`` seeds arm ``i`` with ``s + i``, as Gymnasium's
@@ -19,7 +19,7 @@ step and hold the GIL. ``workers=W`` splits the arms over W processes (this one
 and W - 1 children, each running the three phases for its share), which
 parallelizes everything: on 2 cores ``workers=2`` with 16 arms gave 1.67x to 1.78x
 the steps per second of one env, against about 1.5x for 2 threads
-(``python -m softarm_gym.bench``, docs/performance.md).
+(``python -m softarm_gym.evaluation.speed``, docs/performance.md).
 
 Autoreset: ``metadata["autoreset_mode"]`` is ``AutoresetMode.NEXT_STEP`` by
 default (Gymnasium's convention: the step after an episode ends returns the
@@ -39,15 +39,12 @@ from multiprocessing.connection import Connection
 from typing import Any
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
-from mujoco import rollout
 
-from .backend import BackendFault
-from .envs import CurvatureEnv, PathTrackEnv, ReachEnv, SoftArmEnv
-from .sim import PeriodBuffers, SimBackend, rollout_period
+from softarm_gym.backend import BackendFault, BatchedBackend, PeriodBatch, SequentialBatch
+from softarm_gym.envs.core import CurvatureEnv, PathTrackEnv, ReachEnv, SoftArmEnv
 
 __all__ = ["merge_infos", "WorkerError", "ArmBatch", "SoftArmVectorEnv", "CurvatureVectorEnv", "ReachVectorEnv", "PathTrackVectorEnv"]
 
@@ -70,13 +67,12 @@ class ArmBatch:
         self.num_arms = num_arms
         self.max_episode_steps = max_episode_steps
         self.autoreset_mode = autoreset_mode
-        self._backends: list[SimBackend] = [env.backend for env in self.envs]
-        first = self._backends[0]
-        self._buffers = PeriodBuffers.allocate(first.model, num_arms, first.physics_steps)
-        for i, backend in enumerate(self._backends):
-            backend.attach(self._buffers.arm(i))
-        self._pool = rollout.Rollout(nthread=0 if num_threads == 1 else num_threads)
-        self._scratch = [mujoco.MjData(first.model) for _ in range(num_threads)]
+        backends = [env.backend for env in self.envs]
+        kind = type(backends[0])
+        if issubclass(kind, BatchedBackend) and all(type(b) is kind for b in backends):
+            self._batch: PeriodBatch = kind.batch(backends, num_threads)  # type: ignore[arg-type]
+        else:
+            self._batch = SequentialBatch(backends)
         space = self.envs[0].observation_space
         self._obs = np.zeros((num_arms, *space.shape), dtype=space.dtype)
         self._rewards = np.zeros(num_arms)
@@ -102,9 +98,8 @@ class ArmBatch:
         clipped = [None] * n
         for i in np.flatnonzero(stepping):  # phase 1: drive units and moment sequences
             clipped[i] = self.envs[i].begin_step(actions[i])
-            self._backends[i].begin_period()
-        # phase 2: every arm's physics in one call (arms about to reset are rolled out and ignored)
-        rollout_period(self._pool, [b.model for b in self._backends], self._scratch, self._buffers)
+            self._batch.begin(i)
+        self._batch.run()  # phase 2: every arm's physics in one call
         infos: list[dict[str, Any]] = []
         for i in range(n):  # phase 3: measurement, estimation, task
             if stepping[i]:
@@ -127,7 +122,7 @@ class ArmBatch:
     def _finish(self, i: int, action: np.ndarray):
         env = self.envs[i]
         try:
-            measurement = self._backends[i].end_period()
+            measurement = self._batch.end(i)
         except BackendFault as fault:
             result = env.fault_step(fault)
         else:
@@ -151,7 +146,7 @@ class ArmBatch:
     def close(self) -> None:
         for env in self.envs:
             env.close()
-        self._pool.close()
+        self._batch.close()
 
 
 _SPIN_S = 0.005
@@ -510,21 +505,21 @@ _MISSING = object()
 
 
 class CurvatureVectorEnv(SoftArmVectorEnv):
-    """``gym.make_vec("SoftArm-Curvature-v0", num_envs=N)``: N :class:`~softarm_gym.envs.CurvatureEnv` arms."""
+    """``gym.make_vec("SoftArm-Curvature-v0", num_envs=N)``: N :class:`~softarm_gym.envs.core.CurvatureEnv` arms."""
 
     def __init__(self, num_envs: int, **kwargs: Any) -> None:
         super().__init__(num_envs, CurvatureEnv, **kwargs)
 
 
 class ReachVectorEnv(SoftArmVectorEnv):
-    """``gym.make_vec("SoftArm-Reach-v0", num_envs=N)``: N :class:`~softarm_gym.envs.ReachEnv` arms."""
+    """``gym.make_vec("SoftArm-Reach-v0", num_envs=N)``: N :class:`~softarm_gym.envs.core.ReachEnv` arms."""
 
     def __init__(self, num_envs: int, **kwargs: Any) -> None:
         super().__init__(num_envs, ReachEnv, **kwargs)
 
 
 class PathTrackVectorEnv(SoftArmVectorEnv):
-    """``gym.make_vec("SoftArm-PathTrack-v0", num_envs=N)``: N :class:`~softarm_gym.envs.PathTrackEnv` arms."""
+    """``gym.make_vec("SoftArm-PathTrack-v0", num_envs=N)``: N :class:`~softarm_gym.envs.core.PathTrackEnv` arms."""
 
     def __init__(self, num_envs: int, **kwargs: Any) -> None:
         super().__init__(num_envs, PathTrackEnv, **kwargs)

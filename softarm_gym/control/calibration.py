@@ -1,6 +1,6 @@
 """Self-calibration of the controller's static map, the way a lab does it: through the backend only.
 
-    from softarm_gym.calibration import calibrate
+    from softarm_gym.control.calibration import calibrate
     cal = calibrate(env)            # any env or Backend: simulator, rig emulator, real rig
     cal.save("arm_calibration.json")
     softarm-gym calibrate --env SoftArm-Reach-Rig-v0 --seed 3 --out arm_calibration.json
@@ -39,9 +39,9 @@ from typing import Any
 
 import numpy as np
 
-from . import kinematics as kin
-from .backend import Backend
-from .control import StaticMap
+from softarm_gym import kinematics as kin
+from softarm_gym.backend import Backend
+from softarm_gym.control.loops import StaticMap
 
 __all__ = ["DESIGN_FULL_STROKE_CURVATURE", "ArmCalibration", "CalibrationSettings", "CalibrationError", "calibrate"]
 

@@ -25,7 +25,7 @@ from __future__ import annotations
 import gymnasium as gym
 import numpy as np
 
-from . import kinematics as kin
+from softarm_gym import kinematics as kin
 
 __all__ = ["RerunRecorder"]
 

@@ -1,0 +1,123 @@
+"""The control stack an env runs between its backend and its policy: marker integrity check ->
+curvature estimator -> outer PI (the paper's Fig. 5), with the static map they assume.
+
+It knows the arm only through the :class:`~softarm_gym.backend.Backend` interface, so the
+same stack runs on the simulator and on the rig. The env owns one and calls :meth:`reset`,
+:meth:`measure` and :meth:`command`; everything else (action scaling, observations, tasks)
+stays in the env.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from softarm_gym.backend import Backend
+from softarm_gym.control.calibration import ArmCalibration, calibrate
+from softarm_gym.control.loops import (
+    CurvatureEstimator,
+    EstimatorParams,
+    IntegrityParams,
+    MarkerIntegrity,
+    OuterPIGains,
+    SegmentController,
+)
+
+__all__ = ["SEGMENT_CONTROLS", "ControlStack"]
+
+SEGMENT_CONTROLS = ("default", "paper")
+"""``"default"``: the fused estimator and the feedforward of a static map; ``"paper"``: Alg. 1
+from the markers and a pure PI (no map needed)."""
+
+Array = np.ndarray
+
+
+class ControlStack:
+    """Integrity check, curvature estimator and segment controllers of one arm.
+
+    ``calibration`` is ``"nominal"`` (the design figure, not a measurement), ``"auto"``
+    (:func:`~softarm_gym.control.calibration.calibrate` through the backend whenever
+    :meth:`calibrate_for` sees a new arm), an :class:`ArmCalibration` or its JSON file.
+    """
+
+    def __init__(self, backend: Backend, segment_control: str = "default", integrity: IntegrityParams | None = None,
+                 estimator: EstimatorParams | None = None, outer_gains: OuterPIGains | None = None,
+                 calibration: str | ArmCalibration | Path = "nominal") -> None:
+        if segment_control not in SEGMENT_CONTROLS:
+            raise ValueError(f"segment_control must be one of {SEGMENT_CONTROLS}, got {segment_control!r}")
+        for name, value, kind in (("integrity", integrity, IntegrityParams), ("estimator", estimator, EstimatorParams),
+                                  ("outer_gains", outer_gains, OuterPIGains)):
+            if value is not None and not isinstance(value, kind):
+                raise TypeError(f"{name} must be {kind.__name__} (or None), got {type(value).__name__}")
+        self.backend = b = backend
+        self.n = b.n_segments
+        self.mode = segment_control
+        paper = segment_control == "paper"
+        self.integrity = MarkerIntegrity(self.n, b.segment_length, integrity)
+        self.estimator = CurvatureEstimator(self.n, b.base_angle, b.control_period,
+                                            estimator or EstimatorParams(mode="mocap" if paper else "fused"))
+        self.segment_control = SegmentController(self.n, b.stroke, b.control_period,
+                                                 outer_gains or OuterPIGains(feedforward=not paper))
+        self.calibration: ArmCalibration | None = None
+        self._calibrated_for: object = None
+        self.auto_calibrate = False
+        self.set_calibration(calibration)
+
+    # ------------------------------------------------------------ the static map
+    def set_calibration(self, calibration: str | ArmCalibration | Path) -> None:
+        """``"nominal"``, ``"auto"``, an :class:`ArmCalibration` or a path to one; in force now
+        (``"auto"``: from the next :meth:`calibrate_for`)."""
+        b = self.backend
+        if isinstance(calibration, str) and calibration in ("nominal", "auto"):
+            self.auto_calibrate = calibration == "auto"
+            self._calibrated_for = None
+            cal = ArmCalibration.nominal(b.n_segments, b.segment_length, b.stroke)
+        elif isinstance(calibration, ArmCalibration):
+            cal, self.auto_calibrate = calibration, False
+        elif isinstance(calibration, (str, Path)):
+            cal, self.auto_calibrate = ArmCalibration.load(calibration), False
+        else:
+            raise TypeError(f"calibration must be 'nominal', 'auto', an ArmCalibration or a path, got {calibration!r}")
+        cal.check_fits(b)
+        self._install(cal)
+
+    def calibrate_for(self, arm: object, rng: Callable[[], np.random.Generator]) -> None:
+        """Under ``"auto"``, calibrate through the backend unless ``arm`` (any key naming the
+        physical arm, e.g. its rig instance) was calibrated last; the arm is left at rest.
+        ``rng`` makes the calibration's noise stream, called only when it runs."""
+        if self.auto_calibrate and self._calibrated_for != arm:
+            self._install(calibrate(self.backend, rng=rng()))
+            self._calibrated_for = arm
+
+    def _install(self, calibration: ArmCalibration) -> None:
+        self.calibration = calibration
+        self.estimator.set_map(calibration.static_map)
+        self.segment_control.set_map(calibration.static_map)
+
+    # ------------------------------------------------------------ the loop
+    def reset(self, markers: Array, pistons: Array) -> tuple[Array, Array]:
+        """Start an episode from the first measurement: ``(checked markers, curvature estimate)``."""
+        self.integrity.reset(None)
+        clean, _ = self.integrity.update(markers)
+        curvatures = self.estimator.reset(clean, pistons).copy()
+        self.segment_control.reset()
+        return clean, curvatures
+
+    def measure(self, markers: Array, pistons: Array) -> tuple[Array, Array]:
+        """One period's measurement through the integrity check and the estimator."""
+        clean, _ = self.integrity.update(markers)
+        return clean, self.estimator.update(clean, pistons)
+
+    def command(self, curvature_setpoints: Array) -> Array:
+        """Piston targets (m) that track ``curvature_setpoints`` (1/m) from the current estimate."""
+        return self.segment_control.update(curvature_setpoints, self.estimator.estimate)
+
+    @property
+    def estimate(self) -> Array:
+        return self.estimator.estimate
+
+    @property
+    def rejected_count(self) -> int:
+        return self.integrity.rejected_count
