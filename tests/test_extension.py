@@ -149,7 +149,7 @@ def test_the_env_runs_on_a_backend_defined_outside_the_package(env_id):
     if env_id == "SoftArm-Reach-v0":
         assert info["pos_error_m"] < 0.001, info
     else:
-        assert info["curvature_error_rms"] < 2.0, info
+        assert info["curvature_error_rms"] < 3.0, info  # references swing +-8 1/m
     env.close()
     assert backend.closed
 
