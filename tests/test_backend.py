@@ -5,7 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from softarm_gym.backend import SimulationDiverged, agonist, antagonist
+from softarm_gym.backend import SimulationDiverged
 from softarm_gym.params import ArmParams, SensorParams, SystemParams
 from softarm_gym.physics.sim import SimBackend
 
@@ -29,11 +29,10 @@ def test_same_seed_same_commands_bit_identical():
     assert not np.array_equal(np.nan_to_num(a), np.nan_to_num(c))
 
 
-@pytest.mark.parametrize("side, sign", [(agonist, -1.0), (antagonist, +1.0)])
+@pytest.mark.parametrize("side, sign", [(0, -1.0), (1, +1.0)])  # cylinder 2i: agonist, 2i + 1: antagonist
 def test_full_stroke_gives_calibrated_curvature_with_right_sign(side, sign):
     targets = np.zeros(12)
-    for i in range(6):
-        targets[side(i)] = 0.05
+    targets[side::2] = 0.05
     _, backend = run(0, [targets] * 120)  # 6 s
     np.testing.assert_allclose(backend.true_curvatures(), sign * 35.0, atol=0.5)
 

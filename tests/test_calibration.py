@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import softarm_gym
-from softarm_gym import baseline, calibration
+from softarm_gym.control import calibration, stack
+from softarm_gym.control import classical as baseline
 from softarm_gym.control.classical import ClassicalPolicy
 from softarm_gym.evaluation.suite import POINT_TARGETS, target_pose
 from softarm_gym.control.calibration import ArmCalibration, calibrate
@@ -79,14 +80,19 @@ def test_nominal_map_is_what_fails_without_calibration():
 
 
 def test_baseline_imports_no_simulator_derived_constant():
-    forbidden_modules = {"params", "sim", "model", "realism", "cylinder", "envs"}
+    forbidden_modules = {"params", "physics", "sim", "model", "realism", "drive", "envs"}
     forbidden_names = {"DESIGN_FULL_STROKE_CURVATURE", "nominal", "_NOMINAL_LAG", "CALIBRATED_CURVATURE_PER_METRE",
                        "moment_per_pascal", "steady_pressure_per_metre", "bending_stiffness"}
+    # The stack the env runs for it imports nothing of the simulator either (its "nominal"
+    # mode is the env's documented design figure, which the baseline replaces by "auto").
+    for node in ast.walk(ast.parse(inspect.getsource(stack))):
+        if isinstance(node, ast.ImportFrom):
+            assert node.module is None or not set(node.module.split(".")) & forbidden_modules, node.module
     for module in (baseline,):
         tree = ast.parse(inspect.getsource(module))
         for node in ast.walk(tree):
             if isinstance(node, ast.ImportFrom):
-                assert node.module is None or node.module.split(".")[-1] not in forbidden_modules, node.module
+                assert node.module is None or not set(node.module.split(".")) & forbidden_modules, node.module
                 assert not {a.name for a in node.names} & forbidden_names
             if isinstance(node, ast.Attribute):
                 assert node.attr not in forbidden_names, node.attr

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from softarm_gym import kinematics as kin
-from softarm_gym import model as M
+from softarm_gym.physics import model as M
 from softarm_gym.evaluation.model_figures import (
     first_mode,
     release_settling_time,

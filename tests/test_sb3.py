@@ -11,7 +11,7 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import softarm_gym  # noqa: F401
-from softarm_gym.sb3 import SB3VecEnv, VecResidual, make_sb3_vec_env
+from softarm_gym.training.sb3 import SB3VecEnv, VecResidual, make_sb3_vec_env
 from softarm_gym.envs.wrappers import ResidualWrapper
 
 ID = "SoftArm-Reach-v0"

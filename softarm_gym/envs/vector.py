@@ -26,7 +26,7 @@ default (Gymnasium's convention: the step after an episode ends returns the
 reset observation with reward 0 and ignores that arm's action);
 ``autoreset_mode=AutoresetMode.SAME_STEP`` resets in the same step and puts
 ``final_obs`` / ``final_info`` in the info (what Stable-Baselines3 expects, see
-:mod:`softarm_gym.sb3`). Episodes are truncated after ``max_episode_steps``
+:mod:`softarm_gym.training.sb3`). Episodes are truncated after ``max_episode_steps``
 (the registered value unless given), as ``gym.make``'s ``TimeLimit`` does.
 """
 

@@ -8,7 +8,7 @@ a :class:`~softarm_gym.envs.vector.SoftArmVectorEnv` run with
 ``AutoresetMode.SAME_STEP``, so PPO / SAC step all arms in one batched call::
 
     from stable_baselines3 import PPO
-    from softarm_gym.sb3 import make_sb3_vec_env
+    from softarm_gym.training.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env("SoftArm-Reach-v0", num_envs=16, workers=2)
     PPO("MlpPolicy", venv).learn(200_000)

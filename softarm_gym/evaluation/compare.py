@@ -1,0 +1,129 @@
+"""Compare policies on the fixed benchmark suite: the classical baseline, learned models, random.
+
+    softarm-gym compare                      # classical vs the shipped PPO policy vs random
+    softarm-gym compare --quick              # reduced counts, about a minute
+    softarm-gym compare --policies classical runs/SoftArm-Reach-v0__ppo__0__... random
+    softarm-gym compare --rerun              # also one rerun recording (.rrd) per policy
+
+(``python baselines/compare.py`` runs the same.)
+
+Policies: ``classical`` (the paper's controller, curvature mode), ``classical-piston``
+(it runs the outer PI itself), ``random``, ``shipped`` (the packaged Reach policy), or
+a path to a run directory / model zip made by train/ppo.py or train/sac.py. A learned
+policy runs the parts of the env it was trained on (Reach: point to point and random
+targets). Writes ``<out>/<policy>.json``, ``<out>/all_trials.csv``, ``<out>/comparison.md``
+and the paper-style plots; prints the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import os
+import time
+from pathlib import Path
+
+import gymnasium as gym
+
+from softarm_gym.evaluation.report import comparison_table, output_folder, table_iv
+from softarm_gym.evaluation.suite import PARTS, BenchmarkResult, PolicySpec, classical_spec, random_spec, run_suite, \
+    target_pose
+from softarm_gym.training.runs import SHIPPED_POLICY, learned_spec
+
+__all__ = ["make_spec", "record", "compare", "main"]
+
+
+def make_spec(name: str, trust_pickle: bool = False) -> PolicySpec:
+    """The policy named on the command line (see the module docstring)."""
+    if name == "classical":
+        return classical_spec("curvature")
+    if name == "classical-piston":
+        return classical_spec("piston")
+    if name == "random":
+        return random_spec("curvature")
+    if name == "shipped":
+        return learned_spec(SHIPPED_POLICY, "shipped-residual-ppo")
+    if Path(name).exists():
+        return learned_spec(name, trust_pickle=trust_pickle)
+    raise SystemExit(f"unknown policy {name!r}: use classical, classical-piston, random, shipped or a model path")
+
+
+def record(spec: PolicySpec, path: Path) -> None:
+    """One point-to-point episode (target B) with the rerun recorder (the ``viz`` extra)."""
+    from softarm_gym.envs.recording import RerunRecorder
+
+    env = RerunRecorder(gym.make("SoftArm-Reach-v0", target=target_pose("B"), control_mode=spec.control_mode),
+                        path=str(path))
+    policy = spec.factory(env.unwrapped)
+    obs, _ = env.reset(seed=0)
+    if hasattr(policy, "reset"):
+        policy.reset()
+    done, start = False, True
+    while not done:
+        action, _ = policy.predict(obs, episode_start=[start])
+        start = False
+        obs, _, terminated, truncated, _ = env.step(action)
+        done = terminated or truncated
+    env.close()
+
+
+def main(argv: list[str] | None = None) -> None:
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    p = argparse.ArgumentParser(prog="softarm-gym compare", description=__doc__,
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--policies", nargs="+", default=["classical", "shipped", "random"])
+    p.add_argument("--parts", nargs="+", default=list(PARTS), choices=PARTS)
+    p.add_argument("--quick", action="store_true", help="reduced trial counts (about a minute)")
+    p.add_argument("--out", default="results/compare")
+    p.add_argument("--rerun", action="store_true", help="write one rerun recording per policy")
+    p.add_argument("--trust-pickle", action="store_true",
+                   help="allow loading SB3 zips / VecNormalize pickles (they run code when loaded: only your own)")
+    args = p.parse_args(argv)
+    compare(args.policies, args.parts, Path(args.out), args.quick, args.rerun, args.trust_pickle)
+
+
+def compare(policies: list[str], parts: list[str], out: Path, quick: bool = False, rerun: bool = False,
+            trust_pickle: bool = False) -> list[BenchmarkResult]:
+    """Run every policy on the parts it supports; write and print the comparison."""
+    from softarm_gym._extras import require
+    from softarm_gym.evaluation.plots import plot_all
+
+    require("matplotlib", "viz")
+    if rerun:
+        require("rerun", "viz")
+    out = output_folder(out)
+    start = time.perf_counter()
+    specs = [make_spec(name, trust_pickle) for name in policies]  # every name checked before hours of work
+    results = []
+    for spec in specs:
+        supported = tuple(part for part in parts if spec.supports(part))
+        print(f"running {spec.name} on {', '.join(supported)} ...", flush=True)
+        result = run_suite(spec, parts=supported, quick=quick)
+        result.to_json(out / f"{spec.name}.json")
+        results.append(result)
+        if rerun:
+            record(spec, out / f"{spec.name}.rrd")
+
+    rows = [row for r in results for row in r.trial_rows()]
+    keys = sorted({k for row in rows for k in row}, key=lambda k: (k not in ("policy", "part", "case", "seed"), k))
+    with open(out / "all_trials.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=keys)
+        writer.writeheader()
+        writer.writerows(rows)
+    table = comparison_table(results)
+    with_p2p = [r for r in results if "p2p" in r.parts]
+    text = "## Benchmark comparison\n\n" + table + "\n"
+    if with_p2p:
+        text += "\n## Point to point (Table IV, simulation ground truth)\n\n" + table_iv(with_p2p) + "\n"
+    (out / "comparison.md").write_text(text)
+    figures = plot_all(with_p2p, out) if with_p2p else []
+    print()
+    print(text)
+    print(f"wrote {out}/comparison.md, all_trials.csv, one JSON per policy"
+          + (", .rrd recordings" if rerun else "") + f" and {len(figures)} plots "
+          f"({', '.join(f.name for f in figures)}) in {time.perf_counter() - start:.0f} s")
+    return results
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,93 @@
+"""Train PPO or SAC (Stable-Baselines3) on a softarm env: ``softarm-gym train``.
+
+    softarm-gym train --algo ppo --env SoftArm-Reach-v0 --timesteps 300000 --n-envs 2 --seed 0
+    softarm-gym train --algo ppo --residual 0.1 ...          # learn corrections to the baseline
+    softarm-gym train --algo sac --resume runs/SoftArm-Reach-v0__sac__0__20261213-101500
+
+Hyperparameters: ``softarm_gym/training/configs/<env>.toml`` (package data), table
+``[ppo]`` or ``[sac]``. A run directory holds everything needed to reproduce or resume
+it (:mod:`softarm_gym.training.runs`): config.json, the pickle-free policy, last.zip
+(atomic checkpoint), best.zip, their VecNormalize statistics, TensorBoard logs (tb/)
+and the evaluation history (eval/). A resumed SAC run also restores its replay buffer
+(replay_buffer.pkl, saved at the end of every run). ``train/ppo.py`` and
+``train/sac.py`` are this command with the algorithm fixed.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+from softarm_gym._extras import require
+from softarm_gym.training.runs import check_model_matches, make_train_eval_envs, prepare_run, standard_callbacks, \
+    train_parser
+
+__all__ = ["ALGOS", "train", "main"]
+
+ALGOS = ("ppo", "sac")
+
+
+def _model(algo: str, run_dir: Path, config: dict, train_env: Any, resume: bool) -> tuple[Any, Any]:
+    import stable_baselines3
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    cls = getattr(stable_baselines3, algo.upper())
+    if resume:
+        train_env = VecNormalize.load(str(run_dir / "last_vecnormalize.pkl"), train_env)
+        model = cls.load(run_dir / "last.zip", env=train_env, device="cpu")
+        check_model_matches(model, train_env, config, config["env_kwargs"].get("control_mode"))
+        if algo == "sac" and (run_dir / "replay_buffer.pkl").is_file():
+            model.load_replay_buffer(run_dir / "replay_buffer.pkl")
+        print(f"resuming at {model.num_timesteps} of {config['total_timesteps']} steps")
+        return model, train_env
+    hp = dict(config["hyperparameters"])
+    policy_kwargs = hp.pop("policy_kwargs", {})
+    # Observations mix metres, 1/m and radians: normalize them (statistics saved with the model).
+    # SAC's entropy tuning expects raw reward scales, so only PPO normalizes rewards.
+    train_env = VecNormalize(train_env, norm_obs=True, norm_reward=algo == "ppo", gamma=hp.get("gamma", 0.99))
+    model = cls("MlpPolicy", train_env, seed=config["seed"], device="cpu", verbose=0,
+                tensorboard_log=str(run_dir / "tb"), policy_kwargs=policy_kwargs, **hp)
+    return model, train_env
+
+
+def train(algo: str, argv: list[str] | None = None) -> Path:
+    """Run (or resume) one training run from command-line arguments; returns its run directory."""
+    if algo not in ALGOS:
+        raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
+    require("stable_baselines3", "train")
+    import torch
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    args = train_parser(__doc__, prog=f"softarm-gym train --algo {algo}").parse_args(argv)
+    torch.set_num_threads(1)  # the env workers use the cores; a small MLP gains nothing from threads
+    run_dir, config = prepare_run(args, algo)
+    print(f"run directory: {run_dir}")
+    train_env, eval_env = make_train_eval_envs(config, run_dir)
+    model, train_env = _model(algo, run_dir, config, train_env, bool(args.resume))
+    eval_env = VecNormalize(eval_env, norm_obs=True, norm_reward=False, training=False)
+    remaining = config["total_timesteps"] - model.num_timesteps
+    if remaining > 0:
+        model.learn(remaining, callback=standard_callbacks(args, run_dir, eval_env, config["n_envs"]),
+                    progress_bar=not args.no_progress, reset_num_timesteps=not args.resume, tb_log_name=algo)
+    if algo == "sac":
+        model.save_replay_buffer(run_dir / "replay_buffer.pkl")
+    print(f"done: {model.num_timesteps} steps; checkpoint {run_dir / 'last.zip'}")
+    train_env.close()
+    eval_env.close()
+    return run_dir
+
+
+def main(argv: list[str] | None = None) -> None:
+    """``softarm-gym train --algo ppo|sac [training options]``."""
+    import argparse
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    p = argparse.ArgumentParser(add_help=False)
+    p.add_argument("--algo", choices=ALGOS, default="ppo")
+    known, rest = p.parse_known_args(argv)
+    train(known.algo, rest)
+
+
+if __name__ == "__main__":
+    main()
