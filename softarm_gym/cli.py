@@ -2,20 +2,25 @@
 
 Subcommands:
 
-* ``demo``       - a short simulation: the classical baseline reaches target B.
+* ``compare``    - the classical baseline vs learned and random policies on the suite (the main job).
 * ``benchmark``  - run one policy on the benchmark suite, write JSON/CSV.
 * ``reproduce``  - the paper reproduction report (classical baseline, whole suite) into a folder.
-* ``compare``    - the classical baseline vs learned and random policies (see ``baselines/compare.py``).
+* ``train``      - train PPO or SAC (Stable-Baselines3) on an env.
+* ``sweep``      - many training runs (seeds x hyperparameter grid) on Ray.
 * ``calibrate``  - measure the controller's static map through the backend, write it to a file.
-* ``bench``      - speed benchmark (see ``softarm_gym.evaluation.speed``).
+* ``demo``       - a short simulation: the classical baseline reaches target B.
+* ``speed``      - the speed benchmark (``bench`` is its old name).
+* ``fit-rig``    - fit the rig preset's free parameters to the paper's Table IV.
 * ``rig-emulator`` - start the jrk/mocap rig emulator on a pseudo-terminal.
+
+Each runs from the installed wheel; the scripts in ``baselines/`` and ``train/`` call the
+same functions.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 
 def _demo(args) -> None:
@@ -57,6 +62,9 @@ def _reproduce(args) -> None:
     import json
     import time
 
+    from softarm_gym._extras import require
+
+    require("matplotlib", "viz")
     from softarm_gym.evaluation.suite import classical_spec, run_suite
     from softarm_gym.evaluation.plots import plot_all
     from softarm_gym.evaluation.report import reproduction_report
@@ -137,9 +145,16 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--out", default="docs/reproduction")
     p.add_argument("--quick", action="store_true")
     p.set_defaults(run=_reproduce)
-    for name, module in (("compare", "baselines.compare"), ("bench", "softarm_gym.evaluation.speed"),
-                         ("rig-emulator", "softarm_gym.hardware.emulator")):
-        p = sub.add_parser(name, help=f"see python -m {module} --help", add_help=False)
+    for name, module, what in (
+        ("compare", "softarm_gym.evaluation.compare", "policies compared on the suite (the main job)"),
+        ("train", "softarm_gym.training.train", "train PPO or SAC"),
+        ("sweep", "softarm_gym.training.sweep", "seeds x hyperparameters on Ray"),
+        ("speed", "softarm_gym.evaluation.speed", "the speed benchmark"),
+        ("bench", "softarm_gym.evaluation.speed", "old name of speed"),
+        ("fit-rig", "softarm_gym.evaluation.fit_rig", "fit the rig preset to Table IV"),
+        ("rig-emulator", "softarm_gym.hardware.emulator", "the jrk/mocap rig emulator"),
+    ):
+        p = sub.add_parser(name, help=f"{what} (softarm-gym {name} --help)", add_help=False)
         p.set_defaults(run=None, module=module)
     args, rest = parser.parse_known_args(argv)
     if args.run is None:
@@ -152,16 +167,10 @@ def main(argv: list[str] | None = None) -> None:
 
 def _forward(module: str, rest: list[str]) -> None:
     import importlib
-    import runpy
 
-    if module.startswith("baselines."):
-        # baselines/ lives in the repository, next to the package
-        sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
-    mod = importlib.import_module(module)
-    if hasattr(mod, "main"):
-        mod.main(rest)
-    else:
-        runpy.run_module(module, run_name="__main__")
+    code = importlib.import_module(module).main(rest)
+    if isinstance(code, int) and code:
+        sys.exit(code)
 
 
 if __name__ == "__main__":

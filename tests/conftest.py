@@ -4,6 +4,7 @@ emulated rig fixture shared by the hardware and robustness tests."""
 import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
+os.environ.setdefault("SOFTARM_GYM_PROGRESS", "0")  # progress bars are for people; test logs stay short
 
 import pytest  # noqa: E402
 

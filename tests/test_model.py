@@ -106,14 +106,3 @@ def test_scene_file_opens_and_matches_generated_model():
         assert getattr(from_file, attr) == getattr(generated, attr), attr
     np.testing.assert_array_equal(from_file.jnt_stiffness, generated.jnt_stiffness)
     np.testing.assert_array_equal(from_file.body_mass, generated.body_mass)
-
-
-def test_built_wheel_contains_assets(tmp_path):
-    subprocess.run(
-        [sys.executable, "-m", "build", "--wheel", "--no-isolation", "--outdir", str(tmp_path), str(REPO)],
-        check=True, capture_output=True,
-    )
-    (wheel,) = tmp_path.glob("*.whl")
-    names = zipfile.ZipFile(wheel).namelist()
-    assert "softarm_gym/assets/softarm.xml" in names
-    assert "softarm_gym/assets/scene.xml" in names

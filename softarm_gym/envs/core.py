@@ -46,6 +46,15 @@ _CURVATURE_BOUND = 60.0  # 1/m; the actuated range is about +-35
 _MAX_FRAME = 640  # px: the scene's offscreen framebuffer (assets/scene.xml)
 
 
+def _announce_compile() -> None:
+    from softarm_gym import _jit, arrays
+    from softarm_gym.control import loops
+    from softarm_gym.physics import drive, sim
+
+    _jit.announce_first_compile(drive._run_ticks, sim._period_moments, sim._read_and_measure, loops._integrity_kernel,
+                                loops._fused_kernel, loops._outer_pi_kernel, arrays.concatenate_clipped)
+
+
 class SoftArmEnv(gym.Env):
     """A planar six-segment soft arm (Marchese et al., ICRA 2014) driven by 12 fluidic drive cylinders.
 
@@ -188,6 +197,7 @@ class SoftArmEnv(gym.Env):
         **reward_weights: float,
     ) -> None:
         super().__init__()
+        _announce_compile()
         if not isinstance(task, Task):
             raise TypeError(f"task must be a softarm_gym Task, got {type(task).__name__}")
         self.task = task = copy.deepcopy(task)  # the env owns its task: the caller's is never changed

@@ -7,6 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from softarm_gym import _progress
 from softarm_gym.evaluation.suite import PolicySpec, classical_spec, random_spec, steady_point_to_point
 from softarm_gym.physics.realism import RealismRanges, RigInstance
 
@@ -29,8 +30,9 @@ def _spec(policy: str) -> PolicySpec:
 def table_iv_columns(trials: int = 10) -> dict[str, dict]:
     """Steady-state Table IV for every column of :data:`TABLE_IV_COLUMNS` (rig-grade: a new rig
     instance every trial, drawn from the trial's seed; the default baseline calibrates itself on each)."""
-    return {label: steady_point_to_point(_spec(policy), trials, realism=realism)
-            for label, policy, realism in TABLE_IV_COLUMNS}
+    with _progress.progress(len(TABLE_IV_COLUMNS) * 4 * trials, "Table IV columns"):
+        return {label: steady_point_to_point(_spec(policy), trials, realism=realism)
+                for label, policy, realism in TABLE_IV_COLUMNS}
 
 
 def effect_instances(ranges: RealismRanges | None = None) -> dict[str, RigInstance]:
@@ -60,6 +62,11 @@ def nonideality_costs(trials: int = 3) -> dict[str, dict[str, float]]:
     """Mean steady-state Table IV error over A-D of both classical controllers on the ideal arm
     and with each effect of :func:`effect_instances` alone."""
     cases = {"none (ideal)": RigInstance.ideal(), **effect_instances()}
+    with _progress.progress(len(cases) * 2 * 4 * trials, "non-ideality costs"):
+        return _costs(cases, trials)
+
+
+def _costs(cases: dict[str, RigInstance], trials: int) -> dict[str, dict[str, float]]:
     out = {}
     for name, instance in cases.items():
         row = {}

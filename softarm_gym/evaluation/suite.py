@@ -41,7 +41,7 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
-from softarm_gym import __version__
+from softarm_gym import __version__, _progress
 from softarm_gym import kinematics as kin
 from softarm_gym.physics.realism import RigInstance
 
@@ -136,9 +136,10 @@ def _episode(env: gym.Env, policy, seed: int, keep: tuple[str, ...] = ()) -> dic
             log[key].append(info[key])
         if terminated or truncated:
             break
-    out = {k: np.asarray(v) for k, v in log.items()}
+    out: dict[str, Any] = {k: np.asarray(v) for k, v in log.items()}
     out["final_info"] = info
     out["faulted"] = bool(terminated)
+    _progress.tick()
     return out
 
 
@@ -482,19 +483,21 @@ def run_suite(spec: PolicySpec, parts: tuple[str, ...] = PARTS, quick: bool = Fa
     n = {"trials": 2, "lpath": 1, "curv": 1, "targets": 10, "paths": 2, "rigs": 4, "rig_targets": 1} if quick else \
         {"trials": 10, "lpath": 10, "curv": 3, "targets": 100, "paths": 20, "rigs": 20, "rig_targets": 5}
     start = time.perf_counter()
+    runs: dict[str, tuple[int, Callable[[], dict]]] = {  # part: (episodes, run)
+        "p2p": (len(POINT_TARGETS) * n["trials"], lambda: run_point_to_point(spec, n["trials"], **env_kwargs)),
+        "lpath": (n["lpath"], lambda: run_l_path(spec, n["lpath"], **env_kwargs)),
+        "curvature": (2 * n["curv"], lambda: run_curvature(spec, n["curv"], **env_kwargs)),
+        "random_reach": (n["targets"], lambda: run_random_reach(spec, n["targets"], **env_kwargs)),
+        "random_path": (n["paths"], lambda: run_random_path(spec, n["paths"], **env_kwargs)),
+        "shifted": (n["rigs"] * (len(POINT_TARGETS) + n["rig_targets"]),
+                    lambda: run_shifted(spec, n["rigs"], n["rig_targets"], **env_kwargs)),
+    }
     results: dict[str, dict] = {}
-    if "p2p" in parts:
-        results["p2p"] = run_point_to_point(spec, n["trials"], **env_kwargs)
-    if "lpath" in parts:
-        results["lpath"] = run_l_path(spec, n["lpath"], **env_kwargs)
-    if "curvature" in parts:
-        results["curvature"] = run_curvature(spec, n["curv"], **env_kwargs)
-    if "random_reach" in parts:
-        results["random_reach"] = run_random_reach(spec, n["targets"], **env_kwargs)
-    if "random_path" in parts:
-        results["random_path"] = run_random_path(spec, n["paths"], **env_kwargs)
-    if "shifted" in parts:
-        results["shifted"] = run_shifted(spec, n["rigs"], n["rig_targets"], **env_kwargs)
+    for part in PARTS:  # in the suite's order, whatever the order asked
+        if part in parts:
+            episodes, run = runs[part]
+            with _progress.progress(episodes, f"{spec.name} {part}"):
+                results[part] = run()
     return BenchmarkResult(
         policy=spec.name, control_mode=spec.control_mode, env_kwargs={**spec.env_kwargs, **env_kwargs},
         parts=results, settings={"quick": quick, **n}, wall_time_s=time.perf_counter() - start,

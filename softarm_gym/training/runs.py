@@ -17,6 +17,7 @@ Run directory layout (``runs/<env>__<algo>__<seed>__<timestamp>/``):
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import time
@@ -53,7 +54,8 @@ class ModelMismatch(ValueError):
 
 
 def load_config(env_id: str, algo: str, folder: Path | str | None = None) -> dict[str, Any]:
-    """Hyperparameters of ``algo`` for ``env_id`` from ``train/configs/<env_id>.toml``."""
+    """Hyperparameters of ``algo`` for ``env_id`` from ``<folder>/<env_id>.toml`` (default: the
+    package's ``softarm_gym/training/configs``)."""
     path = Path(folder or CONFIG_DIR) / f"{env_id}.toml"
     if not path.is_file():
         raise FileNotFoundError(f"no training config for {env_id}: expected {path}")
@@ -64,11 +66,9 @@ def load_config(env_id: str, algo: str, folder: Path | str | None = None) -> dic
     return table[algo]
 
 
-def train_parser(doc: str):
-    """The command line shared by ``train/ppo.py`` and ``train/sac.py``."""
-    import argparse
-
-    p = argparse.ArgumentParser(description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+def train_parser(doc: str, prog: str | None = None) -> argparse.ArgumentParser:
+    """The command line of ``softarm-gym train`` (and ``train/ppo.py``, ``train/sac.py``)."""
+    p = argparse.ArgumentParser(prog=prog, description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--env", default="SoftArm-Reach-v0")
     p.add_argument("--timesteps", type=int, default=None, help="total env steps (default: the config's)")
     p.add_argument("--seed", type=int, default=0)
@@ -92,8 +92,6 @@ def train_parser(doc: str):
 def parse_override(text: str) -> tuple[str, Any]:
     """``"key=value"`` -> ``(key, value)`` with the value read as TOML (``1e-3``, ``[64, 64]``,
     ``"auto"``); a bare word that is not TOML is taken as a string."""
-    import argparse
-
     key, sep, value = text.partition("=")
     if not sep or not key.strip():
         raise argparse.ArgumentTypeError(f"expected KEY=VALUE, got {text!r}")
