@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
+import importlib
 
 __all__ = ["MissingExtra", "require"]
 
@@ -12,7 +12,9 @@ class MissingExtra(ImportError):
 
 
 def require(module: str, extra: str) -> None:
-    """Raise :class:`MissingExtra` unless ``module`` is importable."""
-    if importlib.util.find_spec(module) is None:
+    """Raise :class:`MissingExtra` unless ``module`` imports."""
+    try:
+        importlib.import_module(module)
+    except ImportError as error:
         raise MissingExtra(f"this needs {module}, which is in the '{extra}' extra: "
-                           f"pip install 'softarm-gym[{extra}]' (from a checkout: pip install -e '.[{extra}]')")
+                           f"pip install 'softarm-gym[{extra}]' (from a checkout: pip install -e '.[{extra}]')") from error

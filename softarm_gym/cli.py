@@ -116,7 +116,7 @@ def _calibrate(args) -> None:
     print(f"wrote {args.out}")
 
 
-def main(argv: list[str] | None = None) -> None:
+def _main(argv: list[str] | None) -> None:
     parser = argparse.ArgumentParser(prog="softarm-gym", description=__doc__,
                                      formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", required=True)
@@ -163,6 +163,16 @@ def main(argv: list[str] | None = None) -> None:
     if rest:
         parser.error(f"unrecognized arguments: {' '.join(rest)}")
     args.run(args)
+
+
+def main(argv: list[str] | None = None) -> None:
+    """The console entry point: a missing optional dependency ends with the extra to install."""
+    from softarm_gym._extras import MissingExtra
+
+    try:
+        _main(argv)
+    except MissingExtra as error:
+        sys.exit(f"softarm-gym: {error}")
 
 
 def _forward(module: str, rest: list[str]) -> None:

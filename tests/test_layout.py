@@ -46,3 +46,33 @@ def test_importing_the_package_loads_no_simulator():
             "heavy = [m for m in ('mujoco', 'numba', 'torch', 'matplotlib') if m in sys.modules]\n"
             "assert not heavy, heavy\n")
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def _python(code: str, **env: str) -> subprocess.CompletedProcess:
+    import os
+
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600,
+                          env={**os.environ, **env})
+
+
+@pytest.mark.parametrize("command, extra", [(["reproduce", "--quick"], "viz"), (["compare", "--quick"], "viz"),
+                                            (["train", "--timesteps", "10"], "train")])
+def test_a_missing_extra_is_named(tmp_path, command, extra):
+    hide = {"viz": "matplotlib", "train": "stable_baselines3"}[extra]
+    code = (f"import sys; sys.modules[{hide!r}] = None\n"
+            f"from softarm_gym.cli import main\n"
+            f"main({[*command, '--out', str(tmp_path)] if command[0] != 'train' else command!r})\n")
+    out = _python(code)
+    assert out.returncode != 0
+    assert f"softarm-gym[{extra}]" in out.stderr.splitlines()[-1], out.stderr[-2000:]
+
+
+def test_only_the_first_process_compiles_and_it_says_so(tmp_path):
+    code = ("import gymnasium as gym, softarm_gym\n"
+            "env = gym.make('SoftArm-Reach-v0'); env.reset(seed=0); env.step(env.action_space.sample())\n")
+    first = _python(code, NUMBA_CACHE_DIR=str(tmp_path))
+    second = _python(code, NUMBA_CACHE_DIR=str(tmp_path))
+    assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr
+    assert "compiling" in first.stderr
+    assert "compiling" not in second.stderr
+    assert any(tmp_path.rglob("*.nbi"))

@@ -86,9 +86,10 @@ def compare(policies: list[str], parts: list[str], out: Path, quick: bool = Fals
             trust_pickle: bool = False) -> list[BenchmarkResult]:
     """Run every policy on the parts it supports; write and print the comparison."""
     from softarm_gym._extras import require
-    from softarm_gym.evaluation.plots import plot_all
 
     require("matplotlib", "viz")
+    from softarm_gym.evaluation.plots import plot_all
+
     if rerun:
         require("rerun", "viz")
     out = output_folder(out)

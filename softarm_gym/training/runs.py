@@ -244,14 +244,15 @@ def _callbacks():
                 self._save()
 
     class TaskMetrics(BaseCallback):
-        """Log the task's error metrics (from Monitor's info keywords) at every rollout end."""
+        """Log the task's episode metrics (its ``info_keys``, Monitor's info keywords) at every rollout end."""
 
         def _on_step(self) -> bool:
             return True
 
         def _on_rollout_end(self) -> None:
-            buffer = self.model.ep_info_buffer
-            for key in ("pos_error_m", "rot_error_rad", "is_success", "curvature_error_rms"):
+            buffer = self.model.ep_info_buffer or ()
+            # the task's info keys (Monitor's info keywords) beside its own return, length and time
+            for key in sorted({k for ep in buffer for k in ep} - {"r", "l", "t"}):
                 values = [ep[key] for ep in buffer if key in ep]
                 if values:
                     self.logger.record(f"rollout/{key}", float(np.mean(values)))

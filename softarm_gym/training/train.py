@@ -20,8 +20,6 @@ from pathlib import Path
 from typing import Any
 
 from softarm_gym._extras import require
-from softarm_gym.training.runs import check_model_matches, make_train_eval_envs, prepare_run, standard_callbacks, \
-    train_parser
 
 __all__ = ["ALGOS", "train", "main"]
 
@@ -31,6 +29,8 @@ ALGOS = ("ppo", "sac")
 def _model(algo: str, run_dir: Path, config: dict, train_env: Any, resume: bool) -> tuple[Any, Any]:
     import stable_baselines3
     from stable_baselines3.common.vec_env import VecNormalize
+
+    from softarm_gym.training.runs import check_model_matches
 
     cls = getattr(stable_baselines3, algo.upper())
     if resume:
@@ -58,6 +58,8 @@ def train(algo: str, argv: list[str] | None = None) -> Path:
     require("stable_baselines3", "train")
     import torch
     from stable_baselines3.common.vec_env import VecNormalize
+
+    from softarm_gym.training.runs import make_train_eval_envs, prepare_run, standard_callbacks, train_parser
 
     args = train_parser(__doc__, prog=f"softarm-gym train --algo {algo}").parse_args(argv)
     torch.set_num_threads(1)  # the env workers use the cores; a small MLP gains nothing from threads
