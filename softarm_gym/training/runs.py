@@ -327,28 +327,30 @@ class LearnedPolicy:
             self.model = load_legacy(model_path, norm_path, config.get("algo", "ppo"), trust_pickle)
         self.config = config
         self.residual = config.get("residual")
-        from softarm_gym.envs.wrappers import ResidualWrapper
+        from softarm_gym.control.classical import ClassicalPolicy
+        from softarm_gym.control.residual import Residual
 
-        self._wrapper = ResidualWrapper(env, self.residual, calibration) if self.residual else None
-        space = self._wrapper.observation_space if self._wrapper else env.observation_space
+        self._rule = Residual(ClassicalPolicy(env, calibration), self.residual, env.action_space.shape[0]) \
+            if self.residual else None
+        space = self._rule.observation_space(env.observation_space) if self._rule else env.observation_space
         check_model_matches(self.model.policy, _Spaces(space, env.action_space), config, env.unwrapped.control_mode)
         label = ("residual-" if self.residual else "") + config.get("algo", "model")
         self.name = name or label
 
     def reset(self) -> None:
-        if self._wrapper is not None:
-            self._wrapper.base_policy.reset()
+        if self._rule is not None:
+            self._rule.reset()
 
     def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
         obs = np.asarray(observation, dtype=np.float32)
         if obs.ndim != 1:
             raise ValueError("LearnedPolicy drives one env at a time (a residual policy keeps per-episode state)")
         start = bool(np.asarray(episode_start).reshape(-1)[0]) if episode_start is not None else False
-        if self._wrapper is not None:
-            obs = self._wrapper._augment(obs, start)
+        if self._rule is not None:
+            obs = self._rule.augment(obs[None], [start])[0]
         action = self.model.predict(obs, deterministic=deterministic)
-        if self._wrapper is not None:
-            action = np.clip(self._wrapper._base_action + self.residual * np.clip(action, -1, 1), -1, 1)
+        if self._rule is not None:
+            action = self._rule.compose(np.asarray(action)[None])[0]
         return np.asarray(action, dtype=np.float32), state
 
 

@@ -29,6 +29,7 @@ from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from softarm_gym.control.classical import ClassicalPolicy
+from softarm_gym.control.residual import Residual
 from softarm_gym.envs.vector import SoftArmVectorEnv
 
 __all__ = ["SB3VecEnv", "VecResidual", "make_sb3_vec_env"]
@@ -111,41 +112,28 @@ class VecResidual(VecEnvWrapper):
     """
 
     def __init__(self, venv: SB3VecEnv, scale: float = 0.1) -> None:
-        if not 0 < scale <= 2:
-            raise ValueError(f"residual scale must be in (0, 2], got {scale}")
-        inner, n = venv.observation_space, venv.action_space.shape[0]
-        space = spaces.Box(np.concatenate([inner.low, -np.ones(n, np.float32)]),
-                           np.concatenate([inner.high, np.ones(n, np.float32)]), dtype=np.float32)
-        super().__init__(venv, observation_space=space)
-        self.scale = float(scale)
         # Every arm calibrates itself (at its first reset and on each new rig instance), as
         # ClassicalPolicy(env) makes a single env do; the first share lives in this process.
         venv.venv.call("set_calibration", "auto")
-        self.base_policy = ClassicalPolicy(venv.venv.envs[0], calibration="env")
-        self._base = np.zeros((venv.num_envs, n), np.float32)
-
-    def _augment(self, obs: np.ndarray, starts: np.ndarray) -> np.ndarray:
-        self._base, _ = self.base_policy.predict(obs, episode_start=starts)
-        return np.concatenate([obs, self._base], axis=1).astype(np.float32)
+        n = venv.action_space.shape[0]  # type: ignore[index]
+        self.residual = Residual(ClassicalPolicy(venv.venv.envs[0], calibration="env"), scale, n)
+        super().__init__(venv, observation_space=self.residual.observation_space(venv.observation_space))  # type: ignore[arg-type]
+        self.scale = self.residual.scale
+        self.base_policy = self.residual.base_policy
 
     def reset(self) -> np.ndarray:
         obs = self.venv.reset()
-        self.base_policy.reset()
-        return self._augment(obs, np.ones(self.num_envs, np.bool_))
+        self.residual.reset()
+        return self.residual.augment(obs, np.ones(self.num_envs, np.bool_))
 
     def step_async(self, actions: np.ndarray) -> None:
-        a = np.asarray(actions, dtype=np.float64)
-        if a.shape != (self.num_envs, *self.action_space.shape) or not np.isfinite(a).all():
-            raise ValueError(f"actions must be finite with shape {(self.num_envs, *self.action_space.shape)}")
-        self.venv.step_async(np.clip(self._base + self.scale * np.clip(a, -1, 1), -1, 1).astype(np.float32))
+        self.venv.step_async(self.residual.compose(actions))
 
-    def step_wait(self):
+    def step_wait(self) -> Any:
         obs, rewards, dones, infos = self.venv.step_wait()
         for i in np.flatnonzero(dones):  # the terminal observation, with the arm's memory of its episode
-            final = np.asarray(infos[i]["terminal_observation"], dtype=np.float32)
-            base = self.base_policy.predict_row(i, final)
-            infos[i]["terminal_observation"] = np.concatenate([final, base]).astype(np.float32)
-        return self._augment(obs, dones), rewards, dones, infos
+            infos[i]["terminal_observation"] = self.residual.augment_row(int(i), infos[i]["terminal_observation"])
+        return self.residual.augment(obs, dones), rewards, dones, infos
 
 
 def make_sb3_vec_env(env_id: str, num_envs: int, **kwargs: Any) -> SB3VecEnv:

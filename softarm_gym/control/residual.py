@@ -1,0 +1,61 @@
+"""Residual policies: a learned correction on top of the classical baseline, in one place.
+
+The rule, for every arm: the agent sees the env's observation with the baseline's action
+``a_c`` (for that same observation) appended, and the env runs
+``a = clip(a_c + scale * clip(a_agent, -1, 1), -1, 1)``, computed in float64 and handed
+over as float32. A zero correction reproduces the baseline exactly. The single-env
+wrapper (:class:`~softarm_gym.envs.wrappers.ResidualWrapper`), the SB3 vector wrapper
+(:class:`~softarm_gym.training.sb3.VecResidual`) and the evaluation of a trained model
+(:class:`~softarm_gym.training.runs.LearnedPolicy`) all use :class:`Residual`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+from numpy.typing import ArrayLike, NDArray
+
+from softarm_gym.control.classical import ClassicalPolicy
+
+__all__ = ["Residual"]
+
+
+class Residual:
+    """The residual rule over a batch of ``B`` arms that share one baseline (one memory per row)."""
+
+    def __init__(self, base_policy: ClassicalPolicy, scale: float, action_size: int) -> None:
+        if not (isinstance(scale, (int, float)) and 0 < scale <= 2):
+            raise ValueError(f"residual scale must be in (0, 2], got {scale}")
+        self.base_policy = base_policy
+        self.scale = float(scale)
+        self.action_size = int(action_size)
+        self.base_actions: NDArray[np.float32] = np.zeros((1, self.action_size), np.float32)
+
+    def observation_space(self, inner: spaces.Box) -> spaces.Box:
+        """The env's observation space with the baseline's action (in [-1, 1]) appended."""
+        ones = np.ones(self.action_size, np.float32)
+        return spaces.Box(np.concatenate([inner.low, -ones]), np.concatenate([inner.high, ones]), dtype=np.float32)
+
+    def reset(self) -> None:
+        """Forget every row's episode memory."""
+        self.base_policy.reset()
+
+    def augment(self, observations: ArrayLike, starts: ArrayLike) -> NDArray[np.float32]:
+        """Observations ``(B, O)`` -> ``(B, O + A)``; keeps the baseline's actions for :meth:`compose`."""
+        obs = np.asarray(observations)
+        self.base_actions, _ = self.base_policy.predict(obs, episode_start=np.asarray(starts, np.bool_))
+        return np.concatenate([obs, self.base_actions], axis=1).astype(np.float32)
+
+    def augment_row(self, row: int, observation: ArrayLike) -> NDArray[np.float32]:
+        """One row's observation (e.g. a terminal one) augmented with that row's memory, which it updates."""
+        obs = np.asarray(observation, dtype=np.float32)
+        return np.concatenate([obs, self.base_policy.predict_row(row, obs)]).astype(np.float32)
+
+    def compose(self, actions: ArrayLike) -> NDArray[np.float32]:
+        """The agent's corrections ``(B, A)`` -> the commands the env runs."""
+        a = np.asarray(actions, dtype=np.float64)
+        if a.shape != self.base_actions.shape:
+            raise ValueError(f"actions must have shape {self.base_actions.shape[1:]} per arm, got {a.shape}")
+        if not np.isfinite(a).all():
+            raise ValueError(f"action contains NaN or inf: {a}")
+        return np.clip(self.base_actions + self.scale * np.clip(a, -1, 1), -1, 1).astype(np.float32)
