@@ -97,11 +97,8 @@ def _calibrate(args) -> None:
         from softarm_gym.hardware.rig import RigBackend
 
         host, port = args.markers.rsplit(":", 1)
-        backend = RigBackend(args.port, (host, int(port)), args.rig_calibration)
-        try:
+        with RigBackend(args.port, (host, int(port)), args.rig_calibration) as backend:
             cal = calibrate(backend, settings)
-        finally:
-            backend.close()
     else:
         kwargs = {} if args.rig_instance is None else {"rig_instance": args.rig_instance}
         env = gym.make(args.env, **kwargs)

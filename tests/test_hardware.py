@@ -383,3 +383,30 @@ def test_sigint_during_bus_writes_never_deadlocks(rig):
     finally:
         faulthandler.cancel_dump_traceback_later()
     env.close()
+
+
+def test_the_rig_connects_explicitly_and_is_a_context_manager(rig):
+    from softarm_gym.hardware import RigBackend, RigConfig
+
+    emulator, markers = rig
+    backend = RigBackend(emulator.port, markers, emulator.true_calibration, RigConfig(max_speed=0.02))
+    assert not backend.connected
+    with pytest.raises(RuntimeError, match="connect"):
+        backend.reset(np.random.default_rng(0))
+    backend.close()  # closing an unconnected rig releases nothing and sends nothing
+    with RigBackend(emulator.port, markers, emulator.true_calibration, RigConfig(max_speed=0.02)) as backend:
+        assert backend.connected and backend.max_step == pytest.approx(0.02 * 0.05)
+        backend.reset(np.random.default_rng(0))
+        backend.set_piston_targets(np.full(12, 0.01))
+        backend.advance()
+    assert not backend.connected
+    assert_all_off(emulator)
+
+
+@pytest.mark.parametrize("field, value", [("max_speed", -0.01), ("watchdog", float("nan")), ("n_segments", 0),
+                                          ("flag_reads_per_step", 1.5), ("cylinder", None)])
+def test_a_bad_rig_config_names_its_field(field, value):
+    from softarm_gym.hardware import RigConfig
+
+    with pytest.raises((ValueError, TypeError), match=field):
+        RigConfig(**{field: value})

@@ -43,6 +43,7 @@ import numpy as np
 
 from softarm_gym import __version__, _progress
 from softarm_gym import kinematics as kin
+from softarm_gym.params import ArmParams
 from softarm_gym.physics.realism import RigInstance
 
 __all__ = ["POINT_TARGETS", "PART_ENVS", "PolicySpec", "BenchmarkResult", "run_suite", "classical_spec", "random_spec",
@@ -80,7 +81,8 @@ SEEDS = {"p2p": 0, "lpath": 100, "curvature": 200, "random_reach": 10_000, "rand
 def target_pose(name: str) -> tuple[float, float, float]:
     """End-effector pose (x, y, theta) of point-to-point target ``name``."""
     k = np.asarray(POINT_TARGETS[name], dtype=float)
-    pose = kin.point_poses(k, 0.033, kin.end_effector(6, 0.033))[0]
+    arm = ArmParams()  # the suite is defined on the paper's arm
+    pose = kin.point_poses(k, arm.segment_length, kin.end_effector(arm.n_segments, arm.segment_length))[0]
     return float(pose[0]), float(pose[1]), float(kin.wrap_angle(pose[2]))
 
 

@@ -5,6 +5,6 @@ See docs/hardware.md for wiring, jrk settings, calibration and the bring-up chec
 """
 
 from softarm_gym.hardware.calibration import Calibration, calibrate
-from softarm_gym.hardware.rig import RigBackend, RigFault, make_rig_env
+from softarm_gym.hardware.rig import RigBackend, RigConfig, RigFault, make_rig_env
 
-__all__ = ["Calibration", "calibrate", "RigBackend", "RigFault", "make_rig_env"]
+__all__ = ["Calibration", "calibrate", "RigBackend", "RigConfig", "RigFault", "make_rig_env"]

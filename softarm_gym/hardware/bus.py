@@ -15,13 +15,15 @@ Every byte written is kept in ``sent`` (the command actually sent).
 
 from __future__ import annotations
 
+import abc
 import threading
 import time
 from collections import deque
+from collections.abc import Sequence
 
 from softarm_gym.hardware import jrk
 
-__all__ = ["JrkError", "JrkTimeout", "JrkReplyError", "JrkFlagsError", "JrkPortError", "JrkBus"]
+__all__ = ["JrkError", "JrkTimeout", "JrkReplyError", "JrkFlagsError", "JrkPortError", "ActuatorBus", "JrkBus"]
 
 
 class JrkError(RuntimeError):
@@ -57,7 +59,33 @@ def _plausible(device: int, command: int, value: int) -> int:
     return value
 
 
-class JrkBus:
+class ActuatorBus(abc.ABC):
+    """What the rig backend needs of its actuator bus: one position controller per cylinder,
+    addressed by index, with 12-bit targets and feedback. :class:`JrkBus` is the paper's
+    (Pololu jrk 21v3 on one serial line); another motor controller is one subclass."""
+
+    @abc.abstractmethod
+    def set_targets(self, targets: Sequence[int]) -> bytes:
+        """Every controller's target (counts), in cylinder order, at once."""
+
+    @abc.abstractmethod
+    def motor_off_all(self) -> bytes:
+        """Every motor off now (the safe state: the pistons stop where they are)."""
+
+    @abc.abstractmethod
+    def feedback(self, index: int) -> int:
+        """Controller ``index``'s position feedback (counts)."""
+
+    @abc.abstractmethod
+    def error_flags_halting(self, index: int) -> jrk.ErrorFlags:
+        """Controller ``index``'s error flags that stop its motor."""
+
+    @abc.abstractmethod
+    def close(self) -> None:
+        """Release the line."""
+
+
+class JrkBus(ActuatorBus):
     """A serial line with several jrks (device numbers ``devices``)."""
 
     def __init__(self, port: str, devices: list[int], baudrate: int = 115200, timeout: float = 0.02,

@@ -5,6 +5,13 @@
                        markers=UdpMarkerSource(("0.0.0.0", 9870), allowed_senders=("192.0.2.10",)),
                        calibration="rig.json")      # the mocap bridge's address; loopback needs none
 
+    with RigBackend("/dev/ttyACM0", ("127.0.0.1", 9870), "rig.json", RigConfig(max_speed=0.02)) as rig:
+        rig.reset(rng)                              # connected on entering, Motor Off on leaving
+
+A :class:`RigBackend` opens nothing until :meth:`RigBackend.connect` (or ``with``); its
+settings are one validated :class:`RigConfig`, and its actuators any
+:class:`~softarm_gym.hardware.bus.ActuatorBus` (a port name opens a :class:`JrkBus`).
+
 The host runs the outer PI and the main control algorithm exactly as in
 simulation (they live in the env); the jrks run the 1 kHz piston PIDs. Each
 :meth:`RigBackend.advance` waits for the period boundary (overruns are counted
@@ -30,19 +37,21 @@ import signal
 import threading
 import time
 import weakref
+from dataclasses import dataclass, field, fields
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from softarm_gym.backend import Backend, BackendFault, Measurement
-from softarm_gym.params import CylinderParams
+from softarm_gym.params import ArmParams, CylinderParams
 from softarm_gym.hardware import jrk
-from softarm_gym.hardware.bus import JrkBus, JrkError, JrkReplyError
+from softarm_gym.hardware.bus import ActuatorBus, JrkBus, JrkError, JrkReplyError
 from softarm_gym.hardware.calibration import Calibration
 from softarm_gym.hardware.markers import MarkerSource, UdpMarkerSource
 
-__all__ = ["RigFault", "RigBackend", "make_rig_env"]
+__all__ = ["RigFault", "RigConfig", "RigBackend", "make_rig_env"]
 
 _FLAGS_THAT_STOP = ~int(jrk.ErrorFlags.AWAITING_COMMAND) & 0xFFFF
 
@@ -51,40 +60,92 @@ class RigFault(BackendFault):
     """The rig was put in its safe state (all motors off); ``reason`` says why."""
 
 
-class RigBackend(Backend):
-    """Serial jrk bus + marker source + calibration, at the control rate."""
+def _arm() -> ArmParams:
+    return ArmParams()
 
-    def __init__(self, port: str, markers: MarkerSource | tuple[str, int], calibration: Calibration | str | Path,
-                 control_period: float = 0.05, n_segments: int = 6, segment_length: float = 0.033,
-                 base_angle: float = math.pi / 2, max_speed: float = 0.04, pressure_limit: float = 16.5e3,
-                 marker_timeout: float = 0.15, watchdog: float = 0.1, flag_reads_per_step: int = 3,
-                 max_feedback_jump: float = 0.004, cylinder: CylinderParams | None = None,
-                 serial_timeout: float = 0.02) -> None:
+
+@dataclass(frozen=True)
+class RigConfig:
+    """The rig's settings besides its calibration (defaults: the paper's rig), validated."""
+
+    control_period: float = 0.05
+    """s: the outer loop and mocap rate (20 Hz)."""
+    n_segments: int = field(default_factory=lambda: _arm().n_segments)
+    segment_length: float = field(default_factory=lambda: _arm().segment_length)
+    """m"""
+    base_angle: float = field(default_factory=lambda: _arm().base_angle)
+    """rad"""
+    max_speed: float = 0.04
+    """m/s: targets move at most this fast (rate limit)."""
+    pressure_limit: float = 16.5e3
+    """Pa: targets are held below the piston position whose steady channel pressure this is."""
+    marker_timeout: float = 0.15
+    """s: older marker data is a fault."""
+    watchdog: float = 0.1
+    """s: longer without a control step (once armed) is a fault."""
+    flag_reads_per_step: int = 3
+    """jrks whose error flags are read each period (round robin)."""
+    max_feedback_jump: float = 0.004
+    """m: a larger feedback change in one period is a fault."""
+    serial_timeout: float = 0.02
+    """s: per reply on the serial line."""
+    cylinder: CylinderParams = field(default_factory=CylinderParams)
+    """For the pressure limit's volume balance."""
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "cylinder":
+                if not isinstance(value, CylinderParams):
+                    raise TypeError(f"RigConfig.cylinder must be CylinderParams, got {type(value).__name__}")
+            elif f.name in ("n_segments", "flag_reads_per_step"):
+                if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                    raise ValueError(f"RigConfig.{f.name} must be a positive int, got {value!r}")
+            elif f.name == "base_angle":
+                if not (isinstance(value, (int, float)) and math.isfinite(value)):
+                    raise ValueError(f"RigConfig.base_angle must be finite, got {value!r}")
+            elif isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value)
+                                                                                          and value > 0):
+                raise ValueError(f"RigConfig.{f.name} must be a positive number, got {value!r}")
+
+
+class RigBackend(Backend):
+    """Actuator bus + marker source + calibration, at the control rate.
+
+    ``port``: a serial port name (a :class:`JrkBus` is opened on it at :meth:`connect`) or
+    an :class:`ActuatorBus`; ``markers``: a :class:`MarkerSource` or a loopback
+    ``(host, port)`` to bind at :meth:`connect`; ``calibration``: the rig's
+    :class:`Calibration` or its file; ``config``: :class:`RigConfig`.
+    """
+
+    def __init__(self, port: str | ActuatorBus, markers: MarkerSource | tuple[str, int],
+                 calibration: Calibration | str | Path, config: RigConfig | None = None) -> None:
         self.calibration = calibration if isinstance(calibration, Calibration) else Calibration.load(calibration)
+        self.config = cfg = config if config is not None else RigConfig()
+        if not isinstance(cfg, RigConfig):
+            raise TypeError(f"config must be a RigConfig, got {type(cfg).__name__}")
         c = self.calibration
-        if len(c.devices) != 2 * n_segments:
-            raise ValueError(f"calibration lists {len(c.devices)} jrks; {n_segments} segments need {2 * n_segments}")
-        self.n_segments, self.segment_length, self.base_angle = n_segments, segment_length, base_angle
+        if len(c.devices) != 2 * cfg.n_segments:
+            raise ValueError(f"calibration lists {len(c.devices)} jrks; {cfg.n_segments} segments need "
+                             f"{2 * cfg.n_segments}")
+        self.n_segments, self.segment_length, self.base_angle = cfg.n_segments, cfg.segment_length, cfg.base_angle
         self.stroke = c.stroke_mm * 1e-3
-        self.control_period = control_period
-        self.max_step = max_speed * control_period
-        cyl = cylinder or CylinderParams()
-        self.max_position = min(self.stroke, pressure_limit / cyl.steady_pressure_per_metre)
-        self.marker_timeout, self.watchdog_timeout = marker_timeout, watchdog
-        self.flag_reads_per_step, self.max_feedback_jump = flag_reads_per_step, max_feedback_jump
+        self.control_period = cfg.control_period
+        self.max_step = cfg.max_speed * cfg.control_period
+        self.max_position = min(self.stroke, cfg.pressure_limit / cfg.cylinder.steady_pressure_per_metre)
+        self.marker_timeout, self.watchdog_timeout = cfg.marker_timeout, cfg.watchdog
+        self.flag_reads_per_step, self.max_feedback_jump = cfg.flag_reads_per_step, cfg.max_feedback_jump
         self.fault: str | None = None
         self.fault_time: float | None = None
         self.overruns = 0
         self.repeated_frames = 0
         self.unconfirmed_flags = 0
         """Error-flag replies with a stop bit that a second read did not confirm."""
-        self._closed = True  # until both the port and the marker source are open
-        self._bus = JrkBus(port, c.devices, c.baudrate, serial_timeout, crc=c.crc)
-        try:
-            self._markers = markers if isinstance(markers, MarkerSource) else UdpMarkerSource(markers)
-        except Exception:
-            self._bus.close()  # a failed start leaks neither the port nor a socket
-            raise
+        self._port, self._marker_arg = port, markers
+        self._bus: ActuatorBus | None = None
+        self._markers: MarkerSource | None = None
+        self._closed = True  # until connect() has opened both the bus and the marker source
+        self._connected = False
         self._sent = np.zeros(self.n_cylinders)
         self._feedback = np.zeros(self.n_cylinders)
         self._last_frame = -1
@@ -93,14 +154,46 @@ class RigBackend(Backend):
         self._alive = time.monotonic()
         self._active = False
         self._in_step = False
-        self._closed = False
         self._lock = threading.RLock()
         self._watchdog_stop = threading.Event()
+        self._previous_sigint: Any = None
+
+    # ------------------------------------------------------------- lifetime
+    def connect(self) -> RigBackend:
+        """Open the bus and the marker source, start the watchdog and the SIGINT handler; returns self."""
+        if self._connected:
+            return self
+        c = self.calibration
+        self._bus = self._port if isinstance(self._port, ActuatorBus) else \
+            JrkBus(self._port, c.devices, c.baudrate, self.config.serial_timeout, crc=c.crc)
+        try:
+            self._markers = self._marker_arg if isinstance(self._marker_arg, MarkerSource) else \
+                UdpMarkerSource(self._marker_arg)
+        except Exception:
+            self._bus.close()  # a failed start leaks neither the port nor a socket
+            self._bus = None
+            raise
+        self._connected = True
+        self._start()
+        return self
+
+    @property
+    def connected(self) -> bool:
+        return self._connected and not self._closed
+
+    def _require_connected(self) -> tuple[ActuatorBus, MarkerSource]:
+        if not self.connected or self._bus is None or self._markers is None:
+            raise RuntimeError("the rig is not connected: call connect() (or use it as a context manager)")
+        return self._bus, self._markers
+
+    def _start(self) -> None:
+        watchdog = self.config.watchdog
+        self._alive = time.monotonic()
+        self._closed = False
         # The watchdog holds only a weak reference, so a dropped backend is collected (and closed).
         self._watchdog = threading.Thread(target=_watch, args=(weakref.ref(self), self._watchdog_stop,
                                                                  watchdog / 4), daemon=True)
         self._watchdog.start()
-        self._previous_sigint = None
         if threading.current_thread() is threading.main_thread():
             self._previous_sigint = signal.signal(signal.SIGINT, _sigint_handler(weakref.ref(self)))
 
@@ -111,6 +204,8 @@ class RigBackend(Backend):
             self._active = False
             if self.fault is None:
                 self.fault, self.fault_time = reason, time.monotonic()
+            if self._bus is None:
+                return  # never connected: no actuator was ever driven
             try:
                 self._bus.motor_off_all()
             except JrkError:
@@ -141,14 +236,15 @@ class RigBackend(Backend):
     # ------------------------------------------------------------- commands
     def reset(self, rng: np.random.Generator) -> Measurement:
         """Clear a past fault, send every piston to rest and wait for it, then measure."""
+        bus, _ = self._require_connected()
         with self._lock:
             self.fault, self.fault_time = None, None
             rest = np.zeros(self.n_cylinders)
             try:
-                self._bus.set_targets(self.calibration.counts(rest))
+                bus.set_targets(self.calibration.counts(rest))
                 deadline = time.monotonic() + 10.0
                 while True:
-                    fb = self.calibration.position([self._bus.feedback(i) for i in range(self.n_cylinders)])
+                    fb = self.calibration.position(np.array([bus.feedback(i) for i in range(self.n_cylinders)]))
                     if np.all(fb < 5e-4) or time.monotonic() > deadline:
                         break
                     time.sleep(0.05)
@@ -168,6 +264,7 @@ class RigBackend(Backend):
 
     def set_piston_targets(self, targets: ArrayLike) -> np.ndarray:
         """Clamp, rate-limit, pressure-limit and send; returns the targets actually sent (m)."""
+        bus, _ = self._require_connected()
         targets = np.asarray(targets, dtype=float)
         if targets.shape != (self.n_cylinders,) or not np.all(np.isfinite(targets)):
             self._fail(f"invalid piston targets {targets!r}")
@@ -177,7 +274,7 @@ class RigBackend(Backend):
         x = np.clip(x, self._sent - self.max_step, self._sent + self.max_step)
         with self._lock:
             try:
-                self._bus.set_targets(self.calibration.counts(x))
+                bus.set_targets(self.calibration.counts(x))
             except JrkError as err:
                 self._fail(f"serial failure sending targets: {err}", err)
             self._sent = x
@@ -188,6 +285,7 @@ class RigBackend(Backend):
         return x.copy()
 
     def advance(self) -> Measurement:
+        self._require_connected()
         if self.fault is not None:
             raise RigFault(f"rig is in its safe state ({self.fault}); reset() first")
         self._deadline += self.control_period
@@ -211,44 +309,46 @@ class RigBackend(Backend):
 
     # ------------------------------------------------------------- measuring
     def _measure(self, first: bool = False) -> Measurement:
+        bus, markers = self._require_connected()
         started = time.monotonic()
         counts = []
         try:
             for i in range(self.n_cylinders):
-                value = self._bus.feedback(i)
+                value = bus.feedback(i)
                 if value > jrk.TARGET_MAX:
                     raise JrkReplyError(f"jrk {self.calibration.devices[i]}: impossible feedback {value}")
                 counts.append(value)
             for _ in range(self.flag_reads_per_step):
                 i = self._flag_cursor
                 self._flag_cursor = (i + 1) % self.n_cylinders
-                flags = self._bus.error_flags_halting(i)
+                flags = bus.error_flags_halting(i)
                 if int(flags) & _FLAGS_THAT_STOP:
                     # A stop is confirmed by a second read: one reply alone could be a stray
                     # (a late feedback reply reads as plausible flags: both fit in 13 bits).
-                    again = self._bus.error_flags_halting(i)
+                    again = bus.error_flags_halting(i)
                     if int(again) & _FLAGS_THAT_STOP:
                         self._fail(f"jrk {self.calibration.devices[i]} error flags: {again!r}")
                     self.unconfirmed_flags += 1
         except JrkError as err:
             self._fail(f"serial: {err}", err)
         serial_time = time.monotonic() - started
-        feedback = self.calibration.position(counts)
+        feedback = self.calibration.position(np.array(counts))
         jump = np.max(np.abs(feedback - self._feedback))
         if not first and jump > self.max_feedback_jump:
             self._fail(f"implausible feedback jump of {jump * 1e3:.1f} mm in one period")
         self._feedback = feedback
-        frame = self._markers.latest(timeout=self.marker_timeout if first else 0.0)
+        frame = markers.latest(timeout=self.marker_timeout if first else 0.0)
         # Mocap and control both run near 20 Hz without a common clock: wait a little
         # for a frame newer than the last one; a repeat is fine while it is fresh.
         wait_until = time.monotonic() + self.control_period / 2
         while frame is not None and frame.seq <= self._last_frame and time.monotonic() < wait_until:
             time.sleep(0.001)
-            frame = self._markers.latest(timeout=0.0)
+            frame = markers.latest(timeout=0.0)
         now = time.monotonic()
         if frame is None or now - frame.received > self.marker_timeout:
             age = "none" if frame is None else f"{(now - frame.received) * 1e3:.0f} ms old"
             self._fail(f"stale marker data (newest frame: {age}, limit {self.marker_timeout * 1e3:.0f} ms)")
+        assert frame is not None  # _fail raised otherwise
         if frame.seq <= self._last_frame:
             self.repeated_frames += 1
         if frame.markers.shape != (self.n_segments + 1, 2):
@@ -272,11 +372,13 @@ class RigBackend(Backend):
         self._watchdog_stop.set()
         if self._previous_sigint is not None and threading.current_thread() is threading.main_thread():
             signal.signal(signal.SIGINT, self._previous_sigint)
-        self._bus.close()
-        self._markers.close()
+        if self._bus is not None:
+            self._bus.close()
+        if self._markers is not None:
+            self._markers.close()
 
     def __enter__(self) -> RigBackend:
-        return self
+        return self.connect()
 
     def __exit__(self, *exc: object) -> None:
         self.close()
@@ -310,17 +412,21 @@ def _watch(ref: weakref.ReferenceType[RigBackend], stop: threading.Event, interv
         del backend  # no strong reference between checks
 
 
-def make_rig_env(env_id: str, port: str, markers, calibration, **kwargs):
-    """``gym.make(env_id, backend=RigBackend(...))``: the same env API on the real rig.
+def make_rig_env(env_id: str, port: str | ActuatorBus, markers: MarkerSource | tuple[str, int],
+                 calibration: Calibration | str | Path, config: RigConfig | None = None, **kwargs: Any) -> Any:
+    """``gym.make(env_id, backend=RigBackend(...).connect())``: the same env API on the real rig.
 
-    Rig options (``control_period``, ``max_speed``, ``pressure_limit``,
-    ``marker_timeout``, ``watchdog``) go to the backend, the rest to the env.
+    Rig settings come as ``config`` or as :class:`RigConfig` field names among ``kwargs``
+    (``max_speed=0.02``, ...); the other kwargs go to the env.
     """
     import gymnasium as gym
 
-    rig_keys = {"control_period", "max_speed", "pressure_limit", "marker_timeout", "watchdog", "serial_timeout"}
+    rig_keys = {f.name for f in fields(RigConfig)}
     rig_kwargs = {k: kwargs.pop(k) for k in list(kwargs) if k in rig_keys}
-    backend = RigBackend(port, markers, calibration, **rig_kwargs)
+    if rig_kwargs and config is not None:
+        raise ValueError(f"give rig settings as config or as keywords, not both: {sorted(rig_kwargs)}")
+    backend = RigBackend(port, markers, calibration, config if config is not None else RigConfig(**rig_kwargs))
+    backend.connect()
     try:
         return gym.make(env_id, backend=backend, **kwargs)
     except Exception:
