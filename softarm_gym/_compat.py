@@ -15,13 +15,27 @@ import warnings
 from types import ModuleType
 
 MOVED: dict[str, str] = {
-    "cylinder": "physics.drive", "model": "physics.model", "sim": "physics.sim", "sensors": "physics.sensors",
-    "realism": "physics.realism", "measure": "evaluation.model_figures", "baseline": "control.classical",
-    "calibration": "control.calibration", "vector": "envs.vector", "wrappers": "envs.wrappers",
-    "render": "envs.render", "recording": "envs.recording", "benchmark": "evaluation.suite",
-    "report": "evaluation.report", "plots": "evaluation.plots", "reproduction": "evaluation.reproduction",
-    "fit_rig": "evaluation.fit_rig", "trajectories": "evaluation.trajectories", "bench": "evaluation.speed",
-    "sb3": "training.sb3", "policy_io": "training.policy_io",
+    "cylinder": "physics.drive",
+    "model": "physics.model",
+    "sim": "physics.sim",
+    "sensors": "physics.sensors",
+    "realism": "physics.realism",
+    "measure": "evaluation.model_figures",
+    "baseline": "control.classical",
+    "calibration": "control.calibration",
+    "vector": "envs.vector",
+    "wrappers": "envs.wrappers",
+    "render": "envs.render",
+    "recording": "envs.recording",
+    "benchmark": "evaluation.suite",
+    "report": "evaluation.report",
+    "plots": "evaluation.plots",
+    "reproduction": "evaluation.reproduction",
+    "fit_rig": "evaluation.fit_rig",
+    "trajectories": "evaluation.trajectories",
+    "bench": "evaluation.speed",
+    "sb3": "training.sb3",
+    "policy_io": "training.policy_io",
 }
 """Old module name (under ``softarm_gym.``) -> its new path. ``envs``, ``control`` and ``training``
 became packages that re-export what the old modules held."""
@@ -32,8 +46,11 @@ class _AliasLoader(importlib.abc.Loader):
         self.target = target
 
     def create_module(self, spec: importlib.machinery.ModuleSpec) -> ModuleType:
-        warnings.warn(f"{spec.name} moved to {self.target}; the old path goes in the next release",
-                      DeprecationWarning, stacklevel=4)
+        warnings.warn(
+            f"{spec.name} moved to {self.target}; the old path goes in the next release",
+            DeprecationWarning,
+            stacklevel=4,
+        )
         return importlib.import_module(self.target)
 
     def exec_module(self, module: ModuleType) -> None:
@@ -41,7 +58,9 @@ class _AliasLoader(importlib.abc.Loader):
 
 
 class _MovedModuleFinder(importlib.abc.MetaPathFinder):
-    def find_spec(self, fullname: str, path: object = None, target: object = None) -> importlib.machinery.ModuleSpec | None:
+    def find_spec(
+        self, fullname: str, path: object = None, target: object = None
+    ) -> importlib.machinery.ModuleSpec | None:
         package, _, name = fullname.partition(".")
         if package != "softarm_gym" or name not in MOVED:
             return None

@@ -16,5 +16,7 @@ def require(module: str, extra: str) -> None:
     try:
         importlib.import_module(module)
     except ImportError as error:
-        raise MissingExtra(f"this needs {module}, which is in the '{extra}' extra: "
-                           f"pip install 'softarm-gym[{extra}]' (from a checkout: pip install -e '.[{extra}]')") from error
+        raise MissingExtra(
+            f"this needs {module}, which is in the '{extra}' extra: "
+            f"pip install 'softarm-gym[{extra}]' (from a checkout: pip install -e '.[{extra}]')"
+        ) from error

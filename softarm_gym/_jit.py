@@ -30,5 +30,9 @@ def announce_first_compile(*kernels: Any) -> None:
     if _announced or all(_cached(k) for k in kernels):
         return
     _announced = True
-    print("softarm-gym: compiling its numba kernels for this machine, once after install "
-          "(about 10-15 s; later processes load them from the cache)", file=sys.stderr, flush=True)
+    print(
+        "softarm-gym: compiling its numba kernels for this machine, once after install "
+        "(about 10-15 s; later processes load them from the cache)",
+        file=sys.stderr,
+        flush=True,
+    )

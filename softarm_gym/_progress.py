@@ -35,8 +35,11 @@ class _Line:
         self.n += n
 
     def close(self) -> None:
-        print(f"{self.desc}: {self.n}/{self.total} episodes, {time.perf_counter() - self.start:.0f} s",
-              file=sys.stderr, flush=True)
+        print(
+            f"{self.desc}: {self.n}/{self.total} episodes, {time.perf_counter() - self.start:.0f} s",
+            file=sys.stderr,
+            flush=True,
+        )
 
 
 @contextmanager
@@ -48,8 +51,14 @@ def progress(total: int, desc: str) -> Iterator[None]:
     try:
         from tqdm import tqdm
 
-        bar: Any = tqdm(total=total, desc=desc, unit="ep", leave=True, dynamic_ncols=True,
-                        mininterval=0.5 if sys.stderr.isatty() else 10.0)
+        bar: Any = tqdm(
+            total=total,
+            desc=desc,
+            unit="ep",
+            leave=True,
+            dynamic_ncols=True,
+            mininterval=0.5 if sys.stderr.isatty() else 10.0,
+        )
     except ImportError:
         bar = _Line(total, desc)
     _open.append(bar)

@@ -18,8 +18,16 @@ from typing import Any, ClassVar, NamedTuple
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-__all__ = ["Measurement", "Backend", "BatchedBackend", "PeriodBatch", "SequentialBatch", "BackendFault", "SimulationDiverged",
-           "UnsupportedCommand"]
+__all__ = [
+    "Measurement",
+    "Backend",
+    "BatchedBackend",
+    "PeriodBatch",
+    "SequentialBatch",
+    "BackendFault",
+    "SimulationDiverged",
+    "UnsupportedCommand",
+]
 
 Array = NDArray[np.float64]
 

@@ -38,17 +38,18 @@ def _demo(args) -> None:
         action, _ = policy.predict(obs)
         obs, reward, terminated, truncated, info = env.step(action)
         if step % 20 == 19:
-            print(f"  t = {info['time']:4.1f} s   position error {1e3 * info['true_pos_error_m']:6.2f} mm   "
-                  f"rotation error {np.rad2deg(info['true_rot_error_rad']):5.2f} deg")
+            print(
+                f"  t = {info['time']:4.1f} s   position error {1e3 * info['true_pos_error_m']:6.2f} mm   "
+                f"rotation error {np.rad2deg(info['true_rot_error_rad']):5.2f} deg"
+            )
     print("success" if info["is_success"] else "not within 5 mm / 3 deg")
 
 
 def _benchmark(args) -> None:
+    from softarm_gym.evaluation.report import output_folder
     from softarm_gym.evaluation.suite import classical_spec, random_spec, run_suite
 
-    from softarm_gym.evaluation.report import output_folder
-
-    spec = {"classical": classical_spec, "random": random_spec}[args.policy](args.control_mode)
+    spec = classical_spec(args.control_mode) if args.policy == "classical" else random_spec(args.control_mode)
     out = output_folder(args.out)
     result = run_suite(spec, parts=tuple(args.parts), quick=args.quick)
     result.to_json(out / f"{spec.name}.json")
@@ -65,19 +66,20 @@ def _reproduce(args) -> None:
     from softarm_gym._extras import require
 
     require("matplotlib", "viz")
-    from softarm_gym.evaluation.suite import classical_spec, run_suite
     from softarm_gym.evaluation.plots import plot_all
-    from softarm_gym.evaluation.report import reproduction_report
-    from softarm_gym.evaluation.report import output_folder
+    from softarm_gym.evaluation.report import output_folder, reproduction_report
     from softarm_gym.evaluation.reproduction import nonideality_costs, table_iv_columns
+    from softarm_gym.evaluation.suite import classical_spec, run_suite
 
     out = output_folder(args.out)
     start = time.perf_counter()
     result = run_suite(classical_spec(), quick=args.quick)
     result.to_json(out / "results.json")
     result.to_csv(out / "results.csv")
-    realism = {"table_iv": table_iv_columns(2 if args.quick else 10),
-               "costs": nonideality_costs(1 if args.quick else 3)}
+    realism = {
+        "table_iv": table_iv_columns(2 if args.quick else 10),
+        "costs": nonideality_costs(1 if args.quick else 3),
+    }
     (out / "realism.json").write_text(json.dumps(realism, indent=1))
     figures = plot_all([result], out)
     command = "python -m softarm_gym reproduce --out " + str(args.out) + (" --quick" if args.quick else "")
@@ -107,15 +109,18 @@ def _calibrate(args) -> None:
         env.close()
     cal.save(args.out)
     gains = [*cal.gain_agonist, *cal.gain_antagonist]
-    print(f"gains (1/m)/m: agonists {[round(g, 1) for g in cal.gain_agonist]}, "
-          f"antagonists {[round(g, 1) for g in cal.gain_antagonist]} (mean {sum(gains) / len(gains):.1f}); "
-          f"lag {cal.lag:.2f} s")
+    print(
+        f"gains (1/m)/m: agonists {[round(g, 1) for g in cal.gain_agonist]}, "
+        f"antagonists {[round(g, 1) for g in cal.gain_antagonist]} (mean {sum(gains) / len(gains):.1f}); "
+        f"lag {cal.lag:.2f} s"
+    )
     print(f"wrote {args.out}")
 
 
 def _main(argv: list[str] | None) -> None:
-    parser = argparse.ArgumentParser(prog="softarm-gym", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="softarm-gym", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     p = sub.add_parser("demo", help="classical baseline reaching a target")
     p.add_argument("--seed", type=int, default=0)

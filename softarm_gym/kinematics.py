@@ -23,7 +23,11 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+IKMethod = Literal["transpose", "dls"]
+"""The paper's Jacobian transpose (Alg. 3) or damped least squares."""
+
 __all__ = [
+    "IKMethod",
     "wrap_angle",
     "arc_functions",
     "boundary_poses",
@@ -110,9 +114,7 @@ def _arc_offset(theta_start: Array, k: Array, s: Array) -> tuple[Array, Array]:
     return s * (c0 * S - s0 * C), s * (s0 * S + c0 * C)
 
 
-def boundary_poses(
-    k: ArrayLike, lengths: ArrayLike, theta0: float = np.pi / 2, base: ArrayLike = (0.0, 0.0)
-) -> Array:
+def boundary_poses(k: ArrayLike, lengths: ArrayLike, theta0: float = np.pi / 2, base: ArrayLike = (0.0, 0.0)) -> Array:
     """Poses at the n+1 segment boundaries (base, segment ends), shape ``(..., n+1, 3)``.
 
     This is Alg. 2 evaluated at ``s = L_i`` for every segment, chained from the
@@ -123,9 +125,9 @@ def boundary_poses(
     lengths = _as_lengths(lengths, n)
     base = np.asarray(base, dtype=float)
     theta_end = theta0 + np.cumsum(k * lengths, axis=-1)
-    theta_start = np.concatenate([np.full(k.shape[:-1] + (1,), theta0), theta_end[..., :-1]], axis=-1)
+    theta_start = np.concatenate([np.full((*k.shape[:-1], 1), theta0), theta_end[..., :-1]], axis=-1)
     dx, dy = _arc_offset(theta_start, k, lengths)
-    poses = np.empty(k.shape[:-1] + (n + 1, 3))
+    poses = np.empty((*k.shape[:-1], n + 1, 3))
     poses[..., 0, 0] = base[..., 0]
     poses[..., 0, 1] = base[..., 1]
     poses[..., 0, 2] = theta0
@@ -177,9 +179,7 @@ def marker_positions(
     return boundary_poses(k, lengths, theta0, base)[..., :2]
 
 
-def backbone(
-    k: ArrayLike, lengths: ArrayLike, theta0: float = np.pi / 2, samples_per_segment: int = 16
-) -> Array:
+def backbone(k: ArrayLike, lengths: ArrayLike, theta0: float = np.pi / 2, samples_per_segment: int = 16) -> Array:
     """Densely sampled backbone positions, shape ``(..., n*samples+1, 2)``, for drawing."""
     k = np.asarray(k, dtype=float)
     n = k.shape[-1]
@@ -189,9 +189,7 @@ def backbone(
     return point_poses(k, lengths, np.array(points), theta0)[..., :2]
 
 
-def jacobian(
-    k: ArrayLike, lengths: ArrayLike, points: ArrayLike, theta0: float = np.pi / 2
-) -> Array:
+def jacobian(k: ArrayLike, lengths: ArrayLike, points: ArrayLike, theta0: float = np.pi / 2) -> Array:
     """Closed-form Jacobian (Eq. 9) of point poses w.r.t. curvatures, shape ``(..., P, 3, n)``.
 
     A change dk_j bends segment j at every arc position tau by dk_j * tau, which
@@ -223,14 +221,14 @@ def jacobian(
     cp, sp = np.cos(thp), np.sin(thp)
     partial = (s**2)[:, None] * np.stack([cp * Ap - sp * Bp, sp * Ap + cp * Bp], axis=-1)
 
-    J = np.zeros(k.shape[:-1] + (P, 3, n))
+    J = np.zeros((*k.shape[:-1], P, 3, n))
     j_idx = np.arange(n)
     before = j_idx[None, :] < seg[:, None]  # (P, n)
     # Position terms: integral + L_j (p - p_j_end) for segments before the point.
     lever = pose[..., :, None, :2] - bounds[..., None, 1:, :2]  # (..., P, n, 2)
     integral = full[..., None, :, :] + lengths[:, None] * lever  # (..., P, n, 2)
     integral = np.where(before[..., None], integral, 0.0)
-    own = np.zeros(k.shape[:-1] + (P, n, 2))
+    own = np.zeros((*k.shape[:-1], P, n, 2))
     own[..., np.arange(P), seg, :] = partial
     d = integral + own
     J[..., 0, :] = -d[..., 1]  # R90 (a, b) = (-b, a)
@@ -240,9 +238,7 @@ def jacobian(
     return J
 
 
-def curvature_from_arc(
-    start: ArrayLike, end: ArrayLike, theta_start: ArrayLike
-) -> tuple[Array, Array, Array]:
+def curvature_from_arc(start: ArrayLike, end: ArrayLike, theta_start: ArrayLike) -> tuple[Array, Array, Array]:
     """The paper's curvature algorithm (Alg. 1) in closed form.
 
     Given a segment's start point A, end point B (``(..., 2)``) and the start
@@ -264,12 +260,10 @@ def curvature_from_arc(
     with np.errstate(divide="ignore", invalid="ignore"):
         k = np.where(d > 0, 2.0 * np.sin(phi) / np.where(d > 0, d, 1.0), np.nan)
     arc_length = d / np.sinc(phi / np.pi)  # np.sinc(x) = sin(pi x)/(pi x)
-    return k, arc_length, theta_start + 2.0 * phi
+    return k, arc_length, np.asarray(theta_start, dtype=float) + 2.0 * phi
 
 
-def curvatures_from_markers(
-    markers: ArrayLike, theta0: float = np.pi / 2
-) -> tuple[Array, Array, Array]:
+def curvatures_from_markers(markers: ArrayLike, theta0: float = np.pi / 2) -> tuple[Array, Array, Array]:
     """Chain Alg. 1 along the arm: curvatures, arc lengths and tangents from n+1 markers.
 
     ``markers`` is ``(..., n+1, 2)``: the base and every segment end. Each
@@ -287,7 +281,7 @@ def curvatures_from_markers(
     chi = np.arctan2(chord[..., 1], chord[..., 0])
     # Only the tangent recursion is sequential (each start tangent is the
     # previous arc's end tangent, theta + 2 phi); everything else is vectorized.
-    tangents = np.empty(markers.shape[:-2] + (n + 1,))
+    tangents = np.empty((*markers.shape[:-2], n + 1))
     tangents[..., 0] = theta0
     phi = np.empty(chi.shape)
     if chi.ndim == 1:  # one arm: the recursion on Python floats is 10x cheaper than on 0-d arrays
@@ -335,7 +329,7 @@ def solve_ik(
     k_init: ArrayLike,
     theta0: float = np.pi / 2,
     *,
-    method: Literal["transpose", "dls"] = "transpose",
+    method: IKMethod = "transpose",
     rotation_weight: float = 0.05,
     k_limit: float = 35.0,
     max_iterations: int = 100,

@@ -114,9 +114,7 @@ class CylinderParams:
 
 _DEFAULT_EI = 2.0e-3
 _FULL_STROKE_CURVATURE = 35.0  # 1/m, SPEC 1.1 / 1.3 calibration assumption
-_DEFAULT_MOMENT_PER_PASCAL = (
-    _DEFAULT_EI * _FULL_STROKE_CURVATURE / CylinderParams().full_stroke_pressure
-)
+_DEFAULT_MOMENT_PER_PASCAL = _DEFAULT_EI * _FULL_STROKE_CURVATURE / CylinderParams().full_stroke_pressure
 
 
 @dataclass(frozen=True)
@@ -174,8 +172,10 @@ class ArmParams:
             "bending_stiffness",
             "moment_per_pascal",
         )
-        _require(self.pressure_saturation > 0,
-                 f"ArmParams.pressure_saturation must be > 0 (inf for linear), got {self.pressure_saturation!r}")
+        _require(
+            self.pressure_saturation > 0,
+            f"ArmParams.pressure_saturation must be > 0 (inf for linear), got {self.pressure_saturation!r}",
+        )
         _check_nonnegative(self, "material_damping", "transfer_drag")
         _require(math.isfinite(self.base_angle), "ArmParams.base_angle must be finite")
         if self.stiffness_spread:
@@ -248,7 +248,7 @@ class SensorParams:
             _require(0.0 <= value <= 1.0, f"SensorParams.{name} must be in [0, 1], got {value!r}")
 
     @classmethod
-    def noise_free(cls) -> "SensorParams":
+    def noise_free(cls) -> SensorParams:
         """Exact measurements: no noise, dropouts or outliers."""
         return cls(noise_std=0.0, dropout_prob=0.0, outlier_prob=0.0)
 
@@ -291,11 +291,18 @@ class SystemParams:
     model: ModelParams = field(default_factory=ModelParams)
 
     def __post_init__(self) -> None:
-        expected = {"arm": ArmParams, "cylinder": CylinderParams, "pid": PIDGains,
-                    "sensor": SensorParams, "model": ModelParams}
+        expected = {
+            "arm": ArmParams,
+            "cylinder": CylinderParams,
+            "pid": PIDGains,
+            "sensor": SensorParams,
+            "model": ModelParams,
+        }
         for f in fields(self):
-            _require(isinstance(getattr(self, f.name), expected[f.name]),
-                     f"SystemParams.{f.name} must be a {expected[f.name].__name__}")
+            _require(
+                isinstance(getattr(self, f.name), expected[f.name]),
+                f"SystemParams.{f.name} must be a {expected[f.name].__name__}",
+            )
         ratio = self.model.timestep / self.pid.period
         _require(
             ratio >= 1 - 1e-9 and abs(ratio - round(ratio)) < 1e-9,

@@ -6,7 +6,7 @@ import os
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("SOFTARM_GYM_PROGRESS", "0")  # progress bars are for people; test logs stay short
 
-import pytest  # noqa: E402
+import pytest
 
 
 @pytest.fixture

@@ -110,11 +110,16 @@ def test_rollout_period_equals_a_plain_mj_step_loop_with_the_drive_moments():
     np.testing.assert_allclose(backend.data.qpos, data.qpos, rtol=0, atol=1e-12)
     np.testing.assert_allclose(backend.data.qvel, data.qvel, rtol=0, atol=1e-9)
     # the measurement is the sensors' reading in the last physics step, as site_xpos after mj_step
-    np.testing.assert_allclose(backend.true_marker_positions(), data.site_xpos[
-        [model.site(f"marker{i}").id for i in range(7)], :2], rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        backend.true_marker_positions(),
+        data.site_xpos[[model.site(f"marker{i}").id for i in range(7)], :2],
+        rtol=0,
+        atol=1e-12,
+    )
     tendons = [model.tendon(f"seg{i}_bend").id for i in range(6)]
-    np.testing.assert_allclose(backend.true_curvatures(), data.ten_length[tendons] / params.arm.segment_length,
-                               rtol=0, atol=1e-9)
+    np.testing.assert_allclose(
+        backend.true_curvatures(), data.ten_length[tendons] / params.arm.segment_length, rtol=0, atol=1e-9
+    )
     assert measurement.time == pytest.approx(0.5)
 
 

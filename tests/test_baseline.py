@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 
 from softarm_gym.control.classical import ClassicalPolicy
+from softarm_gym.control.loops import IntegrityParams
 from softarm_gym.evaluation.suite import (
     BenchmarkResult,
     classical_spec,
@@ -15,7 +16,6 @@ from softarm_gym.evaluation.suite import (
     run_suite,
     target_pose,
 )
-from softarm_gym.control.loops import IntegrityParams
 from softarm_gym.params import SensorParams
 
 
@@ -53,15 +53,15 @@ def test_integrity_check_rejects_outliers():
     outliers = SensorParams(outlier_prob=0.01)
     clean = run_point_to_point(classical_spec(), trials=2)["overall"]["pos_error_cm"]
     checked = run_point_to_point(classical_spec(), trials=2, noise=outliers)["overall"]["pos_error_cm"]
-    unchecked = run_point_to_point(classical_spec(), trials=2, noise=outliers,
-                                   integrity=IntegrityParams(enabled=False))["overall"]["pos_error_cm"]
+    unchecked = run_point_to_point(
+        classical_spec(), trials=2, noise=outliers, integrity=IntegrityParams(enabled=False)
+    )["overall"]["pos_error_cm"]
     assert abs(checked - clean) <= 0.2 * clean
     assert unchecked > 1.5 * clean
 
 
 def test_evaluate_policy_accepts_the_baseline():
     from stable_baselines3.common.evaluation import evaluate_policy
-
     from stable_baselines3.common.monitor import Monitor
 
     from softarm_gym.control.classical import RandomPolicy

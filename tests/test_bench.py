@@ -9,9 +9,25 @@ import sys
 def test_bench_command_writes_every_figure(tmp_path):
     out = tmp_path / "bench.json"
     proc = subprocess.run(
-        [sys.executable, "-m", "softarm_gym.evaluation.speed", "--steps", "60", "--repeats", "1", "--workers", "1", "2",
-         "--num-envs", "4", "--out", str(out)],
-        capture_output=True, text=True, timeout=600,
+        [
+            sys.executable,
+            "-m",
+            "softarm_gym.evaluation.speed",
+            "--steps",
+            "60",
+            "--repeats",
+            "1",
+            "--workers",
+            "1",
+            "2",
+            "--num-envs",
+            "4",
+            "--out",
+            str(out),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
     )
     assert proc.returncode == 0, proc.stderr
     result = json.loads(out.read_text())

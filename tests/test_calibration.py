@@ -12,9 +12,9 @@ import pytest
 import softarm_gym
 from softarm_gym.control import calibration, stack
 from softarm_gym.control import classical as baseline
+from softarm_gym.control.calibration import ArmCalibration, calibrate
 from softarm_gym.control.classical import ClassicalPolicy
 from softarm_gym.evaluation.suite import POINT_TARGETS, target_pose
-from softarm_gym.control.calibration import ArmCalibration, calibrate
 from softarm_gym.params import SystemParams
 from softarm_gym.physics.realism import RigInstance
 
@@ -24,7 +24,9 @@ IDEAL = RigInstance.ideal()
 
 def plant(scale: float, asymmetry: float = 0.0) -> RigInstance:
     """Moment per pascal scaled by ``scale``; the agonist 1 + asymmetry/2, the antagonist 1 - asymmetry/2 of it."""
-    return replace(IDEAL, agonist_gain=(scale * (1 + asymmetry / 2),) * 6, antagonist_gain=(scale * (1 - asymmetry / 2),) * 6)
+    return replace(
+        IDEAL, agonist_gain=(scale * (1 + asymmetry / 2),) * 6, antagonist_gain=(scale * (1 - asymmetry / 2),) * 6
+    )
 
 
 @pytest.mark.parametrize("scale, asymmetry", [(0.8, 0.0), (1.2, 0.1)])
@@ -81,8 +83,15 @@ def test_nominal_map_is_what_fails_without_calibration():
 
 def test_baseline_imports_no_simulator_derived_constant():
     forbidden_modules = {"params", "physics", "sim", "model", "realism", "drive", "envs"}
-    forbidden_names = {"DESIGN_FULL_STROKE_CURVATURE", "nominal", "_NOMINAL_LAG", "CALIBRATED_CURVATURE_PER_METRE",
-                       "moment_per_pascal", "steady_pressure_per_metre", "bending_stiffness"}
+    forbidden_names = {
+        "DESIGN_FULL_STROKE_CURVATURE",
+        "nominal",
+        "_NOMINAL_LAG",
+        "CALIBRATED_CURVATURE_PER_METRE",
+        "moment_per_pascal",
+        "steady_pressure_per_metre",
+        "bending_stiffness",
+    }
     # The stack the env runs for it imports nothing of the simulator either (its "nominal"
     # mode is the env's documented design figure, which the baseline replaces by "auto").
     for node in ast.walk(ast.parse(inspect.getsource(stack))):
@@ -99,8 +108,19 @@ def test_baseline_imports_no_simulator_derived_constant():
             if isinstance(node, ast.Name):
                 assert node.id not in forbidden_names, node.id
     # The calibration procedure itself reads only the Backend interface.
-    simulator_only = {"params", "model", "data", "drive", "true_marker_positions", "true_curvatures",
-                      "privileged_state", "ground_truth", "apply_instance", "rig_instance", "moment_per_pascal"}
+    simulator_only = {
+        "params",
+        "model",
+        "data",
+        "drive",
+        "true_marker_positions",
+        "true_curvatures",
+        "privileged_state",
+        "ground_truth",
+        "apply_instance",
+        "rig_instance",
+        "moment_per_pascal",
+    }
     for function in (calibration.calibrate, calibration._hold, calibration._steady_curvatures, calibration._fit_lag):
         for node in ast.walk(ast.parse(inspect.getsource(function))):
             if isinstance(node, ast.Attribute):
@@ -126,8 +146,10 @@ def test_calibration_that_does_not_fit_the_env_is_refused(tmp_path):
     with pytest.raises(ValueError, match="calibration is for 5 segments"):
         gym.make("SoftArm-Reach-v0", calibration=cal)
     path = tmp_path / "bad.json"
-    path.write_text('{"n_segments": 6, "segment_length": 0.033, "stroke": 0.05, "gain_agonist": [1, 2], '
-                    '"gain_antagonist": [1, 2], "lag": 0.1}')
+    path.write_text(
+        '{"n_segments": 6, "segment_length": 0.033, "stroke": 0.05, "gain_agonist": [1, 2], '
+        '"gain_antagonist": [1, 2], "lag": 0.1}'
+    )
     with pytest.raises(ValueError, match="not a valid arm calibration"):
         gym.make("SoftArm-Reach-v0", calibration=str(path))
     path.write_text("[1, 2]")

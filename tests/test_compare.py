@@ -14,8 +14,13 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def compare(tmp_path, *args):
-    out = subprocess.run([sys.executable, str(REPO / "baselines" / "compare.py"), "--quick", "--out", str(tmp_path), *args],
-                         capture_output=True, text=True, timeout=900, env={**os.environ, "MUJOCO_GL": "egl"})
+    out = subprocess.run(
+        [sys.executable, str(REPO / "baselines" / "compare.py"), "--quick", "--out", str(tmp_path), *args],
+        capture_output=True,
+        text=True,
+        timeout=900,
+        env={**os.environ, "MUJOCO_GL": "egl"},
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     return out.stdout
 
@@ -33,6 +38,12 @@ def test_classical_rows_equal_the_baselines_own_benchmark(tmp_path):
 def test_shipped_policy_is_compared_with_plots_and_recordings(tmp_path):
     stdout = compare(tmp_path, "--policies", "classical", "shipped", "--parts", "p2p", "--rerun")
     assert "shipped-residual-ppo" in stdout
-    for name in ("comparison.md", "all_trials.csv", "point_to_point.png", "shipped-residual-ppo.rrd",
-                 "classical-curvature.rrd", "shipped-residual-ppo.json"):
+    for name in (
+        "comparison.md",
+        "all_trials.csv",
+        "point_to_point.png",
+        "shipped-residual-ppo.rrd",
+        "classical-curvature.rrd",
+        "shipped-residual-ppo.json",
+    ):
         assert (tmp_path / name).is_file(), name

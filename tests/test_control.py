@@ -140,8 +140,7 @@ def test_integrity_kernel_equals_the_numpy_reference_on_noisy_sequences():
     p = check.params
     truth = [kin.marker_positions(10 * np.sin(0.3 * t + np.arange(6)) + 5, L) for t in range(200)]
     check.reset(truth[0])
-    state = {"accepted": check.accepted.copy(), "velocity": check.velocity.copy(),
-             "rejections": np.zeros(7, int)}
+    state = {"accepted": check.accepted.copy(), "velocity": check.velocity.copy(), "rejections": np.zeros(7, int)}
     rejected_total = 0
     for markers in truth[1:]:
         m = markers + rng.normal(0, 2e-4, markers.shape)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from softarm_gym.physics.drive import DriveBank, continuous_matrices, quantize
 from softarm_gym.params import CylinderParams, PIDGains
+from softarm_gym.physics.drive import DriveBank, continuous_matrices, quantize
 
 C = CylinderParams()
 
@@ -27,9 +27,9 @@ def rhs_from_paper(t, s, e):
     force = -(C.force_constant * C.back_emf / C.motor_resistance) * v + C.force_constant / C.motor_resistance * e
     return [
         v,
-        (force - p2 * C.piston_area) / C.piston_mass,                                   # (1), (4)
+        (force - p2 * C.piston_area) / C.piston_mass,  # (1), (4)
         (p2 - p1) / (C.tube_resistance * (C.channel_compliance + C.fluid_compliance)),  # (2)
-        (C.piston_area * v + (p1 - p2) / C.tube_resistance) / C.fluid_compliance,       # (3)
+        (C.piston_area * v + (p1 - p2) / C.tube_resistance) / C.fluid_compliance,  # (3)
     ]
 
 
@@ -41,7 +41,9 @@ def test_voltage_response_matches_solve_ivp():
     for i in range(n):
         e = voltage_profile(i * dt)
         bank.run_voltages([e], 1)
-        sol = solve_ivp(rhs_from_paper, (0, dt), state, args=(e,), method="Radau", rtol=1e-11, atol=[1e-13, 1e-11, 1e-7, 1e-7])
+        sol = solve_ivp(
+            rhs_from_paper, (0, dt), state, args=(e,), method="Radau", rtol=1e-11, atol=[1e-13, 1e-11, 1e-7, 1e-7]
+        )
         state = sol.y[:, -1]
         ours.append(bank.state[:, 0].copy())
         ref.append(state.copy())
@@ -60,8 +62,8 @@ def test_open_loop_eigenvalues_match_table_one():
     assert eig[0] == pytest.approx(-C.force_constant * C.back_emf / (C.piston_mass * C.motor_resistance), rel=1e-3)
 
 
-def hold(target, seconds, gains=PIDGains(), n=1, params=C):
-    bank = DriveBank(params, gains, n)
+def hold(target, seconds, gains=None, n=1, params=C):
+    bank = DriveBank(params, gains or PIDGains(), n)
     xs = []
     for _ in range(round(seconds / gains.period)):
         bank.run_pid(np.full(n, target), 1)
@@ -161,7 +163,7 @@ def test_bad_drive_commands_raise():
     command[7] = np.nan
     with pytest.raises(ValueError, match="finite"):
         bank.run_pid(command, 1)
-    for now, then in zip((bank.state, bank.integral, bank.last_feedback), before):
+    for now, then in zip((bank.state, bank.integral, bank.last_feedback), before, strict=False):
         np.testing.assert_array_equal(now, then)  # a refused command changes nothing
     with pytest.raises(ValueError, match="12 finite"):
         bank.run_voltages(np.zeros(3), 1)

@@ -53,7 +53,7 @@ def rollout(env_id, seed, actions, **kwargs):
 
 
 def assert_same(a, b):
-    for (oa, ra, ia), (ob, rb, ib) in zip(a, b):
+    for (oa, ra, ia), (ob, rb, ib) in zip(a, b, strict=False):
         np.testing.assert_array_equal(oa, ob)
         assert ra == rb
         assert ia.keys() == ib.keys()
@@ -103,7 +103,7 @@ def test_wrong_shape_raises():
 def test_out_of_range_actions_are_clipped():
     big = rollout("SoftArm-Reach-v0", 1, [np.full(6, 5.0, dtype=np.float32)] * 5)
     one = rollout("SoftArm-Reach-v0", 1, [np.full(6, 1.0, dtype=np.float32)] * 5)
-    for (ob, _, _), (oo, _, _) in zip(big, one):
+    for (ob, _, _), (oo, _, _) in zip(big, one, strict=False):
         np.testing.assert_array_equal(ob, oo)
 
 
@@ -129,9 +129,14 @@ def settle(setpoints, seconds, seed=0):
     return np.array(est), np.array(true)
 
 
-@pytest.mark.parametrize("k", [
-    np.full(6, 20.0), np.full(6, -15.0), np.array([-20.0, 10.0, -5.0, 25.0, -30.0, 15.0]),
-])
+@pytest.mark.parametrize(
+    "k",
+    [
+        np.full(6, 20.0),
+        np.full(6, -15.0),
+        np.array([-20.0, 10.0, -5.0, 25.0, -30.0, 15.0]),
+    ],
+)
 def test_curvature_mode_settles_within_one_per_metre_in_three_seconds(k):
     est, true = settle([k], 4.0)
     after = slice(60, 80)  # 3 s to 4 s
@@ -194,12 +199,13 @@ def camera_pixel(xy, width, height, cam_pos=(0.0, 0.05, 0.5), fovy=45.0):
     depth = cam_pos[2]
     col = width / 2 + f * (xy[0] - cam_pos[0]) / depth
     row = height / 2 - f * (xy[1] - cam_pos[1]) / depth
-    return int(round(row)), int(round(col))
+    return round(row), round(col)
 
 
 def test_rendered_frame_shows_the_arm_where_fk_says():
-    env = gym.make("SoftArm-Reach-v0", render_mode="rgb_array", control_mode="curvature", noise="noise_free",
-                   width=320, height=320)
+    env = gym.make(
+        "SoftArm-Reach-v0", render_mode="rgb_array", control_mode="curvature", noise="noise_free", width=320, height=320
+    )
     env.reset(seed=0)
     k = np.array([20.0, 20.0, -10.0, -10.0, 15.0, 15.0])
     for _ in range(80):
@@ -232,8 +238,17 @@ def test_rerun_recording_reads_back(tmp_path):
     rows: dict[str, int] = {}
     for chunk in RrdReader(str(path)).stream():
         rows[str(chunk.entity_path)] = rows.get(str(chunk.entity_path), 0) + chunk.num_rows
-    for entity in ("/arm/backbone", "/arm/markers", "/arm/target", "/curvature/seg0/estimate",
-                   "/curvature/seg5/setpoint", "/piston/cyl11/position", "/pressure/cyl0", "/reward/pos",
-                   "/reward/total", "/error/position_mm"):
+    for entity in (
+        "/arm/backbone",
+        "/arm/markers",
+        "/arm/target",
+        "/curvature/seg0/estimate",
+        "/curvature/seg5/setpoint",
+        "/piston/cyl11/position",
+        "/pressure/cyl0",
+        "/reward/pos",
+        "/reward/total",
+        "/error/position_mm",
+    ):
         assert entity in rows, sorted(rows)
     assert rows["/arm/markers"] == 11 and rows["/reward/total"] == 10

@@ -39,7 +39,11 @@ class HoldTask(Task):
     def evaluate(self, state, action_change):
         error = self.reference - state.curvatures
         mean = float(np.abs(error).mean())
-        return error, {"hold": -mean / 5.0}, {"mean_error": mean, "is_success": state.time >= self.hold_time and mean < 2}
+        return (
+            error,
+            {"hold": -mean / 5.0},
+            {"mean_error": mean, "is_success": state.time >= self.hold_time and mean < 2},
+        )
 
     def baseline_goal(self, task_observation):
         return Goal(curvatures=self.reference)
@@ -56,7 +60,7 @@ def test_a_task_defined_outside_the_package_registers_in_one_call():
     # the classical baseline drives it through the task's goal; the episode ends at the task's length
     policy = softarm_gym.ClassicalPolicy(env)
     obs, _ = env.reset(seed=0)
-    for steps in range(1, 100):
+    for steps in range(1, 100):  # noqa: B007 - the count is checked after the loop
         obs, _, terminated, truncated, info = env.step(policy.predict(obs)[0])
         if terminated or truncated:
             break

@@ -12,9 +12,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from softarm_gym.control.calibration import calibrate as calibrate_arm
 from softarm_gym.control.classical import ClassicalPolicy
 from softarm_gym.evaluation.suite import target_pose
-from softarm_gym.control.calibration import calibrate as calibrate_arm
 from softarm_gym.hardware import Calibration, RigFault, calibrate, jrk, make_rig_env
 from softarm_gym.hardware.bus import JrkBus, JrkReplyError, JrkTimeout
 from softarm_gym.hardware.emulator import RigEmulator
@@ -46,7 +46,7 @@ def test_every_command_round_trips(crc, device):
 
 
 def test_bad_encodings_raise():
-    with pytest.raises(ValueError, match="0..4095"):
+    with pytest.raises(ValueError, match=r"0\.\.4095"):
         jrk.set_target(4096)
     with pytest.raises(ValueError, match="device"):
         jrk.set_target(1, device=200)
@@ -77,8 +77,11 @@ def _wrong_commands(targets, where, xor, crc=True):
     stream = bytearray(b"".join(jrk.set_target(t, 11, crc=crc) for t in targets))
     stream[where % len(stream)] ^= xor
     good = {(11, t) for t in targets}
-    return [(c.device, c.target) for c in jrk.CommandParser(crc=crc).feed(bytes(stream))
-            if isinstance(c, jrk.Command) and (c.device, c.target) not in good]
+    return [
+        (c.device, c.target)
+        for c in jrk.CommandParser(crc=crc).feed(bytes(stream))
+        if isinstance(c, jrk.Command) and (c.device, c.target) not in good
+    ]
 
 
 def test_crc_rejects_almost_every_corrupted_stream():
@@ -120,7 +123,7 @@ def test_calibration_file_round_trip_and_validation(tmp_path):
     (tmp_path / "bad.json").write_text("{not json")
     with pytest.raises(ValueError, match="not a valid calibration"):
         Calibration.load(tmp_path / "bad.json")
-    with pytest.raises(ValueError, match="0..4095"):
+    with pytest.raises(ValueError, match=r"0\.\.4095"):
         Calibration(devices=list(range(12)), counts_at_rest=[100.0] * 12, counts_per_mm=[90.0] * 12)
 
 
@@ -134,12 +137,15 @@ def make_env(emulator, markers, **kwargs):
 def assert_all_off(emulator):
     """Every actuator got Motor Off and no target after it. How fast is a timing figure, measured by
     ``python -m softarm_gym.hardware.latency`` (docs/hardware.md), never asserted: these machines are shared."""
+
     def last_motor_off() -> dict:
         return {device: t for t, device, command in list(emulator.commands) if command.command == jrk.MOTOR_OFF}
 
     deadline = time.monotonic() + 5.0
-    while not (emulator.motors_off().all() and set(last_motor_off()) == set(emulator.devices)) \
-            and time.monotonic() < deadline:
+    while (
+        not (emulator.motors_off().all() and set(last_motor_off()) == set(emulator.devices))
+        and time.monotonic() < deadline
+    ):
         time.sleep(0.005)
     assert emulator.motors_off().all()
     last_off = last_motor_off()
@@ -242,7 +248,7 @@ def test_faults_stop_every_actuator(rig, fault):
     env = make_env(emulator, markers)
     policy = ClassicalPolicy(env, sim_calibration())
     obs, _ = env.reset(seed=0)
-    for i in range(10):
+    for _i in range(10):
         obs, *_ = env.step(policy.predict(obs)[0])
     if fault == "mute":
         emulator.faults.mute_devices.add(emulator.devices[4])
@@ -349,8 +355,19 @@ def test_emulator_command_prints_its_port(tmp_path):
     import subprocess
     import sys
 
-    proc = subprocess.Popen([sys.executable, "-m", "softarm_gym.hardware.emulator", "--markers", "127.0.0.1:9999",
-                             "--write-calibration", str(tmp_path / "rig.json")], stdout=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "softarm_gym.hardware.emulator",
+            "--markers",
+            "127.0.0.1:9999",
+            "--write-calibration",
+            str(tmp_path / "rig.json"),
+        ],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
     try:
         line = proc.stdout.readline()
         assert line.startswith("serial port: /dev/pts/")
@@ -403,8 +420,16 @@ def test_the_rig_connects_explicitly_and_is_a_context_manager(rig):
     assert_all_off(emulator)
 
 
-@pytest.mark.parametrize("field, value", [("max_speed", -0.01), ("watchdog", float("nan")), ("n_segments", 0),
-                                          ("flag_reads_per_step", 1.5), ("cylinder", None)])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("max_speed", -0.01),
+        ("watchdog", float("nan")),
+        ("n_segments", 0),
+        ("flag_reads_per_step", 1.5),
+        ("cylinder", None),
+    ],
+)
 def test_a_bad_rig_config_names_its_field(field, value):
     from softarm_gym.hardware import RigConfig
 

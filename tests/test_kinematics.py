@@ -64,14 +64,18 @@ def test_forward_kinematics_matches_quadrature_of_eqs_7_8():
         k[rng.integers(6)] = 1e-8
         seg, s = int(rng.integers(6)), float(rng.uniform(0, L))
 
-        def theta(sigma):
+        def theta(sigma, k=k):
             i = min(int(sigma // L), 5)
             return THETA0 + np.sum(k[:i] * L) + k[i] * (sigma - i * L)
 
         sigma_end = seg * L + s
         breaks = [i * L for i in range(1, seg + 1)]
-        x = quad(lambda t: np.cos(theta(t)), 0, sigma_end, points=breaks or None, epsabs=1e-14, epsrel=1e-13, limit=200)[0]
-        y = quad(lambda t: np.sin(theta(t)), 0, sigma_end, points=breaks or None, epsabs=1e-14, epsrel=1e-13, limit=200)[0]
+        x = quad(
+            lambda t: np.cos(theta(t)), 0, sigma_end, points=breaks or None, epsabs=1e-14, epsrel=1e-13, limit=200
+        )[0]
+        y = quad(
+            lambda t: np.sin(theta(t)), 0, sigma_end, points=breaks or None, epsabs=1e-14, epsrel=1e-13, limit=200
+        )[0]
         pose = kin.point_poses(k, L, [[seg, s]], THETA0)[0]
         assert np.hypot(pose[0] - x, pose[1] - y) < 1e-9
         assert pose[2] == pytest.approx(theta(sigma_end - 1e-15), abs=1e-9)
@@ -98,8 +102,13 @@ def test_straight_limit_is_smooth_and_warning_free():
     assert np.all(np.isfinite(J))
     # Just below the switch the series agree with the closed forms (which still have digits there).
     u = kin._SERIES_BELOW * (1 - 1e-9)
-    closed = (np.sin(u) / u, (1 - np.cos(u)) / u, (np.cos(u) + u * np.sin(u) - 1) / u**2, (np.sin(u) - u * np.cos(u)) / u**2)
-    for series, exact in zip(kin.arc_functions(u), closed):
+    closed = (
+        np.sin(u) / u,
+        (1 - np.cos(u)) / u,
+        (np.cos(u) + u * np.sin(u) - 1) / u**2,
+        (np.sin(u) - u * np.cos(u)) / u**2,
+    )
+    for series, exact in zip(kin.arc_functions(u), closed, strict=False):
         assert abs(series - exact) < 1e-11
 
 
@@ -121,7 +130,9 @@ def test_jacobian_matches_central_differences(scale):
 def test_ik_dls_reaches_random_reachable_targets():
     from softarm_gym.evaluation.model_figures import ik_success
 
-    frac, results = ik_success(n=100, seed=0, method="dls", position_tolerance=5e-5, rotation_tolerance=np.deg2rad(0.05))
+    frac, results = ik_success(
+        n=100, seed=0, method="dls", position_tolerance=5e-5, rotation_tolerance=np.deg2rad(0.05)
+    )
     assert frac >= 0.95
     ok = [r for r in results if r.converged]
     assert all(r.position_error < 1e-4 and np.rad2deg(r.rotation_error) < 0.1 for r in ok)

@@ -23,13 +23,15 @@ def test_every_module_imports_without_deprecation_warnings():
 
 @pytest.mark.parametrize("old", sorted(MOVED))
 def test_old_import_paths_alias_the_new_module_with_a_warning(old):
-    code = (f"import warnings, importlib\n"
-            f"with warnings.catch_warnings(record=True) as caught:\n"
-            f"    warnings.simplefilter('always')\n"
-            f"    import softarm_gym.{old} as mod\n"
-            f"assert mod is importlib.import_module('softarm_gym.{MOVED[old]}')\n"
-            f"assert any(issubclass(w.category, DeprecationWarning) and 'softarm_gym.{MOVED[old]}' in str(w.message)\n"
-            f"           for w in caught), [str(w.message) for w in caught]\n")
+    code = (
+        f"import warnings, importlib\n"
+        f"with warnings.catch_warnings(record=True) as caught:\n"
+        f"    warnings.simplefilter('always')\n"
+        f"    import softarm_gym.{old} as mod\n"
+        f"assert mod is importlib.import_module('softarm_gym.{MOVED[old]}')\n"
+        f"assert any(issubclass(w.category, DeprecationWarning) and 'softarm_gym.{MOVED[old]}' in str(w.message)\n"
+        f"           for w in caught), [str(w.message) for w in caught]\n"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
@@ -42,34 +44,43 @@ def test_the_public_api_is_importable_from_the_root():
 
 
 def test_importing_the_package_loads_no_simulator():
-    code = ("import sys, softarm_gym\n"
-            "heavy = [m for m in ('mujoco', 'numba', 'torch', 'matplotlib') if m in sys.modules]\n"
-            "assert not heavy, heavy\n")
+    code = (
+        "import sys, softarm_gym\n"
+        "heavy = [m for m in ('mujoco', 'numba', 'torch', 'matplotlib') if m in sys.modules]\n"
+        "assert not heavy, heavy\n"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
 
 
 def _python(code: str, **env: str) -> subprocess.CompletedProcess:
     import os
 
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=600,
-                          env={**os.environ, **env})
+    return subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=600, env={**os.environ, **env}
+    )
 
 
-@pytest.mark.parametrize("command, extra", [(["reproduce", "--quick"], "viz"), (["compare", "--quick"], "viz"),
-                                            (["train", "--timesteps", "10"], "train")])
+@pytest.mark.parametrize(
+    "command, extra",
+    [(["reproduce", "--quick"], "viz"), (["compare", "--quick"], "viz"), (["train", "--timesteps", "10"], "train")],
+)
 def test_a_missing_extra_is_named(tmp_path, command, extra):
     hide = {"viz": "matplotlib", "train": "stable_baselines3"}[extra]
-    code = (f"import sys; sys.modules[{hide!r}] = None\n"
-            f"from softarm_gym.cli import main\n"
-            f"main({[*command, '--out', str(tmp_path)] if command[0] != 'train' else command!r})\n")
+    code = (
+        f"import sys; sys.modules[{hide!r}] = None\n"
+        f"from softarm_gym.cli import main\n"
+        f"main({[*command, '--out', str(tmp_path)] if command[0] != 'train' else command!r})\n"
+    )
     out = _python(code)
     assert out.returncode != 0
     assert f"softarm-gym[{extra}]" in out.stderr.splitlines()[-1], out.stderr[-2000:]
 
 
 def test_only_the_first_process_compiles_and_it_says_so(tmp_path):
-    code = ("import gymnasium as gym, softarm_gym\n"
-            "env = gym.make('SoftArm-Reach-v0'); env.reset(seed=0); env.step(env.action_space.sample())\n")
+    code = (
+        "import gymnasium as gym, softarm_gym\n"
+        "env = gym.make('SoftArm-Reach-v0'); env.reset(seed=0); env.step(env.action_space.sample())\n"
+    )
     first = _python(code, NUMBA_CACHE_DIR=str(tmp_path))
     second = _python(code, NUMBA_CACHE_DIR=str(tmp_path))
     assert first.returncode == 0 and second.returncode == 0, first.stderr + second.stderr

@@ -1,8 +1,5 @@
 """MuJoCo arm: fidelity to PCC (SPEC 1.4), discretization convergence, damping, naming, assets."""
 
-import subprocess
-import sys
-import zipfile
 from pathlib import Path
 
 import mujoco
@@ -10,7 +7,6 @@ import numpy as np
 import pytest
 
 from softarm_gym import kinematics as kin
-from softarm_gym.physics import model as M
 from softarm_gym.evaluation.model_figures import (
     first_mode,
     release_settling_time,
@@ -18,6 +14,7 @@ from softarm_gym.evaluation.model_figures import (
     step_response_tip,
 )
 from softarm_gym.params import ArmParams, ModelParams, SystemParams
+from softarm_gym.physics import model as M
 
 REPO = Path(__file__).resolve().parent.parent
 ARM = ArmParams()

@@ -19,8 +19,9 @@ EI, L = 2.0e-3, 0.033
 
 
 def rig_backend(instance: RigInstance, **sensor) -> SimBackend:
-    backend = SimBackend(SystemParams(sensor=SensorParams(**{**vars(SensorParams.noise_free()), **sensor})),
-                         rig_model=True)
+    backend = SimBackend(
+        SystemParams(sensor=SensorParams(**{**vars(SensorParams.noise_free()), **sensor})), rig_model=True
+    )
     backend.apply_instance(instance)
     backend.reset(np.random.default_rng(0))
     return backend
@@ -54,8 +55,9 @@ def test_friction_stick_slip_stops_short_of_rest_by_the_tip_compliance():
     # Cantilever (beam theory): a force F at distance a from the base moves the tip by
     # F a^2 (3 l - a) / (6 EI); the feet at the segment ends hold at most their friction.
     arm = 6 * L
-    bound = sum(f * n * ((m + 1) * L) ** 2 * (3 * arm - (m + 1) * L) / (6 * EI)
-                for m, n in enumerate(TRANSFERS_PER_FOOT))
+    bound = sum(
+        f * n * ((m + 1) * L) ** 2 * (3 * arm - (m + 1) * L) / (6 * EI) for m, n in enumerate(TRANSFERS_PER_FOOT)
+    )
     assert 0.5 * bound <= offset <= 1.05 * bound
     assert np.max(np.abs(backend.true_marker_positions() - before)) < 5e-5  # stuck: no creep over 2 s
 
@@ -128,8 +130,13 @@ def test_marker_offsets_and_frame_misregistration_are_where_the_mocap_sees_the_m
     m = hold(backend, antagonists(0.015), 1.0)[-1]
     true = backend.true_marker_positions()
     tangents = math.pi / 2 + np.concatenate([[0.0], np.cumsum(backend.true_curvatures() * L)])
-    placed = true + np.stack([np.cos(tangents) * np.array(offsets)[:, 0] - np.sin(tangents) * np.array(offsets)[:, 1],
-                              np.sin(tangents) * np.array(offsets)[:, 0] + np.cos(tangents) * np.array(offsets)[:, 1]], 1)
+    placed = true + np.stack(
+        [
+            np.cos(tangents) * np.array(offsets)[:, 0] - np.sin(tangents) * np.array(offsets)[:, 1],
+            np.sin(tangents) * np.array(offsets)[:, 0] + np.cos(tangents) * np.array(offsets)[:, 1],
+        ],
+        1,
+    )
     R = np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
     np.testing.assert_allclose(m.markers, placed @ R.T + shift, atol=1e-12)
 
@@ -188,17 +195,20 @@ def test_randomize_is_a_width_over_the_ranges():
     assert ideal.transfer_friction == 0 and ideal.hysteresis == 0 and ideal.latency == 0
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"realism": "real"}, "realism must be one of"),
-    ({"randomize": 1.5}, "randomize must be a width"),
-    ({"randomize": float("nan")}, "randomize must be a width"),
-    ({"realism": "rig", "rig_instance": {"transfer_friction": 1.0}}, "outside its physical limits"),
-    ({"realism": "rig", "rig_instance": {"hysteresis": float("nan")}}, "must be finite"),
-    ({"realism": "rig", "rig_instance": {"warp": 1.0}}, "unknown rig instance field"),
-    ({"realism": "rig", "rig_instance": {"stiffness": (1.0, 1.0)}}, "one per segment"),
-    ({"rig_instance": {"transfer_friction": 3e-3}}, "needs realism='rig'"),
-    ({"segment_control": "fancy"}, "segment_control must be one of"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"realism": "real"}, "realism must be one of"),
+        ({"randomize": 1.5}, "randomize must be a width"),
+        ({"randomize": float("nan")}, "randomize must be a width"),
+        ({"realism": "rig", "rig_instance": {"transfer_friction": 1.0}}, "outside its physical limits"),
+        ({"realism": "rig", "rig_instance": {"hysteresis": float("nan")}}, "must be finite"),
+        ({"realism": "rig", "rig_instance": {"warp": 1.0}}, "unknown rig instance field"),
+        ({"realism": "rig", "rig_instance": {"stiffness": (1.0, 1.0)}}, "one per segment"),
+        ({"rig_instance": {"transfer_friction": 3e-3}}, "needs realism='rig'"),
+        ({"segment_control": "fancy"}, "segment_control must be one of"),
+    ],
+)
 def test_bad_realism_arguments_fail_at_make_time(kwargs, message):
     with pytest.raises((ValueError, TypeError), match=message):
         gym.make("SoftArm-Reach-v0", **kwargs)

@@ -50,12 +50,23 @@ def test_shifted_part_reports_mean_worst_and_spread():
 
 
 def test_reproduce_quick_writes_the_side_by_side_report(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "softarm_gym", "reproduce", "--quick", "--out", str(tmp_path)],
-                          capture_output=True, text=True, timeout=900)
+    proc = subprocess.run(
+        [sys.executable, "-m", "softarm_gym", "reproduce", "--quick", "--out", str(tmp_path)],
+        capture_output=True,
+        text=True,
+        timeout=900,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     text = (tmp_path / "README.md").read_text()
-    for column in ("paper's controller, ideal", "paper's controller, rig-grade", "default baseline, ideal",
-                   "default baseline, rig-grade", "random, rig-grade", "ball-transfer friction", "shifted rigs"):
+    for column in (
+        "paper's controller, ideal",
+        "paper's controller, rig-grade",
+        "default baseline, ideal",
+        "default baseline, rig-grade",
+        "random, rig-grade",
+        "ball-transfer friction",
+        "shifted rigs",
+    ):
         assert column in text, column
     realism = json.loads((tmp_path / "realism.json").read_text())
     assert set(realism["table_iv"]["paper's controller, rig-grade"]) == {"A", "B", "C", "D"}

@@ -21,11 +21,17 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from softarm_gym.backend import Backend, Measurement
+from softarm_gym.envs.vector import WorkerError
 from softarm_gym.hardware import Calibration, RigFault, jrk, make_rig_env
 from softarm_gym.hardware.bus import JrkBus, JrkError, _plausible
-from softarm_gym.hardware.markers import (MAX_COORDINATE, MAX_MARKERS, MarkerFormatError, UdpMarkerSource,
-                                          pack_frame, unpack_frame)
-from softarm_gym.envs.vector import WorkerError
+from softarm_gym.hardware.markers import (
+    MAX_COORDINATE,
+    MAX_MARKERS,
+    MarkerFormatError,
+    UdpMarkerSource,
+    pack_frame,
+    unpack_frame,
+)
 
 
 def make_env(emulator, markers, **kwargs):
@@ -121,7 +127,7 @@ def test_a_late_lost_or_doubled_reply_is_never_read_as_another_jrks(rig, fault):
         emulator.faults.duplicate_reply_prob = 1.0
     bus = JrkBus(emulator.port, emulator.devices, timeout=0.02)
     answered = 0
-    for sweep in range(2):
+    for _sweep in range(2):
         for i in range(len(emulator.devices)):
             truth = emulator.feedback_counts()[i]  # the pistons rest: every jrk's value is its own rest count
             try:
@@ -256,14 +262,21 @@ def test_a_failed_make_rig_env_releases_its_port_and_socket(rig):
 
 
 # 9. ------------------------------------------------------------- calibration files
-@pytest.mark.parametrize("field, value", [
-    ("counts_at_rest", [float("nan")] + [100.0] * 11), ("stroke_mm", -50.0), ("stroke_mm", float("nan")),
-    ("mocap_to_arm", {"angle": float("nan"), "offset": [0.0, 0.0]}), ("devices", [11.0] + list(range(12, 23))),
-    ("counts_per_mm", [0.0] * 12), ("crc", "yes"), ("mocap_to_arm", {"angle": 0.0}),
-])
+@pytest.mark.parametrize(
+    "field, value",
+    [
+        ("counts_at_rest", [float("nan")] + [100.0] * 11),
+        ("stroke_mm", -50.0),
+        ("stroke_mm", float("nan")),
+        ("mocap_to_arm", {"angle": float("nan"), "offset": [0.0, 0.0]}),
+        ("devices", [11.0, *list(range(12, 23))]),
+        ("counts_per_mm", [0.0] * 12),
+        ("crc", "yes"),
+        ("mocap_to_arm", {"angle": 0.0}),
+    ],
+)
 def test_a_bad_calibration_file_names_its_field(tmp_path, field, value):
-    data = {"devices": list(range(11, 23)), "counts_at_rest": [100.0] * 12, "counts_per_mm": [78.0] * 12,
-            field: value}
+    data = {"devices": list(range(11, 23)), "counts_at_rest": [100.0] * 12, "counts_per_mm": [78.0] * 12, field: value}
     path = tmp_path / "rig.json"
     path.write_text(json.dumps(data).replace("NaN", "NaN"))
     with pytest.raises(ValueError, match=field.split(".")[0]):
@@ -285,12 +298,25 @@ def test_a_dead_or_stalled_vector_worker_is_named_and_the_rest_shut_down(sig):
 
 
 # 11. ------------------------------------------------------------ validation at make and step
-@pytest.mark.parametrize("kwargs", [
-    {"reward_pos_weight": float("nan")}, {"privileged_obs": "no"}, {"width": 0}, {"width": 10_000},
-    {"height": 12.5}, {"divergence_penalty": -1.0}, {"control_period": float("nan")}, {"randomize": 1.5},
-    {"target": (5.0, 5.0, 0.0)}, {"point": (9, 0.01)}, {"sample_range": -1.0}, {"integrity": "x"},
-    {"params": "x"}, {"realism_ranges": "x"},
-])
+@pytest.mark.parametrize(
+    "kwargs",
+    [
+        {"reward_pos_weight": float("nan")},
+        {"privileged_obs": "no"},
+        {"width": 0},
+        {"width": 10_000},
+        {"height": 12.5},
+        {"divergence_penalty": -1.0},
+        {"control_period": float("nan")},
+        {"randomize": 1.5},
+        {"target": (5.0, 5.0, 0.0)},
+        {"point": (9, 0.01)},
+        {"sample_range": -1.0},
+        {"integrity": "x"},
+        {"params": "x"},
+        {"realism_ranges": "x"},
+    ],
+)
 def test_bad_make_kwargs_fail_at_make_time(kwargs):
     with pytest.raises((ValueError, TypeError)):
         gym.make("SoftArm-Reach-v0", **kwargs)
@@ -308,12 +334,19 @@ def test_bad_step_and_reset_input():
 
 
 # 12. ------------------------------------------------------------ output paths
-@pytest.mark.parametrize("command", [["-m", "softarm_gym", "benchmark", "--quick"], ["baselines/compare.py", "--quick"]])
+@pytest.mark.parametrize(
+    "command", [["-m", "softarm_gym", "benchmark", "--quick"], ["baselines/compare.py", "--quick"]]
+)
 def test_a_bad_output_path_fails_before_the_run(tmp_path, command):
     blocker = tmp_path / "a_file"
     blocker.write_text("")
-    out = subprocess.run([sys.executable, *command, "--out", str(blocker / "results")], capture_output=True, text=True,
-                         timeout=300, cwd=os.path.dirname(os.path.dirname(__file__)))
+    out = subprocess.run(
+        [sys.executable, *command, "--out", str(blocker / "results")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=os.path.dirname(os.path.dirname(__file__)),
+    )
     assert out.returncode != 0 and "cannot write results" in out.stderr + out.stdout
     assert "running" not in out.stdout  # nothing ran
 
@@ -324,15 +357,27 @@ def test_no_test_asserts_a_wall_clock_figure():
     import pathlib
 
     # wall-clock figures (a modelled latency in frames, e.g. RigInstance.latency, is physics, not timing)
-    timing = ("overrun", "elapsed", "perf_counter", "monotonic", "process_time", "time.time", "wall_time",
-              "serial_time", "io_time", "latency_s")
+    timing = (
+        "overrun",
+        "elapsed",
+        "perf_counter",
+        "monotonic",
+        "process_time",
+        "time.time",
+        "wall_time",
+        "serial_time",
+        "io_time",
+        "latency_s",
+    )
     found = []
     for path in sorted(pathlib.Path(__file__).parent.glob("test_*.py")):
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Assert):
                 text = ast.unparse(node.test).lower()
                 found += [f"{path.name}:{node.lineno}: {text}" for word in timing if word in text]
-    assert found == [], "timing figures belong in benchmarks (softarm_gym.evaluation.speed, hardware.latency), not tests"
+    assert found == [], (
+        "timing figures belong in benchmarks (softarm_gym.evaluation.speed, hardware.latency), not tests"
+    )
 
 
 # 13. ------------------------------------------------------------ emulator CRC resync
@@ -374,8 +419,11 @@ def test_fuzz_bus_replies_decode_to_a_plausible_value_or_are_refused(reply, comm
         value = _plausible(11, command, jrk.decode_u16(reply))
     except (jrk.ProtocolError, JrkError):
         return
-    assert 0 <= value <= (jrk.TARGET_MAX if command in (jrk.GET_FEEDBACK, jrk.GET_SCALED_FEEDBACK, jrk.GET_TARGET)
-                          else (1 << 13) - 1)
+    assert (
+        0
+        <= value
+        <= (jrk.TARGET_MAX if command in (jrk.GET_FEEDBACK, jrk.GET_SCALED_FEEDBACK, jrk.GET_TARGET) else (1 << 13) - 1)
+    )
 
 
 def test_rig_fault_is_a_backend_fault():

@@ -11,8 +11,8 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import softarm_gym  # noqa: F401
-from softarm_gym.training.sb3 import SB3VecEnv, VecResidual, make_sb3_vec_env
 from softarm_gym.envs.wrappers import ResidualWrapper
+from softarm_gym.training.sb3 import SB3VecEnv, VecResidual, make_sb3_vec_env
 
 ID = "SoftArm-Reach-v0"
 
@@ -56,5 +56,5 @@ def test_ppo_trains_on_the_vector_env():
     before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(256)
     assert model.num_timesteps == 256
-    assert any(not torch.equal(a, b) for a, b in zip(before, model.policy.parameters()))
+    assert any(not torch.equal(a, b) for a, b in zip(before, model.policy.parameters(), strict=False))
     venv.close()

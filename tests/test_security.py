@@ -38,8 +38,9 @@ def _evil_run(tmp_path: Path, where: str) -> tuple[Path, Path]:
     run.mkdir()
     model = PPO("MlpPolicy", gym.make("SoftArm-Reach-v0"), n_steps=64, batch_size=64, device="cpu")
     model.save(run / "last.zip")
-    (run / "config.json").write_text(json.dumps({"algo": "ppo", "env_id": "SoftArm-Reach-v0",
-                                                 "env_kwargs": {"control_mode": "curvature"}}))
+    (run / "config.json").write_text(
+        json.dumps({"algo": "ppo", "env_id": "SoftArm-Reach-v0", "env_kwargs": {"control_mode": "curvature"}})
+    )
     evil = pickle.dumps(_WritesAFile(marker))
     if where == "vecnormalize":
         (run / "last_vecnormalize.pkl").write_bytes(evil)
@@ -67,7 +68,7 @@ def test_a_crafted_pickle_runs_nothing_through_the_loader(tmp_path, where):
         warnings.simplefilter("always")
         try:
             LearnedPolicy(env, run, trust_pickle=True)
-        except Exception:  # noqa: BLE001 - the crafted field need not load after it ran
+        except Exception:
             pass
     assert marker.exists()
     assert any(str(run) in str(w.message) for w in caught)
@@ -75,9 +76,23 @@ def test_a_crafted_pickle_runs_nothing_through_the_loader(tmp_path, where):
 
 def test_a_crafted_run_directory_runs_nothing_through_the_comparison(tmp_path):
     run, marker = _evil_run(tmp_path, "vecnormalize")
-    proc = subprocess.run([sys.executable, str(REPO / "baselines" / "compare.py"), "--quick", "--parts", "p2p",
-                           "--policies", str(run), "--out", str(tmp_path / "out")],
-                          capture_output=True, text=True, timeout=600, env={**os.environ, "MUJOCO_GL": "egl"})
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(REPO / "baselines" / "compare.py"),
+            "--quick",
+            "--parts",
+            "p2p",
+            "--policies",
+            str(run),
+            "--out",
+            str(tmp_path / "out"),
+        ],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "MUJOCO_GL": "egl"},
+    )
     assert proc.returncode != 0 and "trust_pickle" in proc.stderr
     assert not marker.exists()
 

@@ -14,8 +14,14 @@ GEOMETRY = ArmGeometry(6, L, THETA0, 35.0)
 
 def state_for(k):
     markers = kin.marker_positions(k, L, THETA0)
-    return ArmState(time=0.0, markers=markers, curvatures=k, piston_positions=np.zeros(12),
-                    true_curvatures=-k, true_markers=kin.marker_positions(-k, L, THETA0))
+    return ArmState(
+        time=0.0,
+        markers=markers,
+        curvatures=k,
+        piston_positions=np.zeros(12),
+        true_curvatures=-k,
+        true_markers=kin.marker_positions(-k, L, THETA0),
+    )
 
 
 def test_segment_end_poses_equal_forward_kinematics():
@@ -30,8 +36,9 @@ def test_segment_end_poses_equal_forward_kinematics():
             truth = kin.point_poses(-k, L, [[segment, L]], THETA0)[0]
             np.testing.assert_allclose(state.segment_end_pose(GEOMETRY, segment, truth=True), truth, atol=1e-12)
         # a point inside a segment goes through the general forward kinematics
-        np.testing.assert_allclose(state.point_pose(GEOMETRY, np.array([2, 0.01])),
-                                   kin.point_poses(k, L, [[2, 0.01]], THETA0)[0], atol=1e-12)
+        np.testing.assert_allclose(
+            state.point_pose(GEOMETRY, np.array([2, 0.01])), kin.point_poses(k, L, [[2, 0.01]], THETA0)[0], atol=1e-12
+        )
 
 
 def test_pose_error_takes_arrays_or_floats_and_wraps_the_angle():

@@ -19,8 +19,13 @@ TINY = ["--no-progress", "--eval-episodes", "1", "--n-envs", "1"]
 
 
 def train(script, *args, runs):
-    out = subprocess.run([sys.executable, str(REPO / "train" / script), "--runs", str(runs), *TINY, *args],
-                         capture_output=True, text=True, timeout=600, env={**os.environ, "MUJOCO_GL": "egl"})
+    out = subprocess.run(
+        [sys.executable, str(REPO / "train" / script), "--runs", str(runs), *TINY, *args],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        env={**os.environ, "MUJOCO_GL": "egl"},
+    )
     assert out.returncode == 0, out.stderr[-3000:]
     return Path(out.stdout.split("run directory: ")[1].split()[0])
 
@@ -34,8 +39,18 @@ def steps_in(model_zip):
 
 @pytest.mark.parametrize("script, steps", [("ppo.py", 2000), ("sac.py", 2500)])
 def test_script_trains_saves_loads_and_resumes(tmp_path, script, steps):
-    run = train(script, "--env", "SoftArm-Reach-v0", "--timesteps", str(steps), "--eval-freq", "1000",
-                "--checkpoint-freq", "1000", runs=tmp_path)
+    run = train(
+        script,
+        "--env",
+        "SoftArm-Reach-v0",
+        "--timesteps",
+        str(steps),
+        "--eval-freq",
+        "1000",
+        "--checkpoint-freq",
+        "1000",
+        runs=tmp_path,
+    )
     assert run.name.startswith(f"SoftArm-Reach-v0__{script[:3]}__0__")
     for name in ("config.json", "last.zip", "last_vecnormalize.pkl", "best.zip", "eval/evaluations.npz"):
         assert (run / name).is_file(), name
@@ -52,10 +67,22 @@ def test_script_trains_saves_loads_and_resumes(tmp_path, script, steps):
 
 
 def test_killed_run_leaves_a_loadable_checkpoint_and_resumes(tmp_path):
-    cmd = [sys.executable, str(REPO / "train" / "ppo.py"), "--runs", str(tmp_path), *TINY,
-           "--timesteps", "50000", "--checkpoint-freq", "512", "--eval-freq", "100000"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-                            env={**os.environ, "MUJOCO_GL": "egl"})
+    cmd = [
+        sys.executable,
+        str(REPO / "train" / "ppo.py"),
+        "--runs",
+        str(tmp_path),
+        *TINY,
+        "--timesteps",
+        "50000",
+        "--checkpoint-freq",
+        "512",
+        "--eval-freq",
+        "100000",
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env={**os.environ, "MUJOCO_GL": "egl"}
+    )
     run = Path(proc.stdout.readline().split("run directory: ")[1].strip())
     deadline = time.time() + 300
     while not (run / "last.zip").exists() and time.time() < deadline:
@@ -72,7 +99,7 @@ def test_killed_run_leaves_a_loadable_checkpoint_and_resumes(tmp_path):
 
 def test_model_for_another_control_mode_is_refused(tmp_path):
     run = train("ppo.py", "--timesteps", "1024", "--eval-freq", "100000", runs=tmp_path)
-    with pytest.raises(ModelMismatch, match="action shape|control_mode"):
+    with pytest.raises(ModelMismatch, match=r"action shape|control_mode"):
         LearnedPolicy(gym.make("SoftArm-Reach-v0", control_mode="piston"), run)
     with pytest.raises(FileNotFoundError):
         LearnedPolicy(gym.make("SoftArm-Reach-v0"), tmp_path / "missing")
@@ -96,14 +123,33 @@ def test_residual_wrapper_with_zero_correction_is_the_baseline():
 
 def test_ray_sweep_runs_two_trials_locally_and_writes_the_combined_table(tmp_path):
     out = tmp_path / "sweep"
-    cmd = [sys.executable, str(REPO / "train" / "sweep.py"), "--seeds", "3", "--grid", "n_steps=32,64",
-           "--timesteps", "64", "--n-envs", "2", "--eval-freq", "64", "--eval-episodes", "1",
-           "--checkpoint-freq", "64", "--num-cpus", "2", "--out", str(out)]
+    cmd = [
+        sys.executable,
+        str(REPO / "train" / "sweep.py"),
+        "--seeds",
+        "3",
+        "--grid",
+        "n_steps=32,64",
+        "--timesteps",
+        "64",
+        "--n-envs",
+        "2",
+        "--eval-freq",
+        "64",
+        "--eval-episodes",
+        "1",
+        "--checkpoint-freq",
+        "64",
+        "--num-cpus",
+        "2",
+        "--out",
+        str(out),
+    ]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env={**os.environ, "MUJOCO_GL": "egl"})
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     rows = json.loads((out / "results.json").read_text())
     assert [r["overrides"] for r in rows] == ["n_steps=32", "n_steps=64"]
-    for row, n_steps in zip(rows, (32, 64)):
+    for row, n_steps in zip(rows, (32, 64), strict=False):
         assert row["exit"] == 0 and np.isfinite(row["best_eval_reward"]) and row["steps"] >= 64
         config = json.loads((Path(row["run_dir"]) / "config.json").read_text())
         assert config["hyperparameters"]["n_steps"] == n_steps and config["seed"] == 3

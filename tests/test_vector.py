@@ -14,8 +14,8 @@ from gymnasium.vector import AutoresetMode, SyncVectorEnv
 from gymnasium.vector.utils import batch_space
 
 import softarm_gym  # noqa: F401
-from softarm_gym.params import ArmParams, SystemParams
 from softarm_gym.envs.vector import SoftArmVectorEnv, merge_infos
+from softarm_gym.params import ArmParams, SystemParams
 
 ID = "SoftArm-Reach-v0"
 
@@ -82,8 +82,9 @@ def test_worker_processes_and_threads_give_identical_results():
 
 def test_same_step_autoreset_matches_gymnasium_with_final_obs():
     native = gym.make_vec(ID, num_envs=3, max_episode_steps=5, autoreset_mode=AutoresetMode.SAME_STEP)
-    reference = SyncVectorEnv([lambda: gym.make(ID, max_episode_steps=5) for _ in range(3)],
-                              autoreset_mode=AutoresetMode.SAME_STEP)
+    reference = SyncVectorEnv(
+        [lambda: gym.make(ID, max_episode_steps=5) for _ in range(3)], autoreset_mode=AutoresetMode.SAME_STEP
+    )
     a, b = _rollout(native, 12), _rollout(reference, 12)
     assert data_equivalence(a, b, exact=True)
     info = a[5][4]  # the step where every episode ended
@@ -105,13 +106,16 @@ def test_bad_actions_raise_and_change_nothing():
     assert data_equivalence(envs.step(a), reference.step(a), exact=True)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    ({"num_envs": 0}, "num_envs"),
-    ({"num_envs": 2, "workers": 3}, "workers"),
-    ({"num_envs": 2, "num_threads": 0}, "num_threads"),
-    ({"num_envs": 2, "autoreset_mode": AutoresetMode.DISABLED}, "DISABLED"),
-    ({"num_envs": 2, "render_mode": "human"}, "rgb_array"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"num_envs": 0}, "num_envs"),
+        ({"num_envs": 2, "workers": 3}, "workers"),
+        ({"num_envs": 2, "num_threads": 0}, "num_threads"),
+        ({"num_envs": 2, "autoreset_mode": AutoresetMode.DISABLED}, "DISABLED"),
+        ({"num_envs": 2, "render_mode": "human"}, "rgb_array"),
+    ],
+)
 def test_invalid_arguments_are_refused(kwargs, message):
     with pytest.raises(ValueError, match=message):
         gym.make_vec(ID, **kwargs)
@@ -158,9 +162,11 @@ def test_call_get_and_set_attr_reach_every_arm_including_workers():
 
 def test_merge_infos_equals_gymnasiums_add_info():
     envs = gym.make_vec(ID, num_envs=3)
-    infos = [{"a": 1.0, "b": np.arange(3), "c": {"x": True}, "name": "s"},
-             {"a": 2.0, "final_obs": np.zeros(2), "c": {"y": 1}},
-             {"b": np.arange(3) + 1, "name": None}]
+    infos = [
+        {"a": 1.0, "b": np.arange(3), "c": {"x": True}, "name": "s"},
+        {"a": 2.0, "final_obs": np.zeros(2), "c": {"y": 1}},
+        {"b": np.arange(3) + 1, "name": None},
+    ]
     same_keys = [{"a": 1.0, "b": np.arange(3), "c": {"x": np.float32(i)}, "d": np.float32([i, 2])} for i in range(3)]
     for case in (infos, same_keys):
         reference = {}

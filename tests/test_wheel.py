@@ -15,18 +15,26 @@ REPO = Path(__file__).resolve().parent.parent
 @pytest.fixture(scope="module")
 def wheel(tmp_path_factory):
     out = tmp_path_factory.mktemp("dist")
-    subprocess.run([sys.executable, "-m", "build", "--wheel", "--no-isolation", "--outdir", str(out), str(REPO)],
-                   check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "build", "--wheel", "--no-isolation", "--outdir", str(out), str(REPO)],
+        check=True,
+        capture_output=True,
+    )
     (path,) = out.glob("*.whl")
     return path
 
 
 def test_the_wheel_holds_the_package_data(wheel):
     names = set(zipfile.ZipFile(wheel).namelist())
-    for name in ("softarm_gym/assets/softarm.xml", "softarm_gym/assets/scene.xml", "softarm_gym/py.typed",
-                 "softarm_gym/evaluation/shifted_rigs.json", "softarm_gym/training/configs/SoftArm-Reach-v0.toml",
-                 "softarm_gym/policies/reach_ppo_residual/policy.json",
-                 "softarm_gym/policies/reach_ppo_residual/policy.safetensors"):
+    for name in (
+        "softarm_gym/assets/softarm.xml",
+        "softarm_gym/assets/scene.xml",
+        "softarm_gym/py.typed",
+        "softarm_gym/evaluation/shifted_rigs.json",
+        "softarm_gym/training/configs/SoftArm-Reach-v0.toml",
+        "softarm_gym/policies/reach_ppo_residual/policy.json",
+        "softarm_gym/policies/reach_ppo_residual/policy.safetensors",
+    ):
         assert name in names, name
     assert not any(n.startswith(("tests/", "baselines/", "train/")) for n in names)
 
@@ -37,8 +45,11 @@ def test_the_commands_run_from_the_installed_wheel_outside_the_repo(wheel, tmp_p
     env_dir = tmp_path / "venv"
     venv.EnvBuilder(system_site_packages=True, with_pip=False).create(env_dir)
     python = env_dir / "bin" / "python"
-    subprocess.run([sys.executable, "-m", "pip", "--python", str(python), "install", "--no-deps", "--quiet",
-                    str(wheel)], check=True, capture_output=True)
+    subprocess.run(
+        [sys.executable, "-m", "pip", "--python", str(python), "install", "--no-deps", "--quiet", str(wheel)],
+        check=True,
+        capture_output=True,
+    )
     work = tmp_path / "elsewhere"
     work.mkdir()
     env = {**os.environ, "MUJOCO_GL": "egl", "SOFTARM_GYM_PROGRESS": "0"}
@@ -55,7 +66,18 @@ def test_the_commands_run_from_the_installed_wheel_outside_the_repo(wheel, tmp_p
     for sub in ("compare", "train", "sweep", "benchmark", "reproduce", "calibrate", "speed"):
         assert "usage: softarm-gym" in run(str(command), sub, "--help"), sub
     run("-c", "from softarm_gym.training.runs import load_config; load_config('SoftArm-Reach-v0', 'ppo')")
-    out = run(str(command), "compare", "--quick", "--policies", "classical", "shipped", "--parts", "p2p", "shifted",
-              "--out", "results")
+    out = run(
+        str(command),
+        "compare",
+        "--quick",
+        "--policies",
+        "classical",
+        "shipped",
+        "--parts",
+        "p2p",
+        "shifted",
+        "--out",
+        "results",
+    )
     assert "Benchmark comparison" in out and "shipped-residual-ppo" in out
     assert (work / "results" / "comparison.md").is_file()

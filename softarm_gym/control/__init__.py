@@ -15,7 +15,17 @@ from softarm_gym.control.loops import (
 )
 
 __all__ = [
-    "StaticMap", "IntegrityParams", "MarkerIntegrity", "EstimatorParams", "CurvatureEstimator", "OuterPIGains",
-    "SegmentController", "ArmCalibration", "CalibrationSettings", "calibrate", "ClassicalPolicy", "IKSettings",
+    "StaticMap",
+    "IntegrityParams",
+    "MarkerIntegrity",
+    "EstimatorParams",
+    "CurvatureEstimator",
+    "OuterPIGains",
+    "SegmentController",
+    "ArmCalibration",
+    "CalibrationSettings",
+    "calibrate",
+    "ClassicalPolicy",
+    "IKSettings",
     "RandomPolicy",
 ]

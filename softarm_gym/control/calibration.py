@@ -108,7 +108,8 @@ class ArmCalibration:
         if mine[0] != theirs[0] or not np.allclose(mine[1:], theirs[1:], rtol=1e-6, atol=0):
             raise ValueError(
                 f"calibration is for {mine[0]} segments of {mine[1]} m and a {mine[2]} m stroke; "
-                f"this arm has {theirs[0]} segments of {theirs[1]} m and a {theirs[2]} m stroke")
+                f"this arm has {theirs[0]} segments of {theirs[1]} m and a {theirs[2]} m stroke"
+            )
 
     # ------------------------------------------------------------ files
     def save(self, path: str | Path) -> None:
@@ -210,8 +211,9 @@ def _fit_lag(transients: list[tuple[np.ndarray, np.ndarray]], noise: np.ndarray,
     return best
 
 
-def calibrate(target: Any, settings: CalibrationSettings | None = None,
-              rng: np.random.Generator | None = None) -> ArmCalibration:
+def calibrate(
+    target: Any, settings: CalibrationSettings | None = None, rng: np.random.Generator | None = None
+) -> ArmCalibration:
     """Calibrate the static map of the arm behind ``target`` (an env or a :class:`Backend`).
 
     Runs the step program of the module docstring through the backend interface
@@ -234,7 +236,7 @@ def calibrate(target: Any, settings: CalibrationSettings | None = None,
     steps: list[tuple[np.ndarray, np.ndarray]] = []  # the rising step's transient of each group
     spread: list[np.ndarray] = []  # per-frame Alg. 1 s.d. per segment at the steady levels
     low, high = s.levels
-    for g, group in enumerate(_groups(n)):
+    for group in _groups(n):
         for step, level in enumerate((low, high, low, 0.0)):
             targets = np.where(group, level * stroke, 0.0)
             markers, pistons = _hold(backend, targets, settle + average)
@@ -253,20 +255,34 @@ def calibrate(target: Any, settings: CalibrationSettings | None = None,
     travel = pistons_at[1] - pistons_at[0]
     if not np.all(travel > 0.25 * (high - low) * stroke):
         short = [int(c) for c in np.flatnonzero(~(travel > 0.25 * (high - low) * stroke))]
-        raise CalibrationError(f"cylinder(s) {short} did not follow the calibration steps "
-                               f"(moved {np.round(travel[short] * 1e3, 2).tolist()} mm)")
+        raise CalibrationError(
+            f"cylinder(s) {short} did not follow the calibration steps "
+            f"(moved {np.round(travel[short] * 1e3, 2).tolist()} mm)"
+        )
     gains = sign * (rising[1] - rising[0]) / travel
     if not np.all(gains > 0):
         bad = [int(c) for c in np.flatnonzero(~(gains > 0))]
-        raise CalibrationError(f"cylinder(s) {bad} did not bend their segment the expected way "
-                               f"(gains {np.round(gains[bad], 1).tolist()} (1/m)/m)")
+        raise CalibrationError(
+            f"cylinder(s) {bad} did not bend their segment the expected way "
+            f"(gains {np.round(gains[bad], 1).tolist()} (1/m)/m)"
+        )
     hysteresis = sign * (falling - rising[0]) / 2.0
     ago, ant = gains[0::2], gains[1::2]
     static = StaticMap(tuple(ago.tolist()), tuple(ant.tolist()), 0.0)
     mean, difference = static.mean_and_difference()
-    transients = [(k, np.array([mean * (x[1::2] - x[0::2]) + difference * (x[1::2] + x[0::2]) for x in x_frames]))
-                  for k, x_frames in steps]
+    transients = [
+        (k, np.array([mean * (x[1::2] - x[0::2]) + difference * (x[1::2] + x[0::2]) for x in x_frames]))
+        for k, x_frames in steps
+    ]
     lag = _fit_lag(transients, np.mean(spread, axis=0), period)
-    return ArmCalibration(n, backend.segment_length, stroke, tuple(ago.tolist()), tuple(ant.tolist()), lag,
-                          tuple(hysteresis.tolist()), type(backend).__name__,
-                          {"levels": list(s.levels), "settle": s.settle, "average": s.average})
+    return ArmCalibration(
+        n,
+        backend.segment_length,
+        stroke,
+        tuple(ago.tolist()),
+        tuple(ant.tolist()),
+        lag,
+        tuple(hysteresis.tolist()),
+        type(backend).__name__,
+        {"levels": list(s.levels), "settle": s.settle, "average": s.average},
+    )

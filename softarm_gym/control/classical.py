@@ -37,10 +37,9 @@ accepts it.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
-
-from pathlib import Path
 
 from softarm_gym import kinematics as kin
 from softarm_gym.control.calibration import ArmCalibration
@@ -60,7 +59,7 @@ class IKSettings:
     arm moves); path tracking needs about 10 (5 lags: 0.6 vs 0.34 mm on the L path).
     """
 
-    method: str = "transpose"
+    method: kin.IKMethod = "transpose"
     """``"transpose"`` (paper Alg. 3) or ``"dls"`` (damped least squares)."""
     iterations: int = 10
     """Iterations per control step (warm-started from the last solution)."""
@@ -83,8 +82,13 @@ class _Memory:
 class ClassicalPolicy:
     """The paper's cascaded controller for a softarm env (built from the env: it needs the layout)."""
 
-    def __init__(self, env, calibration: ArmCalibration | str | Path | None = None, ik: IKSettings | None = None,
-                 outer_gains: OuterPIGains | None = None) -> None:
+    def __init__(
+        self,
+        env,
+        calibration: ArmCalibration | str | Path | None = None,
+        ik: IKSettings | None = None,
+        outer_gains: OuterPIGains | None = None,
+    ) -> None:
         base = env.unwrapped
         self.level = base.control_mode
         if self.level not in ("curvature", "piston"):
@@ -131,8 +135,9 @@ class ClassicalPolicy:
         if self.level == "curvature":
             return np.clip(k_set / self.curvature_limit, -1.0, 1.0)
         if mem.controller is None:  # the env's calibration in force for this episode
-            mem.controller = SegmentController(self.geometry.n_segments, self.stroke, self.period, self.outer_gains,
-                                               self.env.calibration.static_map)
+            mem.controller = SegmentController(
+                self.geometry.n_segments, self.stroke, self.period, self.outer_gains, self.env.calibration.static_map
+            )
         targets = mem.controller.update(k_set, k_measured)
         return np.clip(2.0 * targets / self.stroke - 1.0, -1.0, 1.0)
 
@@ -143,11 +148,19 @@ class ClassicalPolicy:
         assert goal.pose is not None and goal.point is not None, "a Goal holds curvatures or a pose and its point"
         start = k_measured if mem.k is None else mem.k
         g, ik = self.geometry, self.ik
-        result = kin.solve_ik(goal.pose[None], g.segment_length, np.asarray(goal.point, dtype=float)[None], start,
-                              g.base_angle,
-                              method=ik.method, rotation_weight=ik.rotation_weight,
-                              k_limit=ik.curvature_limit, max_iterations=ik.iterations,
-                              position_tolerance=2e-4, rotation_tolerance=np.deg2rad(0.2))
+        result = kin.solve_ik(
+            goal.pose[None],
+            g.segment_length,
+            np.asarray(goal.point, dtype=float)[None],
+            start,
+            g.base_angle,
+            method=ik.method,
+            rotation_weight=ik.rotation_weight,
+            k_limit=ik.curvature_limit,
+            max_iterations=ik.iterations,
+            position_tolerance=2e-4,
+            rotation_tolerance=np.deg2rad(0.2),
+        )
         mem.k = result.curvatures
         return result.curvatures
 

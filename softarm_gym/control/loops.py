@@ -110,8 +110,13 @@ class MarkerIntegrity:
     The base marker is the arm's grounded origin and is known a priori.
     """
 
-    def __init__(self, n_segments: int, segment_length: float, params: IntegrityParams | None = None,
-                 base: ArrayLike = (0.0, 0.0)) -> None:
+    def __init__(
+        self,
+        n_segments: int,
+        segment_length: float,
+        params: IntegrityParams | None = None,
+        base: ArrayLike = (0.0, 0.0),
+    ) -> None:
         self.params = params or IntegrityParams()
         self.n_markers = n_segments + 1
         self.segment_length = segment_length
@@ -133,7 +138,7 @@ class MarkerIntegrity:
             self.accepted = np.where(np.isfinite(m), m, straight)
             self.accepted[0] = self.base
 
-    def update(self, markers: ArrayLike) -> tuple[Array, Array]:
+    def update(self, markers: ArrayLike) -> tuple[Array, NDArray[np.bool_]]:
         """Check one frame ``(n+1, 2)``; returns ``(clean markers, rejected mask)``
         (``rejected_count`` then holds the number of rejected markers)."""
         m = np.asarray(markers, dtype=float)
@@ -143,14 +148,26 @@ class MarkerIntegrity:
         clean = np.empty((self.n_markers, 2))
         rejected = np.empty(self.n_markers, dtype=np.bool_)
         self.rejected_count = _integrity_kernel(
-            m, self.accepted, self.velocity, self._rejections, self.base, p.max_jump,
-            self._min_chord, self._max_chord, p.reacquire_after, p.enabled, clean, rejected)
+            m,
+            self.accepted,
+            self.velocity,
+            self._rejections,
+            self.base,
+            p.max_jump,
+            self._min_chord,
+            self._max_chord,
+            p.reacquire_after,
+            p.enabled,
+            clean,
+            rejected,
+        )
         return clean, rejected
 
 
 @numba.njit(cache=True)
-def _integrity_kernel(m, accepted, velocity, rejections, base, max_jump, min_chord, max_chord,
-                      reacquire_after, enabled, clean, rejected):  # pragma: no cover - compiled
+def _integrity_kernel(
+    m, accepted, velocity, rejections, base, max_jump, min_chord, max_chord, reacquire_after, enabled, clean, rejected
+):  # pragma: no cover - compiled
     """One frame of :meth:`MarkerIntegrity.update`; updates ``accepted``, ``velocity``,
     ``rejections`` and returns the number of rejected markers."""
     n = m.shape[0]
@@ -241,8 +258,14 @@ class CurvatureEstimator:
     needs a :class:`StaticMap` (:meth:`set_map`); ``"mocap"`` needs none.
     """
 
-    def __init__(self, n_segments: int, base_angle: float, period: float,
-                 params: EstimatorParams | None = None, static_map: StaticMap | None = None) -> None:
+    def __init__(
+        self,
+        n_segments: int,
+        base_angle: float,
+        period: float,
+        params: EstimatorParams | None = None,
+        static_map: StaticMap | None = None,
+    ) -> None:
         self.n_segments = n_segments
         self.base_angle = base_angle
         self.period = period
@@ -294,8 +317,20 @@ class CurvatureEstimator:
         if p.mode == "fused":
             x = np.zeros(2 * self.n_segments) if pistons is None else np.asarray(pistons, dtype=float)
             self._require_map()
-            _fused_kernel(m, self.base_angle, x, self._map_mean, self._map_difference, self._alpha_lag,
-                          self._alpha_bias, p.settled_band, self.raw, self.model, self.bias, self.estimate)
+            _fused_kernel(
+                m,
+                self.base_angle,
+                x,
+                self._map_mean,
+                self._map_difference,
+                self._alpha_lag,
+                self._alpha_bias,
+                p.settled_band,
+                self.raw,
+                self.model,
+                self.bias,
+                self.estimate,
+            )
         else:
             _chained_curvatures(m, self.base_angle, self.raw)
             self.estimate += self._alpha * (self.raw - self.estimate)
@@ -317,8 +352,20 @@ def _chained_curvatures(markers, theta0, k):  # pragma: no cover - compiled
 
 
 @numba.njit(cache=True)
-def _fused_kernel(markers, theta0, pistons, gain_mean, gain_difference, alpha_lag, alpha_bias, settled_band,
-                  raw, model, bias, estimate):  # pragma: no cover - compiled
+def _fused_kernel(
+    markers,
+    theta0,
+    pistons,
+    gain_mean,
+    gain_difference,
+    alpha_lag,
+    alpha_bias,
+    settled_band,
+    raw,
+    model,
+    bias,
+    estimate,
+):  # pragma: no cover - compiled
     """One frame of the ``"fused"`` estimator: ``k = lag(g_ant x_ant - g_ago x_ago) + b``, the map
     written as mean and difference so that equal gains give ``g (x_ant - x_ago)`` to the bit."""
     _chained_curvatures(markers, theta0, raw)
@@ -378,8 +425,14 @@ class SegmentController:
     The feedforward needs a :class:`StaticMap` (:meth:`set_map`).
     """
 
-    def __init__(self, n_segments: int, stroke: float, period: float, gains: OuterPIGains | None = None,
-                 static_map: StaticMap | None = None) -> None:
+    def __init__(
+        self,
+        n_segments: int,
+        stroke: float,
+        period: float,
+        gains: OuterPIGains | None = None,
+        static_map: StaticMap | None = None,
+    ) -> None:
         self.n_segments = n_segments
         self.stroke = stroke
         self.period = period
@@ -395,7 +448,9 @@ class SegmentController:
     def set_map(self, static_map: StaticMap) -> None:
         """Take the feedforward from ``static_map`` (ignored when the gains have ``feedforward=False``)."""
         if static_map.n_segments != self.n_segments:
-            raise ValueError(f"static map is for {static_map.n_segments} segments, the controller has {self.n_segments}")
+            raise ValueError(
+                f"static map is for {static_map.n_segments} segments, the controller has {self.n_segments}"
+            )
         self.static_map = static_map
         if self.gains.feedforward:
             self._ff_positive, self._ff_negative = static_map.feedforward()
@@ -412,11 +467,23 @@ class SegmentController:
         if k_ref.shape != (self.n_segments,) or k_measured.shape != (self.n_segments,):
             raise ValueError(f"curvatures must have shape {(self.n_segments,)}, got {k_ref.shape}, {k_measured.shape}")
         if g.feedforward and self.static_map is None:
-            raise RuntimeError("the feedforward needs a static map from a calibration (set_map), "
-                               "or OuterPIGains(feedforward=False)")
+            raise RuntimeError(
+                "the feedforward needs a static map from a calibration (set_map), or OuterPIGains(feedforward=False)"
+            )
         targets = np.empty(2 * self.n_segments)
-        _outer_pi_kernel(k_ref, k_measured, g.kp, g.ki, self._ff_positive, self._ff_negative, self.period,
-                         self.stroke, self.integral, self.command, targets)
+        _outer_pi_kernel(
+            k_ref,
+            k_measured,
+            g.kp,
+            g.ki,
+            self._ff_positive,
+            self._ff_negative,
+            self.period,
+            self.stroke,
+            self.integral,
+            self.command,
+            targets,
+        )
         return targets
 
     @staticmethod
@@ -429,8 +496,9 @@ class SegmentController:
 
 
 @numba.njit(cache=True)
-def _outer_pi_kernel(k_ref, k_measured, kp, ki, ff_positive, ff_negative, period, stroke,
-                     integral, command, targets):  # pragma: no cover - compiled
+def _outer_pi_kernel(
+    k_ref, k_measured, kp, ki, ff_positive, ff_negative, period, stroke, integral, command, targets
+):  # pragma: no cover - compiled
     """One step of :meth:`SegmentController.update` for every segment."""
     for i in range(k_ref.shape[0]):
         error = k_ref[i] - k_measured[i]

@@ -42,13 +42,22 @@ class ControlStack:
     :meth:`calibrate_for` sees a new arm), an :class:`ArmCalibration` or its JSON file.
     """
 
-    def __init__(self, backend: Backend, segment_control: str = "default", integrity: IntegrityParams | None = None,
-                 estimator: EstimatorParams | None = None, outer_gains: OuterPIGains | None = None,
-                 calibration: str | ArmCalibration | Path = "nominal") -> None:
+    def __init__(
+        self,
+        backend: Backend,
+        segment_control: str = "default",
+        integrity: IntegrityParams | None = None,
+        estimator: EstimatorParams | None = None,
+        outer_gains: OuterPIGains | None = None,
+        calibration: str | ArmCalibration | Path = "nominal",
+    ) -> None:
         if segment_control not in SEGMENT_CONTROLS:
             raise ValueError(f"segment_control must be one of {SEGMENT_CONTROLS}, got {segment_control!r}")
-        for name, value, kind in (("integrity", integrity, IntegrityParams), ("estimator", estimator, EstimatorParams),
-                                  ("outer_gains", outer_gains, OuterPIGains)):
+        for name, value, kind in (
+            ("integrity", integrity, IntegrityParams),
+            ("estimator", estimator, EstimatorParams),
+            ("outer_gains", outer_gains, OuterPIGains),
+        ):
             if value is not None and not isinstance(value, kind):
                 raise TypeError(f"{name} must be {kind.__name__} (or None), got {type(value).__name__}")
         self.backend = b = backend
@@ -56,10 +65,12 @@ class ControlStack:
         self.mode = segment_control
         paper = segment_control == "paper"
         self.integrity = MarkerIntegrity(self.n, b.segment_length, integrity)
-        self.estimator = CurvatureEstimator(self.n, b.base_angle, b.control_period,
-                                            estimator or EstimatorParams(mode="mocap" if paper else "fused"))
-        self.segment_control = SegmentController(self.n, b.stroke, b.control_period,
-                                                 outer_gains or OuterPIGains(feedforward=not paper))
+        self.estimator = CurvatureEstimator(
+            self.n, b.base_angle, b.control_period, estimator or EstimatorParams(mode="mocap" if paper else "fused")
+        )
+        self.segment_control = SegmentController(
+            self.n, b.stroke, b.control_period, outer_gains or OuterPIGains(feedforward=not paper)
+        )
         self.calibration: ArmCalibration | None = None
         self._calibrated_for: object = None
         self.auto_calibrate = False

@@ -51,8 +51,15 @@ def _announce_compile() -> None:
     from softarm_gym.control import loops
     from softarm_gym.physics import drive, sim
 
-    _jit.announce_first_compile(drive._run_ticks, sim._period_moments, sim._read_and_measure, loops._integrity_kernel,
-                                loops._fused_kernel, loops._outer_pi_kernel, arrays.concatenate_clipped)
+    _jit.announce_first_compile(
+        drive._run_ticks,
+        sim._period_moments,
+        sim._read_and_measure,
+        loops._integrity_kernel,
+        loops._fused_kernel,
+        loops._outer_pi_kernel,
+        arrays.concatenate_clipped,
+    )
 
 
 class SoftArmEnv(gym.Env):
@@ -214,22 +221,30 @@ class SoftArmEnv(gym.Env):
                 raise TypeError(f"unexpected keyword argument {key!r}")
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ValueError(f"{key} must be a finite number, got {value!r}")
-            weights[key[len("reward_"):-len("_weight")]] = float(value)
+            weights[key[len("reward_") : -len("_weight")]] = float(value)
         if weights:
             task.weights = apply_weights(task.weights, weights)
         if not isinstance(privileged_obs, bool):
             raise TypeError(f"privileged_obs must be True or False, got {privileged_obs!r}")
-        if isinstance(divergence_penalty, bool) or not isinstance(divergence_penalty, (int, float)) \
-                or not (math.isfinite(divergence_penalty) and divergence_penalty >= 0):
+        if (
+            isinstance(divergence_penalty, bool)
+            or not isinstance(divergence_penalty, (int, float))
+            or not (math.isfinite(divergence_penalty) and divergence_penalty >= 0)
+        ):
             raise ValueError(f"divergence_penalty must be a finite number >= 0, got {divergence_penalty!r}")
         for name, value in (("width", width), ("height", height)):
             if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= _MAX_FRAME:
-                raise ValueError(f"{name} must be an int in 1..{_MAX_FRAME} pixels (the scene's offscreen "
-                                 f"framebuffer), got {value!r}")
+                raise ValueError(
+                    f"{name} must be an int in 1..{_MAX_FRAME} pixels (the scene's offscreen "
+                    f"framebuffer), got {value!r}"
+                )
         if params is not None and not isinstance(params, SystemParams):
             raise TypeError(f"params must be a SystemParams or None, got {type(params).__name__}")
-        if isinstance(control_period, bool) or not isinstance(control_period, (int, float)) \
-                or not math.isfinite(control_period):
+        if (
+            isinstance(control_period, bool)
+            or not isinstance(control_period, (int, float))
+            or not math.isfinite(control_period)
+        ):
             raise ValueError(f"control_period must be a positive number of seconds, got {control_period!r}")
 
         if realism not in REALISM_PRESETS:
@@ -240,8 +255,11 @@ class SoftArmEnv(gym.Env):
         if realism_ranges is not None and not isinstance(realism_ranges, RealismRanges):
             raise TypeError(f"realism_ranges must be a RealismRanges, got {type(realism_ranges).__name__}")
         self.realism_ranges = realism_ranges or RealismRanges()
-        self.fixed_instance = None if rig_instance is None else rig_instance_from(
-            rig_instance, self.backend.n_segments, self.realism_ranges)
+        self.fixed_instance = (
+            None
+            if rig_instance is None
+            else rig_instance_from(rig_instance, self.backend.n_segments, self.realism_ranges)
+        )
         needs_sim = self.fixed_instance is not None or self.randomize > 0 or realism == "rig"
         if needs_sim and not self.backend.supports_instances:
             raise ValueError("realism, rig_instance and randomize need the simulation backend")
@@ -264,15 +282,16 @@ class SoftArmEnv(gym.Env):
         n_act = self.n if self.control_mode == "curvature" else 2 * self.n
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
         self._action_shape = (n_act,)
-        self.observation_space, self.obs_layout = self._build_observation_space(n_act)
-        self._obs_low = self.observation_space.low.astype(np.float64)
-        self._obs_high = self.observation_space.high.astype(np.float64)
+        space, self.obs_layout = self._build_observation_space(n_act)
+        self.observation_space = space
+        self._obs_low = space.low.astype(np.float64)
+        self._obs_high = space.high.astype(np.float64)
 
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
-        self._renderer = None
-        self._viewer = None
-        self._estimated_arm = None
+        self._renderer: Any = None
+        self._viewer: Any = None
+        self._estimated_arm: Any = None
         self._last_action = np.zeros(n_act)
         self._last_obs: np.ndarray | None = None
         self._state: ArmState | None = None
@@ -302,15 +321,15 @@ class SoftArmEnv(gym.Env):
 
     # The stack's parts, as attributes of the env since v0.
     @property
-    def integrity(self):  # noqa: ANN201
+    def integrity(self):
         return self.control.integrity
 
     @property
-    def estimator(self):  # noqa: ANN201
+    def estimator(self):
         return self.control.estimator
 
     @property
-    def segment_control(self):  # noqa: ANN201
+    def segment_control(self):
         return self.control.segment_control
 
     @staticmethod
@@ -318,7 +337,9 @@ class SoftArmEnv(gym.Env):
         if randomize is None:
             return 1.0 if realism == "rig" else 0.0
         if isinstance(randomize, bool) or not isinstance(randomize, (int, float)) or not 0.0 <= randomize <= 1.0:
-            raise ValueError(f"randomize must be a width in [0, 1] (a fraction of the realism ranges), got {randomize!r}")
+            raise ValueError(
+                f"randomize must be a width in [0, 1] (a fraction of the realism ranges), got {randomize!r}"
+            )
         return float(randomize)
 
     def _draw_instance(self) -> RigInstance | None:
@@ -337,8 +358,10 @@ class SoftArmEnv(gym.Env):
                 raise ValueError("params apply to the simulator; a Backend instance brings its own")
             return backend
         if backend != "sim":
-            raise ValueError(f"backend must be 'sim' or a Backend instance, got {backend!r} "
-                             "(for the rig use softarm_gym.hardware.make_rig_env)")
+            raise ValueError(
+                f"backend must be 'sim' or a Backend instance, got {backend!r} "
+                "(for the rig use softarm_gym.hardware.make_rig_env)"
+            )
         from softarm_gym.physics.sim import SimBackend
 
         params = params or SystemParams()
@@ -363,8 +386,13 @@ class SoftArmEnv(gym.Env):
             ("last_action", -np.ones(n_act), np.ones(n_act)),
         ]
         if self.privileged_obs:
-            parts.append(("privileged", np.concatenate([np.full(n, -_CURVATURE_BOUND), np.full(2 * n, -50.0)]),
-                          np.concatenate([np.full(n, _CURVATURE_BOUND), np.full(2 * n, 50.0)])))
+            parts.append(
+                (
+                    "privileged",
+                    np.concatenate([np.full(n, -_CURVATURE_BOUND), np.full(2 * n, -50.0)]),
+                    np.concatenate([np.full(n, _CURVATURE_BOUND), np.full(2 * n, 50.0)]),
+                )
+            )
         layout, start = {}, 0
         for name, low, _ in parts:
             layout[name] = slice(start, start + len(low))
@@ -389,7 +417,7 @@ class SoftArmEnv(gym.Env):
         measurement = self.backend.reset(self.np_random)
         self.task.reset(self.np_random, self.geometry)
         clean, curvatures = self.control.reset(measurement.markers, measurement.piston_positions)
-        self._last_action = np.zeros(self.action_space.shape[0])
+        self._last_action = np.zeros(self._action_shape[0])
         self._steps = 0
         self._state = self._arm_state(measurement, clean, curvatures)
         task_obs, _, info = self.task.evaluate(self._state, np.zeros_like(self._last_action))
@@ -419,8 +447,11 @@ class SoftArmEnv(gym.Env):
     def end_step(self, action: np.ndarray, measurement: Measurement):
         """Finish a step from the period's ``measurement``: estimate, evaluate the task, observe."""
         clean, curvatures = self.control.measure(measurement.markers, measurement.piston_positions)
-        if not (np.isfinite(curvatures).all() and np.isfinite(clean).all()
-                and np.isfinite(measurement.piston_positions).all()):
+        if not (
+            np.isfinite(curvatures).all()
+            and np.isfinite(clean).all()
+            and np.isfinite(measurement.piston_positions).all()
+        ):
             # e.g. coincident markers accepted again by the integrity check: never observe NaN
             reason = "non-finite measurement (markers, curvature estimate or piston feedback)"
             self.backend.safe_stop(reason)
@@ -431,8 +462,11 @@ class SoftArmEnv(gym.Env):
         self._steps += 1
         self._last_obs = self._observation(self._state, task_obs)
         info.update(
-            reward_terms=terms, time=self._state.time, rejected_markers=self.control.rejected_count,
-            piston_targets=measurement.piston_targets, **measurement.extras,
+            reward_terms=terms,
+            time=self._state.time,
+            rejected_markers=self.control.rejected_count,
+            piston_targets=measurement.piston_targets,
+            **measurement.extras,
         )
         if self.render_mode == "human":
             self.render()
@@ -440,8 +474,14 @@ class SoftArmEnv(gym.Env):
 
     def fault_step(self, fault: BackendFault):
         """The step result when the backend failed during the period (episode ends)."""
-        info = {"fault": str(fault), "diverged": isinstance(fault, SimulationDiverged),
-                "time": self._state.time, "reward_terms": {}}
+        if self._last_obs is None or self._state is None:
+            raise RuntimeError("step() before reset()")
+        info: dict[str, Any] = {
+            "fault": str(fault),
+            "diverged": isinstance(fault, SimulationDiverged),
+            "time": self._state.time,
+            "reward_terms": {},
+        }
         return self._last_obs.copy(), -self.divergence_penalty, True, False, info
 
     def _check_action(self, action) -> np.ndarray:
@@ -469,23 +509,30 @@ class SoftArmEnv(gym.Env):
     def _arm_state(self, m: Measurement, clean: np.ndarray, curvatures: np.ndarray) -> ArmState:
         truth = self.backend.ground_truth()
         return ArmState(
-            time=m.time, markers=clean, curvatures=curvatures,
+            time=m.time,
+            markers=clean,
+            curvatures=curvatures,
             piston_positions=m.piston_positions,
-            true_curvatures=None if truth is None else truth[0], true_markers=None if truth is None else truth[1],
+            true_curvatures=None if truth is None else truth[0],
+            true_markers=None if truth is None else truth[1],
         )
 
     def _observation(self, state: ArmState, task_obs: np.ndarray) -> np.ndarray:
         # The backend's and the task's arrays may come in any float dtype or layout; the kernel needs
         # contiguous float64 (markers and curvatures are this env's own, from the integrity check and estimator).
-        parts = (state.markers[1:].ravel(), state.curvatures,
-                 np.ascontiguousarray(state.piston_positions, dtype=np.float64),
-                 np.ascontiguousarray(task_obs, dtype=np.float64), self._last_action)
+        parts: tuple[np.ndarray, ...] = (
+            state.markers[1:].ravel(),
+            state.curvatures,
+            np.ascontiguousarray(state.piston_positions, dtype=np.float64),
+            np.ascontiguousarray(task_obs, dtype=np.float64),
+            self._last_action,
+        )
         if self.privileged_obs:
             truth = self.backend.privileged_state()
             parts += (truth["curvatures"], truth["channel_pressures"] / 1e3)
         obs = np.empty(self._obs_low.shape[0], np.float32)
         if not concatenate_clipped(parts, self._obs_low, self._obs_high, obs):
-            sizes = {name: p.shape for name, p in zip(self.obs_layout, parts)}
+            sizes = {name: p.shape for name, p in zip(self.obs_layout, parts, strict=False)}
             raise ValueError(f"observation parts have sizes {sizes}; the observation space needs {self.obs_layout}")
         return obs
 

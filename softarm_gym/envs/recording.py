@@ -22,6 +22,8 @@ Timelines: ``sim_time`` (seconds since reset) and ``episode`` (a counter).
 
 from __future__ import annotations
 
+from typing import Any, cast
+
 import gymnasium as gym
 import numpy as np
 
@@ -37,8 +39,9 @@ class RerunRecorder(gym.Wrapper):
     (needs the rerun viewer binary and a display). One of the two is required.
     """
 
-    def __init__(self, env: gym.Env, path: str | None = None, spawn: bool = False,
-                 application_id: str = "softarm_gym") -> None:
+    def __init__(
+        self, env: gym.Env, path: str | None = None, spawn: bool = False, application_id: str = "softarm_gym"
+    ) -> None:
         super().__init__(env)
         import rerun as rr
 
@@ -61,11 +64,11 @@ class RerunRecorder(gym.Wrapper):
 
     def step(self, action):
         obs, reward, terminated, truncated, info = self.env.step(action)
-        self._log(info, reward)
+        self._log(info, float(reward))
         return obs, reward, terminated, truncated, info
 
     def _log(self, info: dict, reward: float | None) -> None:
-        rr, rec, env = self._rr, self.rec, self.env.unwrapped
+        rr, rec, env = self._rr, self.rec, cast(Any, self.env.unwrapped)  # a SoftArmEnv
         state = env.arm_state
         rec.set_time("episode", sequence=self._episode)
         rec.set_time("sim_time", duration=float(state.time))

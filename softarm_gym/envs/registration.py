@@ -22,6 +22,7 @@ import inspect
 from typing import Any
 
 from gymnasium.envs.registration import register, registry
+from gymnasium.vector import VectorEnv
 
 from softarm_gym.tasks.base import Task
 
@@ -55,15 +56,15 @@ class TaskEnvFactory:
 
 
 class VectorFactory:
-    """``factory(num_envs, **kwargs)``: the native vector env of ``env_factory`` arms (imported on use)."""
+    """``factory(num_envs=N, **kwargs)``: the native vector env of ``env_factory`` arms (imported on use)."""
 
     def __init__(self, env_factory: Any) -> None:
         self.env_factory = env_factory
 
-    def __call__(self, num_envs: int, **kwargs: Any) -> Any:
+    def __call__(self, **kwargs: Any) -> VectorEnv:
         from softarm_gym.envs.vector import SoftArmVectorEnv
 
-        return SoftArmVectorEnv(num_envs, _load(self.env_factory), **kwargs)
+        return SoftArmVectorEnv(kwargs.pop("num_envs"), _load(self.env_factory), **kwargs)
 
 
 def rig_twin_id(env_id: str) -> str:
@@ -74,8 +75,15 @@ def rig_twin_id(env_id: str) -> str:
     return f"{name}-Rig-v{version}"
 
 
-def register_task(env_id: str, task: type[Task] | str, *, env_class: type | str | None = None,
-                  max_episode_steps: int | None = None, rig_twin: bool = True, **kwargs: Any) -> list[str]:
+def register_task(
+    env_id: str,
+    task: type[Task] | str,
+    *,
+    env_class: type | str | None = None,
+    max_episode_steps: int | None = None,
+    rig_twin: bool = True,
+    **kwargs: Any,
+) -> list[str]:
     """Register ``task`` (a :class:`~softarm_gym.tasks.Task` subclass, or ``"module:Class"``) as
     ``env_id`` for ``gym.make`` and ``gym.make_vec``; returns the ids registered.
 
@@ -93,9 +101,14 @@ def register_task(env_id: str, task: type[Task] | str, *, env_class: type | str 
         raise ValueError(f"max_episode_steps must be a positive int (the task's, or given), got {steps!r}")
     factory: Any = env_class if env_class is not None else TaskEnvFactory(task)
     ids = [env_id] + ([rig_twin_id(env_id)] if rig_twin else [])
-    for variant, extra in zip(ids, ({}, {"realism": "rig"})):
+    for variant, extra in zip(ids, ({}, {"realism": "rig"}), strict=False):  # the twin only if asked
         if variant in registry:
             raise ValueError(f"{variant} is already registered")
-        register(id=variant, entry_point=factory, max_episode_steps=steps,
-                 vector_entry_point=VectorFactory(factory), kwargs={**kwargs, **extra})
+        register(
+            id=variant,
+            entry_point=factory,
+            max_episode_steps=steps,
+            vector_entry_point=VectorFactory(factory),
+            kwargs={**kwargs, **extra},
+        )
     return ids

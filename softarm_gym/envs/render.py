@@ -7,6 +7,8 @@ a model of its own and poses it from the estimated curvatures.
 
 from __future__ import annotations
 
+import itertools
+
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
@@ -17,7 +19,9 @@ _TARGET_RGBA = np.array([0.85, 0.1, 0.7, 0.9], dtype=np.float32)
 _PATH_RGBA = np.array([0.2, 0.7, 0.3, 0.8], dtype=np.float32)
 
 
-def pose_model_from_curvatures(model: mujoco.MjModel, data: mujoco.MjData, curvatures: NDArray, segment_length: float) -> None:
+def pose_model_from_curvatures(
+    model: mujoco.MjModel, data: mujoco.MjData, curvatures: NDArray, segment_length: float
+) -> None:
     """Set every hinge to its share of the segment's bend (the PCC shape) and update kinematics."""
     links = model.njnt // len(curvatures)
     data.qpos[:] = np.repeat(np.asarray(curvatures) * segment_length / links, links)
@@ -47,8 +51,9 @@ class EstimatedArm:
 class ArmRenderer:
     """Renders ``rgb_array`` frames from the scene's top camera, with targets and a path overlaid."""
 
-    def __init__(self, model: mujoco.MjModel, data: mujoco.MjData, width: int = 480, height: int = 480,
-                 camera: str = "top") -> None:
+    def __init__(
+        self, model: mujoco.MjModel, data: mujoco.MjData, width: int = 480, height: int = 480, camera: str = "top"
+    ) -> None:
         self.model, self.data, self.camera = model, data, camera
         self._target = int(model.body("target").mocapid[0])
         self._renderer = mujoco.Renderer(model, height=height, width=width)
@@ -71,7 +76,7 @@ class ArmRenderer:
             mujoco.mj_kinematics(self.model, self.data)  # mocap poses reach xpos here (no effect on physics)
         r.update_scene(self.data, camera=self.camera, scene_option=self._option)
         if path is not None:
-            for a, b in zip(path[:-1], path[1:]):
+            for a, b in itertools.pairwise(path):
                 self._add_connector(a, b, 0.0015, _PATH_RGBA)
         if targets is not None:
             for x, y, theta in targets[1:]:
@@ -90,15 +95,22 @@ class ArmRenderer:
     def _add_sphere(self, xy, radius, rgba) -> None:
         g = self._next_geom()
         if g is not None:
-            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_SPHERE, np.array([radius, 0, 0]),
-                                np.array([xy[0], xy[1], 0.012]), np.eye(3).ravel(), rgba)
+            mujoco.mjv_initGeom(
+                g,
+                mujoco.mjtGeom.mjGEOM_SPHERE,
+                np.array([radius, 0, 0]),
+                np.array([xy[0], xy[1], 0.012]),
+                np.eye(3).ravel(),
+                rgba,
+            )
 
     def _add_connector(self, a, b, width, rgba) -> None:
         g = self._next_geom()
         if g is not None:
             mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_CAPSULE, np.zeros(3), np.zeros(3), np.eye(3).ravel(), rgba)
-            mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_CAPSULE, width,
-                                 np.array([a[0], a[1], 0.012]), np.array([b[0], b[1], 0.012]))
+            mujoco.mjv_connector(
+                g, mujoco.mjtGeom.mjGEOM_CAPSULE, width, np.array([a[0], a[1], 0.012]), np.array([b[0], b[1], 0.012])
+            )
 
     def close(self) -> None:
         self._renderer.close()

@@ -32,6 +32,7 @@ reset observation with reward 0 and ignores that arm's action);
 
 from __future__ import annotations
 
+import itertools
 import multiprocessing as mp
 import os
 import time
@@ -46,7 +47,15 @@ from gymnasium.vector.utils import batch_space
 from softarm_gym.backend import BackendFault, BatchedBackend, PeriodBatch, SequentialBatch
 from softarm_gym.envs.core import CurvatureEnv, PathTrackEnv, ReachEnv, SoftArmEnv
 
-__all__ = ["merge_infos", "WorkerError", "ArmBatch", "SoftArmVectorEnv", "CurvatureVectorEnv", "ReachVectorEnv", "PathTrackVectorEnv"]
+__all__ = [
+    "merge_infos",
+    "WorkerError",
+    "ArmBatch",
+    "SoftArmVectorEnv",
+    "CurvatureVectorEnv",
+    "ReachVectorEnv",
+    "PathTrackVectorEnv",
+]
 
 
 class WorkerError(RuntimeError):
@@ -61,8 +70,15 @@ class ArmBatch:
     terminations, truncations, and a list of per-arm info dicts.
     """
 
-    def __init__(self, env_class: type[SoftArmEnv], num_arms: int, max_episode_steps: int | None,
-                 num_threads: int, autoreset_mode: AutoresetMode, env_kwargs: dict[str, Any]) -> None:
+    def __init__(
+        self,
+        env_class: type[SoftArmEnv],
+        num_arms: int,
+        max_episode_steps: int | None,
+        num_threads: int,
+        autoreset_mode: AutoresetMode,
+        env_kwargs: dict[str, Any],
+    ) -> None:
         self.envs: list[SoftArmEnv] = [env_class(**env_kwargs) for _ in range(num_arms)]
         self.num_arms = num_arms
         self.max_episode_steps = max_episode_steps
@@ -74,7 +90,7 @@ class ArmBatch:
         else:
             self._batch = SequentialBatch(backends)
         space = self.envs[0].observation_space
-        self._obs = np.zeros((num_arms, *space.shape), dtype=space.dtype)
+        self._obs = np.zeros((num_arms, *(space.shape or ())), dtype=space.dtype)
         self._rewards = np.zeros(num_arms)
         self._terminations = np.zeros(num_arms, dtype=np.bool_)
         self._truncations = np.zeros(num_arms, dtype=np.bool_)
@@ -95,8 +111,8 @@ class ArmBatch:
     def step(self, actions: np.ndarray):
         n = self.num_arms
         stepping = ~self._needs_reset if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.ones(n, np.bool_)
-        clipped = [None] * n
-        for i in np.flatnonzero(stepping):  # phase 1: drive units and moment sequences
+        clipped: list[np.ndarray] = [np.empty(0)] * n
+        for i in map(int, np.flatnonzero(stepping)):  # phase 1: drive units and moment sequences
             clipped[i] = self.envs[i].begin_step(actions[i])
             self._batch.begin(i)
         self._batch.run()  # phase 2: every arm's physics in one call
@@ -187,7 +203,8 @@ def _worker(conn: Connection, batch_args: tuple, spin: float) -> None:  # pragma
                 elif command == "call":
                     reply = batch.call(*payload)
                 elif command == "set_attr":
-                    reply = batch.set_attr(*payload)
+                    batch.set_attr(*payload)
+                    reply = None
                 elif command == "close":
                     batch.close()
                     conn.send(("ok", None))
@@ -227,12 +244,24 @@ class SoftArmVectorEnv(VectorEnv):
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP}
 
-    def __init__(self, num_envs: int, env_class: type[SoftArmEnv] = ReachEnv, max_episode_steps: int | None = None,
-                 workers: int = 1, num_threads: int | None = None,
-                 autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP, context: str | None = None,
-                 worker_timeout: float = 120.0, **env_kwargs: Any) -> None:
-        for name, value in (("num_envs", num_envs), ("workers", workers), ("num_threads", num_threads),
-                            ("max_episode_steps", max_episode_steps)):
+    def __init__(
+        self,
+        num_envs: int,
+        env_class: type[SoftArmEnv] = ReachEnv,
+        max_episode_steps: int | None = None,
+        workers: int = 1,
+        num_threads: int | None = None,
+        autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
+        context: str | None = None,
+        worker_timeout: float = 120.0,
+        **env_kwargs: Any,
+    ) -> None:
+        for name, value in (
+            ("num_envs", num_envs),
+            ("workers", workers),
+            ("num_threads", num_threads),
+            ("max_episode_steps", max_episode_steps),
+        ):
             if value is not None and (isinstance(value, bool) or not isinstance(value, (int, np.integer))):
                 raise TypeError(f"{name} must be an int, got {value!r}")
         if not (isinstance(worker_timeout, (int, float)) and worker_timeout > 0):
@@ -244,8 +273,9 @@ class SoftArmVectorEnv(VectorEnv):
             raise ValueError(f"workers must be in [1, num_envs={num_envs}], got {workers}")
         self.worker_timeout = float(worker_timeout)
         if env_kwargs.get("backend", "sim") != "sim":
-            raise ValueError("the native vector env runs the simulator only; use gymnasium's "
-                             "SyncVectorEnv for other backends")
+            raise ValueError(
+                "the native vector env runs the simulator only; use gymnasium's SyncVectorEnv for other backends"
+            )
         if env_kwargs.get("render_mode") == "human":
             raise ValueError("the vector env renders rgb_array frames only")
         autoreset_mode = AutoresetMode(autoreset_mode)
@@ -268,10 +298,12 @@ class SoftArmVectorEnv(VectorEnv):
         self.render_mode = env_kwargs.get("render_mode")
         # Arms split into contiguous shares, one per process.
         bounds = np.linspace(0, num_envs, workers + 1).round().astype(int)
-        self._shares = [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+        self._shares = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
         self.num_threads = min(int(num_threads), max(s.stop - s.start for s in self._shares))
-        args = [(env_class, s.stop - s.start, self.max_episode_steps, self.num_threads, autoreset_mode, env_kwargs)
-                for s in self._shares]
+        args = [
+            (env_class, s.stop - s.start, self.max_episode_steps, self.num_threads, autoreset_mode, env_kwargs)
+            for s in self._shares
+        ]
         self._conns: list[Connection] = []
         self._processes: list[mp.Process] = []
         # This process steps the first share itself while the worker processes step the others.
@@ -294,7 +326,9 @@ class SoftArmVectorEnv(VectorEnv):
         context = mp.get_context(self._context)
         for batch_args in args:
             parent, child = context.Pipe()
-            process = context.Process(target=_worker, args=(child, batch_args, self._spin), daemon=True)
+            process = context.Process(  # type: ignore[attr-defined]
+                target=_worker, args=(child, batch_args, self._spin), daemon=True
+            )
             process.start()
             child.close()
             self._conns.append(parent)
@@ -315,12 +349,16 @@ class SoftArmVectorEnv(VectorEnv):
                 status, payload = _recv(conn, self._spin, self.worker_timeout)
             except (EOFError, ConnectionError, OSError):
                 self._terminate()
-                raise WorkerError(f"vector env worker {i} (pid {self._processes[i].pid}) died "
-                                  f"(exit code {self._processes[i].exitcode}); all workers shut down") from None
+                raise WorkerError(
+                    f"vector env worker {i} (pid {self._processes[i].pid}) died "
+                    f"(exit code {self._processes[i].exitcode}); all workers shut down"
+                ) from None
             except TimeoutError:
                 self._terminate()
-                raise WorkerError(f"vector env worker {i} (pid {self._processes[i].pid}) gave no reply in "
-                                  f"{self.worker_timeout} s (stopped or stuck); all workers shut down") from None
+                raise WorkerError(
+                    f"vector env worker {i} (pid {self._processes[i].pid}) gave no reply in "
+                    f"{self.worker_timeout} s (stopped or stuck); all workers shut down"
+                ) from None
             if status == "error" and error is None:
                 error = payload
             replies.append(payload)
@@ -334,8 +372,10 @@ class SoftArmVectorEnv(VectorEnv):
                 conn.send((command, payload))
             except (BrokenPipeError, ConnectionError, OSError):
                 self._terminate()
-                raise WorkerError(f"vector env worker {i} (pid {self._processes[i].pid}) died "
-                                  f"(exit code {self._processes[i].exitcode}); all workers shut down") from None
+                raise WorkerError(
+                    f"vector env worker {i} (pid {self._processes[i].pid}) died "
+                    f"(exit code {self._processes[i].exitcode}); all workers shut down"
+                ) from None
 
     def _run_everywhere(self, command: str, local, payloads: list[Any]) -> list[Any]:
         """Send ``command`` to the workers, run ``local()`` here meanwhile, and return all
@@ -434,13 +474,13 @@ class SoftArmVectorEnv(VectorEnv):
         if not getattr(self, "closed", True):
             try:
                 self.close()
-            except Exception:  # noqa: BLE001 - never raise from a finalizer (interpreter shutdown)
+            except Exception:
                 pass
 
     def close_extras(self, **kwargs: Any) -> None:
         if getattr(self, "_local", None) is not None:
             self._local.close()
-            self._local = None
+            self._local = None  # type: ignore[assignment]
         for conn in self._conns:
             try:
                 conn.send(("close", None))

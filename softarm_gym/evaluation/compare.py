@@ -26,8 +26,15 @@ from pathlib import Path
 import gymnasium as gym
 
 from softarm_gym.evaluation.report import comparison_table, output_folder, table_iv
-from softarm_gym.evaluation.suite import PARTS, BenchmarkResult, PolicySpec, classical_spec, random_spec, run_suite, \
-    target_pose
+from softarm_gym.evaluation.suite import (
+    PARTS,
+    BenchmarkResult,
+    PolicySpec,
+    classical_spec,
+    random_spec,
+    run_suite,
+    target_pose,
+)
 from softarm_gym.training.runs import SHIPPED_POLICY, learned_spec
 
 __all__ = ["make_spec", "record", "compare", "main"]
@@ -52,8 +59,9 @@ def record(spec: PolicySpec, path: Path) -> None:
     """One point-to-point episode (target B) with the rerun recorder (the ``viz`` extra)."""
     from softarm_gym.envs.recording import RerunRecorder
 
-    env = RerunRecorder(gym.make("SoftArm-Reach-v0", target=target_pose("B"), control_mode=spec.control_mode),
-                        path=str(path))
+    env = RerunRecorder(
+        gym.make("SoftArm-Reach-v0", target=target_pose("B"), control_mode=spec.control_mode), path=str(path)
+    )
     policy = spec.factory(env.unwrapped)
     obs, _ = env.reset(seed=0)
     if hasattr(policy, "reset"):
@@ -69,21 +77,31 @@ def record(spec: PolicySpec, path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    p = argparse.ArgumentParser(prog="softarm-gym compare", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="softarm-gym compare", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--policies", nargs="+", default=["classical", "shipped", "random"])
     p.add_argument("--parts", nargs="+", default=list(PARTS), choices=PARTS)
     p.add_argument("--quick", action="store_true", help="reduced trial counts (about a minute)")
     p.add_argument("--out", default="results/compare")
     p.add_argument("--rerun", action="store_true", help="write one rerun recording per policy")
-    p.add_argument("--trust-pickle", action="store_true",
-                   help="allow loading SB3 zips / VecNormalize pickles (they run code when loaded: only your own)")
+    p.add_argument(
+        "--trust-pickle",
+        action="store_true",
+        help="allow loading SB3 zips / VecNormalize pickles (they run code when loaded: only your own)",
+    )
     args = p.parse_args(argv)
     compare(args.policies, args.parts, Path(args.out), args.quick, args.rerun, args.trust_pickle)
 
 
-def compare(policies: list[str], parts: list[str], out: Path, quick: bool = False, rerun: bool = False,
-            trust_pickle: bool = False) -> list[BenchmarkResult]:
+def compare(
+    policies: list[str],
+    parts: list[str],
+    out: Path,
+    quick: bool = False,
+    rerun: bool = False,
+    trust_pickle: bool = False,
+) -> list[BenchmarkResult]:
     """Run every policy on the parts it supports; write and print the comparison."""
     from softarm_gym._extras import require
 
@@ -120,9 +138,12 @@ def compare(policies: list[str], parts: list[str], out: Path, quick: bool = Fals
     figures = plot_all(with_p2p, out) if with_p2p else []
     print()
     print(text)
-    print(f"wrote {out}/comparison.md, all_trials.csv, one JSON per policy"
-          + (", .rrd recordings" if rerun else "") + f" and {len(figures)} plots "
-          f"({', '.join(f.name for f in figures)}) in {time.perf_counter() - start:.0f} s")
+    print(
+        f"wrote {out}/comparison.md, all_trials.csv, one JSON per policy"
+        + (", .rrd recordings" if rerun else "")
+        + f" and {len(figures)} plots "
+        f"({', '.join(f.name for f in figures)}) in {time.perf_counter() - start:.0f} s"
+    )
     return results
 
 

@@ -63,8 +63,9 @@ def ranges_with(values: dict[str, float], base: RealismRanges | None = None) -> 
 
 def table_iv(ranges: RealismRanges | None, targets=("A", "B", "C", "D"), trials: int = 10) -> dict[str, dict]:
     """The paper's controller, the paper's way, on the rig-grade model with these ranges: steady-state Table IV."""
-    return steady_point_to_point(classical_spec(segment_control="paper"), trials, tuple(targets), realism="rig",
-                                 realism_ranges=ranges)
+    return steady_point_to_point(
+        classical_spec(segment_control="paper"), trials, tuple(targets), realism="rig", realism_ranges=ranges
+    )
 
 
 def fit(trials: int = 10, max_evaluations: int = 40, verbose: bool = True) -> dict:
@@ -86,25 +87,46 @@ def fit(trials: int = 10, max_evaluations: int = 40, verbose: bool = True) -> di
         data = [(table[t][key] - paper[t, key]) / paper[t, key] for t, key in FIT_DATA]
         history.append({"values": values, "table": table})
         if verbose:
-            print("  " + "  ".join(f"{n}={v:.4g}" for n, v in values.items()) + "  -> " +
-                  "  ".join(f"{t} {key} {table[t][key]:.3f}" for t, key in FIT_DATA), flush=True)
+            print(
+                "  "
+                + "  ".join(f"{n}={v:.4g}" for n, v in values.items())
+                + "  -> "
+                + "  ".join(f"{t} {key} {table[t][key]:.3f}" for t, key in FIT_DATA),
+                flush=True,
+            )
         return np.array([*data, *(PRIOR_WEIGHT * (z - (centre - low) / unit))])
 
     start = time.perf_counter()
     z0 = (centre - low) / unit
     simplex = np.vstack([z0, z0 + 0.3 * np.eye(len(names))])
-    result = minimize(lambda z: float(np.sum(residuals(z) ** 2)), z0, method="Nelder-Mead",
-                      bounds=[(0.0, 2.0)] * len(names),
-                      options={"maxfev": max_evaluations, "initial_simplex": simplex, "xatol": 0.02, "fatol": 1e-3})
+    result = minimize(
+        lambda z: float(np.sum(residuals(z) ** 2)),
+        z0,
+        method="Nelder-Mead",
+        bounds=[(0.0, 2.0)] * len(names),
+        options={"maxfev": max_evaluations, "initial_simplex": simplex, "xatol": 0.02, "fatol": 1e-3},
+    )
     values = dict(zip(names, (low + result.x * unit).tolist(), strict=True))
-    return {"fitted": values, "fit_data": [list(d) for d in FIT_DATA], "trials": trials, "cost": float(result.fun),
-            "evaluations": int(result.nfev), "status": result.message, "parameters": FIT_PARAMETERS,
-            "prior_weight": PRIOR_WEIGHT, "history": history, "wall_time_s": time.perf_counter() - start}
+    return {
+        "fitted": values,
+        "fit_data": [list(d) for d in FIT_DATA],
+        "trials": trials,
+        "cost": float(result.fun),
+        "evaluations": int(result.nfev),
+        "status": result.message,
+        "parameters": FIT_PARAMETERS,
+        "prior_weight": PRIOR_WEIGHT,
+        "history": history,
+        "wall_time_s": time.perf_counter() - start,
+    }
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(prog="python -m softarm_gym.evaluation.fit_rig", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="python -m softarm_gym.evaluation.fit_rig",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     p.add_argument("--out", default="docs/realism_fit.json")
     p.add_argument("--trials", type=int, default=10)
     p.add_argument("--max-evaluations", type=int, default=40)
@@ -123,11 +145,14 @@ def main(argv: list[str] | None = None) -> None:
     for name, row in result["table_iv"].items():
         paper = PAPER_TABLE_IV[name]
         held = "fit: means" if any(t == name for t, _ in FIT_DATA) else "held out"
-        print(f"  {name} ({held}): {row['pos_cm']:.3f} +- {row['pos_sd_cm']:.3f} cm, {row['rot_deg']:.2f} +- "
-              f"{row['rot_sd_deg']:.2f} deg   paper {paper['pos_cm'][0]} +- {paper['pos_cm'][1]} cm, "
-              f"{paper['rot_deg'][0]} +- {paper['rot_deg'][1]} deg")
-    out.write_text(json.dumps(result, indent=1, default=lambda x: x if not isinstance(x, float) or
-                              math.isfinite(x) else str(x)))
+        print(
+            f"  {name} ({held}): {row['pos_cm']:.3f} +- {row['pos_sd_cm']:.3f} cm, {row['rot_deg']:.2f} +- "
+            f"{row['rot_sd_deg']:.2f} deg   paper {paper['pos_cm'][0]} +- {paper['pos_cm'][1]} cm, "
+            f"{paper['rot_deg'][0]} +- {paper['rot_deg'][1]} deg"
+        )
+    out.write_text(
+        json.dumps(result, indent=1, default=lambda x: x if not isinstance(x, float) or math.isfinite(x) else str(x))
+    )
     print(f"wrote {out} ({result['wall_time_s']:.0f} s)")
 
 

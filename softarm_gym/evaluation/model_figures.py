@@ -17,8 +17,8 @@ import mujoco
 import numpy as np
 
 from softarm_gym import kinematics as kin
-from softarm_gym.physics.model import build_model
 from softarm_gym.params import ArmParams, ModelParams, SystemParams
+from softarm_gym.physics.model import build_model
 
 __all__ = [
     "static_marker_error",
@@ -117,13 +117,14 @@ def _random_targets(n: int, seed: int, arm: ArmParams, k_range: float = 30.0) ->
     return kin.point_poses(ks, arm.segment_length, tip, arm.base_angle)[:, 0, :]
 
 
-def ik_success(n: int = 100, seed: int = 0, method: str = "dls", **kwargs) -> tuple[float, list[kin.IKResult]]:
+def ik_success(n: int = 100, seed: int = 0, method: kin.IKMethod = "dls", **kwargs) -> tuple[float, list[kin.IKResult]]:
     """Fraction of ``n`` random reachable tip targets solved from the straight arm."""
     arm = ArmParams()
     tip = kin.end_effector(arm.n_segments, arm.segment_length)
     results = [
-        kin.solve_ik(t[None], arm.segment_length, tip, np.zeros(arm.n_segments), arm.base_angle,
-                     method=method, **kwargs)
+        kin.solve_ik(
+            t[None], arm.segment_length, tip, np.zeros(arm.n_segments), arm.base_angle, method=method, **kwargs
+        )
         for t in _random_targets(n, seed, arm)
     ]
     return float(np.mean([r.converged for r in results])), results
@@ -140,20 +141,34 @@ def ik_transpose_residuals(
         k = np.zeros(arm.n_segments)
         done = 0
         for c in checkpoints:
-            r = kin.solve_ik(target[None], arm.segment_length, tip, k, arm.base_angle, method="transpose",
-                             max_iterations=c - done, position_tolerance=0.0, rotation_tolerance=0.0)
+            r = kin.solve_ik(
+                target[None],
+                arm.segment_length,
+                tip,
+                k,
+                arm.base_angle,
+                method="transpose",
+                max_iterations=c - done,
+                position_tolerance=0.0,
+                rotation_tolerance=0.0,
+            )
             k, done = r.curvatures, c
             table[c].append(r.position_error)
     return {
-        c: {"median_m": float(np.median(v)), "p90_m": float(np.percentile(v, 90)),
-            "solved_frac": float(np.mean(np.array(v) < 1e-4))}
+        c: {
+            "median_m": float(np.median(v)),
+            "p90_m": float(np.percentile(v, 90)),
+            "solved_frac": float(np.mean(np.array(v) < 1e-4)),
+        }
         for c, v in table.items()
     }
 
 
 def ik_step_size_sweep(
-    alphas: tuple[float | None, ...] = (None, 1e3, 3e3, 1e4, 3e4, 1e5), iterations: tuple[int, ...] = (10, 50, 200),
-    n: int = 100, seed: int = 0,
+    alphas: tuple[float | None, ...] = (None, 1e3, 3e3, 1e4, 3e4, 1e5),
+    iterations: tuple[int, ...] = (10, 50, 200),
+    n: int = 100,
+    seed: int = 0,
 ) -> dict[str, dict[int, float]]:
     """Median tip position error (m) of Jacobian-transpose IK after N iterations, per step size.
 
@@ -167,9 +182,21 @@ def ik_step_size_sweep(
     for alpha in alphas:
         row = {}
         for its in iterations:
-            errs = [kin.solve_ik(t[None], arm.segment_length, tip, np.zeros(arm.n_segments), arm.base_angle,
-                                 method="transpose", max_iterations=its, step_size=alpha,
-                                 position_tolerance=0.0, rotation_tolerance=0.0).position_error for t in targets]
+            errs = [
+                kin.solve_ik(
+                    t[None],
+                    arm.segment_length,
+                    tip,
+                    np.zeros(arm.n_segments),
+                    arm.base_angle,
+                    method="transpose",
+                    max_iterations=its,
+                    step_size=alpha,
+                    position_tolerance=0.0,
+                    rotation_tolerance=0.0,
+                ).position_error
+                for t in targets
+            ]
             row[its] = float(np.median(errs))
         table["adaptive" if alpha is None else f"{alpha:g}"] = row
     return table
@@ -182,9 +209,11 @@ def baseline_iterations_sweep(iterations: tuple[int, ...] = (2, 5, 20, 50, 100),
     out = {}
     for its in iterations:
         r = run_point_to_point(classical_spec(iterations=its), trials=trials)
-        out[its] = {"pos_error_cm": round(r["overall"]["pos_error_cm"], 4),
-                    "rot_error_deg": round(r["overall"]["rot_error_deg"], 3),
-                    "settle_s": round(float(np.mean([t["settle_s"]["mean"] for t in r["targets"].values()])), 2)}
+        out[its] = {
+            "pos_error_cm": round(r["overall"]["pos_error_cm"], 4),
+            "rot_error_deg": round(r["overall"]["rot_error_deg"], 3),
+            "settle_s": round(float(np.mean([t["settle_s"]["mean"] for t in r["targets"].values()])), 2),
+        }
     return out
 
 
@@ -215,7 +244,9 @@ def _report(which: str) -> dict:
     if which in ("convergence", "all"):
         ref = step_response_tip(12)
         out["step_tip_deviation_vs_K12_mm"] = {
-            f"K={K},dt={dt * 1e3:g}ms": round(float(np.max(np.linalg.norm(step_response_tip(K, dt) - ref, axis=1))) * 1e3, 3)
+            f"K={K},dt={dt * 1e3:g}ms": round(
+                float(np.max(np.linalg.norm(step_response_tip(K, dt) - ref, axis=1))) * 1e3, 3
+            )
             for K, dt in ((3, 1e-3), (4, 1e-3), (5, 1e-3), (6, 1e-3), (5, 2e-3))
         }
     if which in ("settling", "all"):
@@ -239,8 +270,12 @@ def _report(which: str) -> dict:
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("which", nargs="?", default="all",
-                        choices=["all", "fidelity", "convergence", "settling", "ik", "alpha", "iterations", "timing"])
+    parser.add_argument(
+        "which",
+        nargs="?",
+        default="all",
+        choices=["all", "fidelity", "convergence", "settling", "ik", "alpha", "iterations", "timing"],
+    )
     args = parser.parse_args(argv)
     print(json.dumps(_report(args.which), indent=2))
 

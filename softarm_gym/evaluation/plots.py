@@ -1,4 +1,5 @@
-"""Matplotlib figures in the style of the paper's Fig. 10-14, from :class:`~softarm_gym.evaluation.suite.BenchmarkResult`s.
+"""Matplotlib figures in the style of the paper's Fig. 10-14, from benchmark results
+(:class:`~softarm_gym.evaluation.suite.BenchmarkResult`).
 
 Every function takes one or more results (one per policy, drawn side by side)
 and writes a PNG; nothing here runs a simulation. The figures are matplotlib
@@ -21,8 +22,12 @@ __all__ = ["plot_point_to_point", "plot_l_path", "plot_curvature_tracking", "plo
 
 
 def _arrow(ax: Any, pose: Any, color: str, length: float = 0.015) -> None:
-    ax.annotate("", xy=(pose[0] + length * np.cos(pose[2]), pose[1] + length * np.sin(pose[2])),
-                xytext=(pose[0], pose[1]), arrowprops={"arrowstyle": "->", "color": color, "lw": 1.5})
+    ax.annotate(
+        "",
+        xy=(pose[0] + length * np.cos(pose[2]), pose[1] + length * np.sin(pose[2])),
+        xytext=(pose[0], pose[1]),
+        arrowprops={"arrowstyle": "->", "color": color, "lw": 1.5},
+    )
 
 
 def _label_offsets(points: dict[str, np.ndarray], distance: float = 11.0) -> dict[str, tuple[float, float]]:
@@ -63,8 +68,16 @@ def plot_point_to_point(results: list[BenchmarkResult], path: Path) -> Path:
             pose = t["pose"]
             ax.plot(pose[0], pose[1], "s", color="m", ms=7, mfc="none")
             _arrow(ax, pose, "m")
-            ax.annotate(name, pose[:2], xytext=offsets[name], textcoords="offset points", color="m",
-                        ha="center", va="center", fontweight="bold")
+            ax.annotate(
+                name,
+                pose[:2],
+                xytext=offsets[name],
+                textcoords="offset points",
+                color="m",
+                ha="center",
+                va="center",
+                fontweight="bold",
+            )
         _style_xy(ax, f"{res.policy}: point to point")
         ax.margins(0.08)
     fig.savefig(path, dpi=120)
@@ -91,11 +104,18 @@ def plot_l_path(results: list[BenchmarkResult], path: Path) -> Path:
             tip = np.asarray(tip)
             on_path = times[: len(tip)] >= ref.times[1]
             ax.plot(tip[~on_path, 0], tip[~on_path, 1], color="tab:blue", lw=0.6, alpha=0.25)
-            ax.plot(tip[on_path, 0], tip[on_path, 1], color="tab:blue", lw=0.9, alpha=0.8,
-                    label="end effector" if i == 0 else None)
+            ax.plot(
+                tip[on_path, 0],
+                tip[on_path, 1],
+                color="tab:blue",
+                lw=0.9,
+                alpha=0.8,
+                label="end effector" if i == 0 else None,
+            )
         for label, pose, offset in zip("ACB", corners, ((9, -9), (9, 9), (10, 0)), strict=True):
-            ax.annotate(label, pose[:2], xytext=offset, textcoords="offset points", ha="center", va="center",
-                        fontweight="bold")
+            ax.annotate(
+                label, pose[:2], xytext=offset, textcoords="offset points", ha="center", va="center", fontweight="bold"
+            )
         _style_xy(ax, f"{res.policy}: L path")
         ax.set_xlim(low[0], high[0])
         ax.set_ylim(low[1], high[1])
@@ -164,4 +184,3 @@ def plot_all(results: list[BenchmarkResult], folder: Path | str) -> list[Path]:
     if "curvature" in have:
         out.append(plot_curvature_tracking(results, folder / "curvature_tracking.png"))
     return out
-

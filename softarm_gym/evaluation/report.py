@@ -48,7 +48,8 @@ def table_iv(results: list[BenchmarkResult], with_paper: bool = True) -> str:
         lines.append(row)
     row = "| mean |" + "".join(
         f" {r.parts['p2p']['overall']['pos_error_cm']:.3f} | {r.parts['p2p']['overall']['rot_error_deg']:.2f} |"
-        for r in results)
+        for r in results
+    )
     if with_paper:
         row += " 0.71 | 1.1 |"
     lines.append(row)
@@ -97,46 +98,66 @@ def steady_table_iv(columns: dict[str, dict[str, dict[str, float]]]) -> str:
     head = "| target | paper pos (cm) | paper rot (deg) |" + "".join(f" {c}: pos (cm) | rot (deg) |" for c in columns)
     lines = [head, "|---|---|---|" + "---|---|" * len(columns)]
     for name, paper in PAPER_TABLE_IV.items():
-        row = f"| {name} | {paper['pos_cm'][0]:.2f} ± {paper['pos_cm'][1]:.2f} | " \
-              f"{paper['rot_deg'][0]:.2f} ± {paper['rot_deg'][1]:.2f} |"
+        row = (
+            f"| {name} | {paper['pos_cm'][0]:.2f} ± {paper['pos_cm'][1]:.2f} | "
+            f"{paper['rot_deg'][0]:.2f} ± {paper['rot_deg'][1]:.2f} |"
+        )
         for table in columns.values():
             t = table[name]
             row += f" {t['pos_cm']:.3f} ± {t['pos_sd_cm']:.3f} | {t['rot_deg']:.2f} ± {t['rot_sd_deg']:.2f} |"
         lines.append(row)
     row = "| mean | 0.71 | 1.1 |"
     for table in columns.values():
-        row += f" {np.mean([t['pos_cm'] for t in table.values()]):.3f} |" \
-               f" {np.mean([t['rot_deg'] for t in table.values()]):.2f} |"
+        row += (
+            f" {np.mean([t['pos_cm'] for t in table.values()]):.3f} |"
+            f" {np.mean([t['rot_deg'] for t in table.values()]):.2f} |"
+        )
     lines.append(row)
     return "\n".join(lines)
 
 
 def costs_table(costs: dict[str, dict[str, float]]) -> str:
     """What each non-ideality alone costs the two classical controllers (steady-state Table IV means)."""
-    lines = ["| effect (alone, nominal magnitude) | paper's controller pos (cm) | rot (deg) | "
-             "default baseline pos (cm) | rot (deg) |", "|---|---|---|---|---|"]
+    lines = [
+        "| effect (alone, nominal magnitude) | paper's controller pos (cm) | rot (deg) | "
+        "default baseline pos (cm) | rot (deg) |",
+        "|---|---|---|---|---|",
+    ]
     for name, c in costs.items():
-        lines.append(f"| {name} | {c['paper_pos_cm']:.3f} | {c['paper_rot_deg']:.2f} | "
-                     f"{c['default_pos_cm']:.3f} | {c['default_rot_deg']:.2f} |")
+        lines.append(
+            f"| {name} | {c['paper_pos_cm']:.3f} | {c['paper_rot_deg']:.2f} | "
+            f"{c['default_pos_cm']:.3f} | {c['default_rot_deg']:.2f} |"
+        )
     return "\n".join(lines)
 
 
 def _shifted_lines(s: dict[str, float]) -> str:
     if "shifted_pos_mean_cm" not in s:
         return ""
-    return (f"* robustness, the 20 shifted rigs (rig-grade, A-D and 5 random targets each, sixth second): mean "
-            f"{s['shifted_pos_mean_cm']:.3f} cm, worst rig {s['shifted_pos_worst_cm']:.3f} cm, s.d. across rigs "
-            f"{s['shifted_pos_sd_cm']:.3f} cm; {s['shifted_rot_mean_deg']:.2f} deg; success "
-            f"{100 * s['shifted_success']:.0f}%\n")
+    return (
+        f"* robustness, the 20 shifted rigs (rig-grade, A-D and 5 random targets each, sixth second): mean "
+        f"{s['shifted_pos_mean_cm']:.3f} cm, worst rig {s['shifted_pos_worst_cm']:.3f} cm, s.d. across rigs "
+        f"{s['shifted_pos_sd_cm']:.3f} cm; {s['shifted_rot_mean_deg']:.2f} deg; success "
+        f"{100 * s['shifted_success']:.0f}%\n"
+    )
 
 
-def reproduction_report(result: BenchmarkResult, folder: Path | str, figures: list[Path], command: str,
-                        realism: dict | None = None, wall_time_s: float | None = None) -> Path:
+def reproduction_report(
+    result: BenchmarkResult,
+    folder: Path | str,
+    figures: list[Path],
+    command: str,
+    realism: dict | None = None,
+    wall_time_s: float | None = None,
+) -> Path:
     """Write ``folder/README.md``: Table IV on the ideal and the rig-grade model beside the paper,
     what each non-ideality costs, and the self-calibrated baseline on the whole suite (ideal model)."""
     folder = Path(folder)
     s = result.summary()
-    realism_text = "" if realism is None else f"""
+    realism_text = (
+        ""
+        if realism is None
+        else f"""
 ## Table IV at steady state: ideal and rig-grade model
 
 Ten trials per target from rest; the error is the mean true error over steps 180-200 (the 10th
@@ -156,6 +177,7 @@ Table IV, mean over A-D, {"one trial" if result.settings.get("quick") else "thre
 
 {costs_table(realism["costs"])}
 """
+    )
     seconds = result.wall_time_s if wall_time_s is None else wall_time_s
     text = f"""# Paper reproduction: the classical baseline, ideal and rig-grade
 
@@ -171,7 +193,7 @@ PID), on the ideal model. Ten trials per target from rest; the error is the mean
 
 {table_iv([result])}
 
-Every trial ends within {s['p2p_max_trial_pos_error_cm']:.3f} cm of its target: the ideal arm is
+Every trial ends within {s["p2p_max_trial_pos_error_cm"]:.3f} cm of its target: the ideal arm is
 exactly piecewise constant curvature (up to the 0.3 mm discretization), noise-free in its pistons,
 and has none of the rig's friction, hysteresis or marker errors (the tables above).
 
@@ -179,8 +201,8 @@ and has none of the rig's friction, hysteresis or marker errors (the tables abov
 
 ## L-shaped path (paper Fig. 13-14)
 
-* time-averaged error after reaching A: {s['lpath_time_avg_pos_error_cm']:.3f} cm, {s['lpath_time_avg_rot_error_deg']:.2f} deg
-* closest pass to C (worst trial): {s['lpath_closest_to_C_cm']:.3f} cm; final distance to B (worst trial): {s['lpath_final_to_B_cm']:.3f} cm
+* time-averaged error after reaching A: {s["lpath_time_avg_pos_error_cm"]:.3f} cm, {s["lpath_time_avg_rot_error_deg"]:.2f} deg
+* closest pass to C (worst trial): {s["lpath_closest_to_C_cm"]:.3f} cm; final distance to B (worst trial): {s["lpath_final_to_B_cm"]:.3f} cm
 
 ![L path](l_path.png)
 ![L path error](l_path_error.png)
@@ -189,8 +211,8 @@ and has none of the rig's friction, hysteresis or marker errors (the tables abov
 
 | profile | RMS error after 3 s (1/m) | max error after 3 s (1/m) | largest error within 0.5 s of a zero crossing (1/m) |
 |---|---|---|---|
-| Fig. 10 (segment 2, one cylinder) | {s['fig10_rms']:.2f} | {s['fig10_max']:.2f} | - |
-| Fig. 11 (segment 4, crossing zero) | {s['fig11_rms']:.2f} | {s['fig11_max']:.2f} | {s['fig11_zero_crossing_spike']:.2f} |
+| Fig. 10 (segment 2, one cylinder) | {s["fig10_rms"]:.2f} | {s["fig10_max"]:.2f} | - |
+| Fig. 11 (segment 4, crossing zero) | {s["fig11_rms"]:.2f} | {s["fig11_max"]:.2f} | {s["fig11_zero_crossing_spike"]:.2f} |
 
 The first 3 s are the approach from the straight rest state (the Fig. 10 reference starts at -15 1/m);
 the full-episode numbers are in `results.json`.
@@ -199,9 +221,9 @@ the full-episode numbers are in `results.json`.
 
 ## Random suite
 
-* 100 seeded reachable targets: success {100 * s['random_reach_success']:.0f}%, mean error
-  {s['random_reach_pos_cm']:.3f} cm, {s['random_reach_rot_deg']:.2f} deg
-* 20 seeded random paths: mean error {s['random_path_pos_cm']:.3f} cm, {s['random_path_rot_deg']:.2f} deg
+* 100 seeded reachable targets: success {100 * s["random_reach_success"]:.0f}%, mean error
+  {s["random_reach_pos_cm"]:.3f} cm, {s["random_reach_rot_deg"]:.2f} deg
+* 20 seeded random paths: mean error {s["random_path_pos_cm"]:.3f} cm, {s["random_path_rot_deg"]:.2f} deg
 {_shifted_lines(s)}
 ## Regenerate
 

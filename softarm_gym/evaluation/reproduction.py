@@ -31,8 +31,10 @@ def table_iv_columns(trials: int = 10) -> dict[str, dict]:
     """Steady-state Table IV for every column of :data:`TABLE_IV_COLUMNS` (rig-grade: a new rig
     instance every trial, drawn from the trial's seed; the default baseline calibrates itself on each)."""
     with _progress.progress(len(TABLE_IV_COLUMNS) * 4 * trials, "Table IV columns"):
-        return {label: steady_point_to_point(_spec(policy), trials, realism=realism)
-                for label, policy, realism in TABLE_IV_COLUMNS}
+        return {
+            label: steady_point_to_point(_spec(policy), trials, realism=realism)
+            for label, policy, realism in TABLE_IV_COLUMNS
+        }
 
 
 def effect_instances(ranges: RealismRanges | None = None) -> dict[str, RigInstance]:
@@ -45,13 +47,17 @@ def effect_instances(ranges: RealismRanges | None = None) -> dict[str, RigInstan
     offsets = rng.uniform(-1, 1, (n + 1, 2)) * np.array([r.marker_offset, r.marker_offset_normal])
     spread = rng.uniform(*r.channel_gain, (2, n))
     return {
-        "ball-transfer friction": replace(ideal, transfer_friction=nom.transfer_friction,
-                                          stiction_ratio=nom.stiction_ratio),
-        "hysteresis and creep": replace(ideal, hysteresis=nom.hysteresis, creep_fraction=nom.creep_fraction,
-                                        creep_time=nom.creep_time),
+        "ball-transfer friction": replace(
+            ideal, transfer_friction=nom.transfer_friction, stiction_ratio=nom.stiction_ratio
+        ),
+        "hysteresis and creep": replace(
+            ideal, hysteresis=nom.hysteresis, creep_fraction=nom.creep_fraction, creep_time=nom.creep_time
+        ),
         "channel gains (c_m -20 %, channel spread)": replace(
-            ideal, agonist_gain=tuple((r.moment_gain[0] + 0.1) * spread[0]),
-            antagonist_gain=tuple((r.moment_gain[0] + 0.1) * spread[1])),
+            ideal,
+            agonist_gain=tuple((r.moment_gain[0] + 0.1) * spread[0]),
+            antagonist_gain=tuple((r.moment_gain[0] + 0.1) * spread[1]),
+        ),
         "marker offsets": replace(ideal, marker_offsets=tuple(map(tuple, offsets.tolist()))),
         "mocap misregistration": replace(ideal, mocap_angle=r.mocap_angle, mocap_offset=(r.mocap_offset,) * 2),
         f"latency, {r.latency[1]} frame{'s' if r.latency[1] > 1 else ''}": replace(ideal, latency=r.latency[1]),
@@ -82,4 +88,5 @@ def mean_row(table: dict[str, dict[str, float]]) -> dict[str, float]:
     """The mean over targets of a steady-state Table IV."""
     return {key: float(np.mean([t[key] for t in table.values()])) for key in ("pos_cm", "rot_deg")} | {
         "worst_target_cm": float(max(t["pos_cm"] for t in table.values())),
-        "best_target_cm": float(min(t["pos_cm"] for t in table.values()))}
+        "best_target_cm": float(min(t["pos_cm"] for t in table.values())),
+    }

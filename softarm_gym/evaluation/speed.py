@@ -43,16 +43,33 @@ import numpy as np
 
 import softarm_gym
 
-__all__ = ["env_speed", "env_and_physics", "rig_vs_ideal", "vector_speed", "vector_vs_single", "memory_per_env", "run", "main"]
+__all__ = [
+    "env_speed",
+    "env_and_physics",
+    "rig_vs_ideal",
+    "vector_speed",
+    "vector_vs_single",
+    "memory_per_env",
+    "run",
+    "main",
+]
 
 MODES = ("curvature", "piston", "voltage")
+
+
+def _shape(space: gym.Space) -> tuple[int, ...]:
+    assert space.shape is not None, "the envs' spaces are Boxes"
+    return space.shape
+
+
 VECTOR_ID = "SoftArm-Reach-v0"
+
 
 def env_speed(env_id: str, mode: str, steps: int, seed: int = 0, clock=time.process_time) -> float:
     """Env steps per second (CPU time by default) with random actions (resets included at episode ends)."""
     env = gym.make(env_id, control_mode=mode)
     rng = np.random.default_rng(seed)
-    actions = rng.uniform(-1, 1, (steps, *env.action_space.shape)).astype(np.float32)
+    actions = rng.uniform(-1, 1, (steps, *_shape(env.action_space))).astype(np.float32)
     env.reset(seed=seed)
     env.step(actions[0])  # warm-up (numba kernel load, first allocations)
     start = clock()
@@ -79,13 +96,13 @@ def env_and_physics(env_id: str, mode: str, steps: int, chunk: int = 50, seed: i
     seconds, so ratios of separate runs are much noisier).
     """
     env = gym.make(env_id, control_mode=mode)
-    backend = env.unwrapped.backend
+    backend = env.unwrapped.backend  # type: ignore[attr-defined]
     model = backend.model
     data = mujoco.MjData(model)
     ids = [model.actuator(f"seg{i}_moment").id for i in range(backend.n_segments)]
     nstep = backend.physics_steps
     rng = np.random.default_rng(seed)
-    actions = rng.uniform(-1, 1, (steps, *env.action_space.shape)).astype(np.float32)
+    actions = rng.uniform(-1, 1, (steps, *_shape(env.action_space))).astype(np.float32)
     moments = rng.uniform(-0.05, 0.05, (steps, len(ids)))
     env.reset(seed=seed)
     _run_env(env, actions[:chunk])  # warm-up (numba kernel load, first allocations)
@@ -93,7 +110,7 @@ def env_and_physics(env_id: str, mode: str, steps: int, chunk: int = 50, seed: i
     ratios = []
     for start in range(0, steps - chunk + 1, chunk):
         t0 = time.process_time()
-        _run_env(env, actions[start:start + chunk])
+        _run_env(env, actions[start : start + chunk])
         t1 = time.process_time()
         for k in range(start, start + chunk):
             data.ctrl[ids] = moments[k]
@@ -113,7 +130,7 @@ def rig_vs_ideal(env_id: str, steps: int, chunk: int = 50, seed: int = 0) -> flo
     actions, resets included), the two run interleaved in chunks; the median of the chunk ratios."""
     envs = [gym.make(env_id, control_mode="curvature", realism=r) for r in ("ideal", "rig")]
     rng = np.random.default_rng(seed)
-    actions = rng.uniform(-1, 1, (steps, *envs[0].action_space.shape)).astype(np.float32)
+    actions = rng.uniform(-1, 1, (steps, *_shape(envs[0].action_space))).astype(np.float32)
     for env in envs:
         env.reset(seed=seed)
         _run_env(env, actions[:chunk])  # warm-up
@@ -122,7 +139,7 @@ def rig_vs_ideal(env_id: str, steps: int, chunk: int = 50, seed: int = 0) -> flo
         times = []
         for env in envs:
             t0 = time.process_time()
-            _run_env(env, actions[start:start + chunk])
+            _run_env(env, actions[start : start + chunk])
             times.append(time.process_time() - t0)
         if times[0] > 0:
             ratios.append(times[1] / times[0])
@@ -137,14 +154,20 @@ def _make_vector(num_envs: int, workers: int, threads: int, processes: int | Non
     return gym.make_vec(env_id, num_envs=num_envs, workers=workers, num_threads=threads)
 
 
-def vector_speed(steps: int, num_envs: int = 16, workers: int = 1, threads: int = 1, processes: int | None = None,
-                 env_id: str = VECTOR_ID) -> float:
+def vector_speed(
+    steps: int,
+    num_envs: int = 16,
+    workers: int = 1,
+    threads: int = 1,
+    processes: int | None = None,
+    env_id: str = VECTOR_ID,
+) -> float:
     """Total env steps per wall second: the native vector env (``workers`` processes with
     ``threads`` physics threads each), or (``processes`` given) Gymnasium's ``AsyncVectorEnv``
     with that many worker processes, one env each."""
     envs = _make_vector(num_envs, workers, threads, processes, env_id)
     envs.reset(seed=0)
-    actions = np.random.default_rng(0).uniform(-1, 1, (steps, *envs.action_space.shape)).astype(np.float32)
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, *_shape(envs.action_space))).astype(np.float32)
     envs.step(actions[0])
     start = time.perf_counter()
     for a in actions:
@@ -154,9 +177,15 @@ def vector_speed(steps: int, num_envs: int = 16, workers: int = 1, threads: int 
     return envs.num_envs * steps / elapsed
 
 
-def vector_vs_single(single_steps: int, num_envs: int = 16, workers: int = 1, threads: int = 1,
-                     processes: int | None = None, chunk: int = 100,
-                     env_id: str = VECTOR_ID) -> tuple[float, float, float]:
+def vector_vs_single(
+    single_steps: int,
+    num_envs: int = 16,
+    workers: int = 1,
+    threads: int = 1,
+    processes: int | None = None,
+    chunk: int = 100,
+    env_id: str = VECTOR_ID,
+) -> tuple[float, float, float]:
     """``(vector env steps per wall s, single env steps per wall s, vector / single)``, interleaved.
 
     A single env (curvature mode, ``gym.make``) and the vector env (as in
@@ -169,8 +198,8 @@ def vector_vs_single(single_steps: int, num_envs: int = 16, workers: int = 1, th
     rng = np.random.default_rng(0)
     chunks = max(single_steps // chunk, 1)
     vector_chunk = max(chunk // envs.num_envs, 2)
-    actions = rng.uniform(-1, 1, (chunks * chunk, *single.action_space.shape)).astype(np.float32)
-    vector_actions = rng.uniform(-1, 1, (chunks * vector_chunk, *envs.action_space.shape)).astype(np.float32)
+    actions = rng.uniform(-1, 1, (chunks * chunk, *_shape(single.action_space))).astype(np.float32)
+    vector_actions = rng.uniform(-1, 1, (chunks * vector_chunk, *_shape(envs.action_space))).astype(np.float32)
     single.reset(seed=0)
     envs.reset(seed=0)
     _run_env(single, actions[:chunk])  # warm-up
@@ -180,9 +209,9 @@ def vector_vs_single(single_steps: int, num_envs: int = 16, workers: int = 1, th
     ratios = []
     for c in range(chunks):
         t0 = time.perf_counter()
-        _run_env(single, actions[c * chunk:(c + 1) * chunk])
+        _run_env(single, actions[c * chunk : (c + 1) * chunk])
         t1 = time.perf_counter()
-        for a in vector_actions[c * vector_chunk:(c + 1) * vector_chunk]:
+        for a in vector_actions[c * vector_chunk : (c + 1) * vector_chunk]:
             envs.step(a)
         t2 = time.perf_counter()
         single_time += t1 - t0
@@ -215,9 +244,15 @@ def memory_per_env(count: int = 16) -> float:
 
 def run(steps: int = 2000, repeats: int = 5, workers: tuple[int, ...] = (1, 2, 4), num_envs: int = 16) -> dict:
     out: dict = {
-        "machine": {"cpu": platform.processor() or platform.machine(), "cores": os.cpu_count(),
-                    "python": platform.python_version(), "mujoco": mujoco.__version__},
-        "settings": {"steps": steps, "repeats": repeats, "vector_envs": num_envs}, "envs": {}, "vector": {},
+        "machine": {
+            "cpu": platform.processor() or platform.machine(),
+            "cores": os.cpu_count(),
+            "python": platform.python_version(),
+            "mujoco": mujoco.__version__,
+        },
+        "settings": {"steps": steps, "repeats": repeats, "vector_envs": num_envs},
+        "envs": {},
+        "vector": {},
     }
     for env_id in softarm_gym.ENV_IDS:
         for mode in MODES:
@@ -227,15 +262,18 @@ def run(steps: int = 2000, repeats: int = 5, workers: tuple[int, ...] = (1, 2, 4
                 "physics_steps_per_cpu_s": round(statistics.median(r[1] for r in runs), 1),
                 "overhead": round(statistics.median(r[2] for r in runs), 3),
             }
-    out["rig_step_ratio"] = {env_id: round(statistics.median(rig_vs_ideal(env_id, steps) for _ in range(repeats)), 3)
-                             for env_id in softarm_gym.ENV_IDS}
-    configs = {f"native, {num_envs} arms, {w} worker{'s' if w > 1 else ''}": (num_envs, {"workers": w})
-               for w in workers}
+    out["rig_step_ratio"] = {
+        env_id: round(statistics.median(rig_vs_ideal(env_id, steps) for _ in range(repeats)), 3)
+        for env_id in softarm_gym.ENV_IDS
+    }
+    configs = {
+        f"native, {num_envs} arms, {w} worker{'s' if w > 1 else ''}": (num_envs, {"workers": w}) for w in workers
+    }
     configs[f"native, {num_envs} arms, 1 worker, 2 physics threads"] = (num_envs, {"threads": 2})
     configs["native, 8 arms, 2 workers"] = (8, {"workers": 2})
     configs["AsyncVectorEnv, 2 processes"] = (2, {"processes": 2})
     for name, (arms, kwargs) in configs.items():
-        runs = [vector_vs_single(steps // 2, arms, **kwargs) for _ in range(repeats)]
+        runs = [vector_vs_single(steps // 2, arms, **kwargs) for _ in range(repeats)]  # type: ignore[arg-type]
         out["vector"][name] = {
             "env_steps_per_s": round(statistics.median(r[0] for r in runs), 1),
             "single_env_steps_per_s": round(statistics.median(r[1] for r in runs), 1),
@@ -248,13 +286,20 @@ def run(steps: int = 2000, repeats: int = 5, workers: tuple[int, ...] = (1, 2, 4
 def _table(result: dict) -> str:
     lines = ["| env / control mode | env steps/s (CPU) | physics-only steps/s | overhead (x) |", "|---|---|---|---|"]
     for key, r in result["envs"].items():
-        lines.append(f"| {key} | {r['env_steps_per_cpu_s']:.0f} | {r['physics_steps_per_cpu_s']:.0f} | {r['overhead']:.2f} |")
+        lines.append(
+            f"| {key} | {r['env_steps_per_cpu_s']:.0f} | {r['physics_steps_per_cpu_s']:.0f} | {r['overhead']:.2f} |"
+        )
     lines += ["", "| env (curvature mode) | rig-grade step / ideal step |", "|---|---|"]
     lines += [f"| {env_id} | {ratio:.2f} |" for env_id, ratio in result["rig_step_ratio"].items()]
-    lines += ["", f"| {VECTOR_ID} vector env | env steps/s (wall) | single env (wall) | x single env |",
-              "|---|---|---|---|"]
+    lines += [
+        "",
+        f"| {VECTOR_ID} vector env | env steps/s (wall) | single env (wall) | x single env |",
+        "|---|---|---|---|",
+    ]
     for name, r in result["vector"].items():
-        lines.append(f"| {name} | {r['env_steps_per_s']:.0f} | {r['single_env_steps_per_s']:.0f} | {r['vs_single_env']:.2f} |")
+        lines.append(
+            f"| {name} | {r['env_steps_per_s']:.0f} | {r['single_env_steps_per_s']:.0f} | {r['vs_single_env']:.2f} |"
+        )
     lines.append(f"\nmemory per env: {result['memory_mib_per_env']:.1f} MiB")
     return "\n".join(lines)
 

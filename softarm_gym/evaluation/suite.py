@@ -34,9 +34,10 @@ import csv
 import json
 import platform
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -46,13 +47,27 @@ from softarm_gym import kinematics as kin
 from softarm_gym.params import ArmParams
 from softarm_gym.physics.realism import RigInstance
 
-__all__ = ["POINT_TARGETS", "PART_ENVS", "PolicySpec", "BenchmarkResult", "run_suite", "classical_spec", "random_spec",
-           "target_pose", "PARTS"]
+__all__ = [
+    "POINT_TARGETS",
+    "PART_ENVS",
+    "PolicySpec",
+    "BenchmarkResult",
+    "run_suite",
+    "classical_spec",
+    "random_spec",
+    "target_pose",
+    "PARTS",
+]
 
 PARTS = ("p2p", "lpath", "curvature", "random_reach", "random_path", "shifted")
-PART_ENVS = {"p2p": "SoftArm-Reach-v0", "random_reach": "SoftArm-Reach-v0", "lpath": "SoftArm-PathTrack-v0",
-             "random_path": "SoftArm-PathTrack-v0", "curvature": "SoftArm-Curvature-v0",
-             "shifted": "SoftArm-Reach-v0"}
+PART_ENVS = {
+    "p2p": "SoftArm-Reach-v0",
+    "random_reach": "SoftArm-Reach-v0",
+    "lpath": "SoftArm-PathTrack-v0",
+    "random_path": "SoftArm-PathTrack-v0",
+    "curvature": "SoftArm-Curvature-v0",
+    "shifted": "SoftArm-Reach-v0",
+}
 """The env each part runs in (a learned policy can only take the parts of the env it was trained on)."""
 
 POINT_TARGETS: dict[str, tuple[float, ...]] = {
@@ -73,8 +88,7 @@ PAPER_TABLE_IV = {  # paper Table IV, hardware: mean +- s.d.
 TRACKING_SETTLE_S = 3.0
 """Curvature-tracking errors are taken after this approach from the straight rest state, s."""
 
-SEEDS = {"p2p": 0, "lpath": 100, "curvature": 200, "random_reach": 10_000, "random_path": 20_000,
-         "shifted": 30_000}
+SEEDS = {"p2p": 0, "lpath": 100, "curvature": 200, "random_reach": 10_000, "random_path": 20_000, "shifted": 30_000}
 """First env seed of each part; trial i uses first + i."""
 
 
@@ -131,7 +145,7 @@ def _episode(env: gym.Env, policy, seed: int, keep: tuple[str, ...] = ()) -> dic
         action, _ = policy.predict(obs, episode_start=np.array([start]), deterministic=True)
         start = False
         obs, _, terminated, truncated, info = env.step(action)
-        state = env.unwrapped.arm_state
+        state = env.unwrapped.arm_state  # type: ignore[attr-defined]
         log["time"].append(state.time)
         log["true_markers"].append(state.true_markers)
         for key in keep:
@@ -176,7 +190,9 @@ def _reach_trial(env, policy, seed: int, part: str, case: str) -> tuple[dict, di
     ep = _episode(env, policy, seed, _REACH_KEYS)
     window = ep["time"] > SETTLE_S + 1e-9
     row = {
-        "part": part, "case": case, "seed": seed,
+        "part": part,
+        "case": case,
+        "seed": seed,
         "pos_error_cm": 100 * float(ep["true_pos_error_m"][window].mean()),
         "rot_error_deg": float(np.rad2deg(ep["true_rot_error_rad"][window].mean())),
         "measured_pos_error_cm": 100 * float(ep["pos_error_m"][window].mean()),
@@ -240,11 +256,18 @@ def run_l_path(spec: PolicySpec, trials: int = 10, **env_kwargs) -> dict:
         rot.append(ep["true_rot_error_rad"])
         tips.append(tip)
         after = ep["time"] >= 5.0
-        trials_out.append({"part": "lpath", "case": "L", "seed": seed,
-                           "pos_error_cm": 100 * float(ep["true_pos_error_m"][after].mean()),
-                           "rot_error_deg": float(np.rad2deg(ep["true_rot_error_rad"][after].mean())),
-                           "closest_to_C_cm": 100 * float(np.min(np.linalg.norm(tip - C, axis=1))),
-                           "final_to_B_cm": 100 * float(np.linalg.norm(tip[-1] - B)), "faulted": ep["faulted"]})
+        trials_out.append(
+            {
+                "part": "lpath",
+                "case": "L",
+                "seed": seed,
+                "pos_error_cm": 100 * float(ep["true_pos_error_m"][after].mean()),
+                "rot_error_deg": float(np.rad2deg(ep["true_rot_error_rad"][after].mean())),
+                "closest_to_C_cm": 100 * float(np.min(np.linalg.norm(tip - C, axis=1))),
+                "final_to_B_cm": 100 * float(np.linalg.norm(tip[-1] - B)),
+                "faulted": ep["faulted"],
+            }
+        )
     env.close()
     times = ep["time"]
     mean_pos, mean_rot = np.mean(pos, axis=0), np.mean(rot, axis=0)
@@ -290,15 +313,28 @@ def run_curvature(spec: PolicySpec, trials: int = 3, **env_kwargs) -> dict:
             for c in crossings:
                 near |= np.abs(t - c) <= 0.5
             spike.append(float(np.max(np.abs(err[near]))) if near.any() else 0.0)
-            out["trials"].append({"part": "curvature", "case": profile, "seed": seed, "rms_error": rms[-1],
-                                  "max_error": peak[-1], "zero_crossing_spike": spike[-1], "faulted": ep["faulted"]})
+            out["trials"].append(
+                {
+                    "part": "curvature",
+                    "case": profile,
+                    "seed": seed,
+                    "rms_error": rms[-1],
+                    "max_error": peak[-1],
+                    "zero_crossing_spike": spike[-1],
+                    "faulted": ep["faulted"],
+                }
+            )
         env.close()
         out["profiles"][profile] = {
             "segment": segment + 1,
-            "rms_error": _mean_sd(rms), "max_error": _mean_sd(peak), "measured_rms_error": _mean_sd(mrms),
+            "rms_error": _mean_sd(rms),
+            "max_error": _mean_sd(peak),
+            "measured_rms_error": _mean_sd(mrms),
             "rms_error_full_episode": _mean_sd(full),
             "zero_crossing_spike": float(max(spike)),
-            "time_s": t.tolist(), "reference": ref.tolist(), "true": (ref - err).tolist(),
+            "time_s": t.tolist(),
+            "reference": ref.tolist(),
+            "true": (ref - err).tolist(),
             "error": err.tolist(),
         }
     return out
@@ -307,12 +343,17 @@ def run_curvature(spec: PolicySpec, trials: int = 3, **env_kwargs) -> dict:
 def run_random_reach(spec: PolicySpec, n_targets: int = 100, **env_kwargs) -> dict:
     """100 seeded reachable targets (curvatures drawn in +-25 1/m), error over the sixth second."""
     env, policy = _make("SoftArm-Reach-v0", spec, **env_kwargs)
-    rows = [_reach_trial(env, policy, SEEDS["random_reach"] + i, "random_reach", f"target{i}")[0]
-            for i in range(n_targets)]
+    rows = [
+        _reach_trial(env, policy, SEEDS["random_reach"] + i, "random_reach", f"target{i}")[0] for i in range(n_targets)
+    ]
     env.close()
-    return {"n": n_targets, "success_rate": float(_column(rows, "success").mean()),
-            "pos_error_cm": _mean_sd(_column(rows, "pos_error_cm")),
-            "rot_error_deg": _mean_sd(_column(rows, "rot_error_deg")), "trials": rows}
+    return {
+        "n": n_targets,
+        "success_rate": float(_column(rows, "success").mean()),
+        "pos_error_cm": _mean_sd(_column(rows, "pos_error_cm")),
+        "rot_error_deg": _mean_sd(_column(rows, "rot_error_deg")),
+        "trials": rows,
+    }
 
 
 def run_random_path(spec: PolicySpec, n_paths: int = 20, **env_kwargs) -> dict:
@@ -326,19 +367,36 @@ def run_random_path(spec: PolicySpec, n_paths: int = 20, **env_kwargs) -> dict:
         after = ep["time"] >= 5.0
         pos.append(ep["true_pos_error_m"][after].mean())
         rot.append(ep["true_rot_error_rad"][after].mean())
-        trials.append({"part": "random_path", "case": f"path{i}", "seed": seed, "pos_error_cm": 100 * pos[-1],
-                       "rot_error_deg": float(np.rad2deg(rot[-1])), "faulted": ep["faulted"]})
+        trials.append(
+            {
+                "part": "random_path",
+                "case": f"path{i}",
+                "seed": seed,
+                "pos_error_cm": 100 * pos[-1],
+                "rot_error_deg": float(np.rad2deg(rot[-1])),
+                "faulted": ep["faulted"],
+            }
+        )
     env.close()
-    return {"n": n_paths, "pos_error_cm": _mean_sd(100 * np.array(pos)),
-            "rot_error_deg": _mean_sd(np.rad2deg(rot)), "trials": trials}
+    return {
+        "n": n_paths,
+        "pos_error_cm": _mean_sd(100 * np.array(pos)),
+        "rot_error_deg": _mean_sd(np.rad2deg(rot)),
+        "trials": trials,
+    }
 
 
 TABLE_IV_STEPS = (180, 200)
 """Steady-state Table IV: the error is averaged over steps 180-200 (the 10th second) from rest."""
 
 
-def steady_point_to_point(spec: PolicySpec, trials: int = 10, targets: tuple[str, ...] = tuple(POINT_TARGETS),
-                          seed: int = SEEDS["p2p"], **env_kwargs) -> dict[str, dict[str, float]]:
+def steady_point_to_point(
+    spec: PolicySpec,
+    trials: int = 10,
+    targets: tuple[str, ...] = tuple(POINT_TARGETS),
+    seed: int = SEEDS["p2p"],
+    **env_kwargs,
+) -> dict[str, dict[str, float]]:
     """Table IV at steady state: per target, mean and s.d. over ``trials`` from rest of the true
     position (cm) and rotation (deg) error over steps 180-200."""
     first, last = TABLE_IV_STEPS
@@ -353,8 +411,12 @@ def steady_point_to_point(spec: PolicySpec, trials: int = 10, targets: tuple[str
             pos.append(100 * float(ep["true_pos_error_m"][first:].mean()))
             rot.append(float(np.rad2deg(ep["true_rot_error_rad"][first:].mean())))
         env.close()
-        out[name] = {"pos_cm": float(np.mean(pos)), "pos_sd_cm": float(np.std(pos, ddof=1)) if trials > 1 else 0.0,
-                     "rot_deg": float(np.mean(rot)), "rot_sd_deg": float(np.std(rot, ddof=1)) if trials > 1 else 0.0}
+        out[name] = {
+            "pos_cm": float(np.mean(pos)),
+            "pos_sd_cm": float(np.std(pos, ddof=1)) if trials > 1 else 0.0,
+            "rot_deg": float(np.mean(rot)),
+            "rot_sd_deg": float(np.std(rot, ddof=1)) if trials > 1 else 0.0,
+        }
     return out
 
 
@@ -374,9 +436,10 @@ def run_shifted(spec: PolicySpec, n_rigs: int = 20, random_targets: int = 5, **e
     kwargs = {**env_kwargs, "realism": "rig"}
     trials, per_rig = [], []
     for r, instance in enumerate(shifted_rigs()[:n_rigs]):
-        rows = []
-        cases = [(name, target_pose(name)) for name in POINT_TARGETS] + [(f"target{i}", None)
-                                                                          for i in range(random_targets)]
+        rows: list[dict[str, Any]] = []
+        cases = [(name, target_pose(name)) for name in POINT_TARGETS] + [
+            (f"target{i}", None) for i in range(random_targets)
+        ]
         for case, target in cases:
             extra = {} if target is None else {"target": target}
             env, policy = _make("SoftArm-Reach-v0", spec, rig_instance=instance, **extra, **kwargs)
@@ -384,15 +447,25 @@ def run_shifted(spec: PolicySpec, n_rigs: int = 20, random_targets: int = 5, **e
             env.close()
             rows.append({**row, "rig": r})
         trials += rows
-        per_rig.append({"rig": r, "pos_error_cm": float(np.mean(_column(rows, "pos_error_cm"))),
-                        "rot_error_deg": float(np.mean(_column(rows, "rot_error_deg"))),
-                        "success_rate": float(np.mean(_column(rows, "success")))})
+        per_rig.append(
+            {
+                "rig": r,
+                "pos_error_cm": float(np.mean(_column(rows, "pos_error_cm"))),
+                "rot_error_deg": float(np.mean(_column(rows, "rot_error_deg"))),
+                "success_rate": float(np.mean(_column(rows, "success"))),
+            }
+        )
     pos = np.array([p["pos_error_cm"] for p in per_rig])
     rot = np.array([p["rot_error_deg"] for p in per_rig])
-    return {"n_rigs": len(per_rig), "random_targets": random_targets, "per_rig": per_rig, "trials": trials,
-            "pos_error_cm": {"mean": float(pos.mean()), "worst": float(pos.max()), "sd": float(pos.std(ddof=1))},
-            "rot_error_deg": {"mean": float(rot.mean()), "worst": float(rot.max()), "sd": float(rot.std(ddof=1))},
-            "success_rate": float(np.mean([p["success_rate"] for p in per_rig]))}
+    return {
+        "n_rigs": len(per_rig),
+        "random_targets": random_targets,
+        "per_rig": per_rig,
+        "trials": trials,
+        "pos_error_cm": {"mean": float(pos.mean()), "worst": float(pos.max()), "sd": float(pos.std(ddof=1))},
+        "rot_error_deg": {"mean": float(rot.mean()), "worst": float(rot.max()), "sd": float(rot.std(ddof=1))},
+        "success_rate": float(np.mean([p["success_rate"] for p in per_rig])),
+    }
 
 
 # ---------------------------------------------------------------------- results
@@ -414,7 +487,7 @@ class BenchmarkResult:
         Path(path).write_text(json.dumps(asdict(self), indent=1, default=_jsonable))
 
     @classmethod
-    def from_json(cls, path: str | Path) -> "BenchmarkResult":
+    def from_json(cls, path: str | Path) -> BenchmarkResult:
         return cls(**json.loads(Path(path).read_text()))
 
     def trial_rows(self) -> list[dict]:
@@ -482,8 +555,11 @@ def run_suite(spec: PolicySpec, parts: tuple[str, ...] = PARTS, quick: bool = Fa
     unknown = set(parts) - set(PARTS)
     if unknown:
         raise ValueError(f"unknown benchmark part(s) {sorted(unknown)}; choose from {PARTS}")
-    n = {"trials": 2, "lpath": 1, "curv": 1, "targets": 10, "paths": 2, "rigs": 4, "rig_targets": 1} if quick else \
-        {"trials": 10, "lpath": 10, "curv": 3, "targets": 100, "paths": 20, "rigs": 20, "rig_targets": 5}
+    n = (
+        {"trials": 2, "lpath": 1, "curv": 1, "targets": 10, "paths": 2, "rigs": 4, "rig_targets": 1}
+        if quick
+        else {"trials": 10, "lpath": 10, "curv": 3, "targets": 100, "paths": 20, "rigs": 20, "rig_targets": 5}
+    )
     start = time.perf_counter()
     runs: dict[str, tuple[int, Callable[[], dict]]] = {  # part: (episodes, run)
         "p2p": (len(POINT_TARGETS) * n["trials"], lambda: run_point_to_point(spec, n["trials"], **env_kwargs)),
@@ -491,8 +567,10 @@ def run_suite(spec: PolicySpec, parts: tuple[str, ...] = PARTS, quick: bool = Fa
         "curvature": (2 * n["curv"], lambda: run_curvature(spec, n["curv"], **env_kwargs)),
         "random_reach": (n["targets"], lambda: run_random_reach(spec, n["targets"], **env_kwargs)),
         "random_path": (n["paths"], lambda: run_random_path(spec, n["paths"], **env_kwargs)),
-        "shifted": (n["rigs"] * (len(POINT_TARGETS) + n["rig_targets"]),
-                    lambda: run_shifted(spec, n["rigs"], n["rig_targets"], **env_kwargs)),
+        "shifted": (
+            n["rigs"] * (len(POINT_TARGETS) + n["rig_targets"]),
+            lambda: run_shifted(spec, n["rigs"], n["rig_targets"], **env_kwargs),
+        ),
     }
     results: dict[str, dict] = {}
     for part in PARTS:  # in the suite's order, whatever the order asked
@@ -501,6 +579,10 @@ def run_suite(spec: PolicySpec, parts: tuple[str, ...] = PARTS, quick: bool = Fa
             with _progress.progress(episodes, f"{spec.name} {part}"):
                 results[part] = run()
     return BenchmarkResult(
-        policy=spec.name, control_mode=spec.control_mode, env_kwargs={**spec.env_kwargs, **env_kwargs},
-        parts=results, settings={"quick": quick, **n}, wall_time_s=time.perf_counter() - start,
+        policy=spec.name,
+        control_mode=spec.control_mode,
+        env_kwargs={**spec.env_kwargs, **env_kwargs},
+        parts=results,
+        settings={"quick": quick, **n},
+        wall_time_s=time.perf_counter() - start,
     )

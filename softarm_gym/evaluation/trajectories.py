@@ -37,12 +37,16 @@ RUNS: tuple[tuple[str, str, str, int, dict], ...] = (
     ("classical-path", "SoftArm-PathTrack-v0", "classical", 200, {"path": "L"}),
     ("classical-curvature", "SoftArm-Curvature-v0", "classical", 120, {"control_mode": "curvature"}),
     ("classical-piston-reach", "SoftArm-Reach-v0", "classical", 80, {"control_mode": "piston"}),
-    *((f"random-{mode}-{env_id}", env_id, "random", 130, {"control_mode": mode})
-      for env_id in ("SoftArm-Reach-v0", "SoftArm-PathTrack-v0", "SoftArm-Curvature-v0")
-      for mode in ("curvature", "piston", "voltage")),
+    *(
+        (f"random-{mode}-{env_id}", env_id, "random", 130, {"control_mode": mode})
+        for env_id in ("SoftArm-Reach-v0", "SoftArm-PathTrack-v0", "SoftArm-Curvature-v0")
+        for mode in ("curvature", "piston", "voltage")
+    ),
     # rig-grade physics: friction, hysteresis, creep, marker effects; the baseline calibrating itself
-    *((f"random-rig-{env_id}", env_id, "random", 100, {})
-      for env_id in ("SoftArm-Reach-Rig-v0", "SoftArm-PathTrack-Rig-v0", "SoftArm-Curvature-Rig-v0")),
+    *(
+        (f"random-rig-{env_id}", env_id, "random", 100, {})
+        for env_id in ("SoftArm-Reach-Rig-v0", "SoftArm-PathTrack-Rig-v0", "SoftArm-Curvature-Rig-v0")
+    ),
     ("classical-auto-reach-rig", "SoftArm-Reach-Rig-v0", "classical-auto", 120, {}),
 )
 
@@ -58,8 +62,8 @@ def _numeric_items(prefix: str, value) -> Iterator[tuple[str, np.ndarray]]:
 
 
 def _run(env_id: str, policy_name: str, steps: int, kwargs: dict, seed: int = 0) -> dict[str, np.ndarray]:
-    from softarm_gym.control.classical import ClassicalPolicy, RandomPolicy
     from softarm_gym.control.calibration import ArmCalibration
+    from softarm_gym.control.classical import ClassicalPolicy, RandomPolicy
 
     env = gym.make(env_id, **kwargs)
     base: Any = env.unwrapped
@@ -109,8 +113,11 @@ def compare(before: Path | str, after: Path | str) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m softarm_gym.evaluation.trajectories", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="python -m softarm_gym.evaluation.trajectories",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("record").add_argument("out")
     p = sub.add_parser("compare")

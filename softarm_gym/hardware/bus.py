@@ -21,6 +21,8 @@ import time
 from collections import deque
 from collections.abc import Sequence
 
+import numpy as np
+
 from softarm_gym.hardware import jrk
 
 __all__ = ["JrkError", "JrkTimeout", "JrkReplyError", "JrkFlagsError", "JrkPortError", "ActuatorBus", "JrkBus"]
@@ -65,7 +67,7 @@ class ActuatorBus(abc.ABC):
     (Pololu jrk 21v3 on one serial line); another motor controller is one subclass."""
 
     @abc.abstractmethod
-    def set_targets(self, targets: Sequence[int]) -> bytes:
+    def set_targets(self, targets: Sequence[int] | np.ndarray) -> bytes:
         """Every controller's target (counts), in cylinder order, at once."""
 
     @abc.abstractmethod
@@ -88,8 +90,16 @@ class ActuatorBus(abc.ABC):
 class JrkBus(ActuatorBus):
     """A serial line with several jrks (device numbers ``devices``)."""
 
-    def __init__(self, port: str, devices: list[int], baudrate: int = 115200, timeout: float = 0.02,
-                 retries: int = 2, crc: bool = False, guard_time: float | None = None) -> None:
+    def __init__(
+        self,
+        port: str,
+        devices: list[int],
+        baudrate: int = 115200,
+        timeout: float = 0.02,
+        retries: int = 2,
+        crc: bool = False,
+        guard_time: float | None = None,
+    ) -> None:
         import serial
 
         self.devices = list(devices)
@@ -132,9 +142,9 @@ class JrkBus(ActuatorBus):
             self._write(packet)
         return packet
 
-    def set_targets(self, targets) -> bytes:
+    def set_targets(self, targets: Sequence[int] | np.ndarray) -> bytes:
         """All targets in one write (one packet per device)."""
-        packet = b"".join(jrk.set_target(int(t), d, self.crc) for d, t in zip(self.devices, targets))
+        packet = b"".join(jrk.set_target(int(t), d, self.crc) for d, t in zip(self.devices, targets, strict=True))
         with self._lock:
             self._write(packet)
         return packet
@@ -175,8 +185,11 @@ class JrkBus(ActuatorBus):
                     self._write(request)
                     reply = self._port.read(jrk.REPLY_LENGTH[command])
                     if len(reply) != jrk.REPLY_LENGTH[command]:
-                        last = (JrkTimeout(f"jrk {device} did not answer command {command:#04x}") if not reply else
-                                JrkReplyError(f"jrk {device}: short reply {reply.hex()} to command {command:#04x}"))
+                        last = (
+                            JrkTimeout(f"jrk {device} did not answer command {command:#04x}")
+                            if not reply
+                            else JrkReplyError(f"jrk {device}: short reply {reply.hex()} to command {command:#04x}")
+                        )
                         self._settle_line()
                         continue
                     value = jrk.decode_u16(reply)
@@ -207,5 +220,5 @@ class JrkBus(ActuatorBus):
     def close(self) -> None:
         try:
             self._port.close()
-        except Exception:  # noqa: BLE001 - closing a broken port must not mask the original fault
+        except Exception:
             pass

@@ -49,7 +49,9 @@ class Calibration:
                 raise ValueError(f"calibration field {name} must be a list, got {getattr(self, name)!r}")
         n = len(self.devices)
         if n == 0 or len(self.counts_at_rest) != n or len(self.counts_per_mm) != n:
-            raise ValueError("calibration fields devices, counts_at_rest and counts_per_mm need the same, non-zero length")
+            raise ValueError(
+                "calibration fields devices, counts_at_rest and counts_per_mm need the same, non-zero length"
+            )
         for d in self.devices:
             if not (isinstance(d, int) and not isinstance(d, bool) and 0 <= d <= 127):
                 raise ValueError(f"calibration field devices must hold ints in 0..127, got {d!r}")
@@ -60,8 +62,9 @@ class Calibration:
             number(f"counts_per_mm[{i}]", g, positive=True)
         number("stroke_mm", self.stroke_mm, positive=True)
         if not (isinstance(self.mocap_to_arm, dict) and set(self.mocap_to_arm) == {"angle", "offset"}):
-            raise ValueError(f"calibration field mocap_to_arm must be {{'angle': .., 'offset': [x, y]}}, "
-                             f"got {self.mocap_to_arm!r}")
+            raise ValueError(
+                f"calibration field mocap_to_arm must be {{'angle': .., 'offset': [x, y]}}, got {self.mocap_to_arm!r}"
+            )
         number("mocap_to_arm.angle", self.mocap_to_arm["angle"])
         offset = self.mocap_to_arm["offset"]
         if not (isinstance(offset, (list, tuple)) and len(offset) == 2):
@@ -74,8 +77,10 @@ class Calibration:
             raise ValueError(f"calibration field crc must be true or false, got {self.crc!r}")
         top = [c + g * self.stroke_mm for c, g in zip(self.counts_at_rest, self.counts_per_mm, strict=True)]
         if min(self.counts_at_rest) < 0 or max(top) > 4095:
-            raise ValueError("calibration fields counts_at_rest, counts_per_mm and stroke_mm must map the stroke "
-                             "into the jrk's 0..4095 counts")
+            raise ValueError(
+                "calibration fields counts_at_rest, counts_per_mm and stroke_mm must map the stroke "
+                "into the jrk's 0..4095 counts"
+            )
 
     # ----------------------------------------------------------- mapping
     def counts(self, position_m: np.ndarray) -> np.ndarray:
@@ -102,7 +107,7 @@ class Calibration:
         Path(path).write_text(json.dumps(asdict(self), indent=2))
 
     @classmethod
-    def load(cls, path: str | Path) -> "Calibration":
+    def load(cls, path: str | Path) -> Calibration:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"calibration file not found: {path}")
@@ -126,6 +131,7 @@ def _settle_all(bus, target: int, timeout: float = 6.0, tolerance: int = 2) -> n
         last = fb
         if still >= 4:
             break
+    assert last is not None  # the loop ran at least once (timeout > 0)
     return last
 
 
@@ -153,6 +159,11 @@ def calibrate(bus, markers, stroke_mm: float = 50.0, base_angle: float = math.pi
     angle = base_angle - math.atan2(direction[1], direction[0])
     R = np.array([[math.cos(angle), -math.sin(angle)], [math.sin(angle), math.cos(angle)]])
     offset = -(R @ m[0])
-    return Calibration(devices=list(bus.devices), counts_at_rest=low.astype(float).tolist(),
-                       counts_per_mm=((high - low) / stroke_mm).tolist(), stroke_mm=stroke_mm,
-                       mocap_to_arm={"angle": angle, "offset": offset.tolist()}, crc=bus.crc)
+    return Calibration(
+        devices=list(bus.devices),
+        counts_at_rest=low.astype(float).tolist(),
+        counts_per_mm=((high - low) / stroke_mm).tolist(),
+        stroke_mm=stroke_mm,
+        mocap_to_arm={"angle": angle, "offset": offset.tolist()},
+        crc=bus.crc,
+    )

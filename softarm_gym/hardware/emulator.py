@@ -37,12 +37,12 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from softarm_gym.params import SensorParams, SystemParams
-from softarm_gym.physics.realism import RigInstance, draw_instance
-from softarm_gym.physics.sim import SimBackend
 from softarm_gym.hardware import jrk
 from softarm_gym.hardware.calibration import Calibration
 from softarm_gym.hardware.markers import pack_frame
+from softarm_gym.params import SensorParams, SystemParams
+from softarm_gym.physics.realism import RigInstance, draw_instance
+from softarm_gym.physics.sim import SimBackend
 
 __all__ = ["Faults", "RigEmulator", "main"]
 
@@ -73,9 +73,17 @@ class Faults:
 class RigEmulator:
     """The emulated rig. ``start()`` opens the pty and starts the serial and physics threads."""
 
-    def __init__(self, devices: list[int] | None = None, marker_address: tuple[str, int] = ("127.0.0.1", 9870),
-                 crc: bool = False, latency: float = 3e-4, seed: int = 0, params: SystemParams | None = None,
-                 faults: Faults | None = None, rig_instance: RigInstance | None = None) -> None:
+    def __init__(
+        self,
+        devices: list[int] | None = None,
+        marker_address: tuple[str, int] = ("127.0.0.1", 9870),
+        crc: bool = False,
+        latency: float = 3e-4,
+        seed: int = 0,
+        params: SystemParams | None = None,
+        faults: Faults | None = None,
+        rig_instance: RigInstance | None = None,
+    ) -> None:
         self.devices = list(devices or range(11, 23))
         self.crc = crc
         self.latency = latency
@@ -88,8 +96,9 @@ class RigEmulator:
         self.mocap_angle = float(rng.uniform(-0.5, 0.5))
         self.mocap_offset = rng.uniform(-0.3, 0.3, 2)
         self._rng = rng
-        self.backend = SimBackend(params or SystemParams(sensor=SensorParams()), control_period=0.01,
-                                  rig_model=rig_instance is not None)
+        self.backend = SimBackend(
+            params or SystemParams(sensor=SensorParams()), control_period=0.01, rig_model=rig_instance is not None
+        )
         if rig_instance is not None:
             # Rig-grade physics and marker placement; the latency is the real stream's, not a modelled one.
             self.backend.apply_instance(replace(rig_instance, latency=0))
@@ -114,9 +123,14 @@ class RigEmulator:
         """What a perfect calibration of this rig would find (for tests and ``--write-calibration``)."""
         a = -self.mocap_angle
         R = np.array([[math.cos(a), -math.sin(a)], [math.sin(a), math.cos(a)]])
-        return Calibration(devices=self.devices, counts_at_rest=self.counts_at_rest.tolist(),
-                           counts_per_mm=self.counts_per_mm.tolist(), stroke_mm=50.0,
-                           mocap_to_arm={"angle": a, "offset": (-(R @ self.mocap_offset)).tolist()}, crc=self.crc)
+        return Calibration(
+            devices=self.devices,
+            counts_at_rest=self.counts_at_rest.tolist(),
+            counts_per_mm=self.counts_per_mm.tolist(),
+            stroke_mm=50.0,
+            mocap_to_arm={"angle": a, "offset": (-(R @ self.mocap_offset)).tolist()},
+            crc=self.crc,
+        )
 
     def feedback_counts(self) -> np.ndarray:
         x_mm = self.backend.drive.position * 1e3
@@ -126,7 +140,7 @@ class RigEmulator:
         return np.array([t is None for t in self.targets])
 
     # ---------------------------------------------------------- threads
-    def start(self) -> "RigEmulator":
+    def start(self) -> RigEmulator:
         self._master, slave = os.openpty()
         tty.setraw(slave)
         self.port = os.ttyname(slave)
@@ -149,7 +163,7 @@ class RigEmulator:
                 pass
         self._sock.close()
 
-    def __enter__(self) -> "RigEmulator":
+    def __enter__(self) -> RigEmulator:
         return self.start()
 
     def __exit__(self, *exc) -> None:
@@ -177,8 +191,11 @@ class RigEmulator:
                 self._handle(item, now)
 
     def _handle(self, cmd: jrk.Command, now: float) -> None:
-        indices = range(len(self.devices)) if cmd.device is None else (
-            [self.devices.index(cmd.device)] if cmd.device in self.devices else [])
+        indices = (
+            range(len(self.devices))
+            if cmd.device is None
+            else ([self.devices.index(cmd.device)] if cmd.device in self.devices else [])
+        )
         for i in indices:
             self.commands.append((now, self.devices[i], cmd))
             with self._lock:
@@ -206,10 +223,10 @@ class RigEmulator:
                 value = self.flags[i] | (int(jrk.ErrorFlags.NO_POWER) if f.power_lost else 0)
             else:
                 value, self.occurred[i] = self.occurred[i] | self.flags[i], 0
-        reply = bytearray([value & 0xFF, (value >> 8) & 0xFF])
+        raw = bytearray([value & 0xFF, (value >> 8) & 0xFF])
         if self._rng.random() < f.corrupt_reply_prob:
-            reply[1] |= 0xF0
-        reply = bytes(b for b in reply if self._rng.random() >= f.drop_reply_prob)
+            raw[1] |= 0xF0
+        reply = bytes(b for b in raw if self._rng.random() >= f.drop_reply_prob)
         time.sleep(self.latency + f.reply_delay)
         copies = 2 if self._rng.random() < f.duplicate_reply_prob else 1
         for copy in range(copies):
@@ -265,7 +282,7 @@ class RigEmulator:
             pass
 
     # ---------------------------------------------------------- log queries
-    def sent_targets(self) -> list[tuple[float, int, int]]:
+    def sent_targets(self) -> list[tuple[float, int | None, int]]:
         """Every Set Target received: (time, device, target counts)."""
         return [(t, d, c.target) for t, d, c in self.commands if c.target is not None]
 
@@ -276,14 +293,19 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--crc", action="store_true", help="require CRC-7 on commands")
     p.add_argument("--latency", type=float, default=3e-4, help="reply latency, s")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--realism", choices=["ideal", "rig"], default="ideal",
-                   help="rig: rig-grade physics, a rig instance drawn with --seed")
+    p.add_argument(
+        "--realism",
+        choices=["ideal", "rig"],
+        default="ideal",
+        help="rig: rig-grade physics, a rig instance drawn with --seed",
+    )
     p.add_argument("--write-calibration", default=None, help="write the emulator's true calibration here")
     args = p.parse_args(argv)
     host, port = args.markers.rsplit(":", 1)
     instance = draw_instance(np.random.default_rng(args.seed), 1.0) if args.realism == "rig" else None
-    emulator = RigEmulator(marker_address=(host, int(port)), crc=args.crc, latency=args.latency, seed=args.seed,
-                           rig_instance=instance).start()
+    emulator = RigEmulator(
+        marker_address=(host, int(port)), crc=args.crc, latency=args.latency, seed=args.seed, rig_instance=instance
+    ).start()
     if args.write_calibration:
         emulator.true_calibration.save(args.write_calibration)
     print(f"serial port: {emulator.port}", flush=True)

@@ -31,14 +31,29 @@ Documented examples (tested): Set Target 3229 is ``0xDD 0x64``; the CRC-7 of
 from __future__ import annotations
 
 import enum
+from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Iterator
 
 __all__ = [
-    "SET_TARGET", "MOTOR_OFF", "GET_TARGET", "GET_FEEDBACK", "GET_SCALED_FEEDBACK",
-    "GET_ERROR_FLAGS_HALTING", "GET_ERROR_FLAGS_OCCURRED", "POLOLU_START", "REPLY_LENGTH",
-    "ErrorFlags", "ProtocolError", "crc7", "encode", "set_target", "motor_off", "read_command",
-    "decode_u16", "Command", "CommandParser",
+    "SET_TARGET",
+    "MOTOR_OFF",
+    "GET_TARGET",
+    "GET_FEEDBACK",
+    "GET_SCALED_FEEDBACK",
+    "GET_ERROR_FLAGS_HALTING",
+    "GET_ERROR_FLAGS_OCCURRED",
+    "POLOLU_START",
+    "REPLY_LENGTH",
+    "ErrorFlags",
+    "ProtocolError",
+    "crc7",
+    "encode",
+    "set_target",
+    "motor_off",
+    "read_command",
+    "decode_u16",
+    "Command",
+    "CommandParser",
 ]
 
 SET_TARGET = 0xC0
@@ -52,7 +67,7 @@ POLOLU_START = 0xAA
 TARGET_MAX = 4095
 
 READ_COMMANDS = (GET_TARGET, GET_FEEDBACK, GET_SCALED_FEEDBACK, GET_ERROR_FLAGS_HALTING, GET_ERROR_FLAGS_OCCURRED)
-REPLY_LENGTH = {c: 2 for c in READ_COMMANDS}
+REPLY_LENGTH = dict.fromkeys(READ_COMMANDS, 2)
 """Bytes the jrk sends back for each read command."""
 
 
@@ -208,7 +223,7 @@ class CommandParser:
             if self.crc and packet[-1] & 0x80:
                 # A CRC-7 is below 0x80: a byte with the MSB set in the CRC slot is the next
                 # command, and the packet before it lost its CRC. Drop the packet, keep the command.
-                del self._buf[:total - 1]
+                del self._buf[: total - 1]
                 yield ProtocolError(f"CRC missing after {body.hex()}: a command byte came instead")
                 continue
             del self._buf[:total]

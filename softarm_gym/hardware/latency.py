@@ -37,8 +37,12 @@ def step_io(steps: int) -> dict:
             if terminated:
                 raise RuntimeError(info["fault"])
             serial.append(info["serial_time_s"])
-        return {"serial_ms_median": 1e3 * float(np.median(serial)), "serial_ms_p99": 1e3 * float(np.percentile(serial, 99)),
-                "overruns": int(info["overruns"]), "steps": steps}
+        return {
+            "serial_ms_median": 1e3 * float(np.median(serial)),
+            "serial_ms_p99": 1e3 * float(np.percentile(serial, 99)),
+            "overruns": int(info["overruns"]),
+            "steps": steps,
+        }
     finally:
         env.close()
         emulator.stop()

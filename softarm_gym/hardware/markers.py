@@ -31,8 +31,16 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-__all__ = ["MarkerFrame", "MarkerSource", "UdpMarkerSource", "pack_frame", "unpack_frame", "MarkerFormatError",
-           "MAX_MARKERS", "MAX_COORDINATE"]
+__all__ = [
+    "MarkerFrame",
+    "MarkerSource",
+    "UdpMarkerSource",
+    "pack_frame",
+    "unpack_frame",
+    "MarkerFormatError",
+    "MAX_MARKERS",
+    "MAX_COORDINATE",
+]
 
 MAGIC = b"SAMK"
 _HEADER = struct.Struct("<4sIdB")
@@ -111,14 +119,21 @@ class UdpMarkerSource(MarkerSource):
     the last frame a counter may jump and still follow on (frames lost in between).
     """
 
-    def __init__(self, address: tuple[str, int] = ("127.0.0.1", 9870),
-                 allowed_senders: tuple[str, ...] | None = None, resync_after: int = 5, max_gap: int = 100) -> None:
+    def __init__(
+        self,
+        address: tuple[str, int] = ("127.0.0.1", 9870),
+        allowed_senders: tuple[str, ...] | None = None,
+        resync_after: int = 5,
+        max_gap: int = 100,
+    ) -> None:
         host = address[0]
         loopback = host in ("127.0.0.1", "localhost", "::1") or host.startswith("127.")
         if allowed_senders is None:
             if not loopback:
-                raise ValueError(f"listening on {host!r} reaches beyond this machine: name the mocap bridge "
-                                 "in allowed_senders (docs/security.md)")
+                raise ValueError(
+                    f"listening on {host!r} reaches beyond this machine: name the mocap bridge "
+                    "in allowed_senders (docs/security.md)"
+                )
             allowed_senders = ("127.0.0.1",)
         self.address = address
         self.allowed_senders = frozenset(allowed_senders)

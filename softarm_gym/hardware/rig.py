@@ -39,17 +39,17 @@ import time
 import weakref
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from softarm_gym.backend import Backend, BackendFault, Measurement
-from softarm_gym.params import ArmParams, CylinderParams
 from softarm_gym.hardware import jrk
 from softarm_gym.hardware.bus import ActuatorBus, JrkBus, JrkError, JrkReplyError
 from softarm_gym.hardware.calibration import Calibration
 from softarm_gym.hardware.markers import MarkerSource, UdpMarkerSource
+from softarm_gym.params import ArmParams, CylinderParams
 
 __all__ = ["RigFault", "RigConfig", "RigBackend", "make_rig_env"]
 
@@ -104,8 +104,11 @@ class RigConfig:
             elif f.name == "base_angle":
                 if not (isinstance(value, (int, float)) and math.isfinite(value)):
                     raise ValueError(f"RigConfig.base_angle must be finite, got {value!r}")
-            elif isinstance(value, bool) or not isinstance(value, (int, float)) or not (math.isfinite(value)
-                                                                                          and value > 0):
+            elif (
+                isinstance(value, bool)
+                or not isinstance(value, (int, float))
+                or not (math.isfinite(value) and value > 0)
+            ):
                 raise ValueError(f"RigConfig.{f.name} must be a positive number, got {value!r}")
 
 
@@ -118,16 +121,22 @@ class RigBackend(Backend):
     :class:`Calibration` or its file; ``config``: :class:`RigConfig`.
     """
 
-    def __init__(self, port: str | ActuatorBus, markers: MarkerSource | tuple[str, int],
-                 calibration: Calibration | str | Path, config: RigConfig | None = None) -> None:
+    def __init__(
+        self,
+        port: str | ActuatorBus,
+        markers: MarkerSource | tuple[str, int],
+        calibration: Calibration | str | Path,
+        config: RigConfig | None = None,
+    ) -> None:
         self.calibration = calibration if isinstance(calibration, Calibration) else Calibration.load(calibration)
         self.config = cfg = config if config is not None else RigConfig()
         if not isinstance(cfg, RigConfig):
             raise TypeError(f"config must be a RigConfig, got {type(cfg).__name__}")
         c = self.calibration
         if len(c.devices) != 2 * cfg.n_segments:
-            raise ValueError(f"calibration lists {len(c.devices)} jrks; {cfg.n_segments} segments need "
-                             f"{2 * cfg.n_segments}")
+            raise ValueError(
+                f"calibration lists {len(c.devices)} jrks; {cfg.n_segments} segments need {2 * cfg.n_segments}"
+            )
         self.n_segments, self.segment_length, self.base_angle = cfg.n_segments, cfg.segment_length, cfg.base_angle
         self.stroke = c.stroke_mm * 1e-3
         self.control_period = cfg.control_period
@@ -164,11 +173,15 @@ class RigBackend(Backend):
         if self._connected:
             return self
         c = self.calibration
-        self._bus = self._port if isinstance(self._port, ActuatorBus) else \
-            JrkBus(self._port, c.devices, c.baudrate, self.config.serial_timeout, crc=c.crc)
+        self._bus = (
+            self._port
+            if isinstance(self._port, ActuatorBus)
+            else JrkBus(self._port, c.devices, c.baudrate, self.config.serial_timeout, crc=c.crc)
+        )
         try:
-            self._markers = self._marker_arg if isinstance(self._marker_arg, MarkerSource) else \
-                UdpMarkerSource(self._marker_arg)
+            self._markers = (
+                self._marker_arg if isinstance(self._marker_arg, MarkerSource) else UdpMarkerSource(self._marker_arg)
+            )
         except Exception:
             self._bus.close()  # a failed start leaks neither the port nor a socket
             self._bus = None
@@ -191,8 +204,9 @@ class RigBackend(Backend):
         self._alive = time.monotonic()
         self._closed = False
         # The watchdog holds only a weak reference, so a dropped backend is collected (and closed).
-        self._watchdog = threading.Thread(target=_watch, args=(weakref.ref(self), self._watchdog_stop,
-                                                                 watchdog / 4), daemon=True)
+        self._watchdog = threading.Thread(
+            target=_watch, args=(weakref.ref(self), self._watchdog_stop, watchdog / 4), daemon=True
+        )
         self._watchdog.start()
         if threading.current_thread() is threading.main_thread():
             self._previous_sigint = signal.signal(signal.SIGINT, _sigint_handler(weakref.ref(self)))
@@ -211,7 +225,7 @@ class RigBackend(Backend):
             except JrkError:
                 pass  # the port itself failed: nothing more can be sent
 
-    def _fail(self, reason: str, err: Exception | None = None) -> None:
+    def _fail(self, reason: str, err: Exception | None = None) -> NoReturn:
         self.safe(reason)
         raise RigFault(f"rig stopped (all motors off): {reason}") from err
 
@@ -301,7 +315,7 @@ class RigBackend(Backend):
             return self._measure()
         except RigFault:
             raise
-        except Exception as err:  # noqa: BLE001 - any failure while measuring is a fault
+        except Exception as err:
             self._fail(f"{type(err).__name__}: {err}", err)
         finally:
             self._in_step = False
@@ -356,11 +370,17 @@ class RigBackend(Backend):
         self._last_frame = frame.seq
         self._alive = time.monotonic()
         return Measurement(
-            time=self.time, markers=self.calibration.to_arm(frame.markers), piston_positions=feedback,
+            time=self.time,
+            markers=self.calibration.to_arm(frame.markers),
+            piston_positions=feedback,
             piston_targets=self._sent.copy(),
-            extras={"overruns": self.overruns, "repeated_frames": self.repeated_frames,
-                    "serial_time_s": serial_time, "io_time_s": time.monotonic() - started,
-                    "marker_frame": frame.frame},
+            extras={
+                "overruns": self.overruns,
+                "repeated_frames": self.repeated_frames,
+                "serial_time_s": serial_time,
+                "io_time_s": time.monotonic() - started,
+                "marker_frame": frame.frame,
+            },
         )
 
     # ------------------------------------------------------------- lifetime
@@ -386,7 +406,7 @@ class RigBackend(Backend):
     def __del__(self) -> None:
         try:
             self.close()
-        except Exception:  # noqa: BLE001 - never raise from a finalizer
+        except Exception:
             pass
 
 
@@ -412,8 +432,14 @@ def _watch(ref: weakref.ReferenceType[RigBackend], stop: threading.Event, interv
         del backend  # no strong reference between checks
 
 
-def make_rig_env(env_id: str, port: str | ActuatorBus, markers: MarkerSource | tuple[str, int],
-                 calibration: Calibration | str | Path, config: RigConfig | None = None, **kwargs: Any) -> Any:
+def make_rig_env(
+    env_id: str,
+    port: str | ActuatorBus,
+    markers: MarkerSource | tuple[str, int],
+    calibration: Calibration | str | Path,
+    config: RigConfig | None = None,
+    **kwargs: Any,
+) -> Any:
     """``gym.make(env_id, backend=RigBackend(...).connect())``: the same env API on the real rig.
 
     Rig settings come as ``config`` or as :class:`RigConfig` field names among ``kwargs``

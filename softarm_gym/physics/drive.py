@@ -84,8 +84,9 @@ def quantize(value: ArrayLike, full_scale: float, bits: int | None) -> Array:
 
 
 @numba.njit(cache=True)
-def _run_ticks(state, integral, last, command, use_pid, ticks, Ad, Bd, Ad_locked,
-               gains, limits, p1_out, volts_out):  # pragma: no cover - compiled
+def _run_ticks(
+    state, integral, last, command, use_pid, ticks, Ad, Bd, Ad_locked, gains, limits, p1_out, volts_out
+):  # pragma: no cover - compiled
     """Advance every unit ``ticks`` ticks in place (see DriveBank for the model);
     returns False, changing nothing, if a command is not finite."""
     for j in range(command.shape[0]):
@@ -93,7 +94,13 @@ def _run_ticks(state, integral, last, command, use_pid, ticks, Ad, Bd, Ad_locked
             return False
     kp, ki, kd, h, u_limit, q_step = gains[0], gains[1], gains[2], gains[3], gains[4], gains[5]
     v_max, stroke, motor_gain, back_emf, area, c_fluid = (
-        limits[0], limits[1], limits[2], limits[3], limits[4], limits[5])
+        limits[0],
+        limits[1],
+        limits[2],
+        limits[3],
+        limits[4],
+        limits[5],
+    )
     # The matrices as scalars: the compiler cannot keep array entries in registers
     # across the p1_out stores (it cannot rule out that they alias).
     a00, a01, a02, a03 = Ad[0, 0], Ad[0, 1], Ad[0, 2], Ad[0, 3]
@@ -166,10 +173,16 @@ class DriveBank:
         self._Ad_locked, _ = zoh(A[P1:, P1:], np.zeros(2), self.dt)
         q_step = 0.0 if gains.feedback_bits is None else params.stroke / ((1 << gains.feedback_bits) - 1)
         self._gains = np.array([gains.kp, gains.ki, gains.kd, gains.period, gains.output_limit, q_step])
-        self._limits = np.array([
-            params.max_voltage, params.stroke, params.force_constant / params.motor_resistance,
-            params.back_emf, params.piston_area, params.fluid_compliance,
-        ])
+        self._limits = np.array(
+            [
+                params.max_voltage,
+                params.stroke,
+                params.force_constant / params.motor_resistance,
+                params.back_emf,
+                params.piston_area,
+                params.fluid_compliance,
+            ]
+        )
         self._all_pid = np.ones(n, np.bool_)
         self.state = np.zeros((4, n))
         self.integral = np.zeros(n)
@@ -246,7 +259,19 @@ class DriveBank:
             raise ValueError(f"ticks must be >= 1, got {ticks}")
         history = np.empty((ticks, self.n))
         if command.shape != (self.n,) or not _run_ticks(
-                self.state, self.integral, self.last_feedback, command, use_pid, ticks,
-                self._Ad, self._Bd, self._Ad_locked, self._gains, self._limits, history, self.last_voltages):
+            self.state,
+            self.integral,
+            self.last_feedback,
+            command,
+            use_pid,
+            ticks,
+            self._Ad,
+            self._Bd,
+            self._Ad_locked,
+            self._gains,
+            self._limits,
+            history,
+            self.last_voltages,
+        ):
             raise ValueError(f"drive command must be {self.n} finite values, got {command!r}")
         return history

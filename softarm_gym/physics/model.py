@@ -59,8 +59,7 @@ def _box_inertia(mass: float, length: float, height: float, thickness: float) ->
     ]
 
 
-def robot_spec(arm: ArmParams | None = None, model: ModelParams | None = None,
-               friction: bool = False) -> mujoco.MjSpec:
+def robot_spec(arm: ArmParams | None = None, model: ModelParams | None = None, friction: bool = False) -> mujoco.MjSpec:
     """Build the arm (no scene) as an :class:`mujoco.MjSpec`; ``friction`` adds the
     ball-transfer friction actuators of the rig-grade model (:func:`add_transfer_friction`)."""
     arm = arm or ArmParams()
@@ -83,12 +82,22 @@ def robot_spec(arm: ArmParams | None = None, model: ModelParams | None = None,
     base = spec.worldbody.add_body(name="base")
     base.quat = [math.cos(arm.base_angle / 2), 0, 0, math.sin(arm.base_angle / 2)]  # local x = arm tangent
     base.add_geom(
-        name="base_clamp", type=mujoco.mjtGeom.mjGEOM_BOX, size=[0.006, 0.025, 0.012],
-        pos=[-0.006, 0, 0], rgba=[0.3, 0.3, 0.3, 1], contype=0, conaffinity=0,
+        name="base_clamp",
+        type=mujoco.mjtGeom.mjGEOM_BOX,
+        size=[0.006, 0.025, 0.012],
+        pos=[-0.006, 0, 0],
+        rgba=[0.3, 0.3, 0.3, 1],
+        contype=0,
+        conaffinity=0,
     )
     base.add_geom(
-        name="base_halflink", type=mujoco.mjtGeom.mjGEOM_CAPSULE, fromto=[0, 0, 0, link / 2, 0, 0],
-        size=[half_height], rgba=_SEGMENT_RGBA[0], contype=0, conaffinity=0,
+        name="base_halflink",
+        type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+        fromto=[0, 0, 0, link / 2, 0, 0],
+        size=[half_height],
+        rgba=_SEGMENT_RGBA[0],
+        contype=0,
+        conaffinity=0,
     )
     base.add_site(name="marker0", size=[_MARKER_RADIUS], rgba=_MARKER_RGBA)
 
@@ -107,16 +116,23 @@ def robot_spec(arm: ArmParams | None = None, model: ModelParams | None = None,
             body.inertia = _box_inertia(link_mass * share, length, arm.section_height, arm.section_thickness)
             body.explicitinertial = True
             hinge = body.add_joint(
-                name=f"seg{i}_hinge{j}", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
+                name=f"seg{i}_hinge{j}",
+                type=mujoco.mjtJoint.mjJNT_HINGE,
+                axis=[0, 0, 1],
             )
             hinge.stiffness = [stiffness, 0, 0]  # MuJoCo 4: (stiffness, quadratic, cubic)
             hinge.damping = [arm.material_damping * stiffness, 0, 0]
             hinge.armature = model.armature
             tendon.wrap_joint(f"seg{i}_hinge{j}", 1.0)
             body.add_geom(
-                name=f"seg{i}_link{j}_geom", type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                fromto=[0, 0, 0, length, 0, 0], size=[half_height],
-                rgba=_SEGMENT_RGBA[i % 2], contype=0, conaffinity=0, mass=0,
+                name=f"seg{i}_link{j}_geom",
+                type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                fromto=[0, 0, 0, length, 0, 0],
+                size=[half_height],
+                rgba=_SEGMENT_RGBA[i % 2],
+                contype=0,
+                conaffinity=0,
+                mass=0,
             )
             if j == K - 1:  # the segment's end marker sits half a link past its last hinge
                 body.add_site(name=f"marker{i + 1}", pos=[link / 2, 0, 0], size=[_MARKER_RADIUS], rgba=_MARKER_RGBA)
@@ -141,13 +157,17 @@ def robot_spec(arm: ArmParams | None = None, model: ModelParams | None = None,
 
     for m in range(arm.n_segments + 1):
         spec.add_sensor(
-            name=f"marker{m}_pos", type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
-            objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"marker{m}",
+            name=f"marker{m}_pos",
+            type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"marker{m}",
         )
     for i in range(arm.n_segments):
         spec.add_sensor(
-            name=f"seg{i}_bend_angle", type=mujoco.mjtSensor.mjSENS_TENDONPOS,
-            objtype=mujoco.mjtObj.mjOBJ_TENDON, objname=f"seg{i}_bend",
+            name=f"seg{i}_bend_angle",
+            type=mujoco.mjtSensor.mjSENS_TENDONPOS,
+            objtype=mujoco.mjtObj.mjOBJ_TENDON,
+            objname=f"seg{i}_bend",
         )
     return spec
 
@@ -224,8 +244,9 @@ def scene_xml(robot_file: str = ROBOT_FILE) -> str:
     return _SCENE_TEMPLATE.format(robot=robot_file)
 
 
-def build_model(arm: ArmParams | None = None, model: ModelParams | None = None,
-                friction: bool = False) -> mujoco.MjModel:
+def build_model(
+    arm: ArmParams | None = None, model: ModelParams | None = None, friction: bool = False
+) -> mujoco.MjModel:
     """Compile scene + arm for the given parameters (what the simulator runs)."""
     robot = robot_spec(arm, model, friction).to_xml()
     return mujoco.MjModel.from_xml_string(scene_xml(), {ROBOT_FILE: robot.encode()})

@@ -38,8 +38,16 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["FITTED", "LIMITS", "REALISM_PRESETS", "TRANSFERS_PER_FOOT", "RigInstance", "RealismRanges", "draw_instance",
-           "rig_instance_from"]
+__all__ = [
+    "FITTED",
+    "LIMITS",
+    "REALISM_PRESETS",
+    "TRANSFERS_PER_FOOT",
+    "RigInstance",
+    "RealismRanges",
+    "draw_instance",
+    "rig_instance_from",
+]
 
 REALISM_PRESETS = ("ideal", "rig")
 
@@ -47,8 +55,20 @@ TRANSFERS_PER_FOOT = (1, 1, 2, 1, 1, 2)
 """Ball transfers on the foot at the end of each segment (paper Sec. III: four feet hold one
 transfer, two feet hold two; which two is not stated: we take the middle and the tip foot)."""
 
-_SCALARS = ("damping", "mass", "drag", "tube_resistance", "channel_compliance", "transfer_friction",
-            "stiction_ratio", "hysteresis", "creep_fraction", "creep_time", "mocap_angle", "latency")
+_SCALARS = (
+    "damping",
+    "mass",
+    "drag",
+    "tube_resistance",
+    "channel_compliance",
+    "transfer_friction",
+    "stiction_ratio",
+    "hysteresis",
+    "creep_fraction",
+    "creep_time",
+    "mocap_angle",
+    "latency",
+)
 _PER_SEGMENT = ("stiffness", "agonist_gain", "antagonist_gain")
 
 
@@ -129,8 +149,12 @@ class RigInstance:
     @classmethod
     def ideal(cls, n_segments: int = 6) -> RigInstance:
         """The ideal arm: every factor 1, every non-ideality off."""
-        return cls(stiffness=(1.0,) * n_segments, agonist_gain=(1.0,) * n_segments,
-                   antagonist_gain=(1.0,) * n_segments, marker_offsets=((0.0, 0.0),) * (n_segments + 1))
+        return cls(
+            stiffness=(1.0,) * n_segments,
+            agonist_gain=(1.0,) * n_segments,
+            antagonist_gain=(1.0,) * n_segments,
+            marker_offsets=((0.0, 0.0),) * (n_segments + 1),
+        )
 
     def is_ideal(self) -> bool:
         return self == RigInstance.ideal(self.n_segments)
@@ -176,8 +200,15 @@ docs/realism.md gives what was fitted, what was held out and the fit's figures).
 
 def _rig_nominal() -> RigInstance:
     """The rig preset's nominal instance: the fitted magnitudes, the rest at mid-range."""
-    return replace(RigInstance.ideal(), transfer_friction=FITTED["transfer_friction"], stiction_ratio=1.25,
-                   hysteresis=FITTED["hysteresis"], creep_fraction=0.08, creep_time=3.0, latency=1)
+    return replace(
+        RigInstance.ideal(),
+        transfer_friction=FITTED["transfer_friction"],
+        stiction_ratio=1.25,
+        hysteresis=FITTED["hysteresis"],
+        creep_fraction=0.08,
+        creep_time=3.0,
+        latency=1,
+    )
 
 
 @dataclass(frozen=True)
@@ -237,8 +268,9 @@ class RealismRanges:
             value = getattr(self, f.name)
             if isinstance(value, tuple):
                 if not (len(value) == 2 and all(math.isfinite(v) for v in value) and 0 <= value[0] <= value[1]):
-                    raise ValueError(f"RealismRanges.{f.name} must be a (low, high) pair with 0 <= low <= high, "
-                                     f"got {value!r}")
+                    raise ValueError(
+                        f"RealismRanges.{f.name} must be a (low, high) pair with 0 <= low <= high, got {value!r}"
+                    )
             elif isinstance(value, float) and not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"RealismRanges.{f.name} must be a non-negative half-width, got {value!r}")
 
@@ -296,8 +328,9 @@ def _around(rng: np.random.Generator, nominal: float, low: float, high: float, w
     return rng.uniform(nominal - width * (nominal - low), nominal + width * (high - nominal), size)
 
 
-def draw_instance(rng: np.random.Generator, width: float, n_segments: int = 6, rig: bool = True,
-                  ranges: RealismRanges | None = None) -> RigInstance:
+def draw_instance(
+    rng: np.random.Generator, width: float, n_segments: int = 6, rig: bool = True, ranges: RealismRanges | None = None
+) -> RigInstance:
     """Draw a rig instance (``rig=False``: the physical spread only, non-idealities off).
 
     ``width`` in [0, 1] scales every range toward the nominal value. The draws
@@ -316,16 +349,25 @@ def draw_instance(rng: np.random.Generator, width: float, n_segments: int = 6, r
     common = factor(r.moment_gain)
     agonist = common * factor(r.channel_gain, n)
     antagonist = common * factor(r.channel_gain, n)
-    damping, mass, drag, tube, compliance = (float(factor(getattr(r, name))) for name in
-                                             ("damping", "mass", "drag", "tube_resistance", "channel_compliance"))
-    instance = RigInstance(stiffness=tuple(stiffness.tolist()), agonist_gain=tuple(agonist.tolist()),
-                           antagonist_gain=tuple(antagonist.tolist()), damping=damping, mass=mass, drag=drag,
-                           tube_resistance=tube, channel_compliance=compliance,
-                           marker_offsets=((0.0, 0.0),) * (n + 1))
+    damping, mass, drag, tube, compliance = (
+        float(factor(getattr(r, name))) for name in ("damping", "mass", "drag", "tube_resistance", "channel_compliance")
+    )
+    instance = RigInstance(
+        stiffness=tuple(stiffness.tolist()),
+        agonist_gain=tuple(agonist.tolist()),
+        antagonist_gain=tuple(antagonist.tolist()),
+        damping=damping,
+        mass=mass,
+        drag=drag,
+        tube_resistance=tube,
+        channel_compliance=compliance,
+        marker_offsets=((0.0, 0.0),) * (n + 1),
+    )
     # The non-ideality draws always happen (a fixed stream); they are used only for the rig.
     friction, stiction, hysteresis, creep, creep_time = (
         float(_around(rng, getattr(nom, name), *r.bounds(name), width))
-        for name in ("transfer_friction", "stiction_ratio", "hysteresis", "creep_fraction", "creep_time"))
+        for name in ("transfer_friction", "stiction_ratio", "hysteresis", "creep_fraction", "creep_time")
+    )
     offsets = rng.uniform(-1.0, 1.0, (n + 1, 2)) * width * np.array([r.marker_offset, r.marker_offset_normal])
     angle = float(rng.uniform(-1.0, 1.0) * width * r.mocap_angle)
     shift = rng.uniform(-1.0, 1.0, 2) * width * r.mocap_offset
@@ -334,14 +376,23 @@ def draw_instance(rng: np.random.Generator, width: float, n_segments: int = 6, r
     latency = int(rng.integers(low, high + 1))
     if not rig:
         return instance
-    return replace(instance, transfer_friction=friction, stiction_ratio=stiction, hysteresis=hysteresis,
-                   creep_fraction=creep, creep_time=creep_time,
-                   marker_offsets=tuple((float(a), float(b)) for a, b in offsets.tolist()), mocap_angle=angle,
-                   mocap_offset=(float(shift[0]), float(shift[1])), latency=latency)
+    return replace(
+        instance,
+        transfer_friction=friction,
+        stiction_ratio=stiction,
+        hysteresis=hysteresis,
+        creep_fraction=creep,
+        creep_time=creep_time,
+        marker_offsets=tuple((float(a), float(b)) for a, b in offsets.tolist()),
+        mocap_angle=angle,
+        mocap_offset=(float(shift[0]), float(shift[1])),
+        latency=latency,
+    )
 
 
-def rig_instance_from(value: RigInstance | dict | str | Path, n_segments: int,
-                      ranges: RealismRanges | None = None) -> RigInstance:
+def rig_instance_from(
+    value: RigInstance | dict | str | Path, n_segments: int, ranges: RealismRanges | None = None
+) -> RigInstance:
     """A rig instance from an instance, a dict or a JSON file, checked against the ranges and the arm."""
     if isinstance(value, (str, Path)):
         instance = RigInstance.load(value)

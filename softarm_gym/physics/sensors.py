@@ -19,9 +19,7 @@ from softarm_gym.params import SensorParams
 __all__ = ["measure_markers", "draw_mocap_noise", "apply_mocap_model"]
 
 
-def measure_markers(
-    true_positions: ArrayLike, params: SensorParams, rng: np.random.Generator
-) -> NDArray[np.float64]:
+def measure_markers(true_positions: ArrayLike, params: SensorParams, rng: np.random.Generator) -> NDArray[np.float64]:
     """One mocap frame of ``(m, 2)`` true marker positions (m) -> measured positions (m, NaN = missing).
 
     The draws are made in a fixed order whatever the probabilities are, so
@@ -33,14 +31,23 @@ def measure_markers(
     return _mocap_frame(np.ascontiguousarray(true_positions), params, rng)
 
 
-def _mocap_frame(true_positions: NDArray[np.float64], params: SensorParams,
-                rng: np.random.Generator) -> NDArray[np.float64]:
+def _mocap_frame(
+    true_positions: NDArray[np.float64], params: SensorParams, rng: np.random.Generator
+) -> NDArray[np.float64]:
     """:func:`measure_markers` without the input checks, for a contiguous float64 ``(m, 2)``
     array (the simulator's own, every period)."""
     normal, uniform = draw_mocap_noise(rng, true_positions.shape[0])
     measured = np.empty(true_positions.shape)
-    apply_mocap_model(true_positions, normal, uniform, params.noise_std, params.dropout_prob, params.outlier_prob,
-                      params.outlier_magnitude, measured)
+    apply_mocap_model(
+        true_positions,
+        normal,
+        uniform,
+        params.noise_std,
+        params.dropout_prob,
+        params.outlier_prob,
+        params.outlier_magnitude,
+        measured,
+    )
     return measured
 
 
@@ -53,8 +60,9 @@ def draw_mocap_noise(rng: np.random.Generator, m: int) -> tuple[NDArray[np.float
 
 
 @numba.njit(cache=True)
-def apply_mocap_model(true_positions, normal, uniform, std, dropout_prob, outlier_prob, magnitude,
-                      out):  # pragma: no cover - compiled
+def apply_mocap_model(
+    true_positions, normal, uniform, std, dropout_prob, outlier_prob, magnitude, out
+):  # pragma: no cover - compiled
     """The mocap model for pre-drawn random numbers (:func:`draw_mocap_noise`) into ``out``
     (compiled: a dozen numpy calls a frame otherwise; callable from other compiled code)."""
     for i in range(true_positions.shape[0]):

@@ -25,11 +25,11 @@ from numpy.typing import ArrayLike, NDArray
 
 from softarm_gym.arrays import checked_clip
 from softarm_gym.backend import BatchedBackend, Measurement, PeriodBatch, SimulationDiverged
+from softarm_gym.params import SystemParams
 from softarm_gym.physics.drive import DriveBank
 from softarm_gym.physics.model import FRICTION_STIFFNESS, build_model
-from softarm_gym.params import SystemParams
 from softarm_gym.physics.realism import TRANSFERS_PER_FOOT, RigInstance
-from softarm_gym.physics.sensors import apply_mocap_model, draw_mocap_noise, _mocap_frame
+from softarm_gym.physics.sensors import _mocap_frame, apply_mocap_model, draw_mocap_noise
 
 __all__ = ["SimBackend", "PeriodBuffers", "rollout_period"]
 
@@ -58,17 +58,27 @@ class PeriodBuffers:
     @classmethod
     def allocate(cls, model: mujoco.MjModel, batch: int, nstep: int) -> PeriodBuffers:
         nstate = mujoco.mj_stateSize(model, _FULL_STATE)
-        return cls(np.zeros((batch, nstate)), np.zeros((batch, nstep, model.nu)),
-                   np.zeros((batch, nstep, nstate)), np.zeros((batch, nstep, model.nsensordata)))
+        return cls(
+            np.zeros((batch, nstate)),
+            np.zeros((batch, nstep, model.nu)),
+            np.zeros((batch, nstep, nstate)),
+            np.zeros((batch, nstep, model.nsensordata)),
+        )
 
     def arm(self, i: int) -> PeriodBuffers:
         """The views of arm ``i`` (leading dimension 1, still contiguous)."""
-        return PeriodBuffers(self.initial_state[i:i + 1], self.control[i:i + 1],
-                             self.states[i:i + 1], self.sensordata[i:i + 1])
+        return PeriodBuffers(
+            self.initial_state[i : i + 1], self.control[i : i + 1], self.states[i : i + 1], self.sensordata[i : i + 1]
+        )
 
 
-def rollout_period(pool: rollout.Rollout, models: Sequence[mujoco.MjModel], scratch: Sequence[mujoco.MjData],
-                   buffers: PeriodBuffers, record: bool = True) -> None:
+def rollout_period(
+    pool: rollout.Rollout,
+    models: Sequence[mujoco.MjModel],
+    scratch: Sequence[mujoco.MjData],
+    buffers: PeriodBuffers,
+    record: bool = True,
+) -> None:
     """Step every arm of ``buffers`` through its control sequence (one ``mujoco.rollout`` call).
 
     ``scratch`` holds one ``MjData`` per pool thread (one for a pool without
@@ -78,10 +88,19 @@ def rollout_period(pool: rollout.Rollout, models: Sequence[mujoco.MjModel], scra
     rolled out in its own data, which then holds the final state and the last
     step's sensors itself.
     """
-    pool.rollout(list(models), list(scratch), buffers.initial_state, buffers.control,
-                 control_spec=_CONTROL, skip_checks=True, nstep=buffers.control.shape[1],
-                 initial_warmstart=None, state=buffers.states if record else None,
-                 sensordata=buffers.sensordata if record else None, chunk_size=1)
+    pool.rollout(
+        list(models),
+        list(scratch),
+        buffers.initial_state,
+        buffers.control,
+        control_spec=_CONTROL,
+        skip_checks=True,
+        nstep=buffers.control.shape[1],
+        initial_warmstart=None,
+        state=buffers.states if record else None,
+        sensordata=buffers.sensordata if record else None,
+        chunk_size=1,
+    )
 
 
 @numba.njit(cache=True)
@@ -114,16 +133,30 @@ def _read_truth(sensordata, marker_start, bend_start, segment_length, markers, c
 
 
 @numba.njit(cache=True)
-def _read_and_measure(sensordata, marker_start, bend_start, segment_length, markers, curvatures,
-                      normal, uniform, std, dropout_prob, outlier_prob, magnitude, measured):  # pragma: no cover
+def _read_and_measure(
+    sensordata,
+    marker_start,
+    bend_start,
+    segment_length,
+    markers,
+    curvatures,
+    normal,
+    uniform,
+    std,
+    dropout_prob,
+    outlier_prob,
+    magnitude,
+    measured,
+):  # pragma: no cover
     """:func:`_read_truth`, then the mocap model on the true markers: one call a period."""
     _read_truth(sensordata, marker_start, bend_start, segment_length, markers, curvatures)
     apply_mocap_model(markers, normal, uniform, std, dropout_prob, outlier_prob, magnitude, measured)
 
 
 @numba.njit(cache=True)
-def _rig_moments(p1, ticks, gain_agonist, gain_antagonist, limit, band, creep_alpha, creep_fraction,
-                 played, crept, control):  # pragma: no cover - compiled
+def _rig_moments(
+    p1, ticks, gain_agonist, gain_antagonist, limit, band, creep_alpha, creep_fraction, played, crept, control
+):  # pragma: no cover - compiled
     """:func:`_period_moments` of a rig instance: per-channel gains, then the elastomer.
 
     Per physics step and segment: ``M = g_ant P1_ant - g_ago P1_ago`` (mean over the
@@ -251,8 +284,9 @@ class SimBackend(BatchedBackend):
 
     supports_instances = True
 
-    def __init__(self, params: SystemParams | None = None, control_period: float = 0.05,
-                 rig_model: bool = False) -> None:
+    def __init__(
+        self, params: SystemParams | None = None, control_period: float = 0.05, rig_model: bool = False
+    ) -> None:
         self.params = params = params or SystemParams()
         steps = control_period / params.model.timestep
         if control_period <= 0 or abs(steps - round(steps)) > 1e-9:
@@ -277,8 +311,10 @@ class SimBackend(BatchedBackend):
             raise AssertionError("the model's first actuators must be the segment moments")
         self._marker_sensors = self._sensor_block([f"marker{m}_pos" for m in range(self.n_segments + 1)])
         self._bend_sensors = self._sensor_block([f"seg{i}_bend_angle" for i in range(self.n_segments)])
-        if (self._marker_sensors.stop - self._marker_sensors.start != 3 * (self.n_segments + 1)
-                or self._bend_sensors.stop - self._bend_sensors.start != self.n_segments):
+        if (
+            self._marker_sensors.stop - self._marker_sensors.start != 3 * (self.n_segments + 1)
+            or self._bend_sensors.stop - self._bend_sensors.start != self.n_segments
+        ):
             raise AssertionError("marker sensors must be 3-D positions and bend sensors scalars")
         self._ticks = params.ticks_per_physics_step
         self._read_sensors(np.zeros(self.model.nsensordata))
@@ -292,8 +328,9 @@ class SimBackend(BatchedBackend):
             "actuator_biasprm": self.model.actuator_biasprm.copy(),
         }
         n = self.n_segments
-        self._drag_ids = np.array([self.model.actuator(f"marker{m}_drag_{a}").id
-                                   for m in range(1, n + 1) for a in "xy"])
+        self._drag_ids = np.array(
+            [self.model.actuator(f"marker{m}_drag_{a}").id for m in range(1, n + 1) for a in "xy"]
+        )
         if self.rig_model:
             friction_ids = [self.model.actuator(f"marker{m}_friction_{a}").id for m in range(1, n + 1) for a in "xy"]
             if friction_ids != list(range(3 * n, 5 * n)):
@@ -326,8 +363,10 @@ class SimBackend(BatchedBackend):
         buffers and then rolls out all arms in one call; see :meth:`begin_period`.
         """
         if buffers.control.shape != (1, self.physics_steps, self.model.nu):
-            raise ValueError(f"period buffers have control shape {buffers.control.shape}, "
-                             f"need {(1, self.physics_steps, self.model.nu)}")
+            raise ValueError(
+                f"period buffers have control shape {buffers.control.shape}, "
+                f"need {(1, self.physics_steps, self.model.nu)}"
+            )
         self._io = buffers
 
     def reset(self, rng: np.random.Generator) -> Measurement:
@@ -387,14 +426,25 @@ class SimBackend(BatchedBackend):
             _period_moments(p1, self._ticks, self._gain, self._saturation, self._io.control[0])
         else:
             control = self._io.control[0]
-            _rig_moments(p1, self._ticks, rig.gain_agonist, rig.gain_antagonist, rig.limit, rig.band,
-                         rig.creep_alpha, rig.creep_fraction, rig.played, rig.crept, control)
+            _rig_moments(
+                p1,
+                self._ticks,
+                rig.gain_agonist,
+                rig.gain_antagonist,
+                rig.limit,
+                rig.band,
+                rig.creep_alpha,
+                rig.creep_fraction,
+                rig.played,
+                rig.crept,
+                control,
+            )
             if self.rig_model:
                 n = self.n_segments
-                control[:, 3 * n:5 * n] = rig.anchors.ravel()
+                control[:, 3 * n : 5 * n] = rig.anchors.ravel()
                 limits = np.repeat(rig.limits, 2)
-                self.model.actuator_forcerange[3 * n:5 * n, 0] = -limits
-                self.model.actuator_forcerange[3 * n:5 * n, 1] = limits
+                self.model.actuator_forcerange[3 * n : 5 * n, 0] = -limits
+                self.model.actuator_forcerange[3 * n : 5 * n, 1] = limits
         mujoco.mj_getState(self.model, self.data, self._io.initial_state[0], _FULL_STATE)
 
     def end_period(self) -> Measurement:
@@ -420,9 +470,21 @@ class SimBackend(BatchedBackend):
         self._true_markers, self._true_curvatures, markers = np.empty((n + 1, 2)), np.empty(n), np.empty((n + 1, 2))
         if self._rig is not None:
             return self._finish_rig_period(sensordata, normal, uniform, markers)
-        _read_and_measure(sensordata, self._marker_sensors.start, self._bend_sensors.start, self.segment_length,
-                          self._true_markers, self._true_curvatures, normal, uniform, sensor.noise_std,
-                          sensor.dropout_prob, sensor.outlier_prob, sensor.outlier_magnitude, markers)
+        _read_and_measure(
+            sensordata,
+            self._marker_sensors.start,
+            self._bend_sensors.start,
+            self.segment_length,
+            self._true_markers,
+            self._true_curvatures,
+            normal,
+            uniform,
+            sensor.noise_std,
+            sensor.dropout_prob,
+            sensor.outlier_prob,
+            sensor.outlier_magnitude,
+            markers,
+        )
         return self._measurement(markers)
 
     def _finish_rig_period(self, sensordata: Array, normal: Array, uniform: Array, markers: Array) -> Measurement:
@@ -430,16 +492,44 @@ class SimBackend(BatchedBackend):
         markers, its noise, and its latency (the same random stream as the ideal model)."""
         rig, sensor = self._rig, self.params.sensor
         assert rig is not None
-        _read_truth(sensordata, self._marker_sensors.start, self._bend_sensors.start, self.segment_length,
-                    self._true_markers, self._true_curvatures)
+        _read_truth(
+            sensordata,
+            self._marker_sensors.start,
+            self._bend_sensors.start,
+            self.segment_length,
+            self._true_markers,
+            self._true_curvatures,
+        )
         if self.rig_model:
-            _update_friction(self._true_markers[1:], rig.anchors, rig.limits, rig.kinetic,
-                             rig.instance.stiction_ratio, FRICTION_STIFFNESS)
+            _update_friction(
+                self._true_markers[1:],
+                rig.anchors,
+                rig.limits,
+                rig.kinetic,
+                rig.instance.stiction_ratio,
+                FRICTION_STIFFNESS,
+            )
         placed = np.empty_like(markers)
-        _place_markers(self._true_markers, self._true_curvatures * self.segment_length, self.base_angle,
-                       rig.offsets, rig.cos_a, rig.sin_a, rig.shift, placed)
-        apply_mocap_model(placed, normal, uniform, sensor.noise_std, sensor.dropout_prob, sensor.outlier_prob,
-                          sensor.outlier_magnitude, markers)
+        _place_markers(
+            self._true_markers,
+            self._true_curvatures * self.segment_length,
+            self.base_angle,
+            rig.offsets,
+            rig.cos_a,
+            rig.sin_a,
+            rig.shift,
+            placed,
+        )
+        apply_mocap_model(
+            placed,
+            normal,
+            uniform,
+            sensor.noise_std,
+            sensor.dropout_prob,
+            sensor.outlier_prob,
+            sensor.outlier_magnitude,
+            markers,
+        )
         return self._measurement(self._delayed(markers))
 
     def _delayed(self, markers: Array) -> Array:
@@ -458,8 +548,14 @@ class SimBackend(BatchedBackend):
         ``marker{m}_pos`` sensors) and segment curvatures (``seg{i}_bend_angle`` / L)."""
         self._true_markers = np.empty((self.n_segments + 1, 2))
         self._true_curvatures = np.empty(self.n_segments)
-        _read_truth(sensordata, self._marker_sensors.start, self._bend_sensors.start, self.segment_length,
-                    self._true_markers, self._true_curvatures)
+        _read_truth(
+            sensordata,
+            self._marker_sensors.start,
+            self._bend_sensors.start,
+            self.segment_length,
+            self._true_markers,
+            self._true_curvatures,
+        )
 
     @classmethod
     def batch(cls, backends: Sequence[BatchedBackend], num_threads: int) -> PeriodBatch:
@@ -508,8 +604,11 @@ class SimBackend(BatchedBackend):
         m.actuator_biasprm[self._drag_ids] = nominal["actuator_biasprm"][self._drag_ids] * instance.drag
         mujoco.mj_setConst(m, self.data)
         c = self.params.cylinder
-        cylinder = replace(c, tube_resistance=c.tube_resistance * instance.tube_resistance,
-                           channel_compliance=c.channel_compliance * instance.channel_compliance)
+        cylinder = replace(
+            c,
+            tube_resistance=c.tube_resistance * instance.tube_resistance,
+            channel_compliance=c.channel_compliance * instance.channel_compliance,
+        )
         if cylinder != self._cylinder:
             self.drive = DriveBank(cylinder, self.params.pid, self.n_cylinders)
             self._cylinder = cylinder
@@ -519,7 +618,7 @@ class SimBackend(BatchedBackend):
     def segment_moments(self) -> Array:
         """Bending moment on each segment from its current channel pressures, N m (SPEC 1.3)."""
         if self._rig is not None:  # the elastomer's memory: the moment of the last physics step
-            return self._io.control[0, -1, :self.n_segments].copy()
+            return self._io.control[0, -1, : self.n_segments].copy()
         moments = np.zeros((1, self.n_segments))
         _period_moments(self.drive.channel_pressure[None], 1, self._gain, self._saturation, moments)
         return moments[0]
@@ -563,8 +662,16 @@ class SimBackend(BatchedBackend):
         if rig is None:
             return self._measurement(_mocap_frame(self._true_markers, self.params.sensor, self._rng))
         placed = np.empty_like(self._true_markers)
-        _place_markers(self._true_markers, self._true_curvatures * self.segment_length, self.base_angle,
-                       rig.offsets, rig.cos_a, rig.sin_a, rig.shift, placed)
+        _place_markers(
+            self._true_markers,
+            self._true_curvatures * self.segment_length,
+            self.base_angle,
+            rig.offsets,
+            rig.cos_a,
+            rig.sin_a,
+            rig.shift,
+            placed,
+        )
         return self._measurement(self._delayed(_mocap_frame(placed, self.params.sensor, self._rng)))
 
     def _measurement(self, markers: Array) -> Measurement:

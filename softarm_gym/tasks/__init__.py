@@ -6,8 +6,19 @@ from softarm_gym.tasks.path import PathTask, PathWeights, PosePath, l_path, rand
 from softarm_gym.tasks.reach import ReachTask, ReachWeights
 
 __all__ = [
-    "ArmGeometry", "ArmState", "Task",
-    "ReachTask", "ReachWeights",
-    "PathTask", "PathWeights", "PosePath", "l_path", "random_path",
-    "CurvatureTask", "CurvatureWeights", "SineProfile", "fig10_profile", "fig11_profile",
+    "ArmGeometry",
+    "ArmState",
+    "Task",
+    "ReachTask",
+    "ReachWeights",
+    "PathTask",
+    "PathWeights",
+    "PosePath",
+    "l_path",
+    "random_path",
+    "CurvatureTask",
+    "CurvatureWeights",
+    "SineProfile",
+    "fig10_profile",
+    "fig11_profile",
 ]

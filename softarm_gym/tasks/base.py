@@ -9,7 +9,7 @@ import dataclasses
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -60,15 +60,23 @@ class ArmState(NamedTuple):
         segment, s = int(point[0]), float(point[1])
         if abs(s - geometry.segment_length) < 1e-12:
             return np.array(self.segment_end_pose(geometry, segment, truth))
-        k = self.true_curvatures if truth else self.curvatures
-        return geometry.point_pose(k, np.asarray(point, dtype=float))
+        return geometry.point_pose(self._curvatures(truth), np.asarray(point, dtype=float))
 
     def segment_end_pose(self, geometry: ArmGeometry, segment: int, truth: bool = False) -> tuple[float, float, float]:
         """``(x, y, theta)`` at the end of ``segment``: its end marker and the tangent
         ``theta0 + L sum_(j <= segment) k_j`` (the per-step path of :meth:`point_pose`)."""
-        k = self.true_curvatures if truth else self.curvatures
-        x, y = (self.true_markers if truth else self.markers)[segment + 1].tolist()
+        k = self._curvatures(truth)
+        markers = self.true_markers if truth else self.markers
+        if markers is None:
+            raise ValueError("no ground truth in this state (a rig measurement)")
+        x, y = markers[segment + 1].tolist()
         return x, y, geometry.base_angle + geometry.segment_length * sum(k[: segment + 1].tolist())
+
+    def _curvatures(self, truth: bool) -> Array:
+        k = self.true_curvatures if truth else self.curvatures
+        if k is None:
+            raise ValueError("no ground truth in this state (a rig measurement)")
+        return k
 
     @property
     def has_truth(self) -> bool:
@@ -99,7 +107,7 @@ def _pose_feature_floats(pose: Array | Sequence[float]) -> tuple[float, float, f
     return float(x), float(y), math.cos(theta), math.sin(theta)
 
 
-def apply_weights(weights: object, overrides: dict[str, float]) -> object:
+def apply_weights(weights: Any, overrides: dict[str, float]) -> Any:
     """Replace fields of a weights dataclass from ``{"pos": 2.0, ...}``, with a clear error for unknown terms."""
     names = {f.name for f in dataclasses.fields(weights)}
     unknown = set(overrides) - names
@@ -136,7 +144,7 @@ class Task(abc.ABC):
     """The control mode of the registered env: ``"curvature"``, ``"piston"`` or ``"voltage"``."""
     max_episode_steps: int
     """Episode length of the registered env, control periods."""
-    weights: object
+    weights: Any
     """A frozen dataclass of reward weights (env kwargs ``reward_<term>_weight``)."""
     info_keys: tuple[str, ...] = ()
     """Scalar info entries that summarize an episode (logged per episode by training)."""

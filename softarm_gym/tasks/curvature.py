@@ -68,6 +68,7 @@ class CurvatureTask(Task):
     (each segment a sinusoid with centre in +-15, amplitude 0-8, period 4-12 s,
     random phase, every episode)."""
 
+    weights: CurvatureWeights
     default_control_mode = "piston"
     max_episode_steps = 360
     info_keys = ("curvature_error_rms",)
@@ -90,8 +91,10 @@ class CurvatureTask(Task):
             self.profile = fig11_profile(n)
         else:
             self.profile = SineProfile(
-                centre=rng.uniform(-15, 15, n), amplitude=rng.uniform(0, 8, n),
-                period=rng.uniform(4, 12, n), phase=rng.uniform(0, 2 * np.pi, n),
+                centre=rng.uniform(-15, 15, n),
+                amplitude=rng.uniform(0, 8, n),
+                period=rng.uniform(4, 12, n),
+                phase=rng.uniform(0, 2 * np.pi, n),
             )
 
     def observation_bounds(self):

@@ -63,8 +63,15 @@ def l_path() -> PosePath:
     return PosePath(np.array([0.0, 5.0, 15.0, 25.0, 30.0]), np.array([A, A, C, B, B]))
 
 
-def random_path(rng: np.random.Generator, geometry: ArmGeometry, legs: int = 3, hold: float = 5.0,
-                leg_time: float = 7.0, sample_range: float = 25.0, knots_per_leg: int = 8) -> PosePath:
+def random_path(
+    rng: np.random.Generator,
+    geometry: ArmGeometry,
+    legs: int = 3,
+    hold: float = 5.0,
+    leg_time: float = 7.0,
+    sample_range: float = 25.0,
+    knots_per_leg: int = 8,
+) -> PosePath:
     """A random reachable path: the tip poses of a curvature vector moving linearly between
     random curvature waypoints (drawn in +-sample_range), so every point on it is reachable."""
     waypoints = rng.uniform(-sample_range, sample_range, (legs + 1, geometry.n_segments))
@@ -101,12 +108,17 @@ class PathTask(Task):
     path each episode; or a :class:`PosePath`). The observation holds the
     current target and a preview of the targets ``preview`` seconds ahead."""
 
+    weights: PathWeights
     default_control_mode = "curvature"
     max_episode_steps = 600
     info_keys = ("pos_error_m", "rot_error_rad")
 
-    def __init__(self, path: str | PosePath = "random", preview: tuple[float, ...] = (0.5, 1.0),
-                 weights: PathWeights | None = None) -> None:
+    def __init__(
+        self,
+        path: str | PosePath = "random",
+        preview: tuple[float, ...] = (0.5, 1.0),
+        weights: PathWeights | None = None,
+    ) -> None:
         if not (isinstance(path, PosePath) or path in ("L", "random")):
             raise ValueError(f"path must be 'L', 'random' or a PosePath, got {path!r}")
         self.path_arg = path
@@ -131,7 +143,9 @@ class PathTask(Task):
             self.path = random_path(rng, geometry)
 
     def observation_bounds(self):
-        low = np.concatenate([[-0.25, -0.25, -1, -1, -0.5, -0.5, -np.pi], np.tile([-0.25, -0.25, -1, -1], len(self.preview))])
+        low = np.concatenate(
+            [[-0.25, -0.25, -1, -1, -0.5, -0.5, -np.pi], np.tile([-0.25, -0.25, -1, -1], len(self.preview))]
+        )
         return low, -low
 
     def evaluate(self, state: ArmState, action_change: np.ndarray):

@@ -37,20 +37,33 @@ class ReachTask(Task):
     error below ``success_rotation`` (3 deg), both measured.
     """
 
+    weights: ReachWeights
     default_control_mode = "curvature"
     max_episode_steps = 120
     info_keys = ("is_success", "pos_error_m", "rot_error_rad")
 
-    def __init__(self, point: tuple[int, float] | None = None, sample_range: float = 25.0,
-                 target: tuple[float, float, float] | None = None, weights: ReachWeights | None = None,
-                 success_position: float = 0.005, success_rotation: float = np.deg2rad(3.0)) -> None:
+    def __init__(
+        self,
+        point: tuple[int, float] | None = None,
+        sample_range: float = 25.0,
+        target: tuple[float, float, float] | None = None,
+        weights: ReachWeights | None = None,
+        success_position: float = 0.005,
+        success_rotation: float = np.deg2rad(3.0),
+    ) -> None:
         self.point_arg = point
-        if not (isinstance(sample_range, (int, float)) and not isinstance(sample_range, bool)
-                and math.isfinite(sample_range) and sample_range > 0):
+        if not (
+            isinstance(sample_range, (int, float))
+            and not isinstance(sample_range, bool)
+            and math.isfinite(sample_range)
+            and sample_range > 0
+        ):
             raise ValueError(f"sample_range must be a positive curvature (1/m), got {sample_range!r}")
         self.sample_range = sample_range
         self.fixed_target = None if target is None else np.asarray(target, dtype=float)
-        if self.fixed_target is not None and (self.fixed_target.shape != (3,) or not np.all(np.isfinite(self.fixed_target))):
+        if self.fixed_target is not None and (
+            self.fixed_target.shape != (3,) or not np.all(np.isfinite(self.fixed_target))
+        ):
             raise ValueError(f"target must be a finite (x, y, theta) pose, got {target!r}")
         self.weights = weights or ReachWeights()
         self.success_position = success_position
@@ -65,16 +78,21 @@ class ReachTask(Task):
         n, L = geometry.n_segments, geometry.segment_length
         if self.point_arg is not None:
             point = np.asarray(self.point_arg, dtype=float)
-            if point.shape != (2,) or not (float(point[0]).is_integer() and 0 <= point[0] < n) \
-                    or not (0.0 <= point[1] <= L):
+            if (
+                point.shape != (2,)
+                or not (float(point[0]).is_integer() and 0 <= point[0] < n)
+                or not (0.0 <= point[1] <= L)
+            ):
                 raise ValueError(f"point must be (segment in 0..{n - 1}, s in [0, {L}] m), got {self.point_arg!r}")
         if self.fixed_target is not None:
-            point = self.point_arg if self.point_arg is not None else (n - 1, L)
-            reach = point[0] * L + point[1]  # the arc length from the base: nothing farther is reachable
+            segment, s = self.point_arg if self.point_arg is not None else (n - 1, L)
+            reach = segment * L + s  # the arc length from the base: nothing farther is reachable
             distance = float(np.hypot(*self.fixed_target[:2]))
             if distance > reach + 1e-9:
-                raise ValueError(f"target {tuple(self.fixed_target.tolist())} is unreachable: {distance:.3f} m from "
-                                 f"the base, the point is {reach:.3f} m along the arm")
+                raise ValueError(
+                    f"target {tuple(self.fixed_target.tolist())} is unreachable: {distance:.3f} m from "
+                    f"the base, the point is {reach:.3f} m along the arm"
+                )
 
     def reset(self, rng: np.random.Generator, geometry: ArmGeometry) -> None:
         self.geometry = geometry

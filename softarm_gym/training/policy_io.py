@@ -31,13 +31,29 @@ from typing import Any
 import numpy as np
 from gymnasium import spaces
 
-__all__ = ["FORMAT", "Normalization", "LoadedPolicy", "export_policy", "load_policy", "load_legacy",
-           "UntrustedFileError"]
+__all__ = [
+    "FORMAT",
+    "Normalization",
+    "LoadedPolicy",
+    "export_policy",
+    "load_policy",
+    "load_legacy",
+    "UntrustedFileError",
+]
 
 FORMAT = "softarm-gym-policy/1"
 _ACTIVATIONS = ("Tanh", "ReLU", "ELU", "LeakyReLU", "GELU", "SiLU")
-_SCALAR_KWARGS = ("log_std_init", "use_sde", "use_expln", "clip_mean", "n_critics", "share_features_extractor",
-                  "ortho_init", "squash_output", "full_std")
+_SCALAR_KWARGS = (
+    "log_std_init",
+    "use_sde",
+    "use_expln",
+    "clip_mean",
+    "n_critics",
+    "share_features_extractor",
+    "ortho_init",
+    "squash_output",
+    "full_std",
+)
 """Policy kwargs that are plain numbers or flags (SAC adds use_sde itself)."""
 
 
@@ -88,10 +104,15 @@ def _read_box(data: Any, name: str, path: Path) -> spaces.Box:
     return spaces.Box(low.astype(dtype), high.astype(dtype), dtype=dtype)
 
 
+def _is_layer_sizes(value: Any) -> bool:
+    return isinstance(value, list) and all(isinstance(x, int) and not isinstance(x, bool) and x > 0 for x in value)
+
+
 def _is_net_arch(value: Any) -> bool:
-    sizes = lambda v: isinstance(v, list) and all(isinstance(x, int) and not isinstance(x, bool) and x > 0  # noqa: E731
-                                                  for x in v)
-    return sizes(value) or (isinstance(value, dict) and all(isinstance(k, str) and sizes(v) for k, v in value.items()))
+    """``[64, 64]`` or ``{"pi": [...], "vf": [...]}``."""
+    return _is_layer_sizes(value) or (
+        isinstance(value, dict) and all(isinstance(k, str) and _is_layer_sizes(v) for k, v in value.items())
+    )
 
 
 def _policy_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
@@ -120,12 +141,22 @@ def export_policy(model: Any, normalizer: Any, path: Path | str, config: dict[st
     if normalizer is not None:
         if not normalizer.norm_obs:
             raise ValueError("the normalizer does not normalize observations: export it as None")
-        normalization = {"mean": normalizer.obs_rms.mean.tolist(), "var": normalizer.obs_rms.var.tolist(),
-                         "count": float(normalizer.obs_rms.count), "clip": float(normalizer.clip_obs),
-                         "epsilon": float(normalizer.epsilon)}
-    meta = {"format": FORMAT, "algo": algo, "policy_kwargs": _policy_kwargs(dict(model.policy_kwargs)),
-            "observation_space": _box(model.observation_space), "action_space": _box(model.action_space),
-            "normalization": normalization, "config": config or {}}
+        normalization = {
+            "mean": normalizer.obs_rms.mean.tolist(),
+            "var": normalizer.obs_rms.var.tolist(),
+            "count": float(normalizer.obs_rms.count),
+            "clip": float(normalizer.clip_obs),
+            "epsilon": float(normalizer.epsilon),
+        }
+    meta = {
+        "format": FORMAT,
+        "algo": algo,
+        "policy_kwargs": _policy_kwargs(dict(model.policy_kwargs)),
+        "observation_space": _box(model.observation_space),
+        "action_space": _box(model.action_space),
+        "normalization": normalization,
+        "config": config or {},
+    }
     state = {k: v.detach().cpu().contiguous() for k, v in model.policy.state_dict().items()}
     save_file(state, str(stem.with_suffix(".safetensors")))
     stem.with_suffix(".json").write_text(json.dumps(meta, indent=1))
@@ -141,10 +172,14 @@ def _normalization(data: Any, size: int, path: Path) -> Normalization | None:
         clip, eps = float(data["clip"]), float(data["epsilon"])
     except (KeyError, TypeError, ValueError) as err:
         raise ValueError(f"{path}: bad normalization: {err}") from err
-    if mean.shape != (size,) or var.shape != (size,) or not (np.all(np.isfinite(mean)) and np.all(var >= 0)
-                                                           and math.isfinite(clip) and clip > 0 and eps > 0):
-        raise ValueError(f"{path}: normalization must hold {size} finite means, non-negative variances, "
-                         "a positive clip and epsilon")
+    if (
+        mean.shape != (size,)
+        or var.shape != (size,)
+        or not (np.all(np.isfinite(mean)) and np.all(var >= 0) and math.isfinite(clip) and clip > 0 and eps > 0)
+    ):
+        raise ValueError(
+            f"{path}: normalization must hold {size} finite means, non-negative variances, a positive clip and epsilon"
+        )
     return Normalization(mean, var, clip, eps)
 
 
@@ -201,7 +236,9 @@ def load_legacy(model_path: Path, norm_path: Path | None, algo: str, trust_pickl
         raise UntrustedFileError(
             f"{model_path} is a Stable-Baselines3 zip{' with ' + str(norm_path) if norm_path else ''}: loading it "
             "unpickles its contents, which runs any code its author put there. Convert it once where you trust it "
-            "(softarm_gym.training.policy_io.export_policy) or pass trust_pickle=True / --trust-pickle for files you made.")
+            "(softarm_gym.training.policy_io.export_policy) or pass trust_pickle=True / --trust-pickle "
+            "for files you made."
+        )
     import pickle
 
     from stable_baselines3 import PPO, SAC
@@ -209,10 +246,11 @@ def load_legacy(model_path: Path, norm_path: Path | None, algo: str, trust_pickl
     for p in (model_path, norm_path):
         if p is not None:
             warnings.warn(f"unpickling {p} (trust_pickle=True): only do this for files you made", stacklevel=3)
-    model = {"ppo": PPO, "sac": SAC}[algo].load(model_path, device="cpu")
+    algorithms: dict[str, Any] = {"ppo": PPO, "sac": SAC}
+    model = algorithms[algo].load(model_path, device="cpu")
     normalization = None
     if norm_path is not None:
         with open(norm_path, "rb") as f:
-            vec = pickle.load(f)  # noqa: S301 - explicit opt-in above
+            vec = pickle.load(f)
         normalization = Normalization(vec.obs_rms.mean, vec.obs_rms.var, float(vec.clip_obs), float(vec.epsilon))
     return LoadedPolicy(model.policy, normalization, {})

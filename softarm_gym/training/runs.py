@@ -73,8 +73,12 @@ def train_parser(doc: str, prog: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--timesteps", type=int, default=None, help="total env steps (default: the config's)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--n-envs", type=int, default=None, help="arms of the vector env (default: the config's)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="processes stepping the arms (default: the config's, else 1; 2 on 2 cores is faster)")
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="processes stepping the arms (default: the config's, else 1; 2 on 2 cores is faster)",
+    )
     p.add_argument("--control-mode", default=None, help="curvature / piston / voltage (default: the config's)")
     p.add_argument("--residual", type=float, default=None, help="learn a correction of this scale to the baseline")
     p.add_argument("--runs", default="runs", help="parent folder of run directories")
@@ -83,8 +87,14 @@ def train_parser(doc: str, prog: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--eval-episodes", type=int, default=10)
     p.add_argument("--checkpoint-freq", type=int, default=10_000, help="env steps between checkpoints")
     p.add_argument("--no-progress", action="store_true")
-    p.add_argument("--hp", action="append", default=[], metavar="KEY=VALUE", type=parse_override,
-                   help="override a hyperparameter of the config (TOML value), e.g. --hp learning_rate=1e-3")
+    p.add_argument(
+        "--hp",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        type=parse_override,
+        help="override a hyperparameter of the config (TOML value), e.g. --hp learning_rate=1e-3",
+    )
     p.add_argument("--run-name", default=None, help="run directory name (default: <env>__<algo>__<seed>__<time>)")
     return p
 
@@ -126,7 +136,10 @@ def prepare_run(args, algo: str) -> tuple[Path, dict]:
     if residual:
         hp.update(overrides)
     config = {
-        "algo": algo, "env_id": args.env, "env_kwargs": env_kwargs, "seed": args.seed,
+        "algo": algo,
+        "env_id": args.env,
+        "env_kwargs": env_kwargs,
+        "seed": args.seed,
         "residual": residual,
         "n_envs": args.n_envs or hp.pop("n_envs", 2),
         "workers": args.workers or hp.pop("workers", 1),
@@ -145,8 +158,14 @@ def prepare_run(args, algo: str) -> tuple[Path, dict]:
 def make_train_eval_envs(config: dict, run_dir: Path):
     """Training envs (the native vector env, n_envs arms, monitored) and one evaluation env, unnormalized."""
     env_args = (config["env_id"], config["env_kwargs"])
-    train_env = make_vec_env(*env_args, config["n_envs"], config["seed"], config["residual"], str(run_dir / "monitor"),
-                             workers=config.get("workers", 1))
+    train_env = make_vec_env(
+        *env_args,
+        config["n_envs"],
+        config["seed"],
+        config["residual"],
+        str(run_dir / "monitor"),
+        workers=config.get("workers", 1),
+    )
     eval_env = make_vec_env(*env_args, 1, config["seed"] + 10_000, config["residual"])
     return train_env, eval_env
 
@@ -165,13 +184,20 @@ def standard_callbacks(args, run_dir: Path, eval_env, n_envs: int, eval_seed: in
                 self.eval_env.seed(eval_seed)
             return super()._on_step()
 
-    return CallbackList([
-        AtomicCheckpoint(run_dir, every=args.checkpoint_freq),
-        TaskMetrics(),
-        FixedSeedEval(eval_env, n_eval_episodes=args.eval_episodes, eval_freq=max(args.eval_freq // n_envs, 1),
-                      log_path=str(run_dir / "eval"), deterministic=True,
-                      callback_on_new_best=AtomicCheckpoint(run_dir, stem="best")),
-    ])
+    return CallbackList(
+        [
+            AtomicCheckpoint(run_dir, every=args.checkpoint_freq),
+            TaskMetrics(),
+            FixedSeedEval(
+                eval_env,
+                n_eval_episodes=args.eval_episodes,
+                eval_freq=max(args.eval_freq // n_envs, 1),
+                log_path=str(run_dir / "eval"),
+                deterministic=True,
+                callback_on_new_best=AtomicCheckpoint(run_dir, stem="best"),
+            ),
+        ]
+    )
 
 
 def run_name(env_id: str, algo: str, seed: int) -> str:
@@ -179,15 +205,22 @@ def run_name(env_id: str, algo: str, seed: int) -> str:
     return f"{env_id}__{algo}__{seed}__{time.strftime('%Y%m%d-%H%M%S')}"
 
 
-def make_vec_env(env_id: str, env_kwargs: dict, n_envs: int, seed: int, residual: float | None = None,
-                 monitor_dir: str | None = None, workers: int = 1):
+def make_vec_env(
+    env_id: str,
+    env_kwargs: dict,
+    n_envs: int,
+    seed: int,
+    residual: float | None = None,
+    monitor_dir: str | None = None,
+    workers: int = 1,
+):
     """``n_envs`` arms of the native vector env (:mod:`softarm_gym.envs.vector`, ``workers`` processes)
     as a Stable-Baselines3 ``VecEnv``: seeded ``seed + i``, optionally residual, monitored."""
     from stable_baselines3.common.vec_env import VecMonitor
 
     from softarm_gym.training.sb3 import VecResidual, make_sb3_vec_env
 
-    venv = make_sb3_vec_env(env_id, n_envs, workers=min(workers, n_envs), **env_kwargs)
+    venv: Any = make_sb3_vec_env(env_id, n_envs, workers=min(workers, n_envs), **env_kwargs)
     venv.seed(seed)
     if residual:
         venv = VecResidual(venv, residual)
@@ -294,7 +327,9 @@ def _find_model(path: Path) -> tuple[str, Path, Path | None, dict]:
                     model_path, kind = path / f"{stem}.zip", "pickle"
                     break
             else:
-                raise FileNotFoundError(f"{path} holds no policy (best_policy.json, last_policy.json, best.zip, last.zip)")
+                raise FileNotFoundError(
+                    f"{path} holds no policy (best_policy.json, last_policy.json, best.zip, last.zip)"
+                )
     elif path.is_file():
         model_path = path
         kind = "safe" if path.suffix in (".json", ".safetensors") else "pickle"
@@ -315,8 +350,9 @@ class LearnedPolicy:
     VecNormalize pickle runs code when loaded, so it needs ``trust_pickle=True`` (and warns).
     """
 
-    def __init__(self, env: gym.Env, path: Path | str, name: str | None = None, calibration=None,
-                 trust_pickle: bool = False) -> None:
+    def __init__(
+        self, env: gym.Env, path: Path | str, name: str | None = None, calibration=None, trust_pickle: bool = False
+    ) -> None:
         from softarm_gym.training.policy_io import load_legacy, load_policy
 
         kind, model_path, norm_path, config = _find_model(Path(path))
@@ -330,10 +366,14 @@ class LearnedPolicy:
         from softarm_gym.control.classical import ClassicalPolicy
         from softarm_gym.control.residual import Residual
 
-        self._rule = Residual(ClassicalPolicy(env, calibration), self.residual, env.action_space.shape[0]) \
-            if self.residual else None
-        space = self._rule.observation_space(env.observation_space) if self._rule else env.observation_space
-        check_model_matches(self.model.policy, _Spaces(space, env.action_space), config, env.unwrapped.control_mode)
+        base: Any = env.unwrapped  # a SoftArmEnv: Box spaces
+        self._rule = (
+            Residual(ClassicalPolicy(env, calibration), self.residual, base.action_space.shape[0])
+            if self.residual
+            else None
+        )
+        space = self._rule.observation_space(base.observation_space) if self._rule else env.observation_space
+        check_model_matches(self.model.policy, _Spaces(space, env.action_space), config, base.control_mode)
         label = ("residual-" if self.residual else "") + config.get("algo", "model")
         self.name = name or label
 
@@ -369,5 +409,10 @@ def learned_spec(path: Path | str, name: str | None = None, trust_pickle: bool =
         raise FileNotFoundError(f"{path}: no config.json beside the model (needed for its env and control mode)")
     mode = config.get("env_kwargs", {}).get("control_mode", "curvature")
     label = name or ("residual-" if config.get("residual") else "") + f"{config['algo']}-{mode}"
-    return PolicySpec(label, mode, lambda env: LearnedPolicy(env, path, label, trust_pickle=trust_pickle),
-                      env_kwargs={}, trained_on=config["env_id"])
+    return PolicySpec(
+        label,
+        mode,
+        lambda env: LearnedPolicy(env, path, label, trust_pickle=trust_pickle),
+        env_kwargs={},
+        trained_on=config["env_id"],
+    )

@@ -25,7 +25,6 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium.vector import AutoresetMode
-from gymnasium import spaces
 from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
 
 from softarm_gym.control.classical import ClassicalPolicy
@@ -42,8 +41,10 @@ class SB3VecEnv(VecEnv):
         if not isinstance(venv, SoftArmVectorEnv):
             raise TypeError(f"SB3VecEnv needs a SoftArmVectorEnv, got {type(venv).__name__}")
         if venv.autoreset_mode != AutoresetMode.SAME_STEP:
-            raise ValueError("SB3 resets finished episodes in the same step: make the vector env "
-                             "with autoreset_mode=AutoresetMode.SAME_STEP (make_sb3_vec_env does)")
+            raise ValueError(
+                "SB3 resets finished episodes in the same step: make the vector env "
+                "with autoreset_mode=AutoresetMode.SAME_STEP (make_sb3_vec_env does)"
+            )
         self.venv = venv
         self._actions: np.ndarray | None = None
         super().__init__(venv.num_envs, venv.single_observation_space, venv.single_action_space)
@@ -124,7 +125,7 @@ class VecResidual(VecEnvWrapper):
     def reset(self) -> np.ndarray:
         obs = self.venv.reset()
         self.residual.reset()
-        return self.residual.augment(obs, np.ones(self.num_envs, np.bool_))
+        return self.residual.augment(np.asarray(obs), np.ones(self.num_envs, np.bool_))
 
     def step_async(self, actions: np.ndarray) -> None:
         self.venv.step_async(self.residual.compose(actions))
@@ -133,10 +134,12 @@ class VecResidual(VecEnvWrapper):
         obs, rewards, dones, infos = self.venv.step_wait()
         for i in np.flatnonzero(dones):  # the terminal observation, with the arm's memory of its episode
             infos[i]["terminal_observation"] = self.residual.augment_row(int(i), infos[i]["terminal_observation"])
-        return self.residual.augment(obs, dones), rewards, dones, infos
+        return self.residual.augment(np.asarray(obs), dones), rewards, dones, infos
 
 
 def make_sb3_vec_env(env_id: str, num_envs: int, **kwargs: Any) -> SB3VecEnv:
     """``gym.make_vec(env_id, num_envs, autoreset_mode=SAME_STEP, **kwargs)`` as an SB3 ``VecEnv``."""
     venv = gym.make_vec(env_id, num_envs=num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
+    if not isinstance(venv, SoftArmVectorEnv):
+        raise TypeError(f"{env_id} has no native softarm vector env (got {type(venv).__name__})")
     return SB3VecEnv(venv)

@@ -53,9 +53,24 @@ def parse_grid(items: list[str]) -> list[dict]:
 
 def trial_command(args: argparse.Namespace, index: int, seed: int, overrides: dict, runs: Path) -> list[str]:
     """The training command of one trial."""
-    cmd = [sys.executable, "-m", "softarm_gym.training.train", "--algo", args.algo, "--env", args.env, "--seed", str(seed),
-           "--runs", str(runs), "--run-name", f"trial{index:03d}__seed{seed}", "--no-progress",
-           "--workers", str(args.cpus_per_trial)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "softarm_gym.training.train",
+        "--algo",
+        args.algo,
+        "--env",
+        args.env,
+        "--seed",
+        str(seed),
+        "--runs",
+        str(runs),
+        "--run-name",
+        f"trial{index:03d}__seed{seed}",
+        "--no-progress",
+        "--workers",
+        str(args.cpus_per_trial),
+    ]
     for flag in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "checkpoint_freq"):
         value = getattr(args, flag)
         if value is not None:
@@ -78,15 +93,29 @@ def run_trial(cmd: list[str], run_dir: str) -> dict:
         return row
     data = np.load(evals)
     means = data["results"].mean(axis=1)
-    row.update(steps=int(data["timesteps"][-1]), last_eval_reward=round(float(means[-1]), 3),
-               best_eval_reward=round(float(means.max()), 3))
+    row.update(
+        steps=int(data["timesteps"][-1]),
+        last_eval_reward=round(float(means[-1]), 3),
+        best_eval_reward=round(float(means.max()), 3),
+    )
     if "successes" in data.files and data["successes"].size:
         row["last_success_rate"] = round(float(data["successes"][-1].mean()), 3)
     return row
 
 
-COLUMNS = ["trial", "seed", "overrides", "steps", "last_eval_reward", "best_eval_reward", "last_success_rate",
-           "wall_s", "exit", "error", "run_dir"]
+COLUMNS = [
+    "trial",
+    "seed",
+    "overrides",
+    "steps",
+    "last_eval_reward",
+    "best_eval_reward",
+    "last_success_rate",
+    "wall_s",
+    "exit",
+    "error",
+    "run_dir",
+]
 
 
 def write_table(rows: list[dict], out: Path) -> None:
@@ -103,8 +132,9 @@ def write_table(rows: list[dict], out: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="softarm-gym sweep", description=__doc__,
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="softarm-gym sweep", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--algo", choices=["ppo", "sac"], default="ppo")
     p.add_argument("--env", default="SoftArm-Reach-v0")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
@@ -124,27 +154,35 @@ def main(argv: list[str] | None = None) -> int:
     try:
         import ray
     except ImportError:
-        raise SystemExit("softarm-gym sweep needs Ray, which is in the 'sweep' extra: "
-                         "pip install 'softarm-gym[sweep]'") from None
+        raise SystemExit(
+            "softarm-gym sweep needs Ray, which is in the 'sweep' extra: pip install 'softarm-gym[sweep]'"
+        ) from None
 
     out = Path(args.out or f"runs/sweep-{time.strftime('%Y%m%d-%H%M%S')}").resolve()
     runs = out / "runs"
-    trials = [(i, seed, overrides) for i, (overrides, seed) in
-              enumerate(itertools.product(parse_grid(args.grid), args.seeds))]
+    trials = [
+        (i, seed, overrides) for i, (overrides, seed) in enumerate(itertools.product(parse_grid(args.grid), args.seeds))
+    ]
     if args.address:
         ray.init(address=args.address, log_to_driver=False)
     else:
         ray.init(num_cpus=args.num_cpus, include_dashboard=False, log_to_driver=False)
     task = ray.remote(num_cpus=args.cpus_per_trial)(run_trial)
     print(f"{len(trials)} trials on {ray.cluster_resources().get('CPU', 0):.0f} CPUs; results in {out}")
-    pending = {task.remote(trial_command(args, i, seed, o, runs), str(runs / f"trial{i:03d}__seed{seed}")): (i, seed, o)
-               for i, seed, o in trials}
+    pending = {
+        task.remote(trial_command(args, i, seed, o, runs), str(runs / f"trial{i:03d}__seed{seed}")): (i, seed, o)
+        for i, seed, o in trials
+    }
     rows = []
     while pending:
         done, _ = ray.wait(list(pending), num_returns=1)
         i, seed, overrides = pending.pop(done[0])
-        row = {"trial": i, "seed": seed, "overrides": " ".join(f"{k}={v}" for k, v in overrides.items()),
-               **ray.get(done[0])}
+        row = {
+            "trial": i,
+            "seed": seed,
+            "overrides": " ".join(f"{k}={v}" for k, v in overrides.items()),
+            **ray.get(done[0]),
+        }
         rows.append(row)
         status = row.get("error") or f"best eval reward {row['best_eval_reward']}"
         print(f"trial {i} (seed {seed} {row['overrides']}): {status} [{row['wall_s']} s]", flush=True)

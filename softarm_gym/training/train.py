@@ -46,8 +46,16 @@ def _model(algo: str, run_dir: Path, config: dict, train_env: Any, resume: bool)
     # Observations mix metres, 1/m and radians: normalize them (statistics saved with the model).
     # SAC's entropy tuning expects raw reward scales, so only PPO normalizes rewards.
     train_env = VecNormalize(train_env, norm_obs=True, norm_reward=algo == "ppo", gamma=hp.get("gamma", 0.99))
-    model = cls("MlpPolicy", train_env, seed=config["seed"], device="cpu", verbose=0,
-                tensorboard_log=str(run_dir / "tb"), policy_kwargs=policy_kwargs, **hp)
+    model = cls(
+        "MlpPolicy",
+        train_env,
+        seed=config["seed"],
+        device="cpu",
+        verbose=0,
+        tensorboard_log=str(run_dir / "tb"),
+        policy_kwargs=policy_kwargs,
+        **hp,
+    )
     return model, train_env
 
 
@@ -70,8 +78,13 @@ def train(algo: str, argv: list[str] | None = None) -> Path:
     eval_env = VecNormalize(eval_env, norm_obs=True, norm_reward=False, training=False)
     remaining = config["total_timesteps"] - model.num_timesteps
     if remaining > 0:
-        model.learn(remaining, callback=standard_callbacks(args, run_dir, eval_env, config["n_envs"]),
-                    progress_bar=not args.no_progress, reset_num_timesteps=not args.resume, tb_log_name=algo)
+        model.learn(
+            remaining,
+            callback=standard_callbacks(args, run_dir, eval_env, config["n_envs"]),
+            progress_bar=not args.no_progress,
+            reset_num_timesteps=not args.resume,
+            tb_log_name=algo,
+        )
     if algo == "sac":
         model.save_replay_buffer(run_dir / "replay_buffer.pkl")
     print(f"done: {model.num_timesteps} steps; checkpoint {run_dir / 'last.zip'}")
