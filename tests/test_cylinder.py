@@ -63,7 +63,8 @@ def test_open_loop_eigenvalues_match_table_one():
 
 
 def hold(target, seconds, gains=None, n=1, params=C):
-    bank = DriveBank(params, gains or PIDGains(), n)
+    gains = gains or PIDGains()
+    bank = DriveBank(params, gains, n)
     xs = []
     for _ in range(round(seconds / gains.period)):
         bank.run_pid(np.full(n, target), 1)
