@@ -35,13 +35,20 @@ import os
 import platform
 import resource
 import statistics
+import subprocess
+import sys
 import time
+from pathlib import Path
+from typing import Any, TypeVar
 
 import gymnasium as gym
 import mujoco
 import numpy as np
 
 import softarm_gym
+from softarm_gym import _progress
+
+T = TypeVar("T")
 
 __all__ = [
     "env_speed",
@@ -254,33 +261,106 @@ def run(steps: int = 2000, repeats: int = 5, workers: tuple[int, ...] = (1, 2, 4
         "envs": {},
         "vector": {},
     }
-    for env_id in softarm_gym.ENV_IDS:
-        for mode in MODES:
-            runs = [env_and_physics(env_id, mode, steps) for _ in range(repeats)]
-            out["envs"][f"{env_id}/{mode}"] = {
-                "env_steps_per_cpu_s": round(statistics.median(r[0] for r in runs), 1),
-                "physics_steps_per_cpu_s": round(statistics.median(r[1] for r in runs), 1),
-                "overhead": round(statistics.median(r[2] for r in runs), 3),
-            }
-    out["rig_step_ratio"] = {
-        env_id: round(statistics.median(rig_vs_ideal(env_id, steps) for _ in range(repeats)), 3)
-        for env_id in softarm_gym.ENV_IDS
-    }
     configs = {
         f"native, {num_envs} arms, {w} worker{'s' if w > 1 else ''}": (num_envs, {"workers": w}) for w in workers
     }
     configs[f"native, {num_envs} arms, 1 worker, 2 physics threads"] = (num_envs, {"threads": 2})
     configs["native, 8 arms, 2 workers"] = (8, {"workers": 2})
     configs["AsyncVectorEnv, 2 processes"] = (2, {"processes": 2})
+    measurements = (len(softarm_gym.ENV_IDS) * (len(MODES) + 1) + len(configs)) * repeats
+    with _progress.progress(measurements, "speed"):
+        _measure(out, steps, repeats, configs)
+    out["memory_mib_per_env"] = round(memory_per_env(), 2)
+    return out
+
+
+def _measure(out: dict, steps: int, repeats: int, configs: dict[str, tuple[int, dict[str, Any]]]) -> None:
+    for env_id in softarm_gym.ENV_IDS:
+        for mode in MODES:
+            runs = [_ticked(env_and_physics(env_id, mode, steps)) for _ in range(repeats)]
+            out["envs"][f"{env_id}/{mode}"] = {
+                "env_steps_per_cpu_s": round(statistics.median(r[0] for r in runs), 1),
+                "physics_steps_per_cpu_s": round(statistics.median(r[1] for r in runs), 1),
+                "overhead": round(statistics.median(r[2] for r in runs), 3),
+            }
+    out["rig_step_ratio"] = {
+        env_id: round(statistics.median(_ticked(rig_vs_ideal(env_id, steps)) for _ in range(repeats)), 3)
+        for env_id in softarm_gym.ENV_IDS
+    }
     for name, (arms, kwargs) in configs.items():
-        runs = [vector_vs_single(steps // 2, arms, **kwargs) for _ in range(repeats)]  # type: ignore[arg-type]
+        runs = [_ticked(vector_vs_single(steps // 2, arms, **kwargs)) for _ in range(repeats)]
         out["vector"][name] = {
             "env_steps_per_s": round(statistics.median(r[0] for r in runs), 1),
             "single_env_steps_per_s": round(statistics.median(r[1] for r in runs), 1),
             "vs_single_env": round(statistics.median(r[2] for r in runs), 2),
         }
-    out["memory_mib_per_env"] = round(memory_per_env(), 2)
+
+
+def _ticked(value: T) -> T:
+    _progress.tick()
+    return value
+
+
+_TIMER = """
+import json, sys, time
+import gymnasium as gym, numpy as np
+import softarm_gym
+env_id, mode, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
+env = gym.make(env_id, control_mode=mode)
+actions = np.random.default_rng(0).uniform(-1, 1, (steps + 1, *env.action_space.shape)).astype(np.float32)
+env.reset(seed=0)
+env.step(actions[0])  # warm-up: kernel loading, first allocations
+start = time.process_time()
+for a in actions[1:]:
+    _, _, terminated, truncated, _ = env.step(a)
+    if terminated or truncated:
+        env.reset()
+print(json.dumps({"file": softarm_gym.__file__, "cpu_s": time.process_time() - start}))
+"""
+
+
+def _time_tree(root: Path, env_id: str, mode: str, steps: int) -> float:
+    """CPU seconds of ``steps`` env steps of the package in checkout ``root``, in a fresh process."""
+    env = {**os.environ, "PYTHONPATH": str(root), "SOFTARM_GYM_PROGRESS": "0"}
+    out = subprocess.run(
+        [sys.executable, "-c", _TIMER, env_id, mode, str(steps)],
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=root,
+    )
+    reply = json.loads(out.stdout.strip().splitlines()[-1])
+    if not Path(reply["file"]).resolve().is_relative_to(root.resolve()):
+        raise RuntimeError(f"{root}: imported {reply['file']} instead (is the package importable from there?)")
+    return float(reply["cpu_s"])
+
+
+def against(other: Path | str, steps: int = 2000, repeats: int = 5) -> dict[str, dict[str, float]]:
+    """Env step time of this checkout against another one (e.g. the previous commit in a
+    ``git worktree``), every env id and control mode, the two interleaved run by run in one
+    invocation; ``ratio`` = this / other CPU time per step (median of ``repeats``; above 1 is slower)."""
+    this, other = Path(__file__).resolve().parents[2], Path(other).resolve()
+    out: dict[str, dict[str, float]] = {}
+    with _progress.progress(len(softarm_gym.ENV_IDS) * len(MODES) * repeats, "speed against"):
+        _against(out, this, other, steps, repeats)
     return out
+
+
+def _against(out: dict, this: Path, other: Path, steps: int, repeats: int) -> None:
+    for env_id in softarm_gym.ENV_IDS:
+        for mode in MODES:
+            ratios, mine, theirs = [], [], []
+            for _ in range(repeats):
+                a, b = _time_tree(this, env_id, mode, steps), _ticked(_time_tree(other, env_id, mode, steps))
+                ratios.append(a / b)
+                mine.append(steps / a)
+                theirs.append(steps / b)
+            out[f"{env_id}/{mode}"] = {
+                "steps_per_cpu_s": round(statistics.median(mine), 1),
+                "other_steps_per_cpu_s": round(statistics.median(theirs), 1),
+                "ratio": round(statistics.median(ratios), 3),
+            }
 
 
 def _table(result: dict) -> str:
@@ -305,17 +385,37 @@ def _table(result: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        prog="softarm-gym speed", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--workers", type=int, nargs="+", default=[1, 2, 4], help="processes of the vector env")
     p.add_argument("--num-envs", type=int, default=16, help="arms in the vector env")
     p.add_argument("--quick", action="store_true", help="500 steps, 1 repeat")
     p.add_argument("--out", default=None, help="write the JSON here")
+    p.add_argument(
+        "--against",
+        default=None,
+        metavar="CHECKOUT",
+        help="time this checkout's env steps against another checkout's (a git worktree), interleaved",
+    )
     args = p.parse_args(argv)
     steps, repeats = (500, 1) if args.quick else (args.steps, args.repeats)
-    result = run(steps, repeats, tuple(args.workers), args.num_envs)
-    print(_table(result))
+    if args.against:
+        result: dict = {
+            "against": str(args.against),
+            "steps": steps,
+            "repeats": repeats,
+            "envs": against(args.against, steps, repeats),
+        }
+        print("| env / control mode | this (steps/CPU s) | other (steps/CPU s) | time ratio this/other |")
+        print("|---|---|---|---|")
+        for key, r in result["envs"].items():
+            print(f"| {key} | {r['steps_per_cpu_s']:.0f} | {r['other_steps_per_cpu_s']:.0f} | {r['ratio']:.3f} |")
+    else:
+        result = run(steps, repeats, tuple(args.workers), args.num_envs)
+        print(_table(result))
     if args.out:
         os.makedirs(os.path.dirname(args.out) or ".", exist_ok=True)
         with open(args.out, "w") as f:
