@@ -17,7 +17,6 @@ Each has a ``-Rig-v0`` twin (``SoftArm-Reach-Rig-v0`` ...): the same env with
 from __future__ import annotations
 
 import copy
-import math
 import os
 from dataclasses import replace
 from pathlib import Path
@@ -32,6 +31,7 @@ from softarm_gym.backend import Backend, BackendFault, Measurement, SimulationDi
 from softarm_gym.control.calibration import ArmCalibration
 from softarm_gym.control.loops import EstimatorParams, IntegrityParams, OuterPIGains
 from softarm_gym.control.stack import SEGMENT_CONTROLS, ControlStack
+from softarm_gym.envs.options import CONTROL_MODES, RENDER_MODES, EnvOptions, reward_weights
 from softarm_gym.params import SensorParams, SystemParams
 from softarm_gym.physics.realism import REALISM_PRESETS, RealismRanges, RigInstance, draw_instance, rig_instance_from
 from softarm_gym.tasks import ArmGeometry, ArmState, CurvatureTask, PathTask, ReachTask, Task
@@ -39,11 +39,9 @@ from softarm_gym.tasks.base import apply_weights
 
 __all__ = ["SoftArmEnv", "CurvatureEnv", "ReachEnv", "PathTrackEnv", "CONTROL_MODES", "SEGMENT_CONTROLS"]
 
-CONTROL_MODES = ("curvature", "piston", "voltage")
 
 _MARKER_BOUND = 0.25  # m; the arm is 0.198 m long
 _CURVATURE_BOUND = 60.0  # 1/m; the actuated range is about +-35
-_MAX_FRAME = 640  # px: the scene's offscreen framebuffer (assets/scene.xml)
 
 
 def _announce_compile() -> None:
@@ -176,7 +174,7 @@ class SoftArmEnv(gym.Env):
       same envs with ``realism="rig"``.
     """
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
 
     def __init__(
         self,
@@ -201,57 +199,36 @@ class SoftArmEnv(gym.Env):
         render_mode: str | None = None,
         width: int = 256,
         height: int = 256,
-        **reward_weights: float,
+        **reward_weights_kwargs: float,
     ) -> None:
         super().__init__()
         _announce_compile()
         if not isinstance(task, Task):
             raise TypeError(f"task must be a softarm_gym Task, got {type(task).__name__}")
         self.task = task = copy.deepcopy(task)  # the env owns its task: the caller's is never changed
-        self.control_mode = control_mode or task.default_control_mode
-        if self.control_mode not in CONTROL_MODES:
-            raise ValueError(f"control_mode must be one of {CONTROL_MODES}, got {self.control_mode!r}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"render_mode must be one of {self.metadata['render_modes']} or None, got {render_mode!r}")
-        if not (math.isfinite(curvature_limit) and curvature_limit > 0):
-            raise ValueError(f"curvature_limit must be positive, got {curvature_limit}")
-        weights = {}
-        for key, value in reward_weights.items():
-            if not (key.startswith("reward_") and key.endswith("_weight")):
-                raise TypeError(f"unexpected keyword argument {key!r}")
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise ValueError(f"{key} must be a finite number, got {value!r}")
-            weights[key[len("reward_") : -len("_weight")]] = float(value)
+        if realism not in REALISM_PRESETS:  # before randomize's default, which depends on it
+            raise ValueError(f"realism must be one of {REALISM_PRESETS}, got {realism!r}")
+        opts = EnvOptions(
+            control_mode=control_mode or task.default_control_mode,
+            realism=realism,
+            randomize=EnvOptions.default_randomize(randomize, realism),
+            control_period=control_period,
+            curvature_limit=curvature_limit,
+            privileged_obs=privileged_obs,
+            divergence_penalty=divergence_penalty,
+            render_mode=render_mode,
+            width=width,
+            height=height,
+        )
+        self.control_mode = opts.control_mode
+        weights = reward_weights(reward_weights_kwargs)
         if weights:
             task.weights = apply_weights(task.weights, weights)
-        if not isinstance(privileged_obs, bool):
-            raise TypeError(f"privileged_obs must be True or False, got {privileged_obs!r}")
-        if (
-            isinstance(divergence_penalty, bool)
-            or not isinstance(divergence_penalty, (int, float))
-            or not (math.isfinite(divergence_penalty) and divergence_penalty >= 0)
-        ):
-            raise ValueError(f"divergence_penalty must be a finite number >= 0, got {divergence_penalty!r}")
-        for name, value in (("width", width), ("height", height)):
-            if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= _MAX_FRAME:
-                raise ValueError(
-                    f"{name} must be an int in 1..{_MAX_FRAME} pixels (the scene's offscreen "
-                    f"framebuffer), got {value!r}"
-                )
         if params is not None and not isinstance(params, SystemParams):
             raise TypeError(f"params must be a SystemParams or None, got {type(params).__name__}")
-        if (
-            isinstance(control_period, bool)
-            or not isinstance(control_period, (int, float))
-            or not math.isfinite(control_period)
-        ):
-            raise ValueError(f"control_period must be a positive number of seconds, got {control_period!r}")
-
-        if realism not in REALISM_PRESETS:
-            raise ValueError(f"realism must be one of {REALISM_PRESETS}, got {realism!r}")
         self.realism = realism
         self.backend = self._make_backend(backend, params, noise, control_period, realism)
-        self.randomize = self._check_randomize(randomize, realism)
+        self.randomize = float(opts.randomize)
         if realism_ranges is not None and not isinstance(realism_ranges, RealismRanges):
             raise TypeError(f"realism_ranges must be a RealismRanges, got {type(realism_ranges).__name__}")
         self.realism_ranges = realism_ranges or RealismRanges()
@@ -331,16 +308,6 @@ class SoftArmEnv(gym.Env):
     @property
     def segment_control(self):
         return self.control.segment_control
-
-    @staticmethod
-    def _check_randomize(randomize: float | None, realism: str) -> float:
-        if randomize is None:
-            return 1.0 if realism == "rig" else 0.0
-        if isinstance(randomize, bool) or not isinstance(randomize, (int, float)) or not 0.0 <= randomize <= 1.0:
-            raise ValueError(
-                f"randomize must be a width in [0, 1] (a fraction of the realism ranges), got {randomize!r}"
-            )
-        return float(randomize)
 
     def _draw_instance(self) -> RigInstance | None:
         if self.fixed_instance is not None:
