@@ -100,12 +100,12 @@ def _calibrate(args) -> None:
 
         host, port = args.markers.rsplit(":", 1)
         with RigBackend(args.port, (host, int(port)), args.rig_calibration) as backend:
-            cal = calibrate(backend, settings)
+            cal = calibrate(backend, settings, progress=True)
     else:
         kwargs = {} if args.rig_instance is None else {"rig_instance": args.rig_instance}
         env = gym.make(args.env, **kwargs)
         env.reset(seed=args.seed)  # draws the rig instance of this seed (rig ids)
-        cal = calibrate(env, settings)
+        cal = calibrate(env, settings, progress=True)
         env.close()
     cal.save(args.out)
     gains = [*cal.gain_agonist, *cal.gain_antagonist]

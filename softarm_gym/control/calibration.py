@@ -31,6 +31,7 @@ nobody calibrated it. The classical baseline never uses it.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 from dataclasses import asdict, dataclass, field
@@ -39,6 +40,7 @@ from typing import Any
 
 import numpy as np
 
+from softarm_gym import _progress
 from softarm_gym import kinematics as kin
 from softarm_gym.backend import Backend
 from softarm_gym.control.loops import StaticMap
@@ -212,12 +214,16 @@ def _fit_lag(transients: list[tuple[np.ndarray, np.ndarray]], noise: np.ndarray,
 
 
 def calibrate(
-    target: Any, settings: CalibrationSettings | None = None, rng: np.random.Generator | None = None
+    target: Any,
+    settings: CalibrationSettings | None = None,
+    rng: np.random.Generator | None = None,
+    progress: bool = False,
 ) -> ArmCalibration:
     """Calibrate the static map of the arm behind ``target`` (an env or a :class:`Backend`).
 
     Runs the step program of the module docstring through the backend interface
     and leaves the arm at rest; an env must be reset before its next episode.
+    ``progress`` shows a bar over the levels (on the rig the program takes 72 s).
     Raises :class:`CalibrationError` if a channel group does not bend its segment
     the expected way.
     """
@@ -236,21 +242,26 @@ def calibrate(
     steps: list[tuple[np.ndarray, np.ndarray]] = []  # the rising step's transient of each group
     spread: list[np.ndarray] = []  # per-frame Alg. 1 s.d. per segment at the steady levels
     low, high = s.levels
-    for group in _groups(n):
-        for step, level in enumerate((low, high, low, 0.0)):
-            targets = np.where(group, level * stroke, 0.0)
-            markers, pistons = _hold(backend, targets, settle + average)
-            k = _steady_curvatures(markers[settle:], backend.base_angle)
-            per_cylinder = np.repeat(k, 2)[group]
-            if step < 2:
-                rising[step, group] = per_cylinder
-                pistons_at[step, group] = pistons[settle:].mean(axis=0)[group]
-            elif step == 2:
-                falling[group] = per_cylinder
-            if step == 1:  # the big rising step's transient gives the lag
-                frames = np.array([kin.curvatures_from_markers(m, backend.base_angle)[0] for m in markers])
-                steps.append((frames[:settle], pistons[:settle]))
-                spread.append(np.nanstd(frames[settle:], axis=0))
+    groups = list(_groups(n))
+    bar = _progress.progress(4 * len(groups), "calibrate") if progress else contextlib.nullcontext()
+    with bar:
+        for group in groups:
+            for step, level in enumerate((low, high, low, 0.0)):
+                targets = np.where(group, level * stroke, 0.0)
+                markers, pistons = _hold(backend, targets, settle + average)
+                k = _steady_curvatures(markers[settle:], backend.base_angle)
+                per_cylinder = np.repeat(k, 2)[group]
+                if step < 2:
+                    rising[step, group] = per_cylinder
+                    pistons_at[step, group] = pistons[settle:].mean(axis=0)[group]
+                elif step == 2:
+                    falling[group] = per_cylinder
+                if step == 1:  # the big rising step's transient gives the lag
+                    frames = np.array([kin.curvatures_from_markers(m, backend.base_angle)[0] for m in markers])
+                    steps.append((frames[:settle], pistons[:settle]))
+                    spread.append(np.nanstd(frames[settle:], axis=0))
+                if progress:
+                    _progress.tick()
     backend.set_piston_targets(np.zeros(2 * n))
     travel = pistons_at[1] - pistons_at[0]
     if not np.all(travel > 0.25 * (high - low) * stroke):
