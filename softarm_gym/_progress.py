@@ -43,8 +43,8 @@ class _Line:
 
 
 @contextmanager
-def progress(total: int, desc: str) -> Iterator[None]:
-    """A bar of ``total`` steps (episodes) named ``desc`` while the block runs."""
+def progress(total: int, desc: str, unit: str = "ep") -> Iterator[None]:
+    """A bar of ``total`` steps (``unit``: episodes by default) named ``desc`` while the block runs."""
     if not enabled():
         yield
         return
