@@ -28,15 +28,15 @@ def enabled() -> bool:
 class _Line:
     """The fallback without tqdm: one line when the part ends."""
 
-    def __init__(self, total: int, desc: str) -> None:
-        self.total, self.desc, self.n, self.start = total, desc, 0, time.perf_counter()
+    def __init__(self, total: int, desc: str, unit: str) -> None:
+        self.total, self.desc, self.unit, self.n, self.start = total, desc, unit, 0, time.perf_counter()
 
     def update(self, n: int = 1) -> None:
         self.n += n
 
     def close(self) -> None:
         print(
-            f"{self.desc}: {self.n}/{self.total} episodes, {time.perf_counter() - self.start:.0f} s",
+            f"{self.desc}: {self.n}/{self.total} {self.unit}, {time.perf_counter() - self.start:.0f} s",
             file=sys.stderr,
             flush=True,
         )
@@ -54,13 +54,13 @@ def progress(total: int, desc: str, unit: str = "ep") -> Iterator[None]:
         bar: Any = tqdm(
             total=total,
             desc=desc,
-            unit="ep",
+            unit=unit,
             leave=True,
             dynamic_ncols=True,
             mininterval=0.5 if sys.stderr.isatty() else 10.0,
         )
     except ImportError:
-        bar = _Line(total, desc)
+        bar = _Line(total, desc, unit)
     _open.append(bar)
     try:
         yield

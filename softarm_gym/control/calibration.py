@@ -243,7 +243,7 @@ def calibrate(
     spread: list[np.ndarray] = []  # per-frame Alg. 1 s.d. per segment at the steady levels
     low, high = s.levels
     groups = list(_groups(n))
-    bar = _progress.progress(4 * len(groups), "calibrate") if progress else contextlib.nullcontext()
+    bar = _progress.progress(4 * len(groups), "calibrate", unit="level") if progress else contextlib.nullcontext()
     with bar:
         for group in groups:
             for step, level in enumerate((low, high, low, 0.0)):

@@ -268,7 +268,7 @@ def run(steps: int = 2000, repeats: int = 5, workers: tuple[int, ...] = (1, 2, 4
     configs["native, 8 arms, 2 workers"] = (8, {"workers": 2})
     configs["AsyncVectorEnv, 2 processes"] = (2, {"processes": 2})
     measurements = (len(softarm_gym.ENV_IDS) * (len(MODES) + 1) + len(configs)) * repeats
-    with _progress.progress(measurements, "speed"):
+    with _progress.progress(measurements, "speed", unit="run"):
         _measure(out, steps, repeats, configs)
     out["memory_mib_per_env"] = round(memory_per_env(), 2)
     return out
@@ -342,7 +342,7 @@ def against(other: Path | str, steps: int = 2000, repeats: int = 5) -> dict[str,
     invocation; ``ratio`` = this / other CPU time per step (median of ``repeats``; above 1 is slower)."""
     this, other = Path(__file__).resolve().parents[2], Path(other).resolve()
     out: dict[str, dict[str, float]] = {}
-    with _progress.progress(len(softarm_gym.ENV_IDS) * len(MODES) * repeats, "speed against"):
+    with _progress.progress(len(softarm_gym.ENV_IDS) * len(MODES) * repeats, "speed against", unit="pair"):
         _against(out, this, other, steps, repeats)
     return out
 
