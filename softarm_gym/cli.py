@@ -11,6 +11,8 @@ Subcommands:
 * ``demo``       - a short simulation: the classical baseline reaches target B.
 * ``speed``      - the speed benchmark (``bench`` is its old name).
 * ``fit-rig``    - fit the rig preset's free parameters to the paper's Table IV.
+* ``excite``     - run the excitation program on the simulator, emulator or rig and log it (MCAP).
+* ``sysid``      - fit the simulator to logs: the fitted twin, its uncertainties, a report.
 * ``rig-emulator`` - start the jrk/mocap rig emulator on a pseudo-terminal.
 
 Each runs from the installed wheel; the scripts in ``baselines/`` and ``train/`` call the
@@ -154,6 +156,8 @@ def _main(argv: list[str] | None) -> None:
         ("speed", "softarm_gym.evaluation.speed", "the speed benchmark"),
         ("bench", "softarm_gym.evaluation.speed", "old name of speed"),
         ("fit-rig", "softarm_gym.evaluation.fit_rig", "fit the rig preset to Table IV"),
+        ("excite", "softarm_gym.sysid.commands:excite_main", "log the excitation program (for sysid)"),
+        ("sysid", "softarm_gym.sysid.commands:sysid_main", "fit the simulator to logs"),
         ("rig-emulator", "softarm_gym.hardware.emulator", "the jrk/mocap rig emulator"),
     ):
         p = sub.add_parser(name, help=f"{what} (softarm-gym {name} --help)", add_help=False)
@@ -180,7 +184,8 @@ def main(argv: list[str] | None = None) -> None:
 def _forward(module: str, rest: list[str]) -> None:
     import importlib
 
-    code = importlib.import_module(module).main(rest)
+    name, _, function = module.partition(":")
+    code = getattr(importlib.import_module(name), function or "main")(rest)
     if isinstance(code, int) and code:
         sys.exit(code)
 

@@ -11,8 +11,11 @@ project's specification. See ``docs/model.md`` for the derivations.
 
 from __future__ import annotations
 
+import json
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import asdict, dataclass, field, fields
+from pathlib import Path
+from typing import Any
 
 __all__ = [
     "ArmParams",
@@ -21,7 +24,27 @@ __all__ = [
     "SensorParams",
     "ModelParams",
     "SystemParams",
+    "PARAMS_FORMAT",
 ]
+
+PARAMS_FORMAT = "softarm-gym-params/1"
+
+
+_NON_FINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
+
+
+def _encode(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {k: _encode(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_encode(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return "nan" if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    return value
+
+
+def _decode(value: Any) -> Any:
+    return _NON_FINITE.get(value, value) if isinstance(value, str) else value
 
 
 def _require(condition: bool, message: str) -> None:
@@ -319,3 +342,56 @@ class SystemParams:
     def n_cylinders(self) -> int:
         """Two drive cylinders per segment (agonist, antagonist)."""
         return 2 * self.arm.n_segments
+
+    # ------------------------------------------------------------ files
+    def to_dict(self) -> dict[str, Any]:
+        """Plain, strict-JSON data (a non-finite number, such as the default infinite
+        ``pressure_saturation``, is the string ``"inf"``, ``"-inf"`` or ``"nan"``)."""
+        return _encode(asdict(self))
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> SystemParams:
+        """The inverse of :meth:`to_dict`; missing groups and fields keep their defaults, unknown ones
+        are an error naming them, and every value is validated as on construction."""
+        groups = {f.name: f for f in fields(cls)}
+        unknown = set(data) - set(groups)
+        if unknown:
+            raise ValueError(f"unknown parameter group(s) {sorted(unknown)}; known: {sorted(groups)}")
+        built = {}
+        for name, value in data.items():
+            kind = {
+                "arm": ArmParams,
+                "cylinder": CylinderParams,
+                "pid": PIDGains,
+                "sensor": SensorParams,
+                "model": ModelParams,
+            }[name]
+            if not isinstance(value, dict):
+                raise ValueError(f"parameter group {name!r} must be a mapping, got {type(value).__name__}")
+            known = {f.name for f in fields(kind)}
+            bad = set(value) - known
+            if bad:
+                raise ValueError(f"unknown {name} parameter(s) {sorted(bad)}; known: {sorted(known)}")
+            values = {k: tuple(_decode(x) for x in v) if isinstance(v, list) else _decode(v) for k, v in value.items()}
+            built[name] = kind(**values)
+        return cls(**built)
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(
+            json.dumps({"format": PARAMS_FORMAT, "params": self.to_dict()}, indent=1, allow_nan=False)
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> SystemParams:
+        """A parameter file written by :meth:`save` or a fitted twin written by ``softarm-gym sysid``
+        (its ``params``); the error names the file and what is wrong with it."""
+        path = Path(path)
+        if not path.is_file():
+            raise FileNotFoundError(f"parameter file not found: {path}")
+        try:
+            data = json.loads(path.read_text())
+            if not isinstance(data, dict) or "params" not in data:
+                raise ValueError("no 'params' mapping (not a softarm-gym parameter or fitted file)")
+            return cls.from_dict(data["params"])
+        except (json.JSONDecodeError, TypeError, ValueError) as err:
+            raise ValueError(f"{path} is not a valid parameter file: {err}") from err

@@ -205,7 +205,9 @@ def test_the_emulator_runs_rig_grade_physics_and_the_baseline_sees_it():
         sim = gym.make("SoftArm-Reach-v0", realism="rig", rig_instance=instance, target=target_pose("B"))
         cal = calibrate_arm(sim)  # the instance's own map, calibrated in simulation
         sim_info, _ = run_policy(sim, ClassicalPolicy(sim, cal), 120)
-        env = make_env(emulator, markers, target=target_pose("B"))
+        # rig-grade physics makes the emulator's thread slower to read the pty: on a loaded machine a
+        # 20 ms write timeout can expire (a timing figure, not what this test checks)
+        env = make_env(emulator, markers, target=target_pose("B"), serial_timeout=0.2)
         info, terminated = run_policy(env, ClassicalPolicy(env, cal), 120)
         assert not terminated, info
         rig_error = np.linalg.norm(emulator.backend.true_marker_positions()[-1] - np.array(target_pose("B"))[:2])

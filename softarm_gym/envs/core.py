@@ -44,6 +44,19 @@ _MARKER_BOUND = 0.25  # m; the arm is 0.198 m long
 _CURVATURE_BOUND = 60.0  # 1/m; the actuated range is about +-35
 
 
+def _load_params(path: str | Path) -> tuple[SystemParams, RigInstance | None]:
+    """A parameter file's SystemParams and, for a fitted twin, its rig instance."""
+    import json
+
+    params = SystemParams.load(path)  # checks the file and names it in every error
+    data = json.loads(Path(path).read_text())
+    instance = data.get("rig_instance")
+    try:
+        return params, None if instance is None else RigInstance.from_dict(instance)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{path}: its rig_instance is not valid: {err}") from err
+
+
 def _announce_compile() -> None:
     from softarm_gym import _jit, arrays
     from softarm_gym.control import loops
@@ -126,7 +139,10 @@ class SoftArmEnv(gym.Env):
     * ``control_mode``: ``"curvature"``, ``"piston"`` or ``"voltage"``.
     * ``backend``: ``"sim"`` (default), or a :class:`~softarm_gym.backend.Backend`
       instance (e.g. the rig backend of :mod:`softarm_gym.hardware`).
-    * ``params``: :class:`~softarm_gym.params.SystemParams` for the simulator.
+    * ``params``: :class:`~softarm_gym.params.SystemParams` for the simulator, or the path of a
+      parameter file (``SystemParams.save``) or of a fitted twin (``softarm-gym sysid``); a twin
+      also brings its fitted rig instance, used at every reset (as ``rig_instance``) unless one
+      is given.
     * ``noise``: ``"default"`` (0.2 mm, 1% dropouts), ``"noise_free"`` or a
       :class:`~softarm_gym.params.SensorParams`.
     * ``realism``: ``"ideal"`` (default: the paper's equations, nothing else) or
@@ -181,7 +197,7 @@ class SoftArmEnv(gym.Env):
         task: Task,
         control_mode: str | None = None,
         backend: str | Backend = "sim",
-        params: SystemParams | None = None,
+        params: SystemParams | str | Path | None = None,
         noise: str | SensorParams = "default",
         realism: str = "ideal",
         rig_instance: RigInstance | dict | str | None = None,
@@ -224,8 +240,12 @@ class SoftArmEnv(gym.Env):
         weights = reward_weights(reward_weights_kwargs)
         if weights:
             task.weights = apply_weights(task.weights, weights)
+        if isinstance(params, (str, Path)):
+            params, twin = _load_params(params)
+            if rig_instance is None:
+                rig_instance = twin
         if params is not None and not isinstance(params, SystemParams):
-            raise TypeError(f"params must be a SystemParams or None, got {type(params).__name__}")
+            raise TypeError(f"params must be a SystemParams, a parameter file or None, got {type(params).__name__}")
         self.realism = realism
         self.backend = self._make_backend(backend, params, noise, control_period, realism)
         self.randomize = float(opts.randomize)
@@ -272,6 +292,8 @@ class SoftArmEnv(gym.Env):
         self._last_action = np.zeros(n_act)
         self._last_obs: np.ndarray | None = None
         self._state: ArmState | None = None
+        self.last_measurement: Measurement | None = None
+        """The backend's measurement of the last period, as it came (for logs: raw markers)."""
         self._steps = 0
 
     # ----------------------------------------------------------- building
@@ -386,6 +408,7 @@ class SoftArmEnv(gym.Env):
         clean, curvatures = self.control.reset(measurement.markers, measurement.piston_positions)
         self._last_action = np.zeros(self._action_shape[0])
         self._steps = 0
+        self.last_measurement = measurement
         self._state = self._arm_state(measurement, clean, curvatures)
         task_obs, _, info = self.task.evaluate(self._state, np.zeros_like(self._last_action))
         self._last_obs = self._observation(self._state, task_obs)
@@ -423,6 +446,7 @@ class SoftArmEnv(gym.Env):
             reason = "non-finite measurement (markers, curvature estimate or piston feedback)"
             self.backend.safe_stop(reason)
             return self.fault_step(BackendFault(reason))
+        self.last_measurement = measurement
         self._state = self._arm_state(measurement, clean, curvatures)
         task_obs, terms, info = self.task.evaluate(self._state, action - self._last_action)
         self._last_action = action

@@ -438,12 +438,14 @@ def make_rig_env(
     markers: MarkerSource | tuple[str, int],
     calibration: Calibration | str | Path,
     config: RigConfig | None = None,
+    log: str | Path | None = None,
     **kwargs: Any,
 ) -> Any:
     """``gym.make(env_id, backend=RigBackend(...).connect())``: the same env API on the real rig.
 
     Rig settings come as ``config`` or as :class:`RigConfig` field names among ``kwargs``
-    (``max_speed=0.02``, ...); the other kwargs go to the env.
+    (``max_speed=0.02``, ...); the other kwargs go to the env. ``log``: record every reset and
+    step to this MCAP file (:class:`~softarm_gym.sysid.logs.RunLogger`; the ``sysid`` extra).
     """
     import gymnasium as gym
 
@@ -454,7 +456,12 @@ def make_rig_env(
     backend = RigBackend(port, markers, calibration, config if config is not None else RigConfig(**rig_kwargs))
     backend.connect()
     try:
-        return gym.make(env_id, backend=backend, **kwargs)
+        env = gym.make(env_id, backend=backend, **kwargs)
+        if log is None:
+            return env
+        from softarm_gym.sysid.logs import RunLogger
+
+        return RunLogger(env, log)
     except Exception:
         backend.close()  # releases the port and the marker socket; the actuators are off
         raise

@@ -1,0 +1,122 @@
+"""The excitation program: known piston inputs that make the arm's parameters show in its logs.
+
+Each cylinder alone, in turn (two steps of different height with holds, then a chirp), and
+then all of them together (each segment's pair driven antagonistically by its own chirp, with
+its own frequencies and phase). Every target stays within ``max_level`` of the stroke and moves
+no faster than ``max_speed`` (the rig's rate limit, :class:`~softarm_gym.hardware.RigConfig`),
+so the rig runs the program as commanded; on the rig it goes through the same safety path as any
+run (the env, the rig backend's limits and faults).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ExcitationSettings", "program", "run_excitation"]
+
+
+@dataclass(frozen=True)
+class ExcitationSettings:
+    """The program's shape (defaults: 60 s for the paper's 6-segment arm)."""
+
+    duration: float = 60.0
+    """s"""
+    single_share: float = 0.7
+    """Part of the duration spent on one cylinder at a time (the rest: all together)."""
+    max_level: float = 0.8
+    """Highest target, fraction of the stroke."""
+    max_speed: float = 0.04
+    """m/s: the rig's default rate limit."""
+    chirp_band: tuple[float, float] = (0.1, 0.5)
+    """Hz: low enough that the chirps stay under the rate limit."""
+
+    def __post_init__(self) -> None:
+        if not (self.duration > 0 and 0 < self.single_share < 1 and 0 < self.max_level <= 1 and self.max_speed > 0):
+            raise ValueError(f"invalid excitation settings: {self}")
+        if not 0 < self.chirp_band[0] < self.chirp_band[1]:
+            raise ValueError(f"chirp_band must be increasing positive frequencies, got {self.chirp_band}")
+
+
+def _phase(t: np.ndarray, f0: float, f1: float) -> np.ndarray:
+    """Cycles of a linear chirp from f0 to f1 Hz over ``t``."""
+    span = max(float(t[-1] - t[0]), 1e-9)
+    tau = t - t[0]
+    return f0 * tau + 0.5 * (f1 - f0) / span * tau**2
+
+
+def _chirp(t: np.ndarray, f0: float, f1: float, phase: float = 0.0) -> np.ndarray:
+    return np.sin(2 * np.pi * _phase(t, f0, f1) + phase)
+
+
+def program(
+    n_cylinders: int, stroke: float, period: float, settings: ExcitationSettings | None = None, seed: int = 0
+) -> np.ndarray:
+    """Piston targets (m), shape ``(steps, n_cylinders)``, one row per control period."""
+    s = settings or ExcitationSettings()
+    steps = round(s.duration / period)
+    t = np.arange(steps) * period
+    raw = np.zeros((steps, n_cylinders))
+    single_end = round(s.single_share * steps)
+    window = single_end // n_cylinders
+    top = s.max_level * stroke
+    for c in range(n_cylinders):
+        rows = slice(c * window, (c + 1) * window)
+        tw = t[rows]
+        u = (tw - tw[0]) / (window * period)  # 0..1 across the window
+        # a half step and its release, a full step and its release, then a chirp about mid-stroke
+        level = np.where(u < 0.2, 0.5 * top, np.where(u < 0.3, 0.0, np.where(u < 0.5, top, 0.0)))
+        chirp = (u >= 0.55) & (u < 0.97)
+        level = np.where(chirp, 0.5 * top * (1 - 0.8 * np.cos(2 * np.pi * _phase(tw, *s.chirp_band))), level)
+        raw[rows, c] = level
+    rng = np.random.default_rng(seed)
+    together = np.arange(single_end, steps)
+    if len(together) > 1:
+        tt = t[together]
+        for segment in range(n_cylinders // 2):
+            f0, f1 = sorted(rng.uniform(*s.chirp_band, 2))
+            wave = _chirp(tt, f0, f1, rng.uniform(0, 2 * np.pi))
+            envelope = np.clip(np.minimum(tt - tt[0], tt[-1] - tt) / 1.0, 0, 1)  # 1 s fades in and out
+            raw[together, 2 * segment] = top * np.clip(-wave, 0, None) * envelope
+            raw[together, 2 * segment + 1] = top * np.clip(wave, 0, None) * envelope
+    return _slew_limited(raw, s.max_speed * period)
+
+
+def _slew_limited(raw: np.ndarray, max_step: float) -> np.ndarray:
+    out = np.empty_like(raw)
+    previous = np.zeros(raw.shape[1])
+    for i, row in enumerate(raw):
+        previous = np.clip(row, previous - max_step, previous + max_step)
+        out[i] = previous
+    return out
+
+
+def run_excitation(
+    env: Any, out: str | Path, settings: ExcitationSettings | None = None, seed: int = 0, program_seed: int = 0
+) -> Path:
+    """Run the program on a softarm env in piston mode (simulator, emulator or rig) and log it to ``out``."""
+    from softarm_gym import _progress
+    from softarm_gym.sysid.logs import RunLogger
+
+    base = env.unwrapped
+    if base.control_mode != "piston":
+        raise ValueError(
+            f"the excitation drives piston targets: make the env with control_mode='piston', not {base.control_mode!r}"
+        )
+    b = base.backend
+    targets = program(b.n_cylinders, b.stroke, b.control_period, settings, program_seed)
+    logger = RunLogger(base, out)  # the env itself: the program, not a TimeLimit, sets the length
+    try:
+        logger.reset(seed=seed)
+        with _progress.progress(len(targets), "excite", unit="step"):
+            for row in targets:
+                _, _, terminated, _, info = logger.step((2.0 * row / b.stroke - 1.0).astype(np.float32))
+                _progress.tick()
+                if terminated:
+                    raise RuntimeError(f"the excitation stopped: {info.get('fault', 'terminated')}")
+    finally:
+        logger.close()
+    return Path(out)

@@ -1,0 +1,87 @@
+"""The identification report: what was fitted, how well, and the markers before and after."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.figure import Figure
+
+from softarm_gym.params import SystemParams
+from softarm_gym.sysid.fit import FitResult, Replay
+from softarm_gym.sysid.logs import RunLog
+
+__all__ = ["write_report"]
+
+
+def _tip_plot(path: Path, log: RunLog, prior: np.ndarray, fitted: np.ndarray) -> Path:
+    episode = log.episodes[0]
+    t = episode.times - episode.times[0]
+    fig = Figure(figsize=(9, 5.5), layout="constrained")
+    (ax_x, ax_y), (ax_e, ax_xy) = fig.subplots(2, 2)
+    for ax, axis, label in ((ax_x, 0, "tip x (m)"), (ax_y, 1, "tip y (m)")):
+        ax.plot(t, episode.markers[:, -1, axis], ".", ms=1.5, color="0.4", label="logged")
+        ax.plot(t, prior[:, -1, axis], lw=0.9, label="prior model")
+        ax.plot(t, fitted[:, -1, axis], lw=0.9, label="fitted model")
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    ax_x.legend(fontsize=8)
+    for sim, label in ((prior, "prior model"), (fitted, "fitted model")):
+        ax_e.plot(t, 1e3 * np.linalg.norm(sim[:, -1] - episode.markers[:, -1], axis=1), lw=0.8, label=label)
+    ax_e.set_ylabel("tip error (mm)")
+    ax_e.set_xlabel("time (s)")
+    ax_e.grid(alpha=0.3)
+    ax_e.legend(fontsize=8)
+    ax_xy.plot(episode.markers[:, -1, 0], episode.markers[:, -1, 1], ".", ms=1, color="0.4", label="logged")
+    ax_xy.plot(fitted[:, -1, 0], fitted[:, -1, 1], lw=0.6, label="fitted model")
+    ax_xy.set_aspect("equal")
+    ax_xy.set_xlabel("x (m)")
+    ax_xy.set_ylabel("y (m)")
+    ax_xy.grid(alpha=0.3)
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def write_report(
+    folder: Path, result: FitResult, logs: list[RunLog], params: SystemParams, holdout: dict[str, Any] | None
+) -> Path:
+    """``folder/report.md`` with ``tip.png``; returns the report's path."""
+    folder.mkdir(parents=True, exist_ok=True)
+    replay = Replay(logs[:1], params, 2)
+    prior_run, fitted_run = replay.simulate([result.prior, result.instance])
+    figure = _tip_plot(folder / "tip.png", logs[0], prior_run[0][0], fitted_run[0][0])
+    fit_rms = replay.tip_rms(result.instance)
+    prior_rms = replay.tip_rms(result.prior)
+    lines = [
+        "# System identification report",
+        "",
+        f"Logs: {', '.join(str(log.path) for log in logs)} ({sum(log.duration for log in logs):.0f} s); "
+        f"backend {logs[0].meta['backend']}.",
+        "",
+        f"Fit: {result.iterations} Levenberg-Marquardt iterations, {result.rollouts} replays, "
+        f"{result.wall_time_s:.0f} s; cost (sum of squared residuals in units of the noise) "
+        f"{result.cost_before:.4g} at the prior, {result.cost_after:.4g} fitted; "
+        f"mocap latency {result.latency} frame(s).",
+        "",
+        "| tip RMS error | prior model | fitted model |",
+        "|---|---|---|",
+        f"| fitted logs | {prior_rms * 1e3:.2f} mm | {fit_rms * 1e3:.2f} mm |",
+    ]
+    if holdout:
+        lines.append(
+            f"| held-out log ({holdout['log']}) | {holdout['tip_rms_m_prior'] * 1e3:.2f} mm | "
+            f"{holdout['tip_rms_m_fitted'] * 1e3:.2f} mm |"
+        )
+    lines += ["", "## Identified", "", "| parameter | prior | fitted | standard error |", "|---|---|---|---|"]
+    by_name = {p.name: p for p in result.params}
+    for name in result.identifiable:
+        lines.append(
+            f"| {name} | {by_name[name].prior:.5g} | {result.values[name]:.5g} | {result.standard_errors[name]:.2g} |"
+        )
+    lines += ["", "## Held at the prior (not identifiable from these logs)", "", "| parameter | why |", "|---|---|"]
+    lines += [f"| {name} | {why} |" for name, why in result.not_identifiable.items()]
+    lines += ["", f"![tip: logged, prior and fitted]({figure.name})", ""]
+    path = folder / "report.md"
+    path.write_text("\n".join(lines))
+    return path

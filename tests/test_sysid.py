@@ -1,0 +1,213 @@
+"""System identification: the MCAP log, the excitation program, the fit, the fitted twin."""
+
+import json
+import os
+import re
+import subprocess
+import sys
+from dataclasses import replace
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import softarm_gym
+from softarm_gym.params import SystemParams
+from softarm_gym.physics.realism import RealismRanges, RigInstance
+from softarm_gym.sysid.excite import ExcitationSettings, program, run_excitation
+from softarm_gym.sysid.fit import FitSettings, Replay, fit, hidden_instance, values_of
+from softarm_gym.sysid.logs import TOPICS, LogError, LogWriter, RunLogger, read_log
+
+
+def excitation_log(path, instance, duration=4.0, seed=0, env_id="SoftArm-Reach-Rig-v0", **kwargs):
+    env = gym.make(env_id, rig_instance=instance, control_mode="piston", **kwargs)
+    return run_excitation(env, path, ExcitationSettings(duration=duration), seed=seed)
+
+
+def test_the_log_holds_what_the_env_measured_and_any_mcap_reader_reads_it(tmp_path):
+    from mcap.reader import make_reader
+
+    instance = hidden_instance(0)
+    env = RunLogger(gym.make("SoftArm-Reach-Rig-v0", rig_instance=instance, control_mode="piston"), tmp_path / "a.mcap")
+    env.reset(seed=3)
+    seen = [env.unwrapped.last_measurement]
+    rng = np.random.default_rng(0)
+    for _ in range(15):
+        env.step(rng.uniform(-1, 1, 12).astype(np.float32))
+        seen.append(env.unwrapped.last_measurement)
+    env.close()
+    log = read_log(tmp_path / "a.mcap")
+    (episode,) = log.episodes
+    np.testing.assert_array_equal(episode.markers, np.array([m.markers for m in seen]))  # NaN where lost
+    np.testing.assert_array_equal(episode.piston_positions, np.array([m.piston_positions for m in seen]))
+    np.testing.assert_array_equal(episode.piston_targets, np.array([m.piston_targets for m in seen[1:]]))
+    assert RigInstance.from_dict(log.meta["rig_instance"]) == instance
+    assert SystemParams.from_dict(log.meta["params"]) == env.unwrapped.backend.params
+    with open(tmp_path / "a.mcap", "rb") as f:  # the plain mcap library: schemas and topics are there
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert {c.topic for c in summary.channels.values()} == set(TOPICS)
+        assert all(s.encoding == "jsonschema" for s in summary.schemas.values())
+
+
+def _rewrite(src, dst, edit):
+    """Copy a log message by message through ``edit(topic, body) -> body or None`` (None drops it)."""
+    from mcap.reader import make_reader
+
+    with open(src, "rb") as f, LogWriter(dst) as out:
+        for _, channel, message in make_reader(f).iter_messages():
+            body = edit(channel.topic, json.loads(message.data))
+            if body is not None:
+                out.write(channel.topic, body)
+
+
+@pytest.fixture(scope="module")
+def short_log(tmp_path_factory):
+    return excitation_log(tmp_path_factory.mktemp("logs") / "short.mcap", hidden_instance(0), duration=3.0)
+
+
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        ("truncate", "truncated or not a softarm-gym MCAP log"),
+        ("gap", "gaps in its steps"),
+        ("time", "time is not increasing"),
+        ("jump", "a gap in time"),
+        ("no-meta", "no softarm-gym-log/1 meta message"),
+    ],
+)
+def test_a_damaged_log_is_refused_naming_the_file(tmp_path, short_log, damage, message):
+    bad = tmp_path / f"{damage}.mcap"
+    if damage == "truncate":
+        bad.write_bytes(short_log.read_bytes()[: len(short_log.read_bytes()) // 2])
+    else:
+
+        def edit(topic, body):
+            if damage == "no-meta" and topic == "/softarm/meta":
+                return None
+            if topic == "/softarm/step" and damage == "jump" and body["step"] >= 10:
+                body["time"] += 0.5  # frames missing from the log: half a second without data
+            elif topic == "/softarm/step" and body["step"] == 10:
+                if damage == "gap":
+                    return None
+                body["time"] = 0.2  # back in time
+            return body
+
+        _rewrite(short_log, bad, edit)
+    with pytest.raises(LogError, match=message) as error:
+        read_log(bad)
+    assert str(bad) in str(error.value)
+    with pytest.raises(FileNotFoundError, match=r"nothing\.mcap"):
+        read_log(tmp_path / "nothing.mcap")
+
+
+def test_a_log_of_another_arm_is_refused_naming_the_file(tmp_path, short_log):
+    other = tmp_path / "five.mcap"
+    _rewrite(
+        short_log, other, lambda topic, body: {**body, "segment_length": 0.04} if topic == "/softarm/meta" else body
+    )
+    with pytest.raises(LogError, match=rf"{re.escape(str(other))}.*0\.04 m"):
+        fit([read_log(other)], names=["hysteresis"])
+
+
+def test_the_excitation_program_keeps_the_stroke_and_the_rate_limit_and_drives_every_cylinder():
+    s = ExcitationSettings(duration=60.0)
+    targets = program(12, 0.05, 0.05, s)
+    assert targets.shape == (1200, 12)
+    assert targets.min() >= 0 and targets.max() <= s.max_level * 0.05 + 1e-12
+    assert np.abs(np.diff(targets, axis=0)).max() <= s.max_speed * 0.05 + 1e-12
+    window = int(0.7 * 1200) // 12
+    for c in range(12):  # each cylinder alone in its window, then all of them together
+        alone = targets[c * window : (c + 1) * window]
+        assert alone[:, c].max() > 0.7 * 0.04 and np.delete(alone, c, axis=1).max() < 0.04 * 0.05 + 1e-9
+    assert (targets[int(0.7 * 1200) + 40 :] > 0.005).sum(axis=0).min() > 50
+
+
+def test_two_parameters_are_fitted_from_a_small_log_within_a_minute(tmp_path):
+    prior = RealismRanges().nominal
+    truth = replace(prior, agonist_gain=(1.0, 1.0, 1.12, 1.0, 1.0, 1.0), hysteresis=0.3)
+    log = read_log(excitation_log(tmp_path / "small.mcap", truth, duration=12.0))
+    names = ["static_gain_agonist_2", "hysteresis"]
+    result = fit([log], prior, settings=FitSettings(max_iterations=6), names=names, log=lambda _: None)
+    true = dict(zip(names, values_of(truth, result.params), strict=True))
+    assert result.wall_time_s < 60
+    assert "static_gain_agonist_2" in result.identifiable
+    for name in result.identifiable:
+        assert result.values[name] == pytest.approx(true[name], rel=0.05), (name, result.values[name], true[name])
+    assert result.cost_after < 0.5 * result.cost_before
+
+
+def test_fitted_parameters_load_everywhere(tmp_path):
+    params = replace(SystemParams(), arm=replace(SystemParams().arm, transfer_drag=0.03))
+    params.save(tmp_path / "params.json")
+    assert SystemParams.load(tmp_path / "params.json") == params
+    twin = hidden_instance(2)
+    (tmp_path / "fitted.json").write_text(
+        json.dumps({"format": "softarm-gym-fitted/1", "params": params.to_dict(), "rig_instance": twin.to_dict()})
+    )
+    env = gym.make("SoftArm-Reach-Rig-v0", params=str(tmp_path / "fitted.json"))
+    env.reset(seed=0)
+    assert env.unwrapped.backend.params == params and env.unwrapped.rig_instance == twin
+    policy = softarm_gym.ClassicalPolicy(env)  # the baseline calibrates itself on the twin
+    obs, _ = env.reset(seed=1)
+    env.step(policy.predict(obs)[0])
+    assert env.unwrapped.calibration.source != "nominal"
+    (tmp_path / "bad.json").write_text(json.dumps({"params": {"arm": {"segment_mass": -1.0}}}))
+    with pytest.raises(ValueError, match=r"bad\.json"):
+        gym.make("SoftArm-Reach-v0", params=str(tmp_path / "bad.json"))
+    with pytest.raises(ValueError, match="unknown arm parameter"):
+        SystemParams.from_dict({"arm": {"segment_mas": 0.1}})
+
+
+def test_excite_and_sysid_commands_write_a_twin_and_a_report(tmp_path):
+    env = {**os.environ, "MUJOCO_GL": "egl"}
+    instance = tmp_path / "arm.json"
+    replace(RealismRanges().nominal, hysteresis=0.3).save(instance)
+
+    def run(*args):
+        out = subprocess.run(
+            [sys.executable, "-m", "softarm_gym", *args],
+            capture_output=True,
+            text=True,
+            env=env,
+            timeout=600,
+            cwd=tmp_path,
+        )
+        assert out.returncode == 0, out.stderr[-3000:]
+        return out.stdout
+
+    run("excite", "--out", "run.mcap", "--duration", "4", "--rig-instance", str(instance))
+    run("excite", "--out", "held.mcap", "--duration", "3", "--rig-instance", str(instance), "--program-seed", "3")
+    out = run(
+        "sysid",
+        "run.mcap",
+        "--holdout",
+        "held.mcap",
+        "--only",
+        "hysteresis",
+        "static_gain_agonist_0",
+        "--iterations",
+        "2",
+        "--out",
+        "fitted.json",
+        "--report",
+        "report",
+    )
+    assert "held-out tip RMS" in out
+    fitted = json.loads((tmp_path / "fitted.json").read_text())
+    assert fitted["format"] == "softarm-gym-fitted/1" and set(fitted["values"]) == {
+        "hysteresis",
+        "static_gain_agonist_0",
+    }
+    assert (tmp_path / "report" / "report.md").is_file() and (tmp_path / "report" / "tip.png").is_file()
+    twin = gym.make("SoftArm-Reach-Rig-v0", params=str(tmp_path / "fitted.json"))
+    twin.reset(seed=0)
+    assert twin.unwrapped.rig_instance == RigInstance.from_dict(fitted["rig_instance"])
+
+
+def test_the_replay_reproduces_a_noise_free_log_exactly(tmp_path):
+    instance = hidden_instance(4)
+    path = excitation_log(tmp_path / "clean.mcap", instance, duration=2.0, noise="noise_free")
+    replay = Replay([read_log(path)], SystemParams(), 1)
+    assert replay.tip_rms(instance) == 0.0
+    assert replay.tip_rms(RealismRanges().nominal) > 1e-5
