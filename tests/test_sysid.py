@@ -131,7 +131,8 @@ def test_two_parameters_are_fitted_from_a_small_log_within_a_minute(tmp_path):
     result = fit([log], prior, settings=FitSettings(max_iterations=6), names=names, log=lambda _: None)
     true = dict(zip(names, values_of(truth, result.params), strict=True))
     assert result.wall_time_s < 60
-    assert "static_gain_agonist_2" in result.identifiable
+    # a 12 % larger gain shows in every bend of the segment: fitted within 5 %
+    assert result.values["static_gain_agonist_2"] == pytest.approx(true["static_gain_agonist_2"], rel=0.05)
     for name in result.identifiable:
         assert result.values[name] == pytest.approx(true[name], rel=0.05), (name, result.values[name], true[name])
     assert result.cost_after < 0.5 * result.cost_before
@@ -211,3 +212,18 @@ def test_the_replay_reproduces_a_noise_free_log_exactly(tmp_path):
     replay = Replay([read_log(path)], SystemParams(), 1)
     assert replay.tip_rms(instance) == 0.0
     assert replay.tip_rms(RealismRanges().nominal) > 1e-5
+
+
+@pytest.mark.slow
+def test_a_hidden_arm_is_identified_from_a_60_s_log():
+    """The acceptance experiment (about 7 minutes): ``python -m softarm_gym.sysid.benchmark`` is the same."""
+    from softarm_gym.sysid.benchmark import run
+
+    out = run(seed=1, duration=60.0, trials=2)
+    claimed = {name: row for name, row in out["parameters"].items() if row["identifiable"]}
+    assert len(claimed) >= 8
+    for name, row in claimed.items():
+        assert abs(row["error_pct"]) <= 5, (name, row)
+    for name, row in out["parameters"].items():
+        assert row["identifiable"] or row["why_not"], name  # every other parameter is named, with its reason
+    assert out["holdout"]["fitted_tip_rms_mm"] < 2.0 < out["holdout"]["prior_tip_rms_mm"]

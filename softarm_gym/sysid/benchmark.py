@@ -70,7 +70,7 @@ def run(seed: int = 1, duration: float = 60.0, holdout: float = 10.0, trials: in
             "true": truth[name],
             "fitted": result.values[name],
             "error_pct": 100 * (result.values[name] - truth[name]) / abs(truth[name]) if truth[name] else None,
-            "standard_error": result.standard_errors[name],
+            "standard_error": result.standard_errors.get(name),
             "identifiable": name in result.identifiable,
             "why_not": result.not_identifiable.get(name),
         }

@@ -79,7 +79,7 @@ def sysid_main(argv: list[str] | None = None) -> None:
     p.add_argument("--params", default=None, help="a SystemParams file of the model (default: the package's)")
     p.add_argument("--prior", default=None, help="a rig instance JSON file to start from (default: the preset)")
     p.add_argument("--only", nargs="+", default=None, help="fit only these parameters (the rest at the prior)")
-    p.add_argument("--iterations", type=int, default=8, help="Levenberg-Marquardt iterations at most")
+    p.add_argument("--iterations", type=int, default=5, help="Levenberg-Marquardt iterations at most")
     args = p.parse_args(argv)
     require("mcap", "sysid")
     from softarm_gym.params import SystemParams

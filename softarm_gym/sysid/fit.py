@@ -223,12 +223,15 @@ class Replay:
 
 @dataclass(frozen=True)
 class FitSettings:
-    max_iterations: int = 8
+    max_iterations: int = 5
     fd_step: float = 0.02
     """Finite-difference step in z (2 % of each parameter's scale): larger than round-off, smaller
     than the curvature of the residual; stick-slip makes smaller steps noisy."""
     identifiable_below: float = 0.01
     """Standard error, in units of the parameter's scale, below which a parameter is identifiable."""
+    confounding_below: float = 0.02
+    """Bias, as a fraction of its value, that the held parameters' prior uncertainty may cause in a
+    fitted one (linearized, one standard deviation): above it the parameter is fitted but not claimed."""
     latencies: tuple[int, ...] = (0, 1, 2)
     marker_sigma: float = 2e-4
     piston_sigma: float = 1e-4
@@ -303,6 +306,32 @@ def _standard_errors(jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return np.where(norms > 0, se, np.inf), norms
 
 
+def _confounded(jacobian: np.ndarray, active: list[int], chosen: Sequence[Parameter], limit: float) -> dict[str, str]:
+    """The fitted parameters that the held ones would bias by more than ``limit`` of their value.
+
+    The linearized bias of the fitted ``z`` for held ``z_h`` is ``pinv(J_a) J_h z_h``; with every
+    held parameter uniform within its prior scale (standard deviation ``1/sqrt(3)``) its standard
+    deviation is the row norm over ``sqrt(3)``. Not cascaded: a parameter named here is still fitted
+    (it explains the data) but not claimed.
+    """
+    held = [i for i in range(len(chosen)) if i not in active]
+    if not active or not held:
+        return {}
+    bias = np.linalg.lstsq(jacobian[:, active], jacobian[:, held], rcond=None)[0]
+    spread = np.sqrt((bias**2).sum(axis=1)) / math.sqrt(3.0)
+    out = {}
+    for row, i in enumerate(active):
+        p = chosen[i]
+        relative = spread[row] * p.scale / (abs(p.prior) if p.prior else p.scale)
+        if relative > limit:
+            culprits = ", ".join(chosen[held[k]].name for k in np.argsort(-np.abs(bias[row]))[:3])
+            out[p.name] = (
+                f"fitted, but not separable from parameters held at the prior ({culprits}): their prior "
+                f"uncertainty biases it by about {100 * relative:.0f} % of its value"
+            )
+    return out
+
+
 def fit(
     logs: Sequence[RunLog],
     prior: RigInstance | None = None,
@@ -365,9 +394,11 @@ def fit(
     z = np.zeros(len(chosen))
     r0 = residual(z)[:, 0]
     cost_before = float(r0 @ r0)
-    _, reasons = classify(data_jacobian(z, r0, range(len(chosen))), chosen)
+    j0 = data_jacobian(z, r0, range(len(chosen)))
+    _, reasons = classify(j0, chosen)
     active = [i for i, p in enumerate(chosen) if p.name not in reasons]
-    log(f"identifiable at the prior: {len(active)} of {len(chosen)}")
+    confounded = _confounded(j0, active, chosen, s.confounding_below)
+    log(f"fitted: {len(active)} of {len(chosen)}, {len(active) - len(confounded)} of them separable")
     trace: list[float] = [cost_before]
     iterations = 0
     if active:
@@ -407,7 +438,8 @@ def fit(
     values = prior_values + scales * z
     instance = instance_from(values, chosen, base)
     wall = time.perf_counter() - start
-    identifiable = [chosen[i].name for i in active]
+    identifiable = [chosen[i].name for i in active if chosen[i].name not in confounded]
+    reasons.update(confounded)
     standard_errors = {chosen[i].name: float(e * chosen[i].scale) for i, e in zip(active, se, strict=True)}
     log(
         f"cost {cost_before:.4g} -> {float(r1 @ r1):.4g} in {iterations} iterations, {replay.rollouts} replays, "
