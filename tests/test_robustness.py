@@ -313,7 +313,7 @@ def test_a_dead_or_stalled_vector_worker_is_named_and_the_rest_shut_down(sig):
         {"point": (9, 0.01)},
         {"sample_range": -1.0},
         {"integrity": "x"},
-        {"params": "x"},
+        {"params": 3},  # a path is a parameter file (tests/test_sysid.py)
         {"realism_ranges": "x"},
     ],
 )

@@ -123,14 +123,14 @@ def test_the_excitation_program_keeps_the_stroke_and_the_rate_limit_and_drives_e
     assert (targets[int(0.7 * 1200) + 40 :] > 0.005).sum(axis=0).min() > 50
 
 
-def test_two_parameters_are_fitted_from_a_small_log_within_a_minute(tmp_path):
+def test_two_parameters_are_fitted_from_a_small_log(tmp_path):
     prior = RealismRanges().nominal
     truth = replace(prior, agonist_gain=(1.0, 1.0, 1.12, 1.0, 1.0, 1.0), hysteresis=0.3)
     log = read_log(excitation_log(tmp_path / "small.mcap", truth, duration=12.0))
     names = ["static_gain_agonist_2", "hysteresis"]
     result = fit([log], prior, settings=FitSettings(max_iterations=6), names=names, log=lambda _: None)
     true = dict(zip(names, values_of(truth, result.params), strict=True))
-    assert result.wall_time_s < 60
+    assert result.rollouts <= 60  # replays of the 12 s log: the work is bounded (its time is a benchmark figure)
     # a 12 % larger gain shows in every bend of the segment: fitted within 5 %
     assert result.values["static_gain_agonist_2"] == pytest.approx(true["static_gain_agonist_2"], rel=0.05)
     for name in result.identifiable:
@@ -156,6 +156,8 @@ def test_fitted_parameters_load_everywhere(tmp_path):
     (tmp_path / "bad.json").write_text(json.dumps({"params": {"arm": {"segment_mass": -1.0}}}))
     with pytest.raises(ValueError, match=r"bad\.json"):
         gym.make("SoftArm-Reach-v0", params=str(tmp_path / "bad.json"))
+    with pytest.raises(FileNotFoundError, match=r"missing\.json"):
+        gym.make("SoftArm-Reach-v0", params=str(tmp_path / "missing.json"))
     with pytest.raises(ValueError, match="unknown arm parameter"):
         SystemParams.from_dict({"arm": {"segment_mas": 0.1}})
 
