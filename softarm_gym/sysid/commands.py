@@ -90,7 +90,8 @@ def sysid_main(argv: list[str] | None = None) -> None:
     logs = [read_log(path) for path in args.logs]
     params = SystemParams.load(args.params) if args.params else SystemParams()
     prior = RigInstance.load(args.prior) if args.prior else None
-    result = fit(logs, prior, params, FitSettings(max_iterations=args.iterations), names=args.only)
+    # verbose=2: mujoco.minimize prints one line an iteration (a fit of a 60 s log takes minutes)
+    result = fit(logs, prior, params, FitSettings(max_iterations=args.iterations, verbose=2), names=args.only)
     holdout = None
     if args.holdout:
         held = Replay([read_log(args.holdout)], params, 1)
