@@ -187,7 +187,9 @@ class SoftArmEnv(gym.Env):
       ``calibration`` added with the defaults that keep v0 trajectories
       bit-identical; ``randomize`` became a width over the realism ranges
       (it was a +- spread of seven factors). The ``-Rig-v0`` ids are the
-      same envs with ``realism="rig"``.
+      same envs with ``realism="rig"``. ``params`` also takes a parameter
+      file or a fitted twin (``softarm-gym sysid``); the env copies its task
+      (a ``Task`` passed in is no longer changed); trajectories unchanged.
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
