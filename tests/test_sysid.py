@@ -229,3 +229,30 @@ def test_a_hidden_arm_is_identified_from_a_60_s_log():
     for name, row in out["parameters"].items():
         assert row["identifiable"] or row["why_not"], name  # every other parameter is named, with its reason
     assert out["holdout"]["fitted_tip_rms_mm"] < 2.0 < out["holdout"]["prior_tip_rms_mm"]
+
+
+def test_the_excitation_runs_on_the_emulated_rig_and_its_log_names_the_rig(tmp_path, rig):
+    from softarm_gym.sysid.commands import excite_main
+
+    emulator, markers = rig
+    host, port = markers.bound_address
+    markers.close()  # the rig backend binds the marker port itself
+    emulator.true_calibration.save(tmp_path / "rig.json")
+    excite_main(
+        [
+            "--out",
+            str(tmp_path / "rig.mcap"),
+            "--duration",
+            "1.5",
+            "--port",
+            emulator.port,
+            "--markers",
+            f"{host}:{port}",
+            "--rig-calibration",
+            str(tmp_path / "rig.json"),
+        ]
+    )
+    log = read_log(tmp_path / "rig.mcap")
+    assert log.meta["backend"] == "RigBackend" and log.meta["params"] is None  # no true parameters on a rig
+    assert log.meta["backend_detail"]["devices"] == list(emulator.true_calibration.devices)
+    assert len(log.episodes[0].piston_targets) == 30 and np.isfinite(log.episodes[0].piston_positions).all()

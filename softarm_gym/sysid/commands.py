@@ -20,7 +20,8 @@ def _rig_env(args: argparse.Namespace) -> Any:
         from softarm_gym.hardware import make_rig_env
 
         host, port = args.markers.rsplit(":", 1)
-        return make_rig_env(args.env, args.port, (host, int(port)), args.rig_calibration, control_mode="piston")
+        env_id = args.env.replace("-Rig-v", "-v")  # the rig is the real thing: no simulated non-idealities
+        return make_rig_env(env_id, args.port, (host, int(port)), args.rig_calibration, control_mode="piston")
     kwargs: dict[str, Any] = {"control_mode": "piston"}
     if args.rig_instance:
         kwargs["rig_instance"] = args.rig_instance
