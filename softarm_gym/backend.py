@@ -119,6 +119,11 @@ class Backend(abc.ABC):
         no model behind the backend (the env then draws the arm from its curvature estimate)."""
         return None
 
+    def describe(self) -> dict[str, Any]:
+        """What the backend says about itself in a run log: its class by default; the simulator adds
+        its true parameters and rig instance, the rig its port and actuator devices."""
+        return {"backend": type(self).__name__}
+
     def safe_stop(self, reason: str) -> None:
         """Put every actuator in its safe state now (hardware: Motor Off), remembering ``reason``;
         the env calls it when it finds a measurement it cannot use. The simulator has nothing to do."""

@@ -33,7 +33,7 @@ from softarm_gym.control.loops import EstimatorParams, IntegrityParams, OuterPIG
 from softarm_gym.control.stack import SEGMENT_CONTROLS, ControlStack
 from softarm_gym.envs.options import CONTROL_MODES, RENDER_MODES, EnvOptions, reward_weights
 from softarm_gym.params import SensorParams, SystemParams
-from softarm_gym.physics.realism import REALISM_PRESETS, RealismRanges, RigInstance, draw_instance, rig_instance_from
+from softarm_gym.physics.realism import RealismRanges, RigInstance, draw_instance, rig_instance_from
 from softarm_gym.tasks import ArmGeometry, ArmState, CurvatureTask, PathTask, ReachTask, Task
 from softarm_gym.tasks.base import apply_weights
 
@@ -224,8 +224,6 @@ class SoftArmEnv(gym.Env):
         if not isinstance(task, Task):
             raise TypeError(f"task must be a softarm_gym Task, got {type(task).__name__}")
         self.task = task = copy.deepcopy(task)  # the env owns its task: the caller's is never changed
-        if realism not in REALISM_PRESETS:  # before randomize's default, which depends on it
-            raise ValueError(f"realism must be one of {REALISM_PRESETS}, got {realism!r}")
         opts = EnvOptions(
             control_mode=control_mode or task.default_control_mode,
             realism=realism,

@@ -194,6 +194,13 @@ class RigBackend(Backend):
     def connected(self) -> bool:
         return self._connected and not self._closed
 
+    def describe(self) -> dict[str, Any]:
+        port = self._port if isinstance(self._port, str) else type(self._port).__name__
+        return {
+            "backend": type(self).__name__,
+            "backend_detail": {"port": port, "devices": list(self.calibration.devices)},
+        }
+
     def _require_connected(self) -> tuple[ActuatorBus, MarkerSource]:
         if not self.connected or self._bus is None or self._markers is None:
             raise RuntimeError("the rig is not connected: call connect() (or use it as a context manager)")

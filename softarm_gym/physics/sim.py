@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from typing import Any
 
 import mujoco
 import numba
@@ -564,6 +565,14 @@ class SimBackend(BatchedBackend):
         if len(sims) != len(backends):
             raise TypeError("a simulator batch takes SimBackend arms only")
         return _SimBatch(sims, num_threads)
+
+    def describe(self) -> dict[str, Any]:
+        instance = self.rig_instance
+        return {
+            "backend": type(self).__name__,
+            "params": self.params.to_dict(),
+            "rig_instance": None if instance is None else instance.to_dict(),
+        }
 
     def scene(self) -> tuple[mujoco.MjModel, mujoco.MjData]:
         self.sync_derived()

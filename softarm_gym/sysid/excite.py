@@ -118,5 +118,5 @@ def run_excitation(
                 if terminated:
                     raise RuntimeError(f"the excitation stopped: {info.get('fault', 'terminated')}")
     finally:
-        logger.close()
+        logger.log.close()  # the log only: the env is the caller's
     return Path(out)

@@ -189,14 +189,7 @@ def backend_meta(env: gym.Env, env_id: str | None = None) -> dict[str, Any]:
         "rig_instance": None,
         "backend_detail": None,
     }
-    params = getattr(b, "params", None)
-    if params is not None and hasattr(params, "to_dict"):  # the simulator: the true parameters
-        meta["params"] = params.to_dict()
-        instance = getattr(b, "rig_instance", None)
-        meta["rig_instance"] = None if instance is None else instance.to_dict()
-    calibration = getattr(b, "calibration", None)
-    if type(b).__name__ == "RigBackend" and calibration is not None:
-        meta["backend_detail"] = {"port": str(getattr(b, "_port", "")), "devices": list(calibration.devices)}
+    meta.update(b.describe())  # the simulator's true parameters; the rig's port and devices
     return meta
 
 
@@ -220,7 +213,6 @@ class RunLogger(gym.Wrapper):
         self._step = 0
         base: Any = self.env.unwrapped
         m = base.last_measurement
-        instance = getattr(base.backend, "rig_instance", None)
         self.log.write(
             "/softarm/reset",
             {
@@ -229,7 +221,7 @@ class RunLogger(gym.Wrapper):
                 "time": m.time,
                 "markers": m.markers,
                 "piston_positions": m.piston_positions,
-                "rig_instance": None if instance is None else instance.to_dict(),
+                "rig_instance": base.backend.describe().get("rig_instance"),
             },
         )
         return obs, info
