@@ -26,6 +26,11 @@ __version__ = "0.1.0"
 ENV_IDS = ("SoftArm-Curvature-v0", "SoftArm-Reach-v0", "SoftArm-PathTrack-v0")
 RIG_ENV_IDS = ("SoftArm-Curvature-Rig-v0", "SoftArm-Reach-Rig-v0", "SoftArm-PathTrack-Rig-v0")
 """The same envs with ``realism="rig"``: the real arm's non-idealities, a new rig instance every reset."""
+TIERS = ("easy", "medium", "hard")
+TIERED_ENV_IDS = tuple(
+    f"SoftArm-{task}-{tier.title()}-v1" for task in ("Reach", "PathTrack", "ReachGoal") for tier in TIERS
+)
+"""The difficulty tiers (softarm_gym.tasks.tiers), the ids to cite; each also has a ``-Rig-v1`` twin."""
 
 # gym.make(id) gives the single env; gym.make_vec(id, num_envs=N) the native vector env
 # (softarm_gym.envs.vector: N arms, their physics in one mujoco.rollout call on a thread pool).
@@ -37,6 +42,15 @@ for _id, _task, _env in (
 ):
     if _id not in registry:
         register_task(_id, _task, env_class=_env)
+for _tier in TIERS:
+    for _name, _task, _env in (
+        ("Reach", "softarm_gym.tasks.reach:ReachTask", "softarm_gym.envs.core:ReachEnv"),
+        ("PathTrack", "softarm_gym.tasks.path:PathTask", "softarm_gym.envs.core:PathTrackEnv"),
+        ("ReachGoal", "softarm_gym.tasks.reach:ReachTask", "softarm_gym.envs.goal:GoalReachEnv"),
+    ):
+        _id = f"SoftArm-{_name}-{_tier.title()}-v1"
+        if _id not in registry:
+            register_task(_id, _task, env_class=_env, vector=_name != "ReachGoal", difficulty=_tier)
 
 _compat.install()
 
@@ -76,6 +90,8 @@ _PUBLIC = {
     "SHIPPED_POLICY": "training.runs",
     "make_rig_env": "hardware.rig",
     "Goal": "tasks.base",
+    "GoalReachEnv": "envs.goal",
+    "Tier": "tasks.tiers",
 }
 
 
@@ -91,4 +107,4 @@ def __dir__() -> list[str]:
     return sorted([*globals(), *_PUBLIC])
 
 
-__all__ = ["ENV_IDS", "RIG_ENV_IDS", "__version__", "register_task", *_PUBLIC]
+__all__ = ["ENV_IDS", "RIG_ENV_IDS", "TIERS", "TIERED_ENV_IDS", "__version__", "register_task", *_PUBLIC]

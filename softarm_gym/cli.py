@@ -7,6 +7,9 @@ Subcommands:
 * ``reproduce``  - the paper reproduction report (classical baseline, whole suite) into a folder.
 * ``train``      - train PPO or SAC (Stable-Baselines3) on an env.
 * ``sweep``      - many training runs (seeds x hyperparameter grid) on Ray.
+* ``leaderboard`` - algorithms x seeds x tiers x {ideal, rig} trained, scored, aggregated with rliable.
+* ``datasets``   - Minari datasets of the classical controller (expert and noisy expert).
+* ``bc``         - behaviour cloning from a Minari dataset.
 * ``calibrate``  - measure the controller's static map through the backend, write it to a file.
 * ``demo``       - a short simulation: the classical baseline reaches target B.
 * ``speed``      - the speed benchmark (``bench`` is its old name).
@@ -153,6 +156,9 @@ def _main(argv: list[str] | None) -> None:
         ("compare", "softarm_gym.evaluation.compare", "policies compared on the suite (the main job)"),
         ("train", "softarm_gym.training.train", "train PPO or SAC"),
         ("sweep", "softarm_gym.training.sweep", "seeds x hyperparameters on Ray"),
+        ("leaderboard", "softarm_gym.leaderboard.command", "the learning benchmark with confidence intervals"),
+        ("datasets", "softarm_gym.offline.datasets", "Minari datasets of the classical controller"),
+        ("bc", "softarm_gym.offline.bc", "behaviour cloning from a Minari dataset"),
         ("speed", "softarm_gym.evaluation.speed", "the speed benchmark"),
         ("bench", "softarm_gym.evaluation.speed", "old name of speed"),
         ("fit-rig", "softarm_gym.evaluation.fit_rig", "fit the rig preset to Table IV"),

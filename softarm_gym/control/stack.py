@@ -73,6 +73,7 @@ class ControlStack:
         )
         self.calibration: ArmCalibration | None = None
         self._calibrated_for: object = None
+        self._cache: dict[int, tuple[object, ArmCalibration]] = {}
         self.auto_calibrate = False
         self.set_calibration(calibration)
 
@@ -84,6 +85,7 @@ class ControlStack:
         if isinstance(calibration, str) and calibration in ("nominal", "auto"):
             self.auto_calibrate = calibration == "auto"
             self._calibrated_for = None
+            self._cache.clear()
             cal = ArmCalibration.nominal(b.n_segments, b.segment_length, b.stroke)
         elif isinstance(calibration, ArmCalibration):
             cal, self.auto_calibrate = calibration, False
@@ -97,10 +99,20 @@ class ControlStack:
     def calibrate_for(self, arm: object, rng: Callable[[], np.random.Generator]) -> None:
         """Under ``"auto"``, calibrate through the backend unless ``arm`` (any key naming the
         physical arm, e.g. its rig instance) was calibrated last; the arm is left at rest.
-        ``rng`` makes the calibration's noise stream, called only when it runs."""
-        if self.auto_calibrate and self._calibrated_for != arm:
+        ``rng`` makes the calibration's noise stream, called only when it runs. An arm met
+        again after others (the same object: one of a pool of rigs) gets its own calibration
+        back, as a lab keeps one per arm (the last 32 arms are kept)."""
+        if not self.auto_calibrate or self._calibrated_for == arm:
+            return
+        cached = self._cache.get(id(arm))
+        if cached is not None and cached[0] is arm:
+            self._install(cached[1])
+        else:
             self._install(calibrate(self.backend, rng=rng()))
-            self._calibrated_for = arm
+            if len(self._cache) >= 32:
+                self._cache.pop(next(iter(self._cache)))
+            self._cache[id(arm)] = (arm, self.calibration)  # type: ignore[assignment]
+        self._calibrated_for = arm
 
     def _install(self, calibration: ArmCalibration) -> None:
         self.calibration = calibration

@@ -11,7 +11,11 @@ id                        task                         default action      steps
 ========================  ===========================  ==================  =========
 
 Each has a ``-Rig-v0`` twin (``SoftArm-Reach-Rig-v0`` ...): the same env with
-``realism="rig"``, the real arm's non-idealities (docs/realism.md).
+``realism="rig"``, the real arm's non-idealities (docs/realism.md). Reach and path
+tracking also come in difficulty tiers, the ids to cite in results
+(``SoftArm-Reach-Medium-v1``, ``SoftArm-PathTrack-Hard-Rig-v1`` ...; :class:`ReachEnv`),
+and reach as a goal-conditioned env (``SoftArm-ReachGoal-Medium-v1``,
+:mod:`softarm_gym.envs.goal`).
 """
 
 from __future__ import annotations
@@ -160,6 +164,11 @@ class SoftArmEnv(gym.Env):
       of the ideal model's own parameters is drawn).
     * ``realism_ranges``: the :class:`~softarm_gym.physics.realism.RealismRanges` to draw
       from (default: the documented ranges around the fitted nominal rig).
+    * ``rig_pool``: under ``"rig"``, a pool of this many rig instances drawn once (from a
+      fixed stream of their own, ``default_rng([7, i])``: the same pool whatever the seed,
+      and none of the shifted rigs of the benchmark); each reset picks one with the env's
+      seed, and an auto-calibrating stack calibrates each arm once (a lab with that many
+      arms). Default None: a new instance every reset.
     * ``segment_control``: the built-in estimator and outer loop (curvature
       mode; the estimate is in every observation). ``"default"``: the fused
       estimator and the feedforward of a static map; ``"paper"``: the paper's
@@ -189,7 +198,8 @@ class SoftArmEnv(gym.Env):
       (it was a +- spread of seven factors). The ``-Rig-v0`` ids are the
       same envs with ``realism="rig"``. ``params`` also takes a parameter
       file or a fitted twin (``softarm-gym sysid``); the env copies its task
-      (a ``Task`` passed in is no longer changed); trajectories unchanged.
+      (a ``Task`` passed in is no longer changed); trajectories unchanged. ``rig_pool`` added
+      (off by default).
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
@@ -205,6 +215,7 @@ class SoftArmEnv(gym.Env):
         rig_instance: RigInstance | dict | str | None = None,
         randomize: float | None = None,
         realism_ranges: RealismRanges | None = None,
+        rig_pool: int | None = None,
         segment_control: str = "default",
         calibration: str | ArmCalibration = "nominal",
         control_period: float = 0.05,
@@ -257,6 +268,7 @@ class SoftArmEnv(gym.Env):
             if rig_instance is None
             else rig_instance_from(rig_instance, self.backend.n_segments, self.realism_ranges)
         )
+        self.rig_pool = self._make_pool(rig_pool, realism)
         needs_sim = self.fixed_instance is not None or self.randomize > 0 or realism == "rig"
         if needs_sim and not self.backend.supports_instances:
             raise ValueError("realism, rig_instance and randomize need the simulation backend")
@@ -331,9 +343,25 @@ class SoftArmEnv(gym.Env):
     def segment_control(self):
         return self.control.segment_control
 
+    def _make_pool(self, size: int | None, realism: str) -> tuple[RigInstance, ...]:
+        """``size`` rig instances drawn once, from their own fixed stream (the same pool for every seed)."""
+        if size is None:
+            return ()
+        if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+            raise ValueError(f"rig_pool must be a positive number of rig instances, got {size!r}")
+        if realism != "rig" or self.fixed_instance is not None:
+            raise ValueError("rig_pool draws rig instances: it needs realism='rig' and no rig_instance")
+        n = self.backend.n_segments
+        return tuple(
+            draw_instance(np.random.default_rng([7, i]), self.randomize, n, rig=True, ranges=self.realism_ranges)
+            for i in range(size)
+        )
+
     def _draw_instance(self) -> RigInstance | None:
         if self.fixed_instance is not None:
             return self.fixed_instance
+        if self.rig_pool:
+            return self.rig_pool[int(self.np_random.integers(len(self.rig_pool)))]
         if self.realism == "rig":
             return draw_instance(self.np_random, self.randomize, self.n, rig=True, ranges=self.realism_ranges)
         if self.randomize > 0:
@@ -619,7 +647,8 @@ class CurvatureEnv(SoftArmEnv):
 
 
 class ReachEnv(SoftArmEnv):
-    """``SoftArm-Reach-v0``: move a point of the arm to a target pose (paper Sec. V-B).
+    """``SoftArm-Reach-v0`` and the tiered ``SoftArm-Reach-{Easy,Medium,Hard}-v1``: move a point of
+    the arm to a target pose (paper Sec. V-B).
 
     Targets are the poses of the controlled point (default the end effector)
     for curvatures drawn uniformly in +-25 1/m, so they are reachable;
@@ -629,21 +658,42 @@ class ReachEnv(SoftArmEnv):
     * Default action: curvature set-points (``control_mode="curvature"``).
     * Task observation (7): target ``(x, y, cos theta, sin theta)`` (m, -),
       pose error ``(dx, dy, dtheta)`` (m, m, rad wrapped to (-pi, pi]).
-    * Reward terms: ``pos = -w e_pos / 1 cm`` (w = 1), ``rot = -w |e_rot| / 10 deg``
-      (w = 0.5), ``action = -w |a_t - a_(t-1)|^2`` (w = 0.05),
-      ``success = w [e_pos < 5 mm and |e_rot| < 3 deg]`` (w = 1).
+    * Reward terms: ``pos = -w e_pos / 1 cm`` (w = 1), ``rot = -w |e_rot| / 10 deg``,
+      ``action = -w |a_t - a_(t-1)|^2`` (w = 0.05), ``success = w [within the tolerances]`` (w = 1).
+    * Difficulty (``difficulty``): the tolerances and the rotation weight.
+
+      ==========================  ==============  =========  ======================
+      id                          position tol.   rot. tol.  rotation weight ``w``
+      ==========================  ==============  =========  ======================
+      ``SoftArm-Reach-v0``        5 mm            3 deg      0.5
+      ``SoftArm-Reach-Easy-v1``   2 cm            -          0 (position only)
+      ``SoftArm-Reach-Medium-v1`` 1 cm            5 deg      2.0
+      ``SoftArm-Reach-Hard-v1``   5 mm            3 deg      5/3
+      ==========================  ==============  =========  ======================
+
+      A v1 tier's rotation weight makes its two tolerances cost the same
+      (:mod:`softarm_gym.tasks.tiers`); cite the tiered id.
     * Info: ``pos_error_m``, ``rot_error_rad``, ``is_success`` (from the
       measured pose: the tip marker and the estimated curvatures), ``target``,
       and in simulation ``true_pos_error_m``, ``true_rot_error_rad``.
     * Starting state: the depressurized rest. Episode: 120 steps (6 s).
+
+    ## Version history
+    * v1: difficulty tiers (easy, medium, hard) with balanced rotation weights; each tier an id
+      (and a ``-Rig-v1`` twin, and a goal-conditioned ``SoftArm-ReachGoal-<Tier>-v1``).
+    * v0: initial release (the hard tolerances, rotation weight 0.5); unchanged.
     """
 
-    def __init__(self, target=None, point=None, sample_range: float = 25.0, **kwargs) -> None:
-        super().__init__(ReachTask(point=point, sample_range=sample_range, target=target), **kwargs)
+    def __init__(
+        self, target=None, point=None, sample_range: float = 25.0, difficulty: str | None = None, **kwargs
+    ) -> None:
+        task = ReachTask(point=point, sample_range=sample_range, target=target, difficulty=difficulty)
+        super().__init__(task, **kwargs)
 
 
 class PathTrackEnv(SoftArmEnv):
-    """``SoftArm-PathTrack-v0``: follow a pose trajectory with the end effector (paper Sec. V-C).
+    """``SoftArm-PathTrack-v0`` and ``SoftArm-PathTrack-{Easy,Medium,Hard}-v1``: follow a pose
+    trajectory with the end effector (paper Sec. V-C).
 
     ``path="random"`` (default): a new random reachable path each episode
     (the tip poses of curvatures moving linearly between random waypoints:
@@ -653,10 +703,17 @@ class PathTrackEnv(SoftArmEnv):
     * Default action: curvature set-points.
     * Task observation (15): current target ``(x, y, cos, sin)``, pose error
       ``(dx, dy, dtheta)``, and the targets 0.5 s and 1.0 s ahead (preview).
-    * Reward terms: ``pos``, ``rot``, ``action`` as in the reach env.
+    * Reward terms: ``pos``, ``rot``, ``action`` as in the reach env; the v1 tiers
+      weigh ``rot`` as the reach tiers do and add ``success = w [on track]`` (w = 1):
+      within the tier's tolerances at this step (``info["is_success"]``).
     * Info: ``pos_error_m``, ``rot_error_rad``, ``target`` and the ``true_`` errors in simulation.
     * Starting state: the depressurized rest. Episode: 600 steps (30 s).
+
+    ## Version history
+    * v1: difficulty tiers (``difficulty``; ids ``SoftArm-PathTrack-<Tier>-v1`` and ``-Rig-v1``):
+      balanced rotation weight, an on-track success term and ``is_success``.
+    * v0: initial release; unchanged.
     """
 
-    def __init__(self, path="random", preview=(0.5, 1.0), **kwargs) -> None:
-        super().__init__(PathTask(path, preview), **kwargs)
+    def __init__(self, path="random", preview=(0.5, 1.0), difficulty: str | None = None, **kwargs) -> None:
+        super().__init__(PathTask(path, preview, difficulty=difficulty), **kwargs)

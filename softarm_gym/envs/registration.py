@@ -67,6 +67,24 @@ class VectorFactory:
         return SoftArmVectorEnv(kwargs.pop("num_envs"), _load(self.env_factory), **kwargs)
 
 
+_VECTOR_FACTORIES: dict[str, VectorFactory] = {}
+"""The native vector env of each registered id, by attribute name: the specs name them as
+``"softarm_gym.envs.registration:<name>"`` strings, so a spec stays JSON-serializable
+(``EnvSpec.to_json``: Minari stores it with every dataset)."""
+
+
+def __getattr__(name: str) -> Any:
+    if name in _VECTOR_FACTORIES:
+        return _VECTOR_FACTORIES[name]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def _vector_entry_point(env_id: str, factory: Any) -> str:
+    name = "native_vector_" + "".join(c if c.isalnum() else "_" for c in env_id)
+    _VECTOR_FACTORIES[name] = VectorFactory(factory)
+    return f"{__name__}:{name}"
+
+
 def rig_twin_id(env_id: str) -> str:
     """``"NS/Name-v3"`` -> ``"NS/Name-Rig-v3"``."""
     name, dash, version = env_id.rpartition("-v")
@@ -82,6 +100,7 @@ def register_task(
     env_class: type | str | None = None,
     max_episode_steps: int | None = None,
     rig_twin: bool = True,
+    vector: bool = True,
     **kwargs: Any,
 ) -> list[str]:
     """Register ``task`` (a :class:`~softarm_gym.tasks.Task` subclass, or ``"module:Class"``) as
@@ -90,8 +109,9 @@ def register_task(
     ``env_class``: a :class:`SoftArmEnv` subclass that builds the task itself (the shipped
     envs, whose docstrings are their manuals); by default the task's constructor kwargs
     are split off ``gym.make``'s. ``max_episode_steps``: default the task's own.
-    ``rig_twin``: also register ``<name>-Rig-v<k>`` with ``realism="rig"``. ``kwargs``:
-    default env kwargs of the id.
+    ``rig_twin``: also register ``<name>-Rig-v<k>`` with ``realism="rig"``. ``vector``: the
+    native vector env for ``gym.make_vec`` (False: Gymnasium's own, e.g. for a Dict
+    observation). ``kwargs``: default env kwargs of the id.
     """
     task_class = _load(task)
     if not (isinstance(task_class, type) and issubclass(task_class, Task)):
@@ -108,7 +128,7 @@ def register_task(
             id=variant,
             entry_point=factory,
             max_episode_steps=steps,
-            vector_entry_point=VectorFactory(factory),
+            vector_entry_point=_vector_entry_point(variant, factory) if vector else None,
             kwargs={**kwargs, **extra},
         )
     return ids

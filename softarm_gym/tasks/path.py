@@ -10,7 +10,7 @@ import numpy as np
 
 from softarm_gym import kinematics as kin
 from softarm_gym.tasks.base import ArmGeometry, ArmState, Goal, Task, _pose_delta, _pose_feature_floats
-from softarm_gym.tasks.reach import POSITION_SCALE, ROTATION_SCALE
+from softarm_gym.tasks.tiers import POSITION_SCALE, ROTATION_SCALE, Tier, tier
 
 __all__ = ["PosePath", "l_path", "random_path", "PathWeights", "PathTask"]
 
@@ -98,15 +98,22 @@ class PathWeights:
     pos: float = 1.0
     """Times -(position error / 1 cm)."""
     rot: float = 0.5
-    """Times -(|rotation error| / 10 deg)."""
+    """Times -(|rotation error| / 10 deg) (v0; a tier sets its balanced weight)."""
     action: float = 0.05
     """Times -|a_t - a_(t-1)|^2."""
+    success: float = 1.0
+    """Times 1 while on track, within the tier's tolerances (tiered paths only: v0 has no such term)."""
 
 
 class PathTask(Task):
     """Follow ``path`` ("L": the paper's L path; "random": a new random reachable
     path each episode; or a :class:`PosePath`). The observation holds the
-    current target and a preview of the targets ``preview`` seconds ahead."""
+    current target and a preview of the targets ``preview`` seconds ahead.
+
+    ``difficulty="easy" | "medium" | "hard"`` (v1, :mod:`softarm_gym.tasks.tiers`): the
+    tier's balanced rotation weight, a ``success`` term while on track and
+    ``info["is_success"]``; ``None`` (v0): no success term.
+    """
 
     weights: PathWeights
     default_control_mode = "curvature"
@@ -118,6 +125,7 @@ class PathTask(Task):
         path: str | PosePath = "random",
         preview: tuple[float, ...] = (0.5, 1.0),
         weights: PathWeights | None = None,
+        difficulty: str | None = None,
     ) -> None:
         if not (isinstance(path, PosePath) or path in ("L", "random")):
             raise ValueError(f"path must be 'L', 'random' or a PosePath, got {path!r}")
@@ -128,7 +136,10 @@ class PathTask(Task):
             raise ValueError(f"preview must be a sequence of look-ahead times (s), got {preview!r}") from err
         if not all(math.isfinite(p) and p >= 0 for p in self.preview):
             raise ValueError(f"preview times must be finite and >= 0 s, got {preview!r}")
-        self.weights = weights or PathWeights()
+        self.tier: Tier | None = None if difficulty is None else tier(difficulty)
+        if self.tier is not None:
+            self.info_keys = (*self.info_keys, "is_success")
+        self.weights = weights or (PathWeights() if self.tier is None else PathWeights(rot=self.tier.rotation_weight()))
         self.path: PosePath = l_path()
 
     def reset(self, rng: np.random.Generator, geometry: ArmGeometry) -> None:
@@ -164,6 +175,10 @@ class PathTask(Task):
             "action": -w.action * float(action_change @ action_change),
         }
         info = {"pos_error_m": pos, "rot_error_rad": rot, "target": np.array(target)}
+        if self.tier is not None:
+            on_track = self.tier.success(pos, rot)
+            terms["success"] = w.success * float(on_track)
+            info["is_success"] = on_track
         if state.has_truth:
             tdx, tdy, tdtheta = _pose_delta(target, state.segment_end_pose(self.geometry, segment, truth=True))
             info.update(true_pos_error_m=math.hypot(tdx, tdy), true_rot_error_rad=abs(tdtheta))

@@ -8,11 +8,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from softarm_gym.tasks.base import ArmGeometry, ArmState, Goal, Task, _pose_delta, _pose_feature_floats
+from softarm_gym.tasks.tiers import POSITION_SCALE, ROTATION_SCALE, Tier, tier
 
-__all__ = ["ReachWeights", "ReachTask"]
-
-POSITION_SCALE = 0.01  # m: the position term counts centimetres
-ROTATION_SCALE = np.deg2rad(10.0)  # rad: the rotation term counts tens of degrees
+__all__ = ["ReachWeights", "ReachTask", "POSITION_SCALE", "ROTATION_SCALE"]
 
 
 @dataclass(frozen=True)
@@ -22,7 +20,7 @@ class ReachWeights:
     pos: float = 1.0
     """Times -(position error / 1 cm)."""
     rot: float = 0.5
-    """Times -(|rotation error| / 10 deg)."""
+    """Times -(|rotation error| / 10 deg) (v0; a tier sets its balanced weight, :mod:`~softarm_gym.tasks.tiers`)."""
     action: float = 0.05
     """Times -|a_t - a_(t-1)|^2 (smooth commands; a in [-1, 1])."""
     success: float = 1.0
@@ -33,8 +31,11 @@ class ReachTask(Task):
     """Targets are the poses of ``point`` for curvatures drawn uniformly in
     ``+-sample_range`` (1/m), so every target is reachable; ``target`` fixes one.
 
-    Success: position error below ``success_position`` (5 mm) and rotation
-    error below ``success_rotation`` (3 deg), both measured.
+    Success: position error below ``success_position`` and rotation error below
+    ``success_rotation``, both measured. ``difficulty=None`` (v0): 5 mm and 3 deg,
+    rotation weight 0.5. ``difficulty="easy" | "medium" | "hard"`` (v1): the tier's
+    tolerances and balanced rotation weight (:mod:`softarm_gym.tasks.tiers`; easy
+    scores position only); the tolerances then come from the tier alone.
     """
 
     weights: ReachWeights
@@ -48,8 +49,9 @@ class ReachTask(Task):
         sample_range: float = 25.0,
         target: tuple[float, float, float] | None = None,
         weights: ReachWeights | None = None,
-        success_position: float = 0.005,
-        success_rotation: float = np.deg2rad(3.0),
+        success_position: float | None = None,
+        success_rotation: float | None = None,
+        difficulty: str | None = None,
     ) -> None:
         self.point_arg = point
         if not (
@@ -65,9 +67,17 @@ class ReachTask(Task):
             self.fixed_target.shape != (3,) or not np.all(np.isfinite(self.fixed_target))
         ):
             raise ValueError(f"target must be a finite (x, y, theta) pose, got {target!r}")
-        self.weights = weights or ReachWeights()
-        self.success_position = success_position
-        self.success_rotation = success_rotation
+        self.tier: Tier | None = None if difficulty is None else tier(difficulty)
+        if self.tier is not None and (success_position is not None or success_rotation is not None):
+            raise ValueError("difficulty sets the success tolerances; do not pass success_position/success_rotation")
+        self.weights = weights or (
+            ReachWeights() if self.tier is None else ReachWeights(rot=self.tier.rotation_weight())
+        )
+        if self.tier is not None:
+            success_position = self.tier.position
+            success_rotation = math.inf if self.tier.rotation is None else self.tier.rotation
+        self.success_position = 0.005 if success_position is None else float(success_position)
+        self.success_rotation = math.radians(3.0) if success_rotation is None else float(success_rotation)
         self.point = np.zeros(2)
         self.target = np.zeros(3)
         self.target_curvatures: np.ndarray | None = None

@@ -128,13 +128,17 @@ def _policy_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def export_policy(model: Any, normalizer: Any, path: Path | str, config: dict[str, Any] | None = None) -> Path:
+def export_policy(
+    model: Any, normalizer: Any, path: Path | str, config: dict[str, Any] | None = None, network: str | None = None
+) -> Path:
     """Write ``model``'s policy (and a VecNormalize's statistics, or None) as ``<path>.safetensors`` and
-    ``<path>.json``; returns the JSON path. ``config`` (the run's settings) is kept in the JSON."""
+    ``<path>.json``; returns the JSON path. ``config`` (the run's settings) is kept in the JSON.
+    ``network``: the policy network's family (``"ppo"``, ``"sac"``) when ``model`` is not an SB3
+    model but anything with its ``policy``, ``policy_kwargs`` and spaces (behaviour cloning)."""
     from safetensors.torch import save_file
 
     stem = Path(path)
-    algo = type(model).__name__.lower()
+    algo = network or type(model).__name__.lower()
     if algo not in ("ppo", "sac"):
         raise ValueError(f"only PPO and SAC policies can be exported, got {type(model).__name__}")
     normalization = None

@@ -53,12 +53,24 @@ class ModelMismatch(ValueError):
     """A saved model does not fit the env it is used with."""
 
 
+def config_path(env_id: str, folder: Path | str | None = None) -> Path:
+    """The config file of ``env_id``: ``<env_id>.toml``, else that of the id without its ``-Rig``
+    twin suffix and difficulty tier (``SoftArm-Reach-Medium-Rig-v1`` -> ``SoftArm-Reach-v1.toml``)."""
+    folder = Path(folder or CONFIG_DIR)
+    name, _, version = env_id.rpartition("-v")
+    base = name.removesuffix("-Rig")
+    for tier in ("-Easy", "-Medium", "-Hard"):
+        base = base.removesuffix(tier)
+    for candidate in (env_id, f"{name.removesuffix('-Rig')}-v{version}", f"{base}-v{version}"):
+        if (folder / f"{candidate}.toml").is_file():
+            return folder / f"{candidate}.toml"
+    raise FileNotFoundError(f"no training config for {env_id}: expected {folder / (env_id + '.toml')}")
+
+
 def load_config(env_id: str, algo: str, folder: Path | str | None = None) -> dict[str, Any]:
-    """Hyperparameters of ``algo`` for ``env_id`` from ``<folder>/<env_id>.toml`` (default: the
-    package's ``softarm_gym/training/configs``)."""
-    path = Path(folder or CONFIG_DIR) / f"{env_id}.toml"
-    if not path.is_file():
-        raise FileNotFoundError(f"no training config for {env_id}: expected {path}")
+    """Hyperparameters of ``algo`` for ``env_id`` from its TOML (:func:`config_path`; default folder
+    the package's ``softarm_gym/training/configs``)."""
+    path = config_path(env_id, folder)
     with open(path, "rb") as f:
         table = tomllib.load(f)
     if algo not in table:
@@ -126,15 +138,17 @@ def prepare_run(args, algo: str) -> tuple[Path, dict]:
             (run_dir / "config.json").write_text(json.dumps(config, indent=2))
         return run_dir, config
     hp = load_config(args.env, algo)
-    hp.update(dict(getattr(args, "hp", [])))
+    command_line = dict(getattr(args, "hp", []))
+    residual = command_line.get("residual", hp.get("residual"))
+    residual = args.residual if args.residual is not None else residual
+    if residual:
+        hp.update(hp.get("residual_overrides", {}))
+    hp.update(command_line)  # --hp wins over the config and its residual overrides
+    hp.pop("residual", None)
+    hp.pop("residual_overrides", None)
     env_kwargs = dict(hp.pop("env_kwargs", {}))
     if args.control_mode:
         env_kwargs["control_mode"] = args.control_mode
-    residual = hp.pop("residual", None)
-    overrides = hp.pop("residual_overrides", {})
-    residual = args.residual if args.residual is not None else residual
-    if residual:
-        hp.update(overrides)
     config = {
         "algo": algo,
         "env_id": args.env,

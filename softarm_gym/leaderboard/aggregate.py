@@ -1,0 +1,103 @@
+"""Aggregation with rliable: score matrices (runs x cases), interquartile means, stratified-bootstrap
+95 % confidence intervals and performance profiles.
+
+A row is one (algorithm, tier, model); its runs are its seeds and its "tasks" (rliable's word)
+are the evaluation cases of a split. Every interval resamples runs within cases *and* the cases
+themselves (rliable's ``task_bootstrap=True``), so that a row with one run (the classical
+controller and random, which do not learn) gets an interval too, and every row's interval
+means the same thing: how much the figure would move with other seeds and other cases.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from softarm_gym._extras import require
+from softarm_gym.leaderboard.scoring import tier_success
+from softarm_gym.tasks.tiers import TIERS
+
+__all__ = ["Row", "rows_from_cells", "interval", "summarize", "profiles"]
+
+SPLITS = ("targets", "shifted")
+REPS = 2000
+"""Bootstrap replications (rliable's default is 50,000; 2,000 keeps a leaderboard of 30 rows in seconds)."""
+
+
+@dataclass
+class Row:
+    """The runs of one (algo, tier, realism)."""
+
+    algo: str
+    tier: str
+    realism: str
+    cells: list[dict[str, Any]]
+
+    @property
+    def seeds(self) -> list[int]:
+        return [c["cell"]["seed"] for c in self.cells]
+
+    def matrix(self, split: str, key: str = "pos_error_cm") -> np.ndarray:
+        """``(runs, cases)`` of ``key`` (cm or deg), or of the tier's success (``key="success"``)."""
+        if key == "success":
+            return np.array([tier_success(c["scores"][split], TIERS[self.tier]) for c in self.cells])
+        return np.array([c["scores"][split][key] for c in self.cells], dtype=float)
+
+
+def rows_from_cells(cells: list[dict[str, Any]], tiers: list[str]) -> list[Row]:
+    """Group cells into rows; a baseline cell (tier-independent) becomes a row in every tier."""
+    rows: dict[tuple[str, str, str], Row] = {}
+    for c in sorted(cells, key=lambda c: (c["cell"]["algo"], c["cell"]["seed"])):
+        algo, realism = c["cell"]["algo"], c["cell"]["realism"]
+        for t in tiers if algo in ("classical", "random") else [c["cell"]["tier"]]:
+            rows.setdefault((algo, t, realism), Row(algo, t, realism, [])).cells.append(c)
+    return list(rows.values())
+
+
+def interval(matrix: np.ndarray, statistic: str, seed: int = 0) -> tuple[float, float, float]:
+    """``(point, low, high)``: the statistic (``"mean"`` or ``"iqm"``) of a ``(runs, cases)`` matrix and its
+    stratified-bootstrap 95 % interval (over runs within cases and over cases)."""
+    require("rliable", "bench")
+    from rliable import library as rly
+    from rliable import metrics
+
+    func = {"mean": metrics.aggregate_mean, "iqm": metrics.aggregate_iqm}[statistic]
+    point, ci = rly.get_interval_estimates(
+        {"x": matrix},
+        lambda x: np.array([func(x)]),
+        task_bootstrap=True,
+        reps=REPS,
+        random_state=np.random.RandomState(seed),
+    )
+    return float(point["x"][0]), float(ci["x"][0][0]), float(ci["x"][1][0])
+
+
+def summarize(row: Row) -> dict[str, Any]:
+    """Every figure of one row with its interval."""
+    out: dict[str, Any] = {"algo": row.algo, "tier": row.tier, "realism": row.realism, "seeds": row.seeds}
+    for split in SPLITS:
+        pos = row.matrix(split)
+        out[split] = {
+            "cases": int(pos.shape[1]),
+            "success": interval(row.matrix(split, "success"), "mean"),
+            "iqm_pos_error_cm": interval(pos, "iqm"),
+            "mean_pos_error_cm": interval(pos, "mean"),
+            "mean_rot_error_deg": interval(row.matrix(split, "rot_error_deg"), "mean"),
+        }
+    train = [c["train_wall_s"] for c in row.cells]
+    out["budget"] = row.cells[0]["cell"]["budget"]
+    out["train_wall_s"] = {"mean": float(np.mean(train)), "max": float(np.max(train))}
+    out["score_wall_s"] = float(np.mean([c["score_wall_s"] for c in row.cells]))
+    return out
+
+
+def profiles(rows: list[Row], split: str, taus_cm: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """Per row label, the fraction of episodes (runs x cases) with position error <= tau and its 95 % band."""
+    require("rliable", "bench")
+    from rliable import library as rly
+
+    scores = {f"{r.algo}": -r.matrix(split) for r in rows}  # error <= tau  <=>  -error >= -tau
+    points, cis = rly.create_performance_profile(scores, -taus_cm + 1e-12, task_bootstrap=True, reps=REPS)
+    return {k: (points[k], cis[k]) for k in scores}

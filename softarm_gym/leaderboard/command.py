@@ -1,0 +1,165 @@
+"""``softarm-gym leaderboard``: train algorithms x seeds x tiers x {ideal, rig-grade}, score every final
+policy, aggregate with rliable and write the leaderboard.
+
+    softarm-gym leaderboard                                  # the committed protocol (docs/leaderboard.md)
+    softarm-gym leaderboard --algos ppo bc --tiers medium --seeds 2 --budget ppo=2000 --out /tmp/lb
+    softarm-gym leaderboard --address auto ...               # on a Ray cluster
+
+Cells run as Ray tasks (one CPU each; the same Ray machinery as ``softarm-gym sweep``), each in its
+own process; ``--num-cpus 1`` runs them one at a time. A cell's result is kept in
+``<work>/<cell>/cell.json`` and reused by a later call with the same budget and scoring, so an
+interrupted leaderboard resumes, and a new algorithm or seed costs only its own cells.
+``--aggregate-only`` rewrites the tables from the kept cells. Outputs: ``<out>/leaderboard.md``,
+``<out>/leaderboard.json`` and ``<out>/img/leaderboard_<tier>.png`` (performance profiles).
+Needs the ``bench`` extra (``pip install "softarm-gym[bench]"``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from dataclasses import asdict
+from pathlib import Path
+from typing import Any
+
+from softarm_gym._extras import require
+from softarm_gym.leaderboard.protocol import ALGOS, BASELINES, DEFAULT_BUDGETS, Cell
+from softarm_gym.leaderboard.scoring import Scoring
+
+__all__ = ["plan", "main"]
+
+
+def plan(
+    algos: list[str], tiers: list[str], realisms: list[str], seeds: int, medium_seeds: int, budgets: dict[str, int]
+) -> list[Cell]:
+    """Every cell of the protocol: learners x tiers x models x seeds, then the baselines once per model."""
+    cells = [
+        Cell(a, t, r, s, budgets[a])
+        for a in algos
+        if a in ALGOS
+        for t in tiers
+        for r in realisms
+        for s in range(medium_seeds if t == "medium" else seeds)
+    ]
+    cells += [Cell(a, tiers[0], r, 0) for a in BASELINES for r in realisms]
+    return cells
+
+
+def _parse_budgets(items: list[str]) -> dict[str, int]:
+    budgets = dict(DEFAULT_BUDGETS)
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or key not in ALGOS or not value.isdigit() or int(value) < 1:
+            raise SystemExit(f"--budget expects ALGO=N with ALGO in {ALGOS}, got {item!r}")
+        budgets[key] = int(value)
+    return budgets
+
+
+def _kept(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any] | None:
+    path = work / cell.name / "cell.json"
+    if not path.is_file():
+        return None
+    try:
+        result = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None
+    same = result.get("cell") == asdict(cell) and result.get("scoring") == scoring.to_dict()
+    return result if same else None
+
+
+def _run_cell(cell: dict, work: str, scoring: dict) -> dict:
+    """One cell in its own process (executed as a Ray task): its result, or its error."""
+    cmd = [sys.executable, "-m", "softarm_gym.leaderboard.protocol", json.dumps(cell), work, json.dumps(scoring)]
+    start = time.time()
+    proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "SOFTARM_GYM_PROGRESS": "0"})
+    out = {"exit": proc.returncode, "wall_s": round(time.time() - start, 1)}
+    if proc.returncode != 0:
+        out["error"] = (proc.stderr.strip().splitlines() or ["no output"])[-1][:400]
+    return out
+
+
+def _prepare_datasets(cells: list[Cell]) -> None:
+    """BC cells share their dataset: make each one once, before the cells run in parallel."""
+    from softarm_gym.offline.datasets import DatasetSpec, collect
+
+    for tier, realism, episodes in sorted({(c.tier, c.realism, c.budget) for c in cells if c.algo == "bc"}):
+        spec = DatasetSpec("reach", tier, realism, "noisy-expert")
+        data = collect(spec, episodes)
+        if data.total_episodes != episodes:
+            collect(spec, episodes, overwrite=True)
+        print(f"dataset {spec.id}: {episodes} episodes", flush=True)
+
+
+def _schedule(todo: list[Cell], work: Path, scoring: Scoring, address: str | None, num_cpus: int | None) -> None:
+    require("ray", "sweep")
+    import ray
+
+    if address:
+        ray.init(address=address, log_to_driver=False)
+    else:
+        ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
+    task = ray.remote(num_cpus=1)(_run_cell)
+    pending = {task.remote(asdict(c), str(work), scoring.to_dict()): c for c in todo}
+    print(f"{len(todo)} cells on {ray.cluster_resources().get('CPU', 0):.0f} CPUs", flush=True)
+    failed = []
+    while pending:
+        done, _ = ray.wait(list(pending), num_returns=1)
+        cell = pending.pop(done[0])
+        result = ray.get(done[0])
+        status = result.get("error") or "ok"
+        print(f"{cell.name}: {status} [{result['wall_s']} s]", flush=True)
+        if result["exit"] != 0:
+            failed.append(cell.name)
+    ray.shutdown()
+    if failed:
+        raise SystemExit(f"{len(failed)} cell(s) failed: {', '.join(failed)} (rerun to retry them)")
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="softarm-gym leaderboard", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument("--algos", nargs="+", default=list(ALGOS), choices=ALGOS)
+    p.add_argument("--tiers", nargs="+", default=["easy", "medium", "hard"], choices=["easy", "medium", "hard"])
+    p.add_argument("--realism", nargs="+", default=["ideal", "rig"], choices=["ideal", "rig"])
+    p.add_argument("--seeds", type=int, default=3, help="seeds per cell (tiers other than medium)")
+    p.add_argument("--medium-seeds", type=int, default=5, help="seeds per cell on the medium tier")
+    p.add_argument("--budget", action="append", default=[], metavar="ALGO=N", help="override a default budget")
+    p.add_argument("--n-targets", type=int, default=Scoring.n_targets, help="random targets per policy")
+    p.add_argument("--n-rigs", type=int, default=Scoring.n_rigs, help="shifted rigs per policy")
+    p.add_argument("--per-rig", type=int, default=Scoring.per_rig, help="random targets per shifted rig")
+    p.add_argument("--work", default="runs/leaderboard", help="folder of the cells' runs and results")
+    p.add_argument("--out", default="docs", help="folder of leaderboard.md, leaderboard.json and img/")
+    p.add_argument("--address", default=None, help="Ray cluster address (default: a local Ray)")
+    p.add_argument("--num-cpus", type=int, default=None, help="CPUs of the local Ray (default: all)")
+    p.add_argument("--aggregate-only", action="store_true", help="only rewrite the tables from kept cells")
+    args = p.parse_args(argv)
+    require("rliable", "bench")
+    require("minari", "offline")
+
+    scoring = Scoring(args.n_targets, args.n_rigs, args.per_rig)
+    cells = plan(args.algos, args.tiers, args.realism, args.seeds, args.medium_seeds, _parse_budgets(args.budget))
+    work = Path(args.work).resolve()
+    os.environ.setdefault("MINARI_DATASETS_PATH", str(work / "datasets"))  # the BC cells' datasets, inherited
+    todo = [c for c in cells if _kept(c, work, scoring) is None]
+    if todo and args.aggregate_only:
+        raise SystemExit(f"--aggregate-only: {len(todo)} cell(s) have no result yet, e.g. {todo[0].name}")
+    start = time.perf_counter()
+    if todo:
+        _prepare_datasets(todo)
+        _schedule(todo, work, scoring, args.address, args.num_cpus)
+    results = [r for c in cells if (r := _kept(c, work, scoring)) is not None]
+    from softarm_gym.leaderboard.report import write_report
+
+    command = "softarm-gym leaderboard " + " ".join(argv if argv is not None else sys.argv[1:])
+    write_report(results, args.tiers, Path(args.out), command.strip(), time.perf_counter() - start)
+    print(f"wrote {Path(args.out) / 'leaderboard.md'}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

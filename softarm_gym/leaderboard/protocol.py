@@ -1,0 +1,156 @@
+"""The leaderboard's cells: one algorithm, tier, model and seed, trained at a stated budget and scored.
+
+============  =================================================================  ==============
+algo          what one cell does                                                 budget unit
+============  =================================================================  ==============
+ppo           PPO from scratch on the tier's env (``softarm-gym train``)         env steps
+sac           SAC from scratch on the tier's env                                 env steps
+residual_ppo  PPO learning a correction (scale 0.2) to the classical baseline    env steps
+bc            behaviour cloning of the noisy-expert Minari dataset of the tier   dataset episodes
+classical     the paper's controller, self-calibrated (no training; one run)     -
+random        uniform random actions (one run)                                   -
+============  =================================================================  ==============
+
+The env of a cell is ``SoftArm-Reach-<Tier>-v1`` (``ideal``) or its ``-Rig-v1`` twin (``rig``:
+a new rig instance every reset; residual runs draw from a pool of 8 instances,
+``rig_pool=8``, so that the baseline inside calibrates each arm once, as a lab with 8
+arms would). Hyperparameters are the tier config's (``softarm_gym/training/configs``);
+the final policy of every run is scored (no evaluation-based model selection).
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from softarm_gym.leaderboard.scoring import Scoring, score
+from softarm_gym.tasks.tiers import tier as check_tier
+
+__all__ = ["ALGOS", "BASELINES", "DEFAULT_BUDGETS", "Cell", "run_cell", "env_id"]
+
+ALGOS = ("ppo", "sac", "residual_ppo", "bc")
+BASELINES = ("classical", "random")
+DEFAULT_BUDGETS = {"ppo": 15_000, "sac": 5_000, "residual_ppo": 30_000, "bc": 40}
+"""Budgets that fit two cores (docs/leaderboard.md states each one's wall time)."""
+RESIDUAL_SCALE = 0.2
+RIG_POOL = 8
+
+
+def env_id(tier: str, realism: str) -> str:
+    return f"SoftArm-Reach-{tier.title()}{'-Rig' if realism == 'rig' else ''}-v1"
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One run of the leaderboard."""
+
+    algo: str
+    tier: str
+    realism: str
+    seed: int
+    budget: int = 0
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS + BASELINES:
+            raise ValueError(f"algo must be one of {ALGOS + BASELINES}, got {self.algo!r}")
+        check_tier(self.tier)
+        if self.realism not in ("ideal", "rig"):
+            raise ValueError(f"realism must be 'ideal' or 'rig', got {self.realism!r}")
+        if self.algo in ALGOS and self.budget < 1:
+            raise ValueError(f"{self.algo} needs a positive budget, got {self.budget!r}")
+
+    @property
+    def name(self) -> str:
+        return f"{self.algo}__{self.tier}__{self.realism}__{self.seed}"
+
+    @property
+    def env_id(self) -> str:
+        return env_id(self.tier, self.realism)
+
+
+def run_cell(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any]:
+    """Train (if the algorithm learns) and score one cell; writes and returns ``<work>/<cell>/cell.json``."""
+    folder = Path(work) / cell.name
+    folder.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    spec = _train(cell, folder)
+    trained = time.perf_counter()
+    scores = score(spec, cell.realism, scoring)
+    result = {
+        "cell": asdict(cell),
+        "env_id": cell.env_id,
+        "scoring": scoring.to_dict(),
+        "train_wall_s": round(trained - start, 1),
+        "score_wall_s": round(time.perf_counter() - trained, 1),
+        "scores": scores,
+    }
+    (folder / "cell.json").write_text(json.dumps(result, indent=1))
+    return result
+
+
+def _train(cell: Cell, folder: Path) -> Any:
+    from softarm_gym.evaluation.suite import PolicySpec, classical_spec, random_spec
+
+    if cell.algo == "classical":
+        return classical_spec()
+    if cell.algo == "random":
+        return random_spec(seed=cell.seed)
+    if cell.algo == "bc":
+        run = _train_bc(cell, folder)
+    else:
+        run = _train_rl(cell, folder)
+    from softarm_gym.training.runs import LearnedPolicy
+
+    return PolicySpec(cell.algo, "curvature", lambda env: LearnedPolicy(env, run, cell.algo))
+
+
+def _train_rl(cell: Cell, folder: Path) -> Path:
+    from softarm_gym.training.train import train
+
+    algo = "sac" if cell.algo == "sac" else "ppo"
+    argv = [
+        "--env", cell.env_id, "--seed", str(cell.seed), "--timesteps", str(cell.budget),
+        "--runs", str(folder), "--run-name", "run", "--no-progress",
+        "--eval-freq", str(10**12), "--checkpoint-freq", str(10**12),
+    ]  # fmt: skip
+    if (folder / "run" / "config.json").is_file():
+        argv += ["--resume", str(folder / "run")]
+    if cell.algo == "residual_ppo":
+        argv += ["--residual", str(RESIDUAL_SCALE)]
+        if cell.realism == "rig":
+            argv += ["--hp", f'env_kwargs={{control_mode = "curvature", rig_pool = {RIG_POOL}}}']
+    return train(algo, argv)
+
+
+def _train_bc(cell: Cell, folder: Path) -> Path:
+    import shutil
+
+    import minari
+
+    from softarm_gym.offline.bc import train_bc
+    from softarm_gym.offline.datasets import DatasetSpec, collect
+
+    dataset = collect(DatasetSpec("reach", cell.tier, cell.realism, "noisy-expert"), cell.budget)
+    if dataset.total_episodes != cell.budget:
+        dataset = collect(DatasetSpec("reach", cell.tier, cell.realism, "noisy-expert"), cell.budget, overwrite=True)
+    shutil.rmtree(folder / "run", ignore_errors=True)
+    return train_bc(minari.load_dataset(dataset.spec.dataset_id), folder / "run", seed=cell.seed)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m softarm_gym.leaderboard.protocol CELL_JSON WORK SCORING_JSON``: one cell (a Ray task runs this)."""
+    import sys
+
+    args = sys.argv[1:] if argv is None else argv
+    cell = Cell(**json.loads(args[0]))
+    run_cell(cell, Path(args[1]), Scoring(**json.loads(args[2])))
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())

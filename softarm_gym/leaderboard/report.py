@@ -1,0 +1,171 @@
+"""The leaderboard's outputs: ``leaderboard.md`` (tables with intervals, budgets, wall times, commands),
+``leaderboard.json`` (every figure and every cell's raw errors) and the performance profiles."""
+
+from __future__ import annotations
+
+import json
+import platform
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from softarm_gym import __version__
+from softarm_gym.leaderboard.aggregate import REPS, Row, profiles, rows_from_cells, summarize
+from softarm_gym.leaderboard.protocol import RESIDUAL_SCALE, RIG_POOL
+from softarm_gym.tasks.tiers import TIERS
+
+__all__ = ["write_report", "headline"]
+
+ORDER = ("classical", "residual_ppo", "bc", "ppo", "sac", "random")
+UNITS = {"ppo": "env steps", "sac": "env steps", "residual_ppo": "env steps", "bc": "dataset episodes"}
+
+
+def _ci(x: tuple[float, float, float], digits: int = 2, percent: bool = False) -> str:
+    scale = 100.0 if percent else 1.0
+    point, low, high = (v * scale for v in x)
+    unit = " %" if percent else ""
+    return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]{unit}"
+
+
+def headline(summaries: list[dict[str, Any]], tier: str, realism: str) -> dict[str, Any] | None:
+    """The learned row with the lowest mean position error on the shifted rigs against the classical row:
+    the intervals and whether they separate."""
+    rows = [s for s in summaries if s["tier"] == tier and s["realism"] == realism]
+    classical = next((s for s in rows if s["algo"] == "classical"), None)
+    learned = [s for s in rows if s["algo"] not in ("classical", "random")]
+    if classical is None or not learned:
+        return None
+    best = min(learned, key=lambda s: s["shifted"]["mean_pos_error_cm"][0])
+    c, b = classical["shifted"]["mean_pos_error_cm"], best["shifted"]["mean_pos_error_cm"]
+    return {
+        "tier": tier,
+        "realism": realism,
+        "learned": best["algo"],
+        "seeds": len(best["seeds"]),
+        "learned_cm": b,
+        "classical_cm": c,
+        "learned_better_separated": bool(b[2] < c[1]),
+        "classical_better_separated": bool(c[2] < b[1]),
+    }
+
+
+def write_report(cells: list[dict[str, Any]], tiers: list[str], out: Path, command: str, wall_s: float) -> None:
+    out.mkdir(parents=True, exist_ok=True)
+    rows = rows_from_cells(cells, tiers)
+    rows.sort(key=lambda r: (tiers.index(r.tier), r.realism, ORDER.index(r.algo)))
+    summaries = [summarize(r) for r in rows]
+    heads = [h for t in tiers for m in ("ideal", "rig") if (h := headline(summaries, t, m)) is not None]
+    images = _plots(rows, tiers, out)
+    data = {
+        "version": __version__,
+        "machine": f"{platform.node()} {platform.machine()}",
+        "command": command,
+        "scoring": cells[0]["scoring"] if cells else {},
+        "bootstrap_reps": REPS,
+        "rows": summaries,
+        "headline": heads,
+        "cells": cells,
+    }
+    (out / "leaderboard.json").write_text(json.dumps(data, indent=1))
+    (out / "leaderboard.md").write_text(_markdown(summaries, heads, images, data, wall_s))
+
+
+def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data: dict, wall_s: float) -> str:
+    sc = data["scoring"]
+    lines = [
+        "# Leaderboard: SoftArm-Reach tiers, ideal and rig-grade",
+        "",
+        f"Written by `{data['command']}` (softarm-gym {data['version']}, {data['machine']}; "
+        f"{wall_s:.0f} s for the cells this call ran, the rest kept from earlier calls).",
+        "",
+        f"Every policy is scored on the same cases: {sc.get('n_targets')} random reachable targets on the model it was "
+        f"trained on (`targets`) and {sc.get('per_rig')} random targets on each of the first {sc.get('n_rigs')} shifted "
+        "rigs of the benchmark suite, rig-grade and never trained on (`shifted`); one episode from rest each, the true position error "
+        "averaged over the sixth second. Success: that error within the tier's tolerances (easy 2 cm; medium 1 cm "
+        "and 5 deg; hard 5 mm and 3 deg). Intervals: 95 % stratified bootstrap (rliable, "
+        f"{data['bootstrap_reps']} replications, over seeds within cases and over cases). IQM: interquartile mean.",
+        "",
+    ]
+    for h in heads:
+        verdict = (
+            "**the learned policy is better, intervals apart**"
+            if h["learned_better_separated"]
+            else "the classical controller is better, intervals apart"
+            if h["classical_better_separated"]
+            else "the intervals overlap: no separation"
+        )
+        lines.append(
+            f"* {h['tier']}, {h['realism']}: best learned ({h['learned']}, {h['seeds']} seeds) "
+            f"{_ci(h['learned_cm'])} cm against classical {_ci(h['classical_cm'])} cm mean error on the shifted "
+            f"rigs: {verdict}."
+        )
+    header = (
+        "| tier | model | policy | seeds | budget | train wall (s, mean) | success, targets | IQM error, targets (cm) "
+        "| success, shifted | mean error, shifted (cm) | mean rotation error, shifted (deg) |"
+    )
+    lines += ["", header, "|" + "---|" * 11]
+    for s in summaries:
+        budget = f"{s['budget']:,} {UNITS[s['algo']]}" if s["algo"] in UNITS else "-"
+        train = f"{s['train_wall_s']['mean']:.0f}" if s["algo"] in UNITS else "-"
+        t, sh = s["targets"], s["shifted"]
+        lines.append(
+            f"| {s['tier']} | {s['realism']} | {s['algo']} | {len(s['seeds'])} | {budget} | {train} "
+            f"| {_ci(t['success'], 0, True)} | {_ci(t['iqm_pos_error_cm'])} | {_ci(sh['success'], 0, True)} "
+            f"| {_ci(sh['mean_pos_error_cm'])} | {_ci(sh['mean_rot_error_deg'], 1)} |"
+        )
+    lines += [
+        "",
+        "Rows: `classical` is the paper's controller, self-calibrated through the backend on every arm "
+        "(it does not learn: one run, its interval is over cases); `random` uniform actions; `ppo` and `sac` from "
+        f"scratch; `residual_ppo` PPO learning a correction of scale {RESIDUAL_SCALE} to the classical controller "
+        f"(rig-grade runs train on a pool of {RIG_POOL} rig instances, `rig_pool`); `bc` behaviour cloning of the "
+        "tier's noisy-expert Minari dataset (`softarm-gym datasets`). The classical and random rows are the same "
+        "runs in every tier (their errors do not depend on it; success does). Hyperparameters: "
+        "`softarm_gym/training/configs/SoftArm-Reach-v1.toml`. Scoring wall time per policy: "
+        + ", ".join(
+            sorted({f"{s['algo']} {s['score_wall_s']:.0f} s" for s in summaries if s["tier"] == summaries[0]["tier"]})
+        )
+        + ".",
+        "",
+    ]
+    lines += [f"![performance profiles]({img})" for img in images]
+    lines += [
+        "",
+        "Rerun any budget anywhere: `softarm-gym leaderboard --budget ppo=100000 --seeds 5 ...` "
+        "(`--help`); cells already computed are kept.",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def _plots(rows: list[Row], tiers: list[str], out: Path) -> list[str]:
+    from matplotlib.figure import Figure
+
+    taus = np.linspace(0.0, 5.0, 51)
+    images = []
+    (out / "img").mkdir(exist_ok=True)
+    for tier in tiers:
+        fig = Figure(figsize=(10, 6.4), layout="constrained")
+        axes = fig.subplots(2, 2, squeeze=False)
+        for i, realism in enumerate(("ideal", "rig")):
+            chosen = [r for r in rows if r.tier == tier and r.realism == realism]
+            for j, split in enumerate(("targets", "shifted")):
+                ax = axes[i][j]
+                if not chosen:
+                    ax.set_visible(False)
+                    continue
+                for label, (point, band) in profiles(chosen, split, taus).items():
+                    (line,) = ax.plot(taus, point, label=label)
+                    ax.fill_between(taus, band[0], band[1], alpha=0.2, color=line.get_color())
+                ax.axvline(100 * TIERS[tier].position, color="grey", ls="--", lw=0.8)
+                ax.set_title(f"{tier}, trained {realism}: {split}")
+                ax.set_xlabel("position error tolerance tau (cm)")
+                ax.set_ylabel("fraction of episodes with error <= tau")
+                ax.set_ylim(0, 1)
+                ax.grid(alpha=0.3)
+                ax.legend(fontsize=7)
+        name = f"img/leaderboard_{tier}.png"
+        fig.savefig(out / name, dpi=110)
+        images.append(name)
+    return images

@@ -1,0 +1,96 @@
+"""How the leaderboard scores one final policy: fixed, seeded evaluation cases on two splits.
+
+* ``targets``: ``n_targets`` random reachable targets (SPEC 5.1's ``random_reach`` seeds) on the
+  model the policy was trained on: the ideal arm, or the rig-grade model with a rig instance
+  drawn per episode from the benchmark seed (training's own distribution, new draws).
+* ``shifted``: ``per_rig`` random reachable targets on each of the first ``n_rigs`` shifted rigs of
+  the benchmark suite (:func:`softarm_gym.evaluation.suite.shifted_rigs`, rig-grade, never used in
+  training), seeded as the suite's shifted part seeds them. One env per rig, so a policy that
+  calibrates itself does so once per rig, as a lab would.
+
+Every case is one episode from rest, scored as the suite scores reach (the simulator's true
+error averaged over the sixth second). The errors do not depend on the tier: a tier's success
+is derived from them afterwards (:func:`tier_success`), so one scoring serves every tier. A
+policy that calibrates itself (classical, residual) does so on each case's arm, as on a rig.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from softarm_gym import _progress
+from softarm_gym.evaluation import suite
+from softarm_gym.tasks.tiers import Tier
+
+__all__ = ["Scoring", "score", "tier_success"]
+
+
+@dataclass(frozen=True)
+class Scoring:
+    """The evaluation cases of every policy (the same for all rows: results are comparable)."""
+
+    n_targets: int = 12
+    n_rigs: int = 10
+    per_rig: int = 4
+
+    def __post_init__(self) -> None:
+        for name in ("n_targets", "n_rigs", "per_rig"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{name} must be a positive int, got {value!r}")
+        if self.n_rigs > len(suite.shifted_rigs()):
+            raise ValueError(f"n_rigs must be at most {len(suite.shifted_rigs())} (the shifted rigs)")
+
+    def to_dict(self) -> dict[str, int]:
+        return asdict(self)
+
+    @property
+    def episodes(self) -> int:
+        return self.n_targets + self.n_rigs * self.per_rig
+
+
+def score(spec: suite.PolicySpec, realism: str, scoring: Scoring) -> dict[str, Any]:
+    """Run ``spec`` on both splits; returns per split the case names and the errors (cm, deg)."""
+    if realism not in ("ideal", "rig"):
+        raise ValueError(f"realism must be 'ideal' or 'rig', got {realism!r}")
+    out: dict[str, Any] = {}
+    with _progress.progress(scoring.episodes, f"score {spec.name}"):
+        env, policy = suite._make("SoftArm-Reach-v0", spec, realism=realism)
+        rows = [
+            suite._reach_trial(env, policy, suite.SEEDS["random_reach"] + i, "targets", f"target{i}")[0]
+            for i in range(scoring.n_targets)
+        ]
+        env.close()
+        out["targets"] = _split(rows)
+        rows = []
+        for r, instance in enumerate(suite.shifted_rigs()[: scoring.n_rigs]):
+            env, policy = suite._make("SoftArm-Reach-v0", spec, realism="rig", rig_instance=instance)
+            for k in range(scoring.per_rig):
+                seed = suite.SEEDS["shifted"] + 100 * r + k
+                rows.append(suite._reach_trial(env, policy, seed, "shifted", f"rig{r}-target{k}")[0])
+            env.close()
+        out["shifted"] = _split(rows)
+    return out
+
+
+def _split(rows: list[dict]) -> dict[str, list]:
+    return {
+        "cases": [r["case"] for r in rows],
+        "pos_error_cm": [r["pos_error_cm"] for r in rows],
+        "rot_error_deg": [r["rot_error_deg"] for r in rows],
+        "faulted": [bool(r["faulted"]) for r in rows],
+    }
+
+
+def tier_success(split: dict[str, list], tier: Tier) -> np.ndarray:
+    """Per case, 1.0 if the error over the sixth second is within the tier's tolerances (a faulted episode fails)."""
+    pos = np.asarray(split["pos_error_cm"], float) / 100.0
+    rot = np.deg2rad(np.asarray(split["rot_error_deg"], float))
+    ok = pos < tier.position
+    if tier.rotation is not None:
+        ok &= rot < tier.rotation
+    ok &= ~np.asarray(split["faulted"], bool)
+    return ok.astype(float)
