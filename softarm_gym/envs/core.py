@@ -131,6 +131,11 @@ class SoftArmEnv(gym.Env):
     The reward is the sum of the task's weighted terms; ``info["reward_terms"]``
     holds each term, and every weight is an env kwarg ``reward_<term>_weight``.
 
+    ## Reset options
+    ``reset(options=...)`` takes the task's options (:attr:`Task.reset_options`): the reach
+    envs take ``{"target": (x, y, theta)}``, this episode's target pose. Any other key, or a
+    bad value, raises ``ValueError`` before anything moves.
+
     ## Episode end
     Truncation by ``max_episode_steps`` (TimeLimit). A diverged simulation or
     a backend fault (on the rig: any safety stop) ends the episode with
@@ -199,7 +204,7 @@ class SoftArmEnv(gym.Env):
       same envs with ``realism="rig"``. ``params`` also takes a parameter
       file or a fitted twin (``softarm-gym sysid``); the env copies its task
       (a ``Task`` passed in is no longer changed); trajectories unchanged. ``rig_pool`` added
-      (off by default).
+      (off by default); reset options (the reach target) added.
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
@@ -421,8 +426,12 @@ class SoftArmEnv(gym.Env):
     # ------------------------------------------------------------ episodes
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        if options:
-            raise ValueError(f"reset options are not supported by this env, got {options!r}")
+        options = dict(options or {})
+        unknown = sorted(set(options) - set(self.task.reset_options))
+        if unknown:  # checked before anything moves
+            known = list(self.task.reset_options) or "none"
+            raise ValueError(f"unknown reset option(s) {unknown} for {type(self.task).__name__} (it takes: {known})")
+        self.task.check_reset_options(**options)
         if self.backend.supports_instances:
             instance = self._draw_instance()
             if instance is not None or self.rig_instance is not None:
@@ -432,7 +441,7 @@ class SoftArmEnv(gym.Env):
         if self.control.auto_calibrate:  # through the backend on its own stream, then from rest
             self.control.calibrate_for(arm, lambda: np.random.default_rng(self.np_random.integers(2**63)))
         measurement = self.backend.reset(self.np_random)
-        self.task.reset(self.np_random, self.geometry)
+        self.task.reset(self.np_random, self.geometry, **options)
         clean, curvatures = self.control.reset(measurement.markers, measurement.piston_positions)
         self._last_action = np.zeros(self._action_shape[0])
         self._steps = 0
@@ -652,8 +661,9 @@ class ReachEnv(SoftArmEnv):
 
     Targets are the poses of the controlled point (default the end effector)
     for curvatures drawn uniformly in +-25 1/m, so they are reachable;
-    ``target=(x, y, theta)`` fixes one, ``point=(segment, s)`` picks another
-    point along the arm (the paper controls "points along the arm").
+    ``target=(x, y, theta)`` fixes one, ``reset(options={"target": pose})`` sets one for an
+    episode, ``point=(segment, s)`` picks another point along the arm (the paper controls
+    "points along the arm").
 
     * Default action: curvature set-points (``control_mode="curvature"``).
     * Task observation (7): target ``(x, y, cos theta, sin theta)`` (m, -),

@@ -23,6 +23,7 @@ import numpy as np
 from gymnasium import spaces
 
 from softarm_gym.envs.core import ReachEnv
+from softarm_gym.tasks.reach import ReachTask
 from softarm_gym.tasks.tiers import POSITION_SCALE, ROTATION_SCALE
 
 __all__ = ["GoalReachEnv"]
@@ -40,6 +41,8 @@ class GoalReachEnv(ReachEnv):
     ## Version history
     * v1: initial release (with the reach tiers).
     """
+
+    task: ReachTask
 
     def __init__(self, difficulty: str = "medium", privileged_obs: bool = False, **kwargs: Any) -> None:
         if privileged_obs:

@@ -13,6 +13,8 @@ Parts (each seeded and fixed):
   5 sin(2 pi t/9) - 15 and segment 4 tracking 5 sin(2 pi t/9), 18 s each:
   RMS and max error after the 3 s approach from rest (full-episode RMS too),
   and the largest error within 0.5 s of a zero crossing.
+* ``p2p_rig`` - point to point on the rig-grade model (a new rig instance each trial, which a
+  self-calibrating policy calibrates on first), ``rig_trials`` times per target.
 * ``random_reach`` - 100 seeded reachable targets; ``random_path`` - 20 seeded random paths.
 * ``shifted`` - robustness: 20 fixed rig instances (the "shifted rigs",
   :func:`shifted_rigs`, which no training or tuning uses) on the rig-grade
@@ -59,16 +61,17 @@ __all__ = [
     "PARTS",
 ]
 
-PARTS = ("p2p", "lpath", "curvature", "random_reach", "random_path", "shifted")
+PARTS = ("p2p", "p2p_rig", "lpath", "curvature", "random_reach", "random_path", "shifted")
 PART_ENVS = {
     "p2p": "SoftArm-Reach-v0",
+    "p2p_rig": "SoftArm-Reach-v0",
     "random_reach": "SoftArm-Reach-v0",
     "lpath": "SoftArm-PathTrack-v0",
     "random_path": "SoftArm-PathTrack-v0",
     "curvature": "SoftArm-Curvature-v0",
     "shifted": "SoftArm-Reach-v0",
 }
-"""The env each part runs in (a learned policy can only take the parts of the env it was trained on)."""
+"""The env each part runs in (a learned policy takes the parts of its task: any tier, model or version)."""
 
 POINT_TARGETS: dict[str, tuple[float, ...]] = {
     "A": (-15, -15, -10, -10, -5, -5),
@@ -88,7 +91,15 @@ PAPER_TABLE_IV = {  # paper Table IV, hardware: mean +- s.d.
 TRACKING_SETTLE_S = 3.0
 """Curvature-tracking errors are taken after this approach from the straight rest state, s."""
 
-SEEDS = {"p2p": 0, "lpath": 100, "curvature": 200, "random_reach": 10_000, "random_path": 20_000, "shifted": 30_000}
+SEEDS = {
+    "p2p": 0,
+    "p2p_rig": 40_000,
+    "lpath": 100,
+    "curvature": 200,
+    "random_reach": 10_000,
+    "random_path": 20_000,
+    "shifted": 30_000,
+}
 """First env seed of each part; trial i uses first + i."""
 
 
@@ -112,7 +123,16 @@ class PolicySpec:
     """The env id a learned policy was trained on (it runs only that env's parts); None: any."""
 
     def supports(self, part: str) -> bool:
-        return self.trained_on is None or PART_ENVS[part] == self.trained_on
+        return self.trained_on is None or task_family(PART_ENVS[part]) == task_family(self.trained_on)
+
+
+def task_family(env_id: str) -> str:
+    """The task of an id, whatever its tier, model or version: ``SoftArm-Reach-Medium-Rig-v1`` -> ``SoftArm-Reach``."""
+    name = env_id.rpartition("-v")[0] or env_id
+    name = name.removesuffix("-Rig")
+    for tier in ("-Easy", "-Medium", "-Hard"):
+        name = name.removesuffix(tier)
+    return name
 
 
 def classical_spec(control_mode: str = "curvature", segment_control: str = "default", **ik) -> PolicySpec:
@@ -134,9 +154,11 @@ def random_spec(control_mode: str = "curvature", seed: int = 0) -> PolicySpec:
 
 
 # ---------------------------------------------------------------------- rollouts
-def _episode(env: gym.Env, policy, seed: int, keep: tuple[str, ...] = ()) -> dict[str, Any]:
+def _episode(
+    env: gym.Env, policy, seed: int, keep: tuple[str, ...] = (), options: dict | None = None
+) -> dict[str, Any]:
     """Run one episode; returns per-step arrays of the info keys in ``keep`` plus time and the arm."""
-    obs, info = env.reset(seed=seed)
+    obs, info = env.reset(seed=seed, options=options)
     if hasattr(policy, "reset"):
         policy.reset()
     log: dict[str, list] = {k: [] for k in (*keep, "time", "true_markers")}
@@ -185,9 +207,9 @@ SETTLE_S = 5.0
 """Reach errors are averaged after this settling period (over the sixth second of the episode), s."""
 
 
-def _reach_trial(env, policy, seed: int, part: str, case: str) -> tuple[dict, dict]:
-    """One reach episode from rest: (per-trial row, the episode log)."""
-    ep = _episode(env, policy, seed, _REACH_KEYS)
+def _reach_trial(env, policy, seed: int, part: str, case: str, target=None) -> tuple[dict, dict]:
+    """One reach episode from rest (to ``target``, else the env's): (per-trial row, the episode log)."""
+    ep = _episode(env, policy, seed, _REACH_KEYS, None if target is None else {"target": target})
     window = ep["time"] > SETTLE_S + 1e-9
     row = {
         "part": part,
@@ -208,14 +230,14 @@ def _column(rows: list[dict], key: str) -> np.ndarray:
     return np.array([r[key] for r in rows], dtype=float)
 
 
-def run_point_to_point(spec: PolicySpec, trials: int = 10, **env_kwargs) -> dict:
+def run_point_to_point(spec: PolicySpec, trials: int = 10, part: str = "p2p", **env_kwargs) -> dict:
     """Table IV: targets A-D, ``trials`` from rest each, error over the sixth second."""
     out: dict[str, Any] = {"targets": {}, "trials": []}
     for name in POINT_TARGETS:
         env, policy = _make("SoftArm-Reach-v0", spec, target=target_pose(name), **env_kwargs)
         rows, shapes = [], []
         for i in range(trials):
-            row, ep = _reach_trial(env, policy, SEEDS["p2p"] + i, "p2p", name)
+            row, ep = _reach_trial(env, policy, SEEDS[part] + i, part, name)
             rows.append(row)
             shapes.append(ep["true_markers"][-1].tolist())
         env.close()
@@ -432,7 +454,8 @@ def shifted_rigs() -> list[RigInstance]:
 
 def run_shifted(spec: PolicySpec, n_rigs: int = 20, random_targets: int = 5, **env_kwargs) -> dict:
     """Targets A-D and ``random_targets`` seeded random targets on each shifted rig, from rest;
-    the error over the sixth second. Per rig the mean over its targets; across rigs mean, worst, s.d."""
+    the error over the sixth second. Per rig the mean over its targets; across rigs mean, worst, s.d.
+    One env per rig (a self-calibrating policy calibrates once per rig, as in a lab)."""
     kwargs = {**env_kwargs, "realism": "rig"}
     trials, per_rig = [], []
     for r, instance in enumerate(shifted_rigs()[:n_rigs]):
@@ -440,12 +463,12 @@ def run_shifted(spec: PolicySpec, n_rigs: int = 20, random_targets: int = 5, **e
         cases = [(name, target_pose(name)) for name in POINT_TARGETS] + [
             (f"target{i}", None) for i in range(random_targets)
         ]
+        env, policy = _make("SoftArm-Reach-v0", spec, rig_instance=instance, **kwargs)
         for case, target in cases:
-            extra = {} if target is None else {"target": target}
-            env, policy = _make("SoftArm-Reach-v0", spec, rig_instance=instance, **extra, **kwargs)
-            row, _ = _reach_trial(env, policy, SEEDS["shifted"] + 100 * r + len(rows), "shifted", f"rig{r}-{case}")
-            env.close()
+            seed = SEEDS["shifted"] + 100 * r + len(rows)
+            row, _ = _reach_trial(env, policy, seed, "shifted", f"rig{r}-{case}", target)
             rows.append({**row, "rig": r})
+        env.close()
         trials += rows
         per_rig.append(
             {
@@ -509,6 +532,8 @@ class BenchmarkResult:
         """The headline numbers, one flat dict (what the comparison table prints)."""
         s: dict[str, float] = {}
         p = self.parts
+        if "p2p_rig" in p:
+            s.update({f"p2p_rig_{k}": v for k, v in p["p2p_rig"]["overall"].items()})
         if "p2p" in p:
             for name, t in p["p2p"]["targets"].items():
                 s[f"p2p_{name}_pos_cm"] = t["pos_error_cm"]["mean"]
@@ -556,13 +581,26 @@ def run_suite(spec: PolicySpec, parts: tuple[str, ...] = PARTS, quick: bool = Fa
     if unknown:
         raise ValueError(f"unknown benchmark part(s) {sorted(unknown)}; choose from {PARTS}")
     n = (
-        {"trials": 2, "lpath": 1, "curv": 1, "targets": 10, "paths": 2, "rigs": 4, "rig_targets": 1}
+        {"trials": 2, "rig_trials": 1, "lpath": 1, "curv": 1, "targets": 10, "paths": 2, "rigs": 4, "rig_targets": 1}
         if quick
-        else {"trials": 10, "lpath": 10, "curv": 3, "targets": 100, "paths": 20, "rigs": 20, "rig_targets": 5}
+        else {
+            "trials": 10,
+            "rig_trials": 5,
+            "lpath": 10,
+            "curv": 3,
+            "targets": 100,
+            "paths": 20,
+            "rigs": 20,
+            "rig_targets": 5,
+        }
     )
     start = time.perf_counter()
     runs: dict[str, tuple[int, Callable[[], dict]]] = {  # part: (episodes, run)
         "p2p": (len(POINT_TARGETS) * n["trials"], lambda: run_point_to_point(spec, n["trials"], **env_kwargs)),
+        "p2p_rig": (
+            len(POINT_TARGETS) * n["rig_trials"],
+            lambda: run_point_to_point(spec, n["rig_trials"], "p2p_rig", **{**env_kwargs, "realism": "rig"}),
+        ),
         "lpath": (n["lpath"], lambda: run_l_path(spec, n["lpath"], **env_kwargs)),
         "curvature": (2 * n["curv"], lambda: run_curvature(spec, n["curv"], **env_kwargs)),
         "random_reach": (n["targets"], lambda: run_random_reach(spec, n["targets"], **env_kwargs)),

@@ -48,6 +48,9 @@ RUNS: tuple[tuple[str, str, str, int, dict], ...] = (
         for env_id in ("SoftArm-Reach-Rig-v0", "SoftArm-PathTrack-Rig-v0", "SoftArm-Curvature-Rig-v0")
     ),
     ("classical-auto-reach-rig", "SoftArm-Reach-Rig-v0", "classical-auto", 120, {}),
+    # the difficulty tiers (v1)
+    ("classical-auto-reach-medium-rig", "SoftArm-Reach-Medium-Rig-v1", "classical-auto", 60, {}),
+    ("random-path-hard", "SoftArm-PathTrack-Hard-v1", "random", 60, {}),
 )
 
 

@@ -10,6 +10,7 @@ means the same thing: how much the figure would move with other seeds and other 
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -64,13 +65,15 @@ def interval(matrix: np.ndarray, statistic: str, seed: int = 0) -> tuple[float, 
     from rliable import metrics
 
     func = {"mean": metrics.aggregate_mean, "iqm": metrics.aggregate_iqm}[statistic]
-    point, ci = rly.get_interval_estimates(
-        {"x": matrix},
-        lambda x: np.array([func(x)]),
-        task_bootstrap=True,
-        reps=REPS,
-        random_state=np.random.RandomState(seed),
-    )
+    with warnings.catch_warnings():  # arch 7 warns that rliable still hands it a RandomState
+        warnings.simplefilter("ignore", FutureWarning)
+        point, ci = rly.get_interval_estimates(
+            {"x": matrix},
+            lambda x: np.array([func(x)]),
+            task_bootstrap=True,
+            reps=REPS,
+            random_state=np.random.RandomState(seed),
+        )
     return float(point["x"][0]), float(ci["x"][0][0]), float(ci["x"][1][0])
 
 
@@ -99,5 +102,7 @@ def profiles(rows: list[Row], split: str, taus_cm: np.ndarray) -> dict[str, tupl
     from rliable import library as rly
 
     scores = {f"{r.algo}": -r.matrix(split) for r in rows}  # error <= tau  <=>  -error >= -tau
-    points, cis = rly.create_performance_profile(scores, -taus_cm + 1e-12, task_bootstrap=True, reps=REPS)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", FutureWarning)
+        points, cis = rly.create_performance_profile(scores, -taus_cm + 1e-12, task_bootstrap=True, reps=REPS)
     return {k: (points[k], cis[k]) for k in scores}

@@ -76,7 +76,7 @@ def _run_cell(cell: dict, work: str, scoring: dict) -> dict:
     cmd = [sys.executable, "-m", "softarm_gym.leaderboard.protocol", json.dumps(cell), work, json.dumps(scoring)]
     start = time.time()
     proc = subprocess.run(cmd, capture_output=True, text=True, env={**os.environ, "SOFTARM_GYM_PROGRESS": "0"})
-    out = {"exit": proc.returncode, "wall_s": round(time.time() - start, 1)}
+    out: dict[str, Any] = {"exit": proc.returncode, "wall_s": round(time.time() - start, 1)}
     if proc.returncode != 0:
         out["error"] = (proc.stderr.strip().splitlines() or ["no output"])[-1][:400]
     return out

@@ -79,11 +79,11 @@ def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data:
         f"Written by `{data['command']}` (softarm-gym {data['version']}, {data['machine']}; "
         f"{wall_s:.0f} s for the cells this call ran, the rest kept from earlier calls).",
         "",
-        f"Every policy is scored on the same cases: {sc.get('n_targets')} random reachable targets on the model it was "
-        f"trained on (`targets`) and {sc.get('per_rig')} random targets on each of the first {sc.get('n_rigs')} shifted "
-        "rigs of the benchmark suite, rig-grade and never trained on (`shifted`); one episode from rest each, the true position error "
-        "averaged over the sixth second. Success: that error within the tier's tolerances (easy 2 cm; medium 1 cm "
-        "and 5 deg; hard 5 mm and 3 deg). Intervals: 95 % stratified bootstrap (rliable, "
+        f"Every policy is scored on the same cases: {sc.get('n_targets')} random reachable targets on the model it "
+        f"was trained on (`targets`) and {sc.get('per_rig')} random targets on each of the first {sc.get('n_rigs')} "
+        "shifted rigs of the benchmark suite, rig-grade and never trained on (`shifted`); one episode from rest each, "
+        "the true position error averaged over the sixth second. Success: that error within the tier's tolerances "
+        "(easy 2 cm; medium 1 cm and 5 deg; hard 5 mm and 3 deg). Intervals: 95 % stratified bootstrap (rliable, "
         f"{data['bootstrap_reps']} replications, over seeds within cases and over cases). IQM: interquartile mean.",
         "",
     ]

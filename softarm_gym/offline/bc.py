@@ -96,7 +96,7 @@ def train_bc(dataset: Any, out_dir: str | Path, settings: BCSettings | None = No
     obs_space, act_space = dataset.observation_space, dataset.action_space
     if not (isinstance(obs_space, spaces.Box) and isinstance(act_space, spaces.Box)):
         raise ValueError("behaviour cloning here needs Box observations and actions (the flat envs' datasets)")
-    kwargs = {"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init}
+    kwargs: dict[str, Any] = {"net_arch": list(cfg.net_arch), "log_std_init": cfg.log_std_init}
     policy = ActorCriticPolicy(obs_space, act_space, lambda _: cfg.learning_rate, **kwargs)
     optimizer = torch.optim.Adam(policy.parameters(), lr=cfg.learning_rate)
     xt, yt = normalize(x_train), torch.as_tensor(y_train, dtype=torch.float32)
@@ -112,7 +112,7 @@ def train_bc(dataset: Any, out_dir: str | Path, settings: BCSettings | None = No
             optimizer.zero_grad()
             loss.backward()
             optimizer.step()
-            total += float(loss) * len(idx)
+            total += loss.item() * len(idx)
         entry = {"epoch": epoch + 1, "train_mse": total / len(xt)}
         if xv is not None and yv is not None:
             with torch.no_grad():

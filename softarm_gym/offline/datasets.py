@@ -110,6 +110,7 @@ def collect(
         dataset_id=spec.id,
         buffer=buffers,
         env=env,
+        eval_env=spec.env_id,
         algorithm_name=f"classical (paper Sec. IV-D, self-calibrated){behaviour}",
         author="softarm-gym",
         code_permalink="softarm_gym/offline/datasets.py",

@@ -148,6 +148,8 @@ class Task(abc.ABC):
     """A frozen dataclass of reward weights (env kwargs ``reward_<term>_weight``)."""
     info_keys: tuple[str, ...] = ()
     """Scalar info entries that summarize an episode (logged per episode by training)."""
+    reset_options: tuple[str, ...] = ()
+    """The ``env.reset(options=...)`` keys the task takes; they reach :meth:`reset` as keyword arguments."""
 
     def configure(self, geometry: ArmGeometry) -> None:
         """Bind the task to an arm (called once by the env, before the spaces are built)."""
@@ -155,7 +157,10 @@ class Task(abc.ABC):
 
     @abc.abstractmethod
     def reset(self, rng: np.random.Generator, geometry: ArmGeometry) -> None:
-        """Sample this episode's targets."""
+        """Sample this episode's targets (a task with :attr:`reset_options` also takes them as keywords)."""
+
+    def check_reset_options(self, **options: Any) -> None:
+        """Raise ``ValueError`` for a bad reset option (the env calls this before anything moves)."""
 
     @abc.abstractmethod
     def observation_bounds(self) -> tuple[Array, Array]:

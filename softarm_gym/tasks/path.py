@@ -118,7 +118,7 @@ class PathTask(Task):
     weights: PathWeights
     default_control_mode = "curvature"
     max_episode_steps = 600
-    info_keys = ("pos_error_m", "rot_error_rad")
+    info_keys: tuple[str, ...] = ("pos_error_m", "rot_error_rad")
 
     def __init__(
         self,

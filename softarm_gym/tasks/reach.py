@@ -42,6 +42,7 @@ class ReachTask(Task):
     default_control_mode = "curvature"
     max_episode_steps = 120
     info_keys = ("is_success", "pos_error_m", "rot_error_rad")
+    reset_options = ("target",)
 
     def __init__(
         self,
@@ -95,20 +96,39 @@ class ReachTask(Task):
             ):
                 raise ValueError(f"point must be (segment in 0..{n - 1}, s in [0, {L}] m), got {self.point_arg!r}")
         if self.fixed_target is not None:
-            segment, s = self.point_arg if self.point_arg is not None else (n - 1, L)
-            reach = segment * L + s  # the arc length from the base: nothing farther is reachable
-            distance = float(np.hypot(*self.fixed_target[:2]))
-            if distance > reach + 1e-9:
-                raise ValueError(
-                    f"target {tuple(self.fixed_target.tolist())} is unreachable: {distance:.3f} m from "
-                    f"the base, the point is {reach:.3f} m along the arm"
-                )
+            self._check_reachable(self.fixed_target)
 
-    def reset(self, rng: np.random.Generator, geometry: ArmGeometry) -> None:
+    def check_reset_options(self, target=None, **options) -> None:
+        if target is not None:
+            self._target_option(target)
+
+    def _target_option(self, target) -> np.ndarray:
+        pose = np.asarray(target, dtype=float)
+        if pose.shape != (3,) or not np.all(np.isfinite(pose)):
+            raise ValueError(f"reset option target must be a finite (x, y, theta) pose, got {target!r}")
+        self._check_reachable(pose)
+        return pose.copy()
+
+    def _check_reachable(self, target: np.ndarray) -> None:
+        n, L = self.geometry.n_segments, self.geometry.segment_length
+        segment, s = self.point_arg if self.point_arg is not None else (n - 1, L)
+        reach = segment * L + s  # the arc length from the base: nothing farther is reachable
+        distance = float(np.hypot(*target[:2]))
+        if distance > reach + 1e-9:
+            raise ValueError(
+                f"target {tuple(target.tolist())} is unreachable: {distance:.3f} m from "
+                f"the base, the point is {reach:.3f} m along the arm"
+            )
+
+    def reset(self, rng: np.random.Generator, geometry: ArmGeometry, target=None) -> None:
+        """This episode's target: ``target`` (the reset option), else the fixed one, else a random one."""
         self.geometry = geometry
         n, L = geometry.n_segments, geometry.segment_length
         self.point = np.array(self.point_arg if self.point_arg is not None else (n - 1, L), dtype=float)
-        if self.fixed_target is not None:
+        if target is not None:
+            self.target = self._target_option(target)
+            self.target_curvatures = None
+        elif self.fixed_target is not None:
             self.target = self.fixed_target.copy()
             self.target_curvatures = None
         else:

@@ -1,0 +1,136 @@
+"""The leaderboard: the command end to end on a tiny budget (2 seeds, 1 tier), kept cells reused, the
+rliable aggregation against hand-computed cases, a residual cell on the rig-grade model, and the
+rl-zoo command with the shipped hyperparameters. No learning figure is asserted: those are in docs."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import softarm_gym  # noqa: F401  (registers the ids)
+
+pytest.importorskip("rliable")
+from softarm_gym.leaderboard.aggregate import Row, interval, summarize
+from softarm_gym.leaderboard.report import headline
+from softarm_gym.leaderboard.scoring import Scoring, tier_success
+from softarm_gym.tasks.tiers import TIERS
+
+TINY = ["--n-targets", "2", "--n-rigs", "1", "--per-rig", "2", "--num-cpus", "2"]
+
+
+def _leaderboard(tmp_path, *args):
+    cmd = [sys.executable, "-m", "softarm_gym", "leaderboard", "--work", str(tmp_path / "work"),
+           "--out", str(tmp_path / "out"), *TINY, *args]  # fmt: skip
+    env = {**os.environ, "MINARI_DATASETS_PATH": str(tmp_path / "datasets")}
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900, env=env)
+    assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
+    return proc.stdout
+
+
+def test_leaderboard_command_end_to_end_on_a_tiny_budget(tmp_path):
+    args = ["--algos", "ppo", "bc", "--tiers", "easy", "--realism", "ideal", "--seeds", "2",
+            "--budget", "ppo=2048", "--budget", "bc=2"]  # fmt: skip
+    out = _leaderboard(tmp_path, *args)
+    assert "6 cells" in out  # 2 learners x 2 seeds + classical + random
+    data = json.loads((tmp_path / "out" / "leaderboard.json").read_text())
+    rows = {r["algo"]: r for r in data["rows"]}
+    assert set(rows) == {"classical", "random", "ppo", "bc"}
+    assert rows["ppo"]["seeds"] == [0, 1] and rows["classical"]["seeds"] == [0]
+    for r in rows.values():
+        for split, cases in (("targets", 2), ("shifted", 2)):
+            point, low, high = r[split]["mean_pos_error_cm"]
+            assert r[split]["cases"] == cases and low <= point <= high
+    cell = json.loads((tmp_path / "work" / "ppo__easy__ideal__1" / "cell.json").read_text())
+    assert cell["cell"]["budget"] == 2048 and cell["train_wall_s"] > 0
+    text = (tmp_path / "out" / "leaderboard.md").read_text()
+    assert "| easy | ideal | classical | 1 |" in text and "2,048 env steps" in text and "[" in text
+    assert (tmp_path / "out" / "img" / "leaderboard_easy.png").stat().st_size > 10_000
+    assert data["headline"][0]["tier"] == "easy"
+    # a second call keeps every cell and only rewrites the tables
+    out = _leaderboard(tmp_path, *args, "--aggregate-only")
+    assert "cells on" not in out
+    with pytest.raises(AssertionError):
+        _leaderboard(tmp_path, *args[:-4], "--budget", "ppo=4096", "--aggregate-only")  # a budget never run
+
+
+def _row(algo, errors_cm, tier="medium"):
+    errors = np.atleast_2d(errors_cm)
+    cells = [
+        {
+            "cell": {"algo": algo, "tier": tier, "realism": "rig", "seed": s, "budget": 1},
+            "train_wall_s": 1.0,
+            "score_wall_s": 1.0,
+            "scores": {
+                split: {
+                    "cases": [],
+                    "pos_error_cm": list(e),
+                    "rot_error_deg": [1.0] * len(e),
+                    "faulted": [False] * len(e),
+                }
+                for split in ("targets", "shifted")
+            },
+        }
+        for s, e in enumerate(errors)
+    ]
+    return Row(algo, tier, "rig", cells)
+
+
+def test_intervals_hold_the_point_and_a_constant_has_none():
+    point, low, high = interval(np.full((3, 8), 2.5), "mean")
+    assert point == low == high == 2.5
+    rng = np.random.default_rng(0)
+    x = rng.normal(1.0, 0.2, (5, 40))
+    point, low, high = interval(x, "iqm")
+    assert low < point < high and point == pytest.approx(np.mean(np.sort(x.ravel())[50:150]))
+    assert high - low < 0.2  # 200 values: the interval is much narrower than the spread
+
+
+def test_headline_says_which_side_wins_only_when_the_intervals_separate():
+    learned = summarize(_row("residual_ppo", [[0.5, 0.6, 0.55, 0.52]] * 5))
+    classical = summarize(_row("classical", [1.5, 1.6, 1.4, 1.55]))
+    close = summarize(_row("bc", [[1.0, 2.0, 0.2, 1.9]] * 2))
+    h = headline([classical, learned, close], "medium", "rig")
+    assert h["learned"] == "residual_ppo" and h["learned_better_separated"] and not h["classical_better_separated"]
+    h = headline([classical, close], "medium", "rig")
+    assert not h["learned_better_separated"] and not h["classical_better_separated"]
+
+
+def test_tier_success_uses_both_tolerances_and_fails_faulted_episodes():
+    split = {"pos_error_cm": [0.4, 0.4, 1.5, 0.4], "rot_error_deg": [2.0, 4.0, 1.0, 1.0], "faulted": [0, 0, 0, 1]}
+    assert tier_success(split, TIERS["hard"]).tolist() == [1, 0, 0, 0]
+    assert tier_success(split, TIERS["easy"]).tolist() == [1, 1, 1, 0]
+    with pytest.raises(ValueError, match="n_rigs must be at most"):
+        Scoring(n_rigs=1000)
+
+
+def test_a_residual_cell_trains_on_a_rig_pool_and_scores(tmp_path, monkeypatch):
+    from softarm_gym.leaderboard.protocol import Cell, run_cell
+
+    monkeypatch.setenv("SOFTARM_GYM_PROGRESS", "0")
+    result = run_cell(Cell("residual_ppo", "hard", "rig", 0, 1024), tmp_path, Scoring(1, 1, 1))
+    config = json.loads((tmp_path / "residual_ppo__hard__rig__0" / "run" / "config.json").read_text())
+    assert config["residual"] == 0.2 and config["env_kwargs"]["rig_pool"] == 8
+    assert config["env_id"] == "SoftArm-Reach-Hard-Rig-v1"
+    assert len(result["scores"]["shifted"]["pos_error_cm"]) == 1
+
+
+def test_rl_zoo_trains_with_the_shipped_hyperparameters(tmp_path):
+    pytest.importorskip("rl_zoo3")
+    from softarm_gym.training.zoo import hyperparams_for
+
+    ppo = hyperparams_for("ppo")["SoftArm-Reach-Medium-v1"]
+    assert ppo["policy"] == "MlpPolicy" and ppo["env_kwargs"] == {"control_mode": "curvature"}
+    assert "SoftArm-Reach-Hard-Rig-v1" in hyperparams_for("sac")
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "ppo", "--env", "SoftArm-Reach-Medium-v1",
+           "--gym-packages", "softarm_gym", "--conf-file", "softarm_gym.training.zoo.ppo", "-n", "512",
+           "--hyperparams", "n_steps:128", "-f", str(tmp_path), "--eval-freq", "-1", "--seed", "0"]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "Loading hyperparameters from: softarm_gym.training.zoo.ppo" in proc.stdout
+    run = Path(tmp_path) / "ppo" / "SoftArm-Reach-Medium-v1_1"
+    assert (run / "SoftArm-Reach-Medium-v1.zip").is_file()
+    assert "batch_size" in (run / "SoftArm-Reach-Medium-v1" / "config.yml").read_text()

@@ -1,0 +1,68 @@
+"""Minari datasets of the classical controller and behaviour cloning from them (tiny budgets)."""
+
+import json
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import softarm_gym  # noqa: F401  (registers the ids)
+
+minari = pytest.importorskip("minari")  # the offline extra, in the test extra
+
+
+@pytest.fixture
+def datasets(tmp_path, monkeypatch):
+    monkeypatch.setenv("MINARI_DATASETS_PATH", str(tmp_path / "datasets"))
+    return tmp_path / "datasets"
+
+
+def test_the_command_writes_datasets_that_minari_loads(datasets):
+    from softarm_gym.cli import main
+
+    main(["datasets", "--tiers", "easy", "--realism", "ideal", "rig", "--episodes", "2", "--root", str(datasets)])
+    expert = minari.load_dataset("softarm/reach-easy/expert-v0")
+    noisy = minari.load_dataset("softarm/reach-easy-rig/noisy-expert-v0")
+    assert expert.total_episodes == 2 and expert.total_steps == 240
+    assert expert.spec.env_spec.id == "SoftArm-Reach-Easy-v1"
+    assert noisy.spec.env_spec.id == "SoftArm-Reach-Easy-Rig-v1"
+    episode = next(expert.iterate_episodes())
+    assert episode.observations.shape == (121, 43) and episode.actions.shape == (120, 6)
+    assert np.all(np.abs(episode.actions) <= 1)
+    # the same seeds: the noisy expert's first observation is the expert's on the same model
+    assert "softarm/reach-easy/noisy-expert-v0" in minari.list_local_datasets()
+    first = next(minari.load_dataset("softarm/reach-easy/noisy-expert-v0").iterate_episodes())
+    assert np.array_equal(first.observations[0], episode.observations[0])
+    assert not np.array_equal(first.actions, episode.actions)  # the noise
+
+
+def test_bad_dataset_requests_fail_clearly(datasets):
+    from softarm_gym.offline.datasets import DatasetSpec, collect
+
+    with pytest.raises(ValueError, match="difficulty must be one of"):
+        DatasetSpec("reach", "trivial")
+    with pytest.raises(ValueError, match="task must be one of"):
+        DatasetSpec("curvature")
+    with pytest.raises(ValueError, match="episodes must be a positive int"):
+        collect(DatasetSpec(), 0)
+
+
+def test_bc_trains_on_a_dataset_and_loads_as_a_policy(datasets, tmp_path):
+    from softarm_gym.offline.bc import BCSettings, train_bc
+    from softarm_gym.offline.datasets import DatasetSpec, collect
+    from softarm_gym.training.runs import LearnedPolicy, learned_spec
+
+    data = collect(DatasetSpec("reach", "medium", "ideal", "noisy-expert"), 3)
+    run = train_bc(data, tmp_path / "bc", BCSettings(epochs=30), seed=0)
+    log = json.loads((run / "bc_log.json").read_text())
+    assert log[-1]["train_mse"] < 0.5 * log[0]["train_mse"]  # it fits the expert's actions
+    assert "heldout_mse" in log[-1]
+    env = gym.make("SoftArm-Reach-Medium-v1")
+    policy = LearnedPolicy(env, run)
+    obs, _ = env.reset(seed=0)
+    action, _ = policy.predict(obs)
+    assert action.shape == (6,) and np.all(np.abs(action) <= 1)
+    assert learned_spec(run).supports("shifted") and not learned_spec(run).supports("lpath")
+    assert not list(run.glob("*.pkl")) and not list(run.glob("*.zip"))  # pickle-free
+    with pytest.raises(FileExistsError):
+        train_bc(data, run)  # never overwrites a run
