@@ -50,6 +50,19 @@ def test_leaderboard_command_end_to_end_on_a_tiny_budget(tmp_path):
     assert "| easy | ideal | classical | 1 |" in text and "2,048 env steps" in text and "[" in text
     assert (tmp_path / "out" / "img" / "leaderboard_easy.png").stat().st_size > 10_000
     assert data["headline"][0]["tier"] == "easy"
+    # a cell ships with its model card, pickle-free, and loads as a policy
+    from softarm_gym.leaderboard.ship import ship
+    from softarm_gym.training.runs import LearnedPolicy
+
+    shipped = ship("ppo__easy__ideal__1", tmp_path / "work", tmp_path / "out" / "leaderboard.json", tmp_path / "card")
+    card = (shipped / "README.md").read_text()
+    assert "seed 1" in card and "2,048 env steps" in card and "[" in card
+    assert {p.name for p in shipped.iterdir()} == {
+        "README.md", "config.json", "learning_curve.png", "policy.json", "policy.safetensors"
+    }  # fmt: skip
+    import gymnasium as gym
+
+    LearnedPolicy(gym.make("SoftArm-Reach-Easy-v1"), shipped)
     # a second call keeps every cell and only rewrites the tables
     out = _leaderboard(tmp_path, *args, "--aggregate-only")
     assert "cells on" not in out

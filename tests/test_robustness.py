@@ -327,8 +327,10 @@ def test_bad_step_and_reset_input():
     env.reset(seed=0)
     with pytest.raises(ValueError, match="real numbers"):
         env.step(np.zeros(6, np.complex128))
-    with pytest.raises(ValueError, match="reset options"):
-        env.reset(options={"target": (0.1, 0.1, 0.0)})
+    with pytest.raises(ValueError, match="unknown reset option"):
+        env.reset(options={"goal": (0.1, 0.1, 0.0)})
+    with pytest.raises(ValueError, match="finite"):
+        env.reset(options={"target": (0.1, np.nan, 0.0)})
     with pytest.raises(TypeError, match="num_envs must be an int"):
         gym.make_vec("SoftArm-Reach-v0", num_envs=1.5)
 

@@ -146,15 +146,15 @@ def _plots(rows: list[Row], tiers: list[str], out: Path) -> list[str]:
     images = []
     (out / "img").mkdir(exist_ok=True)
     for tier in tiers:
-        fig = Figure(figsize=(10, 6.4), layout="constrained")
-        axes = fig.subplots(2, 2, squeeze=False)
-        for i, realism in enumerate(("ideal", "rig")):
+        models = [m for m in ("ideal", "rig") if any(r.tier == tier and r.realism == m for r in rows)]
+        if not models:
+            continue
+        fig = Figure(figsize=(10, 3.2 * len(models)), layout="constrained")
+        axes = fig.subplots(len(models), 2, squeeze=False)
+        for i, realism in enumerate(models):
             chosen = [r for r in rows if r.tier == tier and r.realism == realism]
             for j, split in enumerate(("targets", "shifted")):
                 ax = axes[i][j]
-                if not chosen:
-                    ax.set_visible(False)
-                    continue
                 for label, (point, band) in profiles(chosen, split, taus).items():
                     (line,) = ax.plot(taus, point, label=label)
                     ax.fill_between(taus, band[0], band[1], alpha=0.2, color=line.get_color())

@@ -1,0 +1,162 @@
+"""Ship one leaderboard cell's policy with its model card: ``python -m softarm_gym.leaderboard.ship``.
+
+    python -m softarm_gym.leaderboard.ship residual_ppo__medium__rig__0 --work runs/leaderboard \\
+        --leaderboard docs/leaderboard.json --out softarm_gym/policies/reach_residual_rig
+
+Copies the cell's final pickle-free policy (``policy.json`` / ``policy.safetensors``) and its
+``config.json``, draws the learning curve from the run's monitor file and writes ``README.md``:
+the command that made it, seed, budget, training wall time, the cell's own scores and its row's
+figures with their 95 % intervals (from the leaderboard JSON). The seed is the cell named, not
+the best of its row.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = ["ship", "learning_curve"]
+
+
+def learning_curve(monitor: Path, out: Path, window: int = 20) -> dict[str, float]:
+    """Plot the training episodes' final tip error and return (first, last) window means."""
+    from matplotlib.figure import Figure
+
+    with open(monitor) as f:
+        next(f)  # the monitor's JSON header line
+        rows = list(csv.DictReader(f))
+    steps = np.cumsum([int(r["l"]) for r in rows])
+    error = np.array([100 * float(r["pos_error_m"]) for r in rows])
+    success = np.array([r["is_success"] == "True" for r in rows], float)
+    kernel = np.ones(min(window, len(error))) / min(window, len(error))
+    fig = Figure(figsize=(6.4, 3.6), layout="constrained")
+    ax = fig.subplots()
+    ax.plot(steps, error, ".", alpha=0.25, label="episode")
+    smooth = np.convolve(error, kernel, mode="valid")
+    ax.plot(steps[len(steps) - len(smooth) :], smooth, label=f"mean of {len(kernel)} episodes")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("final tip error, measured (cm)")
+    ax.set_title("training episodes (with exploration noise)")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.savefig(out, dpi=110)
+    n = min(window, len(error))
+    return {
+        "first_error_cm": float(error[:n].mean()),
+        "last_error_cm": float(error[-n:].mean()),
+        "first_success": float(success[:n].mean()),
+        "last_success": float(success[-n:].mean()),
+        "episodes": len(error),
+    }
+
+
+def ship(cell_name: str, work: Path, leaderboard: Path, out: Path) -> Path:
+    cell = json.loads((work / cell_name / "cell.json").read_text())
+    run = work / cell_name / "run"
+    board = json.loads(leaderboard.read_text())
+    c = cell["cell"]
+    row = next(r for r in board["rows"] if (r["algo"], r["tier"], r["realism"]) == (c["algo"], c["tier"], c["realism"]))
+    classical = next(
+        r for r in board["rows"] if (r["algo"], r["tier"], r["realism"]) == ("classical", c["tier"], c["realism"])
+    )
+    out.mkdir(parents=True, exist_ok=True)
+    for suffix in (".json", ".safetensors"):
+        shutil.copyfile(run / f"last_policy{suffix}", out / f"policy{suffix}")
+    shutil.copyfile(run / "config.json", out / "config.json")
+    monitor = run / "monitor" / "train.monitor.csv"
+    curve = learning_curve(monitor, out / "learning_curve.png") if monitor.is_file() else {}
+    own = {split: float(np.mean(cell["scores"][split]["pos_error_cm"])) for split in ("targets", "shifted")}
+    (out / "README.md").write_text(_card(cell, row, classical, curve, own, board["command"]))
+    return out
+
+
+def _ci(x: list[float], unit: str = "cm", scale: float = 1.0) -> str:
+    return f"{x[0] * scale:.2f} [{x[1] * scale:.2f}, {x[2] * scale:.2f}] {unit}"
+
+
+_WHAT = {
+    "residual_ppo": (
+        "A **residual** policy: PPO learned corrections (at most {scale} of the action range) on top of the "
+        "self-calibrated classical controller's curvature set-points (`softarm_gym.control.residual.Residual`)"
+    ),
+    "ppo": "PPO from scratch (curvature set-points)",
+    "sac": "SAC from scratch (curvature set-points)",
+    "bc": "Behaviour cloning of the classical controller's noisy-expert Minari dataset (`softarm-gym bc`)",
+}
+
+
+def _card(cell: dict[str, Any], row: dict, classical: dict, curve: dict, own: dict, command: str) -> str:
+    from softarm_gym.leaderboard.protocol import RESIDUAL_SCALE, RIG_POOL
+
+    c, env_id = cell["cell"], cell["env_id"]
+    pool = f", a pool of {RIG_POOL} rig instances (`rig_pool={RIG_POOL}`)" if c["realism"] == "rig" else ""
+    unit = "dataset episodes" if c["algo"] == "bc" else "env steps"
+    curve_text = (
+        f"* learning curve (`learning_curve.png`, {curve['episodes']} training episodes with exploration noise): "
+        f"final tip error {curve['first_error_cm']:.2f} cm over the first 20 episodes, {curve['last_error_cm']:.2f} cm "
+        f"over the last 20; success ({c['tier']} tier) {100 * curve['first_success']:.0f} % then "
+        f"{100 * curve['last_success']:.0f} %"
+        if curve
+        else "* no learning curve (behaviour cloning: its loss per epoch is in the run's `bc_log.json`)"
+    )
+    return f"""# Shipped policy: {c["algo"]} on `{env_id}`
+
+{_WHAT[c["algo"]].format(scale=RESIDUAL_SCALE)}, trained on `{env_id}`{pool}. It is cell
+`{c["algo"]}__{c["tier"]}__{c["realism"]}__{c["seed"]}` of the leaderboard: seed {c["seed"]}, named in advance, not
+picked as the best of its row's seeds.
+
+* made by `{command}` (that cell; hyperparameters in `config.json`, from
+  `softarm_gym/training/configs/SoftArm-Reach-v1.toml`)
+* budget: {c["budget"]:,} {unit}; training wall time {cell["train_wall_s"]:.0f} s on the machine of the leaderboard
+* files: `policy.safetensors` and `policy.json`, the pickle-free format of `softarm_gym.training.policy_io`
+  (the final policy of the run: no evaluation-based selection)
+{curve_text}
+
+## Scores (`docs/leaderboard.md`; true error over the sixth second from rest)
+
+{_table(row, classical, own, c["tier"])}
+
+How it scores on the whole benchmark suite: `softarm-gym compare` (`docs/comparison.md`).
+"""
+
+
+def _table(row: dict, classical: dict, own: dict, tier: str) -> str:
+    model = "rig-grade" if row["realism"] == "rig" else "ideal"
+    lines = [
+        f"| | this seed | its row ({len(row['seeds'])} seeds), 95 % interval | classical, 95 % interval |",
+        "|---|---|---|---|",
+    ]
+    for label, split, key, unit, scale, mine in (
+        (f"random targets, {model}: mean error", "targets", "mean_pos_error_cm", "cm", 1.0, own["targets"]),
+        ("shifted rigs: mean error", "shifted", "mean_pos_error_cm", "cm", 1.0, own["shifted"]),
+        (f"shifted rigs: success ({tier})", "shifted", "success", "%", 100.0, None),
+        ("shifted rigs: mean rotation error", "shifted", "mean_rot_error_deg", "deg", 1.0, None),
+    ):
+        seed = "" if mine is None else f"{mine:.2f} {unit}"
+        lines.append(
+            f"| {label} | {seed} | {_ci(row[split][key], unit, scale)} | {_ci(classical[split][key], unit, scale)} |"
+        )
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("cell", help="the cell's name, e.g. residual_ppo__medium__rig__0")
+    p.add_argument("--work", default="runs/leaderboard")
+    p.add_argument("--leaderboard", default="docs/leaderboard.json")
+    p.add_argument("--out", default="softarm_gym/policies/reach_residual_rig")
+    args = p.parse_args(argv)
+    print(ship(args.cell, Path(args.work), Path(args.leaderboard), Path(args.out)))
+    return 0
+
+
+if __name__ == "__main__":
+    import sys
+
+    sys.exit(main())
