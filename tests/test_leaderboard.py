@@ -100,6 +100,11 @@ def test_intervals_hold_the_point_and_a_constant_has_none():
     point, low, high = interval(x, "iqm")
     assert low < point < high and point == pytest.approx(np.mean(np.sort(x.ravel())[50:150]))
     assert high - low < 0.2  # 200 values: the interval is much narrower than the spread
+    np.random.seed(5)
+    before = np.random.random()
+    np.random.seed(5)
+    assert interval(x, "iqm") == (point, low, high)  # reproducible ...
+    assert np.random.random() == before  # ... and the caller's global generator is left as it was
 
 
 def test_headline_says_which_side_wins_only_when_the_intervals_separate():

@@ -32,8 +32,9 @@ def test_the_wheel_holds_the_package_data(wheel):
         "softarm_gym/py.typed",
         "softarm_gym/evaluation/shifted_rigs.json",
         "softarm_gym/training/configs/SoftArm-Reach-v0.toml",
-        "softarm_gym/policies/reach_ppo_residual/policy.json",
-        "softarm_gym/policies/reach_ppo_residual/policy.safetensors",
+        "softarm_gym/training/configs/SoftArm-Reach-v1.toml",
+        "softarm_gym/policies/reach_residual_rig/policy.json",
+        "softarm_gym/policies/reach_residual_rig/policy.safetensors",
     ):
         assert name in names, name
     assert not any(n.startswith(("tests/", "baselines/", "train/")) for n in names)
@@ -63,9 +64,21 @@ def test_the_commands_run_from_the_installed_wheel_outside_the_repo(wheel, tmp_p
     location = run("-c", "import softarm_gym; print(softarm_gym.__file__)")
     assert location.startswith(str(env_dir)), location
     command = env_dir / "bin" / "softarm-gym"
-    for sub in ("compare", "train", "sweep", "benchmark", "reproduce", "calibrate", "speed"):
+    for sub in (
+        "compare",
+        "train",
+        "sweep",
+        "benchmark",
+        "reproduce",
+        "calibrate",
+        "speed",
+        "leaderboard",
+        "datasets",
+        "bc",
+    ):
         assert "usage: softarm-gym" in run(str(command), sub, "--help"), sub
     run("-c", "from softarm_gym.training.runs import load_config; load_config('SoftArm-Reach-v0', 'ppo')")
+    run("-c", "from softarm_gym.training.zoo.ppo import hyperparams; assert 'SoftArm-Reach-Hard-Rig-v1' in hyperparams")
     out = run(
         str(command),
         "compare",

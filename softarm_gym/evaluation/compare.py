@@ -1,6 +1,6 @@
 """Compare policies on the fixed benchmark suite: the classical baseline, learned models, random.
 
-    softarm-gym compare                      # classical vs the shipped PPO policy vs random
+    softarm-gym compare                      # classical vs the shipped residual PPO (rig-trained) vs random
     softarm-gym compare --quick              # reduced counts, about a minute
     softarm-gym compare --policies classical runs/SoftArm-Reach-v0__ppo__0__... random
     softarm-gym compare --rerun              # also one rerun recording (.rrd) per policy
@@ -8,11 +8,12 @@
 (``python baselines/compare.py`` runs the same.)
 
 Policies: ``classical`` (the paper's controller, curvature mode), ``classical-piston``
-(it runs the outer PI itself), ``random``, ``shipped`` (the packaged Reach policy), or
-a path to a run directory / model zip made by train/ppo.py or train/sac.py. A learned
-policy runs the parts of the env it was trained on (Reach: point to point and random
-targets). Writes ``<out>/<policy>.json``, ``<out>/all_trials.csv``, ``<out>/comparison.md``
-and the paper-style plots; prints the table.
+(it runs the outer PI itself), ``random``, ``shipped`` (the packaged Reach policy: residual PPO
+trained on the rig-grade model), or a path to a run directory / model zip made by
+``softarm-gym train``, ``softarm-gym bc`` or the leaderboard. A learned policy runs the parts of
+its task, whatever tier or model it was trained on (Reach: point to point on the ideal and the
+rig-grade model, the random targets and the shifted rigs). Writes ``<out>/<policy>.json``,
+``<out>/all_trials.csv``, ``<out>/comparison.md`` and the paper-style plots; prints the table.
 """
 
 from __future__ import annotations

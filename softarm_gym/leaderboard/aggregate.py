@@ -10,7 +10,9 @@ means the same thing: how much the figure would move with other seeds and other 
 
 from __future__ import annotations
 
+import contextlib
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -24,7 +26,9 @@ __all__ = ["Row", "rows_from_cells", "interval", "summarize", "profiles"]
 
 SPLITS = ("targets", "shifted")
 REPS = 2000
-"""Bootstrap replications (rliable's default is 50,000; 2,000 keeps a leaderboard of 30 rows in seconds)."""
+"""Bootstrap replications of the tables' intervals (rliable's default is 50,000: minutes for a leaderboard)."""
+PROFILE_REPS = 500
+"""Replications of the performance profiles' bands (drawn, not tabulated)."""
 
 
 @dataclass
@@ -57,24 +61,41 @@ def rows_from_cells(cells: list[dict[str, Any]], tiers: list[str]) -> list[Row]:
     return list(rows.values())
 
 
+@contextlib.contextmanager
+def _seeded(seed: int) -> Iterator[None]:
+    """rliable's stratified bootstrap draws from numpy's global generator (its ``random_state`` reaches only
+    arch, which does not use it for these draws): seed it for one estimate, then put the caller's state back."""
+    state = np.random.get_state()
+    np.random.seed(seed)
+    try:
+        with warnings.catch_warnings():  # arch 7 warns that rliable still hands it a random_state
+            warnings.simplefilter("ignore", FutureWarning)
+            yield
+    finally:
+        np.random.set_state(state)
+
+
 def interval(matrix: np.ndarray, statistic: str, seed: int = 0) -> tuple[float, float, float]:
     """``(point, low, high)``: the statistic (``"mean"`` or ``"iqm"``) of a ``(runs, cases)`` matrix and its
     stratified-bootstrap 95 % interval (over runs within cases and over cases)."""
+    return intervals(matrix[..., None], [(statistic, 0)], seed)[0]
+
+
+def intervals(stack: np.ndarray, statistics: list[tuple[str, int]], seed: int = 0) -> list[tuple[float, float, float]]:
+    """Several statistics of one ``(runs, cases, metrics)`` stack from one bootstrap (the same resampled
+    runs and cases for all): ``statistics`` lists ``(statistic, metric index)``."""
     require("rliable", "bench")
     from rliable import library as rly
     from rliable import metrics
 
-    func = {"mean": metrics.aggregate_mean, "iqm": metrics.aggregate_iqm}[statistic]
-    with warnings.catch_warnings():  # arch 7 warns that rliable still hands it a RandomState
-        warnings.simplefilter("ignore", FutureWarning)
-        point, ci = rly.get_interval_estimates(
-            {"x": matrix},
-            lambda x: np.array([func(x)]),
-            task_bootstrap=True,
-            reps=REPS,
-            random_state=np.random.RandomState(seed),
-        )
-    return float(point["x"][0]), float(ci["x"][0][0]), float(ci["x"][1][0])
+    funcs = {"mean": metrics.aggregate_mean, "iqm": metrics.aggregate_iqm}
+
+    def compute(x: np.ndarray) -> np.ndarray:
+        return np.array([funcs[name](x[..., k]) for name, k in statistics])
+
+    with _seeded(seed):
+        point, ci = rly.get_interval_estimates({"x": stack}, compute, task_bootstrap=True, reps=REPS)
+    return [(float(point["x"][i]), float(ci["x"][0][i]), float(ci["x"][1][i])) for i in range(len(statistics))]
 
 
 def summarize(row: Row) -> dict[str, Any]:
@@ -82,12 +103,14 @@ def summarize(row: Row) -> dict[str, Any]:
     out: dict[str, Any] = {"algo": row.algo, "tier": row.tier, "realism": row.realism, "seeds": row.seeds}
     for split in SPLITS:
         pos = row.matrix(split)
+        stack = np.stack([row.matrix(split, "success"), pos, row.matrix(split, "rot_error_deg")], axis=-1)
+        success, iqm, mean, rot = intervals(stack, [("mean", 0), ("iqm", 1), ("mean", 1), ("mean", 2)])
         out[split] = {
             "cases": int(pos.shape[1]),
-            "success": interval(row.matrix(split, "success"), "mean"),
-            "iqm_pos_error_cm": interval(pos, "iqm"),
-            "mean_pos_error_cm": interval(pos, "mean"),
-            "mean_rot_error_deg": interval(row.matrix(split, "rot_error_deg"), "mean"),
+            "success": success,
+            "iqm_pos_error_cm": iqm,
+            "mean_pos_error_cm": mean,
+            "mean_rot_error_deg": rot,
         }
     train = [c["train_wall_s"] for c in row.cells]
     out["budget"] = row.cells[0]["cell"]["budget"]
@@ -102,7 +125,6 @@ def profiles(rows: list[Row], split: str, taus_cm: np.ndarray) -> dict[str, tupl
     from rliable import library as rly
 
     scores = {f"{r.algo}": -r.matrix(split) for r in rows}  # error <= tau  <=>  -error >= -tau
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", FutureWarning)
-        points, cis = rly.create_performance_profile(scores, -taus_cm + 1e-12, task_bootstrap=True, reps=REPS)
+    with _seeded(0):
+        points, cis = rly.create_performance_profile(scores, -taus_cm + 1e-12, task_bootstrap=True, reps=PROFILE_REPS)
     return {k: (points[k], cis[k]) for k in scores}

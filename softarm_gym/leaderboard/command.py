@@ -8,7 +8,9 @@ policy, aggregate with rliable and write the leaderboard.
 Cells run as Ray tasks (one CPU each; the same Ray machinery as ``softarm-gym sweep``), each in its
 own process; ``--num-cpus 1`` runs them one at a time. A cell's result is kept in
 ``<work>/<cell>/cell.json`` and reused by a later call with the same budget and scoring, so an
-interrupted leaderboard resumes, and a new algorithm or seed costs only its own cells.
+interrupted leaderboard resumes, and a new algorithm or seed costs only its own cells; a call with
+another scoring (``--n-rigs``, ``--per-rig``, ``--n-targets``) rescores the finished runs without
+training them again (and replaces their results: give it its own ``--work`` copy to keep both).
 ``--aggregate-only`` rewrites the tables from the kept cells. Outputs: ``<out>/leaderboard.md``,
 ``<out>/leaderboard.json`` and ``<out>/img/leaderboard_<tier>.png`` (performance profiles).
 Needs the ``bench`` extra (``pip install "softarm-gym[bench]"``).
@@ -155,7 +157,9 @@ def main(argv: list[str] | None = None) -> int:
     results = [r for c in cells if (r := _kept(c, work, scoring)) is not None]
     from softarm_gym.leaderboard.report import write_report
 
-    command = "softarm-gym leaderboard " + " ".join(argv if argv is not None else sys.argv[1:])
+    given = argv if argv is not None else sys.argv[1:]
+    # the command that reproduces the results (an --aggregate-only call only rewrites them)
+    command = "softarm-gym leaderboard " + " ".join(a for a in given if a != "--aggregate-only")
     write_report(results, args.tiers, Path(args.out), command.strip(), time.perf_counter() - start)
     print(f"wrote {Path(args.out) / 'leaderboard.md'}")
     return 0

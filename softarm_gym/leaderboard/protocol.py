@@ -75,15 +75,16 @@ def run_cell(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any]:
     """Train (if the algorithm learns) and score one cell; writes and returns ``<work>/<cell>/cell.json``."""
     folder = Path(work) / cell.name
     folder.mkdir(parents=True, exist_ok=True)
+    trained_before = _trained(cell, folder)
     start = time.perf_counter()
-    spec = _train(cell, folder)
+    spec = _policy(cell, folder) if trained_before is not None else _train(cell, folder)
     trained = time.perf_counter()
     scores = score(spec, cell.realism, scoring)
     result = {
         "cell": asdict(cell),
         "env_id": cell.env_id,
         "scoring": scoring.to_dict(),
-        "train_wall_s": round(trained - start, 1),
+        "train_wall_s": trained_before if trained_before is not None else round(trained - start, 1),
         "score_wall_s": round(time.perf_counter() - trained, 1),
         "scores": scores,
     }
@@ -91,19 +92,38 @@ def run_cell(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any]:
     return result
 
 
+def _trained(cell: Cell, folder: Path) -> float | None:
+    """The training wall time of this cell's finished run, if an earlier result (of any scoring) says it finished:
+    a new scoring then rescores the same final policy instead of training again."""
+    path = folder / "cell.json"
+    if cell.algo not in ALGOS or not path.is_file() or not (folder / "run" / "config.json").is_file():
+        return None
+    try:
+        earlier = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return None
+    return float(earlier["train_wall_s"]) if earlier.get("cell") == asdict(cell) else None
+
+
 def _train(cell: Cell, folder: Path) -> Any:
-    from softarm_gym.evaluation.suite import PolicySpec, classical_spec, random_spec
+    from softarm_gym.evaluation.suite import classical_spec, random_spec
 
     if cell.algo == "classical":
         return classical_spec()
     if cell.algo == "random":
         return random_spec(seed=cell.seed)
     if cell.algo == "bc":
-        run = _train_bc(cell, folder)
+        _train_bc(cell, folder)
     else:
-        run = _train_rl(cell, folder)
+        _train_rl(cell, folder)
+    return _policy(cell, folder)
+
+
+def _policy(cell: Cell, folder: Path) -> Any:
+    from softarm_gym.evaluation.suite import PolicySpec
     from softarm_gym.training.runs import LearnedPolicy
 
+    run = folder / "run"
     return PolicySpec(cell.algo, "curvature", lambda env: LearnedPolicy(env, run, cell.algo))
 
 

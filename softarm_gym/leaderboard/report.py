@@ -11,7 +11,7 @@ from typing import Any
 import numpy as np
 
 from softarm_gym import __version__
-from softarm_gym.leaderboard.aggregate import REPS, Row, profiles, rows_from_cells, summarize
+from softarm_gym.leaderboard.aggregate import REPS, Row, interval, profiles, rows_from_cells, summarize
 from softarm_gym.leaderboard.protocol import RESIDUAL_SCALE, RIG_POOL
 from softarm_gym.tasks.tiers import TIERS
 
@@ -28,9 +28,12 @@ def _ci(x: tuple[float, float, float], digits: int = 2, percent: bool = False) -
     return f"{point:.{digits}f} [{low:.{digits}f}, {high:.{digits}f}]{unit}"
 
 
-def headline(summaries: list[dict[str, Any]], tier: str, realism: str) -> dict[str, Any] | None:
+def headline(
+    summaries: list[dict[str, Any]], tier: str, realism: str, data: list[Row] | None = None
+) -> dict[str, Any] | None:
     """The learned row with the lowest mean position error on the shifted rigs against the classical row:
-    the intervals and whether they separate."""
+    the intervals and whether they separate; with the rows' ``data``, also the paired difference (learned minus
+    classical on the same cases, each case's mean over seeds) with its interval."""
     rows = [s for s in summaries if s["tier"] == tier and s["realism"] == realism]
     classical = next((s for s in rows if s["algo"] == "classical"), None)
     learned = [s for s in rows if s["algo"] not in ("classical", "random")]
@@ -38,7 +41,7 @@ def headline(summaries: list[dict[str, Any]], tier: str, realism: str) -> dict[s
         return None
     best = min(learned, key=lambda s: s["shifted"]["mean_pos_error_cm"][0])
     c, b = classical["shifted"]["mean_pos_error_cm"], best["shifted"]["mean_pos_error_cm"]
-    return {
+    out = {
         "tier": tier,
         "realism": realism,
         "learned": best["algo"],
@@ -48,6 +51,14 @@ def headline(summaries: list[dict[str, Any]], tier: str, realism: str) -> dict[s
         "learned_better_separated": bool(b[2] < c[1]),
         "classical_better_separated": bool(c[2] < b[1]),
     }
+    by_key = {(r.algo, r.tier, r.realism): r for r in data or []}
+    if (best["algo"], tier, realism) in by_key and ("classical", tier, realism) in by_key:
+        learned_m = by_key[(best["algo"], tier, realism)].matrix("shifted")
+        classical_m = by_key[("classical", tier, realism)].matrix("shifted")
+        diff = learned_m - classical_m.mean(axis=0)
+        out["paired_difference_cm"] = interval(diff, "mean")
+        out["learned_better_on_cases"] = float(np.mean(diff.mean(axis=0) < 0))
+    return out
 
 
 def write_report(cells: list[dict[str, Any]], tiers: list[str], out: Path, command: str, wall_s: float) -> None:
@@ -55,7 +66,7 @@ def write_report(cells: list[dict[str, Any]], tiers: list[str], out: Path, comma
     rows = rows_from_cells(cells, tiers)
     rows.sort(key=lambda r: (tiers.index(r.tier), r.realism, ORDER.index(r.algo)))
     summaries = [summarize(r) for r in rows]
-    heads = [h for t in tiers for m in ("ideal", "rig") if (h := headline(summaries, t, m)) is not None]
+    heads = [h for t in tiers for m in ("ideal", "rig") if (h := headline(summaries, t, m, rows)) is not None]
     images = _plots(rows, tiers, out)
     data = {
         "version": __version__,
@@ -95,10 +106,16 @@ def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data:
             if h["classical_better_separated"]
             else "the intervals overlap: no separation"
         )
+        paired = (
+            f" Paired on the same cases: {_ci(h['paired_difference_cm'])} cm, better on "
+            f"{100 * h['learned_better_on_cases']:.0f} % of them."
+            if "paired_difference_cm" in h
+            else ""
+        )
         lines.append(
             f"* {h['tier']}, {h['realism']}: best learned ({h['learned']}, {h['seeds']} seeds) "
             f"{_ci(h['learned_cm'])} cm against classical {_ci(h['classical_cm'])} cm mean error on the shifted "
-            f"rigs: {verdict}."
+            f"rigs: {verdict}.{paired}"
         )
     header = (
         "| tier | model | policy | seeds | budget | train wall (s, mean) | success, targets | IQM error, targets (cm) "
@@ -133,7 +150,8 @@ def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data:
     lines += [
         "",
         "Rerun any budget anywhere: `softarm-gym leaderboard --budget ppo=100000 --seeds 5 ...` "
-        "(`--help`); cells already computed are kept.",
+        "(`--help`); cells already computed are kept. How to read it, and what these budgets cannot show: "
+        "`docs/training.md`.",
         "",
     ]
     return "\n".join(lines)
@@ -142,7 +160,7 @@ def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data:
 def _plots(rows: list[Row], tiers: list[str], out: Path) -> list[str]:
     from matplotlib.figure import Figure
 
-    taus = np.linspace(0.0, 5.0, 51)
+    taus = np.linspace(0.0, 5.0, 26)
     images = []
     (out / "img").mkdir(exist_ok=True)
     for tier in tiers:

@@ -56,7 +56,9 @@ def learning_curve(monitor: Path, out: Path, window: int = 20) -> dict[str, floa
     }
 
 
-def ship(cell_name: str, work: Path, leaderboard: Path, out: Path) -> Path:
+def ship(cell_name: str, work: Path, leaderboard: Path, out: Path, headline: Path | None = None) -> Path:
+    """Copy the cell's policy to ``out`` with its card; ``headline``: another leaderboard JSON of the same row
+    (a larger scoring) whose figures the card adds."""
     cell = json.loads((work / cell_name / "cell.json").read_text())
     run = work / cell_name / "run"
     board = json.loads(leaderboard.read_text())
@@ -72,8 +74,41 @@ def ship(cell_name: str, work: Path, leaderboard: Path, out: Path) -> Path:
     monitor = run / "monitor" / "train.monitor.csv"
     curve = learning_curve(monitor, out / "learning_curve.png") if monitor.is_file() else {}
     own = {split: float(np.mean(cell["scores"][split]["pos_error_cm"])) for split in ("targets", "shifted")}
-    (out / "README.md").write_text(_card(cell, row, classical, curve, own, board["command"]))
+    card = _card(cell, row, classical, curve, own, board["command"])
+    if headline is not None:
+        card += _headline_section(json.loads(headline.read_text()), c)
+    (out / "README.md").write_text(card)
     return out
+
+
+def _headline_section(board: dict, c: dict) -> str:
+    rows = {(r["algo"], r["tier"], r["realism"]): r for r in board["rows"]}
+    row, classical = rows[(c["algo"], c["tier"], c["realism"])], rows[("classical", c["tier"], c["realism"])]
+    sc = board["scoring"]
+    lines = [
+        "",
+        f"## Larger scoring ({sc['n_rigs']} shifted rigs x {sc['per_rig']} targets, {sc['n_targets']} targets; "
+        f"`{board['command']}`)",
+        "",
+        "| | its row, 95 % interval | classical, 95 % interval |",
+        "|---|---|---|",
+    ]
+    for label, split in (("random targets: mean error", "targets"), ("shifted rigs: mean error", "shifted")):
+        lines.append(
+            f"| {label} | {_ci(row[split]['mean_pos_error_cm'])} | {_ci(classical[split]['mean_pos_error_cm'])} |"
+        )
+    for h in board.get("headline", []):
+        if (h["tier"], h["realism"], h["learned"]) != (c["tier"], c["realism"], c["algo"]):
+            continue
+        if "paired_difference_cm" in h:
+            verdict = "separate." if h["learned_better_separated"] else "overlap: the issue's criterion is not met."
+            lines += [
+                "",
+                "Paired on the same shifted cases (this row minus classical, each case's mean over the seeds): "
+                f"{_ci(h['paired_difference_cm'])}; the row is better on {100 * h['learned_better_on_cases']:.0f} % "
+                f"of the cases. The unpaired intervals above {verdict}",
+            ]
+    return "\n".join(lines) + "\n"
 
 
 def _ci(x: list[float], unit: str = "cm", scale: float = 1.0) -> str:
@@ -112,7 +147,7 @@ def _card(cell: dict[str, Any], row: dict, classical: dict, curve: dict, own: di
 picked as the best of its row's seeds.
 
 * made by `{command}` (that cell; hyperparameters in `config.json`, from
-  `softarm_gym/training/configs/SoftArm-Reach-v1.toml`)
+  `softarm_gym/training/configs/SoftArm-Reach-v1.toml`){_train_command(c, env_id)}
 * budget: {c["budget"]:,} {unit}; training wall time {cell["train_wall_s"]:.0f} s on the machine of the leaderboard
 * files: `policy.safetensors` and `policy.json`, the pickle-free format of `softarm_gym.training.policy_io`
   (the final policy of the run: no evaluation-based selection)
@@ -124,6 +159,20 @@ picked as the best of its row's seeds.
 
 How it scores on the whole benchmark suite: `softarm-gym compare` (`docs/comparison.md`).
 """
+
+
+def _train_command(c: dict, env_id: str) -> str:
+    from softarm_gym.leaderboard.protocol import RESIDUAL_SCALE, RIG_POOL
+
+    if c["algo"] == "bc":
+        return ""
+    algo = "sac" if c["algo"] == "sac" else "ppo"
+    cmd = f"softarm-gym train --algo {algo} --env {env_id} --timesteps {c['budget']} --seed {c['seed']}"
+    if c["algo"] == "residual_ppo":
+        cmd += f" --residual {RESIDUAL_SCALE}"
+        if c["realism"] == "rig":
+            cmd += f" --hp 'env_kwargs={{control_mode = \"curvature\", rig_pool = {RIG_POOL}}}'"
+    return f"; alone: `{cmd}`"
 
 
 def _table(row: dict, classical: dict, own: dict, tier: str) -> str:
@@ -151,8 +200,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--work", default="runs/leaderboard")
     p.add_argument("--leaderboard", default="docs/leaderboard.json")
     p.add_argument("--out", default="softarm_gym/policies/reach_residual_rig")
+    p.add_argument("--headline", default=None, help="a leaderboard JSON of the same row with a larger scoring")
     args = p.parse_args(argv)
-    print(ship(args.cell, Path(args.work), Path(args.leaderboard), Path(args.out)))
+    headline = Path(args.headline) if args.headline else None
+    print(ship(args.cell, Path(args.work), Path(args.leaderboard), Path(args.out), headline))
     return 0
 
 

@@ -45,8 +45,9 @@ __all__ = [
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 """The hyperparameter configs, one TOML per env id (package data)."""
-SHIPPED_POLICY = Path(__file__).resolve().parents[1] / "policies" / "reach_ppo_residual"
-"""The PPO policy for SoftArm-Reach-v0 that ships with the package (its README says how it was made)."""
+SHIPPED_POLICY = Path(__file__).resolve().parents[1] / "policies" / "reach_residual_rig"
+"""The residual PPO policy trained on SoftArm-Reach-Medium-Rig-v1 that ships with the package (its README is
+the model card: how it was made and how it scores)."""
 
 
 class ModelMismatch(ValueError):
