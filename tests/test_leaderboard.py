@@ -137,7 +137,8 @@ def test_a_residual_cell_trains_on_a_rig_pool_and_scores(tmp_path, monkeypatch):
 
 
 def test_rl_zoo_trains_with_the_shipped_hyperparameters(tmp_path):
-    pytest.importorskip("rl_zoo3")
+    # rl_zoo3 runs in its own process only: importing it here changes this process's numpy
+    # state under later tests (tests/test_vector.py compares trajectories bit for bit)
     from softarm_gym.training.zoo import hyperparams_for
 
     ppo = hyperparams_for("ppo")["SoftArm-Reach-Medium-v1"]

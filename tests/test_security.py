@@ -114,7 +114,8 @@ def test_pickle_free_files_load_and_win_over_pickles_beside_them(tmp_path):
 def test_the_shipped_policy_is_pickle_free_and_loads():
     assert not list(SHIPPED_POLICY.glob("*.pkl")) and not list(SHIPPED_POLICY.glob("*.zip"))
     loaded = load_policy(SHIPPED_POLICY / "policy")
-    assert loaded.normalization is not None and loaded.config["residual"] == 0.1
+    assert loaded.normalization is not None and loaded.config["residual"] == 0.2
+    assert loaded.config["env_id"] == "SoftArm-Reach-Medium-Rig-v1"
     env = gym.make("SoftArm-Reach-v0")
     policy = LearnedPolicy(env, SHIPPED_POLICY)
     obs, _ = env.reset(seed=0)
