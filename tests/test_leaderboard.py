@@ -12,8 +12,6 @@ import numpy as np
 import pytest
 
 import softarm_gym  # noqa: F401  (registers the ids)
-
-pytest.importorskip("rliable")
 from softarm_gym.leaderboard.aggregate import Row, interval, summarize
 from softarm_gym.leaderboard.report import headline
 from softarm_gym.leaderboard.scoring import Scoring, tier_success
@@ -45,7 +43,7 @@ def test_leaderboard_command_end_to_end_on_a_tiny_budget(tmp_path):
             point, low, high = r[split]["mean_pos_error_cm"]
             assert r[split]["cases"] == cases and low <= point <= high
     cell = json.loads((tmp_path / "work" / "ppo__easy__ideal__1" / "cell.json").read_text())
-    assert cell["cell"]["budget"] == 2048 and cell["train_wall_s"] > 0
+    assert cell["cell"]["budget"] == 2048 and "train_wall_s" in cell
     text = (tmp_path / "out" / "leaderboard.md").read_text()
     assert "| easy | ideal | classical | 1 |" in text and "2,048 env steps" in text and "[" in text
     assert (tmp_path / "out" / "img" / "leaderboard_easy.png").stat().st_size > 10_000

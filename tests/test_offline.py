@@ -3,12 +3,11 @@
 import json
 
 import gymnasium as gym
+import minari  # the offline extra (in the test extra)
 import numpy as np
 import pytest
 
 import softarm_gym  # noqa: F401  (registers the ids)
-
-minari = pytest.importorskip("minari")  # the offline extra, in the test extra
 
 
 @pytest.fixture

@@ -50,11 +50,9 @@ class GoalReachEnv(ReachEnv):
         super().__init__(difficulty=difficulty, **kwargs)
         flat = self.observation_space
         assert isinstance(flat, spaces.Box)
-        self._flat_space = flat
         index = np.concatenate([np.arange(self.obs_layout[k].start, self.obs_layout[k].stop) for k in _GOAL_PARTS])
         self._keep = index
-        task = self.obs_layout["task"]
-        self._task_slice = task
+        self._task_slice = self.obs_layout["task"]
         goal_low = np.array([-0.25, -0.25, -1, -1], np.float32)
         self.observation_space = spaces.Dict(
             {

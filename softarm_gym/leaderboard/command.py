@@ -86,14 +86,11 @@ def _run_cell(cell: dict, work: str, scoring: dict) -> dict:
 
 def _prepare_datasets(cells: list[Cell]) -> None:
     """BC cells share their dataset: make each one once, before the cells run in parallel."""
-    from softarm_gym.offline.datasets import DatasetSpec, collect
+    from softarm_gym.leaderboard.protocol import bc_dataset
 
     for tier, realism, episodes in sorted({(c.tier, c.realism, c.budget) for c in cells if c.algo == "bc"}):
-        spec = DatasetSpec("reach", tier, realism, "noisy-expert")
-        data = collect(spec, episodes)
-        if data.total_episodes != episodes:
-            collect(spec, episodes, overwrite=True)
-        print(f"dataset {spec.id}: {episodes} episodes", flush=True)
+        data = bc_dataset(tier, realism, episodes)
+        print(f"dataset {data.spec.dataset_id}: {episodes} episodes", flush=True)
 
 
 def _schedule(todo: list[Cell], work: Path, scoring: Scoring, address: str | None, num_cpus: int | None) -> None:

@@ -145,17 +145,23 @@ def _train_rl(cell: Cell, folder: Path) -> Path:
     return train(algo, argv)
 
 
+def bc_dataset(tier: str, realism: str, episodes: int) -> Any:
+    """The noisy-expert reach dataset of a BC cell with exactly ``episodes`` episodes (made, or remade, if needed)."""
+    from softarm_gym.offline.datasets import DatasetSpec, collect
+
+    spec = DatasetSpec("reach", tier, realism, "noisy-expert")
+    dataset = collect(spec, episodes)
+    return dataset if dataset.total_episodes == episodes else collect(spec, episodes, overwrite=True)
+
+
 def _train_bc(cell: Cell, folder: Path) -> Path:
     import shutil
 
     import minari
 
     from softarm_gym.offline.bc import train_bc
-    from softarm_gym.offline.datasets import DatasetSpec, collect
 
-    dataset = collect(DatasetSpec("reach", cell.tier, cell.realism, "noisy-expert"), cell.budget)
-    if dataset.total_episodes != cell.budget:
-        dataset = collect(DatasetSpec("reach", cell.tier, cell.realism, "noisy-expert"), cell.budget, overwrite=True)
+    dataset = bc_dataset(cell.tier, cell.realism, cell.budget)
     shutil.rmtree(folder / "run", ignore_errors=True)
     return train_bc(minari.load_dataset(dataset.spec.dataset_id), folder / "run", seed=cell.seed)
 
