@@ -96,8 +96,10 @@ def _reproduce(args) -> None:
 def _calibrate(args) -> None:
     import gymnasium as gym
 
+    from softarm_gym._files import check_writable
     from softarm_gym.control.calibration import CalibrationSettings, calibrate
 
+    check_writable(args.out, "--out")  # before 72 s of arm time, not after
     given = {k: v for k, v in (("settle", args.settle), ("average", args.average)) if v is not None}
     settings = CalibrationSettings(**given)
     if args.port:

@@ -25,9 +25,17 @@ __all__ = [
     "ModelParams",
     "SystemParams",
     "PARAMS_FORMAT",
+    "FITTED_FORMAT",
+    "PARAMS_FILE_FORMATS",
+    "MAX_CURVATURE",
 ]
 
 PARAMS_FORMAT = "softarm-gym-params/1"
+FITTED_FORMAT = "softarm-gym-fitted/1"
+PARAMS_FILE_FORMATS = (PARAMS_FORMAT, FITTED_FORMAT)
+"""What :meth:`SystemParams.load` reads: a parameter file, or a fitted twin (``softarm-gym sysid``)."""
+MAX_CURVATURE = 100.0
+"""1/m: a bound on any curvature argument (3.3 rad over one 33 mm segment; the arm reaches about 35)."""
 
 
 _NON_FINITE = {"inf": math.inf, "-inf": -math.inf, "nan": math.nan}
@@ -52,11 +60,16 @@ def _require(condition: bool, message: str) -> None:
         raise ValueError(message)
 
 
+def _real(value: object) -> bool:
+    """A finite int or float; a bool is not a number here (JSON's true must not read as 1)."""
+    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+
+
 def _check_positive(obj: object, *names: str) -> None:
     for name in names:
         value = getattr(obj, name)
         _require(
-            isinstance(value, (int, float)) and math.isfinite(value) and value > 0,
+            _real(value) and value > 0,
             f"{type(obj).__name__}.{name} must be a positive finite number, got {value!r}",
         )
 
@@ -65,9 +78,18 @@ def _check_nonnegative(obj: object, *names: str) -> None:
     for name in names:
         value = getattr(obj, name)
         _require(
-            isinstance(value, (int, float)) and math.isfinite(value) and value >= 0,
+            _real(value) and value >= 0,
             f"{type(obj).__name__}.{name} must be a non-negative finite number, got {value!r}",
         )
+
+
+def _check_within(obj: object, name: str, low: float, high: float, unit: str) -> None:
+    """Bounds that keep one step's work bounded (a 1 ns PID period is a million ticks a step)."""
+    value = getattr(obj, name)
+    _require(
+        _real(value) and low <= value <= high,
+        f"{type(obj).__name__}.{name} must be within [{low:g}, {high:g}] {unit}, got {value!r}",
+    )
 
 
 @dataclass(frozen=True)
@@ -244,9 +266,15 @@ class PIDGains:
 
     def __post_init__(self) -> None:
         _check_nonnegative(self, "kp", "ki", "kd")
-        _check_positive(self, "output_limit", "period")
+        _check_positive(self, "output_limit")
+        _check_within(self, "period", 1e-4, 1e-2, "s")
         _require(
-            self.feedback_bits is None or (isinstance(self.feedback_bits, int) and 1 <= self.feedback_bits <= 24),
+            self.feedback_bits is None
+            or (
+                isinstance(self.feedback_bits, int)
+                and not isinstance(self.feedback_bits, bool)
+                and 1 <= self.feedback_bits <= 24
+            ),
             f"PIDGains.feedback_bits must be None or an int in 1..24, got {self.feedback_bits!r}",
         )
 
@@ -296,10 +324,12 @@ class ModelParams:
 
     def __post_init__(self) -> None:
         _require(
-            isinstance(self.links_per_segment, int) and 1 <= self.links_per_segment <= 64,
+            isinstance(self.links_per_segment, int)
+            and not isinstance(self.links_per_segment, bool)
+            and 1 <= self.links_per_segment <= 64,
             f"ModelParams.links_per_segment must be an int in 1..64, got {self.links_per_segment!r}",
         )
-        _check_positive(self, "timestep")
+        _check_within(self, "timestep", 1e-4, 1e-2, "s")
         _check_nonnegative(self, "armature")
 
 
@@ -388,10 +418,16 @@ class SystemParams:
         path = Path(path)
         if not path.is_file():
             raise FileNotFoundError(f"parameter file not found: {path}")
+        from softarm_gym._files import read_json_object
+
+        data = read_json_object(path, "parameter file")
         try:
-            data = json.loads(path.read_text())
-            if not isinstance(data, dict) or "params" not in data:
+            if data.get("format") not in PARAMS_FILE_FORMATS:
+                raise ValueError(f"format {data.get('format')!r} is not one of {list(PARAMS_FILE_FORMATS)}")
+            if "params" not in data:
                 raise ValueError("no 'params' mapping (not a softarm-gym parameter or fitted file)")
+            if not isinstance(data["params"], dict):
+                raise ValueError("'params' must be a mapping")
             return cls.from_dict(data["params"])
-        except (json.JSONDecodeError, TypeError, ValueError) as err:
+        except (TypeError, ValueError) as err:
             raise ValueError(f"{path} is not a valid parameter file: {err}") from err

@@ -15,10 +15,12 @@ from hypothesis import strategies as st
 from softarm_gym.control.calibration import calibrate as calibrate_arm
 from softarm_gym.control.classical import ClassicalPolicy
 from softarm_gym.evaluation.suite import target_pose
-from softarm_gym.hardware import Calibration, RigFault, calibrate, jrk, make_rig_env
+from softarm_gym.hardware import Calibration, RigFault, calibrate, jrk
 from softarm_gym.hardware.bus import JrkBus, JrkReplyError, JrkTimeout
 from softarm_gym.hardware.emulator import RigEmulator
 from softarm_gym.hardware.markers import MarkerFormatError, UdpMarkerSource, pack_frame, unpack_frame
+
+from _rig import ManualClock, make_env
 
 # ----------------------------------------------------------------- protocol
 
@@ -121,17 +123,13 @@ def test_calibration_file_round_trip_and_validation(tmp_path):
     with pytest.raises(FileNotFoundError):
         Calibration.load(tmp_path / "missing.json")
     (tmp_path / "bad.json").write_text("{not json")
-    with pytest.raises(ValueError, match="not a valid calibration"):
+    with pytest.raises(ValueError, match=r"bad\.json is not valid JSON"):
         Calibration.load(tmp_path / "bad.json")
     with pytest.raises(ValueError, match=r"0\.\.4095"):
         Calibration(devices=list(range(12)), counts_at_rest=[100.0] * 12, counts_per_mm=[90.0] * 12)
 
 
 # ----------------------------------------------------------------- over the pty
-
-
-def make_env(emulator, markers, **kwargs):
-    return make_rig_env("SoftArm-Reach-v0", emulator.port, markers, emulator.true_calibration, **kwargs)
 
 
 def assert_all_off(emulator):
@@ -274,7 +272,8 @@ def test_faults_stop_every_actuator(rig, fault):
 
 def test_watchdog_stops_the_rig_when_the_policy_raises(rig):
     emulator, markers = rig
-    env = make_env(emulator, markers)
+    clock = ManualClock()
+    env = make_env(emulator, markers, watchdog_clock=clock)
     obs, _ = env.reset(seed=0)
     env.step(np.zeros(6, np.float32))
 
@@ -283,8 +282,14 @@ def test_watchdog_stops_the_rig_when_the_policy_raises(rig):
 
     with pytest.raises(RuntimeError):
         policy_that_fails(obs)
-    time.sleep(0.3)  # nobody steps the env any more
     backend = env.unwrapped.backend
+    clock.advance(0.099)  # nobody steps the env any more: just inside the 100 ms
+    backend._check_watchdog()
+    assert backend.fault is None
+    clock.advance(0.002)  # now past it: the watchdog thread stops the rig on its next look
+    deadline = time.monotonic() + 30.0
+    while backend.fault is None and time.monotonic() < deadline:
+        time.sleep(0.005)
     assert backend.fault is not None and "watchdog" in backend.fault
     assert_all_off(emulator)
     env.close()

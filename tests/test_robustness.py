@@ -33,9 +33,7 @@ from softarm_gym.hardware.markers import (
     unpack_frame,
 )
 
-
-def make_env(emulator, markers, **kwargs):
-    return make_rig_env("SoftArm-Reach-v0", emulator.port, markers, emulator.true_calibration, **kwargs)
+from _rig import ManualClock, make_env
 
 
 def rest_steps(env, n):
@@ -108,7 +106,6 @@ def test_a_restarted_marker_bridge_is_followed_and_the_rig_resets(rig):
     env = make_env(emulator, markers)
     rest_steps(env, 5)
     emulator.frame = 0  # the bridge restarts: its counter starts over
-    time.sleep(0.6)  # more than resync_after frames at 20 Hz
     info, terminated = rest_steps(env, 10)  # reset() works and the rig runs on the new counter
     assert not terminated, info
     assert markers.resyncs == 1 and info["marker_frame"] < 40
@@ -159,7 +156,10 @@ def test_the_first_reset_in_a_fresh_process_does_not_trip_the_watchdog(rig, tmp_
     code = textwrap.dedent(f"""
         import numpy as np
         from softarm_gym.hardware import make_rig_env
-        env = make_rig_env("SoftArm-Reach-v0", {emulator.port!r}, {tuple(address)!r}, {str(cal)!r})
+        # a watchdog of 2 s: a loaded machine's hiccup stays below it, a JIT compile after
+        # reset (10-15 s on a cold cache) would not, were the watchdog armed by reset
+        env = make_rig_env("SoftArm-Reach-v0", {emulator.port!r}, {tuple(address)!r}, {str(cal)!r},
+                           watchdog=2.0, marker_timeout=2.5, serial_timeout=0.2)
         env.reset(seed=0)
         for _ in range(5):
             _, _, terminated, _, info = env.step(np.zeros(6, np.float32))
@@ -174,10 +174,12 @@ def test_the_first_reset_in_a_fresh_process_does_not_trip_the_watchdog(rig, tmp_
 # 6. ------------------------------------------------------------- faults inside step end the episode
 def test_watchdog_and_safe_state_faults_end_the_episode_instead_of_raising(rig):
     emulator, markers = rig
-    env = make_env(emulator, markers)
+    clock = ManualClock()
+    env = make_env(emulator, markers, watchdog_clock=clock)
     env.reset(seed=0)
     env.step(np.zeros(6, np.float32))  # armed
-    time.sleep(0.4)  # nobody steps: the watchdog stops the rig
+    clock.advance(0.5)  # nobody steps: the watchdog stops the rig
+    env.unwrapped.backend._check_watchdog()
     _, reward, terminated, _, info = env.step(np.zeros(6, np.float32))
     assert terminated and "watchdog" in info["fault"] and reward < 0
     _, _, terminated, _, info = env.step(np.zeros(6, np.float32))  # still in the safe state
@@ -232,7 +234,7 @@ def test_a_dropped_rig_env_is_collected_and_releases_its_port_and_socket(rig):
     emulator, markers = rig
     address = markers.bound_address  # where the emulator sends: the env binds it itself
     markers.close()
-    env = make_rig_env("SoftArm-Reach-v0", emulator.port, address, emulator.true_calibration)
+    env = make_env(emulator, address)
     env.reset(seed=0)
     env.step(np.zeros(6, np.float32))
     import weakref

@@ -42,8 +42,10 @@ import numpy as np
 
 from softarm_gym import _progress
 from softarm_gym import kinematics as kin
+from softarm_gym._files import read_json_object
 from softarm_gym.backend import Backend
 from softarm_gym.control.loops import StaticMap
+from softarm_gym.params import MAX_CURVATURE
 
 __all__ = ["DESIGN_FULL_STROKE_CURVATURE", "ArmCalibration", "CalibrationSettings", "CalibrationError", "calibrate"]
 
@@ -74,7 +76,8 @@ class ArmCalibration:
     lag: float
     """First-order lag from piston feedback to curvature, s."""
     hysteresis: tuple[float, ...] = ()
-    """Measured half-width of the hysteresis band per channel group (agonist, antagonist per segment), 1/m."""
+    """Measured half-width of the hysteresis band per channel group (agonist, antagonist per segment), 1/m;
+    signed as measured (noise makes a band that is not there slightly negative). Recorded, not used by the loops."""
     source: str = "nominal"
     """What it was measured on (``nominal``: not measured)."""
     settings: dict[str, Any] = field(default_factory=dict)
@@ -91,6 +94,10 @@ class ArmCalibration:
                 raise ValueError(f"ArmCalibration.{name} needs {self.n_segments} values")
         if self.hysteresis and len(self.hysteresis) != 2 * self.n_segments:
             raise ValueError(f"ArmCalibration.hysteresis needs {2 * self.n_segments} values or none")
+        for i, value in enumerate(self.hysteresis):
+            # signed as measured: on an arm without hysteresis the band's noise is a few 0.01 1/m either way
+            if type(value) not in (int, float) or not abs(value) <= MAX_CURVATURE:
+                raise ValueError(f"ArmCalibration.hysteresis[{i}] must be within +-{MAX_CURVATURE} 1/m, got {value!r}")
         self.static_map  # validates the gains and the lag  # noqa: B018
 
     @property
@@ -120,17 +127,15 @@ class ArmCalibration:
     @classmethod
     def load(cls, path: str | Path) -> ArmCalibration:
         path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"arm calibration file not found: {path}")
+        data = read_json_object(path, "arm calibration file")
         try:
-            data = json.loads(path.read_text())
-            if not isinstance(data, dict):
-                raise TypeError("the file holds no JSON object")
             for name in ("gain_agonist", "gain_antagonist", "hysteresis"):
                 if name in data:
+                    if not isinstance(data[name], list) or any(isinstance(v, bool) for v in data[name]):
+                        raise ValueError(f"{name} must be a list of numbers")
                     data[name] = tuple(float(v) for v in data[name])
             return cls(**data)
-        except (json.JSONDecodeError, TypeError, ValueError) as err:
+        except (TypeError, ValueError) as err:
             raise ValueError(f"{path} is not a valid arm calibration: {err}") from err
 
 

@@ -7,6 +7,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from softarm_gym.params import MAX_CURVATURE
 from softarm_gym.physics.realism import REALISM_PRESETS
 
 __all__ = ["CONTROL_MODES", "RENDER_MODES", "MAX_FRAME", "EnvOptions", "reward_weights"]
@@ -15,6 +16,8 @@ CONTROL_MODES = ("curvature", "piston", "voltage")
 RENDER_MODES = ("rgb_array", "human")
 MAX_FRAME = 640
 """px: the scene's offscreen framebuffer (assets/scene.xml)."""
+MAX_CONTROL_PERIOD = 1.0
+"""s: the longest control period (20 of the paper's); a longer one makes one step a long simulation."""
 
 
 def _number(value: Any) -> bool:
@@ -45,10 +48,12 @@ class EnvOptions:
             raise ValueError(
                 f"randomize must be a width in [0, 1] (a fraction of the realism ranges), got {self.randomize!r}"
             )
-        if not _number(self.control_period):
-            raise ValueError(f"control_period must be a positive number of seconds, got {self.control_period!r}")
-        if not (_number(self.curvature_limit) and self.curvature_limit > 0):
-            raise ValueError(f"curvature_limit must be positive, got {self.curvature_limit}")
+        if not (_number(self.control_period) and 0 < self.control_period <= MAX_CONTROL_PERIOD):
+            raise ValueError(
+                f"control_period must be a number of seconds in (0, {MAX_CONTROL_PERIOD}], got {self.control_period!r}"
+            )
+        if not (_number(self.curvature_limit) and 0 < self.curvature_limit <= MAX_CURVATURE):
+            raise ValueError(f"curvature_limit must be in (0, {MAX_CURVATURE}] 1/m, got {self.curvature_limit!r}")
         if not isinstance(self.privileged_obs, bool):
             raise TypeError(f"privileged_obs must be True or False, got {self.privileged_obs!r}")
         if not (_number(self.divergence_penalty) and self.divergence_penalty >= 0):

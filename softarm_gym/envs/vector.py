@@ -173,6 +173,10 @@ reply), a tenth of a step's work; polling through the short gaps between steps a
 that. With more processes than cores polling would steal their time, so they block."""
 
 
+_CLOSE_TIMEOUT_S = 5.0
+"""How long close() waits for each worker to confirm before it is terminated (then killed)."""
+
+
 def _recv(conn: Connection, spin: float, timeout: float | None = None) -> Any:
     """``conn.recv()``, polling for up to ``spin`` seconds before blocking (at most ``timeout``
     seconds in all when given: ``TimeoutError`` after that)."""
@@ -347,17 +351,17 @@ class SoftArmVectorEnv(VectorEnv):
         for i, conn in enumerate(self._conns):
             try:
                 status, payload = _recv(conn, self._spin, self.worker_timeout)
+            except TimeoutError:  # before OSError, of which it is a subclass
+                self._terminate()
+                raise WorkerError(
+                    f"vector env worker {i} (pid {self._processes[i].pid}) gave no reply in "
+                    f"{self.worker_timeout} s (stopped or stuck); all workers shut down"
+                ) from None
             except (EOFError, ConnectionError, OSError):
                 self._terminate()
                 raise WorkerError(
                     f"vector env worker {i} (pid {self._processes[i].pid}) died "
                     f"(exit code {self._processes[i].exitcode}); all workers shut down"
-                ) from None
-            except TimeoutError:
-                self._terminate()
-                raise WorkerError(
-                    f"vector env worker {i} (pid {self._processes[i].pid}) gave no reply in "
-                    f"{self.worker_timeout} s (stopped or stuck); all workers shut down"
                 ) from None
             if status == "error" and error is None:
                 error = payload
@@ -484,9 +488,11 @@ class SoftArmVectorEnv(VectorEnv):
         for conn in self._conns:
             try:
                 conn.send(("close", None))
-                conn.recv()
+                if conn.poll(_CLOSE_TIMEOUT_S):  # a stopped worker never answers: it is killed below
+                    conn.recv()
             except (EOFError, BrokenPipeError, OSError):
                 pass
+            conn.close()
         self._terminate()
         self._conns, self._processes = [], []
 

@@ -4,12 +4,27 @@ Every failure is a :class:`JrkError` subclass with a clear message: no reply
 (:class:`JrkTimeout`), a short or malformed reply (:class:`JrkReplyError`),
 error flags set (:class:`JrkFlagsError`), or the port gone (:class:`JrkPortError`).
 Reads are retried ``retries`` times. The jrk protocol carries no request ids,
-so a reply is matched to its request by time: after any attempt that got no
-reply or a short one, the bus waits ``guard_time`` and flushes its input
-(before a retry, before giving up, and after a retry that succeeded), so a
-late reply to one request is discarded, never read as the answer to another;
-``discarded`` counts the bytes thrown away. Values are checked per variable
-(a position or target above 4095 is refused).
+so a reply can only be matched to its request by time, and time alone is not
+enough: a reply that a device sends twice, or late, lands in the read of the
+next request and looks like an answer from the wrong jrk (a swapped feedback is
+off by about a millimetre, too little for any plausibility check). So:
+
+* every position read asks twice (``verify``): the answers must agree within
+  ``agree_within`` counts (a moving piston changes between them) and no stray
+  byte may come before, between or right after them; otherwise the attempt is
+  void, the line is settled (flushed until it stays quiet for ``guard_time``)
+  and the read retried. Flag reads are asked once (reading clears latched
+  errors on the jrk), and a read on its own waits ``quiet_time`` for a stray;
+* :meth:`ActuatorBus.sweep` reads a period's feedbacks and flags as one unit:
+  every reply the bus did not consume arrives later as a stray byte, so a sweep
+  during which any stray appeared (or that one shows up in ``quiet_time`` after
+  it) is read again after the line settles.
+
+A stale reply is taken only if it repeats itself at the right two moments and
+the replies it displaced never arrive. ``strays`` counts the stray bytes and
+void pairs, ``resweeps`` the sweeps read again. Reading twice doubles the
+serial time of a period (docs/hardware.md gives the figures). Values are
+checked per variable (a position or target above 4095 is refused).
 Every byte written is kept in ``sent`` (the command actually sent).
 """
 
@@ -52,6 +67,9 @@ class JrkPortError(JrkError):
     """The serial port could not be opened or went away."""
 
 
+_POSITIONS = (jrk.GET_FEEDBACK, jrk.GET_SCALED_FEEDBACK, jrk.GET_TARGET)
+
+
 def _plausible(device: int, command: int, value: int) -> int:
     """Refuse a value its variable cannot take (positions and targets are 12-bit)."""
     if command in (jrk.GET_FEEDBACK, jrk.GET_SCALED_FEEDBACK, jrk.GET_TARGET) and value > jrk.TARGET_MAX:
@@ -86,6 +104,11 @@ class ActuatorBus(abc.ABC):
     def close(self) -> None:
         """Release the line."""
 
+    def sweep(self, feedback: Sequence[int], flags: Sequence[int]) -> tuple[list[int], list[jrk.ErrorFlags]]:
+        """One period's reads: the feedback of controllers ``feedback`` and the error flags of
+        ``flags``. A bus that can tell a sweep was disturbed reads it again (:class:`JrkBus`)."""
+        return [self.feedback(i) for i in feedback], [self.error_flags_halting(i) for i in flags]
+
 
 class JrkBus(ActuatorBus):
     """A serial line with several jrks (device numbers ``devices``)."""
@@ -99,14 +122,28 @@ class JrkBus(ActuatorBus):
         retries: int = 2,
         crc: bool = False,
         guard_time: float | None = None,
+        verify: bool = True,
+        agree_within: int = 16,
+        quiet_time: float = 0.002,
     ) -> None:
         import serial
 
         self.devices = list(devices)
         self.crc = crc
         self.retries = retries
-        self.guard_time = 3 * timeout if guard_time is None else float(guard_time)
-        """Wait after a failed attempt before the line is trusted again, s (late replies land in it)."""
+        self.verify = verify
+        """Ask twice and require agreement (the default; off only to measure what it costs)."""
+        self.agree_within = int(agree_within)
+        """Counts two answers for a position may differ by (a piston at full speed moves about 8 in 1 ms)."""
+        self.quiet_time = float(quiet_time)
+        """s: how long after a sweep a reply owed to it may still arrive."""
+        self.disagreements = 0
+        """Read attempts voided because the two answers differed or a stray byte came with them."""
+        self.resweeps = 0
+        """Sweeps read again because a stray byte appeared during or right after them."""
+        self.guard_time = max(3 * timeout, 0.25) if guard_time is None else float(guard_time)
+        """After a failed attempt the line must stay quiet this long before it is trusted again, s
+        (late replies land in it; a USB-serial adapter has been seen to hold one for 200 ms)."""
         self.discarded = 0
         """Bytes flushed as late or stray replies."""
         self.sent: deque[tuple[float, bytes]] = deque(maxlen=10_000)
@@ -165,37 +202,95 @@ class JrkBus(ActuatorBus):
             self.discarded += waiting
         self._port.reset_input_buffer()
 
-    def _settle_line(self) -> None:
-        """After a failed attempt: let late replies arrive, then throw them away."""
-        time.sleep(self.guard_time)
+    def _settle_line(self, rounds: int = 4) -> None:
+        """After a failed attempt: let late replies arrive and throw them away, until a guard
+        time passes with nothing on the line (at most ``rounds`` guard times)."""
+        for _ in range(rounds):
+            self._flush()
+            time.sleep(self.guard_time)
+            if not self._port.in_waiting:
+                break
         self._flush()
 
-    def _read(self, index: int, command: int) -> int:
+    def _ask(self, request: bytes, length: int, device: int, command: int) -> bytes | JrkError:
+        """One request and its reply, or the error that says why there is none; a stray byte
+        waiting before the request is counted (``discarded``) and voids nothing by itself."""
+        self._flush()
+        self._write(request)
+        reply = self._port.read(length)
+        if len(reply) == length:
+            return reply
+        if not reply:
+            return JrkTimeout(f"jrk {device} did not answer command {command:#04x}")
+        return JrkReplyError(f"jrk {device}: short reply {reply.hex()} to command {command:#04x}")
+
+    def _attempt(self, request: bytes, device: int, command: int) -> bytes | JrkError:
+        """One verified read: two answers that agree, with no stray byte before, between or after."""
+        length = jrk.REPLY_LENGTH[command]
+        strays = self.discarded
+        first = self._ask(request, length, device, command)
+        if isinstance(first, JrkError) or not self.verify or command not in _POSITIONS:
+            return first  # flag reads clear latched errors on the jrk: a second one may rightly differ
+        second = self._ask(request, length, device, command)
+        if isinstance(second, JrkError):
+            return second
+        apart = abs(jrk.decode_u16(second) - jrk.decode_u16(first))
+        if apart > self.agree_within or self.discarded != strays or self._port.in_waiting:
+            self.disagreements += 1
+            return JrkReplyError(
+                f"jrk {device}: answers {first.hex()} and {second.hex()} to command {command:#04x} "
+                "disagree or came with stray bytes (a late or doubled reply on the line)"
+            )
+        return second  # the newer of two that agree
+
+    @property
+    def strays(self) -> int:
+        """Stray bytes and void pairs so far: any increase means the line carried a reply nobody asked for."""
+        return self.discarded + self.disagreements
+
+    def sweep(self, feedback: Sequence[int], flags: Sequence[int]) -> tuple[list[int], list[jrk.ErrorFlags]]:
+        last: JrkError | None = None
+        with self._lock:
+            for attempt in range(self.retries + 1):
+                if attempt:
+                    self.resweeps += 1
+                    self._settle_line()
+                before = self.strays
+                values = [self._read(i, jrk.GET_FEEDBACK, quiet=False) for i in feedback]
+                halting = [jrk.ErrorFlags(self._read(i, jrk.GET_ERROR_FLAGS_HALTING, quiet=False)) for i in flags]
+                time.sleep(self.quiet_time)  # a reply owed to this sweep would land now
+                if self.strays == before and not self._port.in_waiting:
+                    return values, halting
+                last = JrkReplyError("stray replies on the line during every sweep (a late or doubled reply)")
+        assert last is not None
+        raise last
+
+    def _read(self, index: int, command: int, quiet: bool = True) -> int:
+        """One verified value; ``quiet``: also wait ``quiet_time`` for a reply the pair displaced
+        (a read on its own; a sweep checks once for all its reads)."""
         import serial
 
         device = self.devices[index]
         request = jrk.read_command(command, device, self.crc)
-        last: Exception | None = None
+        last: JrkError | None = None
         with self._lock:
             try:
                 for attempt in range(self.retries + 1):
                     if attempt:
                         self.retried += 1
-                    self._flush()
-                    self._write(request)
-                    reply = self._port.read(jrk.REPLY_LENGTH[command])
-                    if len(reply) != jrk.REPLY_LENGTH[command]:
-                        last = (
-                            JrkTimeout(f"jrk {device} did not answer command {command:#04x}")
-                            if not reply
-                            else JrkReplyError(f"jrk {device}: short reply {reply.hex()} to command {command:#04x}")
-                        )
+                    reply = self._attempt(request, device, command)
+                    if quiet and self.verify and not isinstance(reply, JrkError):
+                        time.sleep(self.quiet_time)
+                        if self._port.in_waiting:
+                            self.disagreements += 1
+                            reply = JrkReplyError(f"jrk {device}: a stray reply followed the answer to {command:#04x}")
+                    if isinstance(reply, JrkError):
+                        last = reply
                         self._settle_line()
                         continue
-                    value = jrk.decode_u16(reply)
                     if attempt:  # replies to the failed attempts may still be on their way
                         self._settle_line()
-                    return _plausible(device, command, value)
+                    return _plausible(device, command, jrk.decode_u16(reply))
             except (serial.SerialException, OSError) as err:
                 raise JrkPortError(f"serial port {self.port_name!r} failed: {err}") from err
         assert last is not None

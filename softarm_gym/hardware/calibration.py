@@ -24,7 +24,14 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["Calibration", "calibrate"]
+from softarm_gym._files import read_json_object
+
+__all__ = ["Calibration", "calibrate", "BAUDRATE_RANGE", "MAX_MOCAP_OFFSET"]
+
+BAUDRATE_RANGE = (300, 115_200)
+"""bps: the rates a jrk 21v3's TTL serial port runs at (Pololu jrk user's guide, serial settings)."""
+MAX_MOCAP_OFFSET = 10.0
+"""m: no mocap volume is larger (the marker source refuses coordinates beyond it too)."""
 
 
 @dataclass
@@ -71,8 +78,15 @@ class Calibration:
             raise ValueError(f"calibration field mocap_to_arm.offset must be [x, y], got {offset!r}")
         for v in offset:
             number("mocap_to_arm.offset", v)
-        if not (isinstance(self.baudrate, int) and not isinstance(self.baudrate, bool) and self.baudrate > 0):
-            raise ValueError(f"calibration field baudrate must be a positive int, got {self.baudrate!r}")
+            if abs(v) > MAX_MOCAP_OFFSET:
+                raise ValueError(
+                    f"calibration field mocap_to_arm.offset must be within {MAX_MOCAP_OFFSET} m, got {v!r}"
+                )
+        low, high = BAUDRATE_RANGE
+        if not (
+            isinstance(self.baudrate, int) and not isinstance(self.baudrate, bool) and low <= self.baudrate <= high
+        ):
+            raise ValueError(f"calibration field baudrate must be an int in {low}..{high}, got {self.baudrate!r}")
         if not isinstance(self.crc, bool):
             raise ValueError(f"calibration field crc must be true or false, got {self.crc!r}")
         top = [c + g * self.stroke_mm for c, g in zip(self.counts_at_rest, self.counts_per_mm, strict=True)]
@@ -109,14 +123,10 @@ class Calibration:
     @classmethod
     def load(cls, path: str | Path) -> Calibration:
         path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"calibration file not found: {path}")
+        data = read_json_object(path, "calibration file")
         try:
-            data = json.loads(path.read_text())
-            if not isinstance(data, dict):
-                raise TypeError("the file holds no JSON object")
             return cls(**data)
-        except (json.JSONDecodeError, TypeError, ValueError) as err:
+        except (TypeError, ValueError) as err:
             raise ValueError(f"{path} is not a valid calibration file: {err}") from err
 
 

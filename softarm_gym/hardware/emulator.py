@@ -16,9 +16,11 @@ in the mocap frame (rotated and shifted from the arm frame).
 with ``--seed``) runs rig-grade physics: friction, hysteresis, channel gains,
 marker offsets and misregistration (docs/realism.md).
 
-Fault injection (``Faults``): dropped, corrupted and delayed reply bytes, a
-device that stops answering (it still obeys commands: a dead TX line), marker
-dropouts or a stopped marker stream, and a rig that loses motor power (every
+Fault injection (``Faults``): dropped, corrupted, delayed and doubled replies
+(sent by their own thread at their due time, so a late or doubled reply lands
+while later requests are answered, as on a real bus), a device that stops
+answering (it still obeys commands: a dead TX line), marker dropouts or a
+stopped marker stream, and a rig that loses motor power (every
 jrk raises No Power and stops). Every byte in and out is logged with its time
 (``log``), and every decoded command too (``commands``).
 """
@@ -26,6 +28,8 @@ jrk raises No Power and stops). Every byte in and out is logged with its time
 from __future__ import annotations
 
 import argparse
+import heapq
+import itertools
 import math
 import os
 import select
@@ -57,9 +61,13 @@ class Faults:
     """Probability that a reply's high byte gets its top bits set (an impossible > 4095 value)."""
     reply_delay: float = 0.0
     """Extra delay before each reply, s."""
+    delayed_reply_prob: float = 0.0
+    """Probability that a reply is held back a further uniform(0, ``max_reply_delay``] s."""
+    max_reply_delay: float = 0.2
     duplicate_reply_prob: float = 0.0
-    """Probability that a reply is sent a second time, ``duplicate_delay`` s later."""
+    """Probability that a reply is sent a second time, uniform(``min_duplicate_delay``, ``duplicate_delay``) s later."""
     duplicate_delay: float = 0.03
+    min_duplicate_delay: float = 0.0005
     mute_devices: set = field(default_factory=set)
     """Device numbers that stop answering (they still obey commands)."""
     marker_dropout_prob: float = 0.0
@@ -105,6 +113,8 @@ class RigEmulator:
         self.backend.set_motors_enabled(np.zeros(2 * self.backend.n_segments, bool))
         self.backend.advance()  # compile / load the drive kernel before real time starts
         self.backend.reset(np.random.default_rng(seed + 1))
+        rest = self.backend.drive.position.copy()
+        self._tick = (rest, rest, time.monotonic())  # (position at the tick's start, at its end, when it ended)
         n = len(self.devices)
         self.targets: list[int | None] = [None] * n  # None: motor off
         self.flags = [int(jrk.ErrorFlags.AWAITING_COMMAND)] * n
@@ -115,7 +125,12 @@ class RigEmulator:
         self._lock = threading.Lock()
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
+        self._outbox: list[tuple[float, int, bytes]] = []  # (due time, order, bytes): replies in flight
+        self._outbox_ready = threading.Condition()
+        self._order = itertools.count()
         self.frame = 0
+        self.marker_sender: tuple[str, int] | None = None
+        """The (host, port) marker frames are sent from, once started (name it in ``allowed_senders``)."""
 
     # ---------------------------------------------------------- truth
     @property
@@ -133,7 +148,11 @@ class RigEmulator:
         )
 
     def feedback_counts(self) -> np.ndarray:
-        x_mm = self.backend.drive.position * 1e3
+        """What the jrks read now. The physics runs in 10 ms ticks; a jrk samples its potentiometer at
+        1 kHz, so between ticks the position moves linearly from the last tick's start to its end."""
+        start, end, tick = self._tick
+        f = min(max((time.monotonic() - tick) / self.backend.control_period, 0.0), 1.0)
+        x_mm = (start + f * (end - start)) * 1e3
         return np.clip(np.rint(self.counts_at_rest + self.counts_per_mm * x_mm), 0, 4095).astype(int)
 
     def motors_off(self) -> np.ndarray:
@@ -146,7 +165,9 @@ class RigEmulator:
         self.port = os.ttyname(slave)
         self._slave = slave
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        for target in (self._serial_loop, self._physics_loop):
+        self._sock.bind(("127.0.0.1", 0))
+        self.marker_sender = self._sock.getsockname()
+        for target in (self._serial_loop, self._reply_loop, self._physics_loop):
             t = threading.Thread(target=target, daemon=True)
             t.start()
             self._threads.append(t)
@@ -154,6 +175,8 @@ class RigEmulator:
 
     def stop(self) -> None:
         self._stop.set()
+        with self._outbox_ready:
+            self._outbox_ready.notify_all()
         for t in self._threads:
             t.join(timeout=2)
         for fd in (self._master, self._slave):
@@ -227,16 +250,35 @@ class RigEmulator:
         if self._rng.random() < f.corrupt_reply_prob:
             raw[1] |= 0xF0
         reply = bytes(b for b in raw if self._rng.random() >= f.drop_reply_prob)
-        time.sleep(self.latency + f.reply_delay)
-        copies = 2 if self._rng.random() < f.duplicate_reply_prob else 1
-        for copy in range(copies):
-            if copy:
-                time.sleep(f.duplicate_delay)
+        due = time.monotonic() + self.latency + f.reply_delay
+        if self._rng.random() < f.delayed_reply_prob:
+            due += self._rng.uniform(0.0, f.max_reply_delay)
+        self._schedule(due, reply)
+        if self._rng.random() < f.duplicate_reply_prob:
+            self._schedule(due + self._rng.uniform(f.min_duplicate_delay, f.duplicate_delay), reply)
+
+    def _schedule(self, due: float, data: bytes) -> None:
+        with self._outbox_ready:
+            heapq.heappush(self._outbox, (due, next(self._order), data))
+            self._outbox_ready.notify()
+
+    def _reply_loop(self) -> None:
+        """Writes each scheduled reply at its due time (replies in flight overtake nothing but time)."""
+        while not self._stop.is_set():
+            with self._outbox_ready:
+                if not self._outbox:
+                    self._outbox_ready.wait(0.05)
+                    continue
+                wait = self._outbox[0][0] - time.monotonic()
+                if wait > 0:
+                    self._outbox_ready.wait(wait)
+                    continue
+                _, _, data = heapq.heappop(self._outbox)
             try:
-                os.write(self._master, reply)
+                os.write(self._master, data)
             except OSError:
                 return
-            self.log.append((time.monotonic(), "out", reply))
+            self.log.append((time.monotonic(), "out", data))
 
     def _physics_loop(self) -> None:
         period = self.backend.control_period
@@ -255,7 +297,9 @@ class RigEmulator:
                 x = np.clip((counts - self.counts_at_rest) / self.counts_per_mm * 1e-3, 0.0, self.backend.stroke)
             self.backend.set_piston_targets(x)
             self.backend.set_motors_enabled(enabled)
-            measurement = self.backend.advance()  # replies read the feedback meanwhile: no lock needed
+            before = self.backend.drive.position.copy()
+            measurement = self.backend.advance()
+            self._tick = (before, self.backend.drive.position.copy(), time.monotonic())  # one assignment: atomic
             sub += 1
             if sub % 5 == 0:
                 self._send_markers(measurement.markers)

@@ -1,11 +1,15 @@
-"""Measure the rig path on the emulator: serial round trip of a control step, and fault-to-safe times.
+"""Measure the rig path on the emulator: serial round trip of a control step, fault-to-safe times,
+and how often a doubled or late reply is read as another jrk's.
 
-    python -m softarm_gym.hardware.latency [--steps 200]
+    python -m softarm_gym.hardware.latency [--steps 200] [--bus-faults 3000]
 
 Prints JSON: the serial I/O time of one control step (12 feedback reads and 3
-error-flag reads over the pty; median and 99th percentile) and, for each
-injected fault, the time from the rig detecting it to the last of the 12
-emulated jrks receiving Motor Off.
+error-flag reads over the pty; median and 99th percentile), with the bus's
+read-twice check and without it, measured in the same run; for each injected
+fault, the time from the rig detecting it to the last of the 12 emulated jrks
+receiving Motor Off; and with ``--bus-faults N``, N feedback reads on a bus
+that doubles 15 % of replies (0.5-30 ms later) and delays 15 % (up to 200 ms):
+the wrong-device reads with the check and, for contrast, without it.
 """
 
 from __future__ import annotations
@@ -27,9 +31,10 @@ def _rig():
     return emulator, make_rig_env("SoftArm-Reach-v0", emulator.port, markers, emulator.true_calibration)
 
 
-def step_io(steps: int) -> dict:
+def step_io(steps: int, verify: bool = True) -> dict:
     emulator, env = _rig()
     try:
+        env.unwrapped.backend._bus.verify = verify
         env.reset(seed=0)
         serial = []
         for _ in range(steps):
@@ -83,11 +88,47 @@ def fault_to_safe() -> dict:
     return out
 
 
+def bus_faults(reads: int, verify: bool = True, seed: int = 0) -> dict:
+    """``reads`` feedback reads (the jrks in turn, pistons at rest) on a bus that doubles and delays replies."""
+    from softarm_gym.hardware.bus import JrkBus, JrkError
+
+    emulator = RigEmulator(marker_address=("127.0.0.1", 9), seed=seed).start()
+    f = emulator.faults
+    f.duplicate_reply_prob, f.delayed_reply_prob, f.max_reply_delay = 0.15, 0.15, 0.2
+    bus = JrkBus(emulator.port, emulator.devices, timeout=0.02, verify=verify)
+    truth = emulator.feedback_counts()  # motors off at rest: each jrk's value is its own
+    wrong = failed = 0
+    start = time.perf_counter()
+    try:
+        for k in range(reads):
+            i = k % len(emulator.devices)
+            try:
+                wrong += abs(bus.feedback(i) - int(truth[i])) > 1
+            except JrkError:
+                failed += 1
+    finally:
+        bus.close()
+        emulator.stop()
+    return {
+        "reads": reads, "wrong_device": wrong, "failed_reads": failed, "voided_pairs": bus.disagreements,
+        "wall_s": round(time.perf_counter() - start, 1),
+    }  # fmt: skip
+
+
 def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=200)
+    p.add_argument("--bus-faults", type=int, default=0, metavar="N", help="N reads on a doubling, delaying bus")
     args = p.parse_args(argv)
-    print(json.dumps({"control_step": step_io(args.steps), "fault_to_safe": fault_to_safe()}, indent=2))
+    report: dict = {
+        "control_step": step_io(args.steps),
+        "control_step_without_read_twice": step_io(args.steps, verify=False),
+        "fault_to_safe": fault_to_safe(),
+    }
+    if args.bus_faults:
+        report["bus_faults"] = bus_faults(args.bus_faults)
+        report["bus_faults_without_read_twice"] = bus_faults(min(args.bus_faults, 300), verify=False)
+    print(json.dumps(report, indent=2))
 
 
 if __name__ == "__main__":

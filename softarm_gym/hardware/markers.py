@@ -12,20 +12,26 @@ A NatNet (OptiTrack) source can implement the same interface later.
 
 Datagrams are untrusted (docs/security.md). :class:`UdpMarkerSource` binds to
 loopback unless told otherwise, takes datagrams only from its allowed senders
-(binding beyond loopback requires naming them), and rejects, with a count per
-reason in ``rejected``, datagrams from elsewhere, oversize or malformed ones,
-non-finite or implausible coordinates (NaN alone means "not seen"), and frame
-counters that do not follow on. A bridge that restarts (its counter starts
-over) or a stray counter far ahead is followed once ``resync_after``
-consecutive frames agree on the new count.
+(an IP address, or an exact (ip, port); binding beyond loopback requires naming
+them), and rejects, with a count per reason in ``rejected``, datagrams from
+elsewhere, oversize or malformed ones, non-finite or implausible coordinates
+(NaN alone means "not seen"), frames with no marker seen, and frame counters
+that do not follow on. A bridge that restarts (its counter starts over) or a
+stray counter far ahead is followed once ``resync_after`` consecutive frames
+agree on the new count; the counter wraps at 2**32 without a resync. Arrival
+times are the kernel's (``SO_TIMESTAMPNS`` where it exists), so a backlog read
+late is seen as old, not fresh.
 """
 
 from __future__ import annotations
 
 import abc
+import ipaddress
 import math
+import platform
 import socket
 import struct
+import sys
 import time
 from dataclasses import dataclass, replace
 
@@ -110,47 +116,116 @@ class MarkerSource(abc.ABC):
         pass
 
 
+Sender = tuple[str, int | None]
+"""An allowed sender: an IP address and a port, or None for any port of that address."""
+
+
+def _ip(host: str, what: str) -> ipaddress.IPv4Address | ipaddress.IPv6Address:
+    """An IP address literal ("localhost" means 127.0.0.1); host names are refused, not resolved
+    (a name is whatever the resolver says it is)."""
+    if not isinstance(host, str):
+        raise TypeError(f"{what} must be an IP address string, got {type(host).__name__}")
+    try:
+        return ipaddress.ip_address("127.0.0.1" if host == "localhost" else host)
+    except ValueError:
+        raise ValueError(f"{what} must be an IP address, got {host!r} (host names are not resolved)") from None
+
+
+def parse_senders(allowed: object) -> frozenset[Sender]:
+    """Validate an allowlist: a list or tuple of IP addresses (any port) and ``(ip, port)`` pairs."""
+    if isinstance(allowed, (str, bytes)):
+        raise TypeError(
+            f"allowed_senders must be a list or tuple of addresses, got the string {allowed!r}: write ({allowed!r},)"
+        )
+    if not isinstance(allowed, (list, tuple, set, frozenset)):
+        raise TypeError(f"allowed_senders must be a list or tuple of addresses, got {type(allowed).__name__}")
+    out: set[Sender] = set()
+    for entry in allowed:
+        if isinstance(entry, str):
+            out.add((str(_ip(entry, "allowed_senders entry")), None))
+            continue
+        if not (isinstance(entry, tuple) and len(entry) == 2):
+            raise TypeError(f"allowed_senders entry must be an IP address or (ip, port), got {entry!r}")
+        host, port = entry
+        if isinstance(port, bool) or not isinstance(port, int) or not 0 < port < 65536:
+            raise ValueError(f"allowed_senders entry {entry!r}: port must be an int in 1..65535")
+        out.add((str(_ip(host, "allowed_senders entry")), port))
+    if not out:
+        raise ValueError("allowed_senders is empty: every datagram would be dropped")
+    return frozenset(out)
+
+
+# Linux's SO_TIMESTAMPNS (asm-generic value; Python's socket module does not name it). Elsewhere
+# arrival is when the datagram is read.
+_SO_TIMESTAMPNS = 35 if sys.platform == "linux" and platform.machine() in ("x86_64", "aarch64", "riscv64") else None
+
+
+def _kernel_timestamps(sock: socket.socket) -> bool:
+    """Ask the kernel to stamp each datagram's arrival, so a backlog read late is seen as old."""
+    if _SO_TIMESTAMPNS is None:
+        return False
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, _SO_TIMESTAMPNS, 1)
+    except OSError:
+        return False
+    return True
+
+
 class UdpMarkerSource(MarkerSource):
     """Frames from UDP datagrams on ``address`` (host, port), by default loopback port 9870.
 
-    ``allowed_senders``: the host addresses datagrams are taken from (default: the
-    loopback addresses, and then only a loopback ``address`` is allowed; to listen on
-    another interface name the mocap bridge's address). ``max_gap``: how far ahead of
-    the last frame a counter may jump and still follow on (frames lost in between).
+    ``address``: an IPv4 or IPv6 address literal (``"::1"`` binds IPv6 loopback).
+    ``allowed_senders``: the senders datagrams are taken from, each an IP address (any
+    port) or an ``(ip, port)`` pair; name the bridge's (ip, port) to refuse every other
+    process on its host. Default: the loopback address of ``address``'s family, any port,
+    and then only a loopback ``address`` is allowed (to listen on another interface name
+    the mocap bridge). ``resync_after``: consecutive frames that must agree before a counter
+    that starts over (a restarted bridge) is followed; at 20 Hz the default 2 takes 100 ms,
+    inside the rig's 150 ms marker timeout. ``max_gap``: how far ahead of the last frame a
+    counter may jump and still follow on (frames lost in between); the counter wraps at 2**32.
     """
 
     def __init__(
         self,
         address: tuple[str, int] = ("127.0.0.1", 9870),
-        allowed_senders: tuple[str, ...] | None = None,
-        resync_after: int = 5,
+        allowed_senders: object = None,
+        resync_after: int = 2,
         max_gap: int = 100,
     ) -> None:
-        host = address[0]
-        loopback = host in ("127.0.0.1", "localhost", "::1") or host.startswith("127.")
+        if not (isinstance(address, tuple) and len(address) == 2):
+            raise TypeError(f"address must be (host, port), got {address!r}")
+        ip = _ip(address[0], "the marker address")
+        port = address[1]
+        if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port < 65536:
+            raise ValueError(f"the marker port must be an int in 0..65535, got {port!r}")
         if allowed_senders is None:
-            if not loopback:
+            if not ip.is_loopback:
                 raise ValueError(
-                    f"listening on {host!r} reaches beyond this machine: name the mocap bridge "
+                    f"listening on {address[0]!r} reaches beyond this machine: name the mocap bridge "
                     "in allowed_senders (docs/security.md)"
                 )
-            allowed_senders = ("127.0.0.1",)
-        self.address = address
-        self.allowed_senders = frozenset(allowed_senders)
-        self.resync_after, self.max_gap = int(resync_after), int(max_gap)
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+            allowed_senders = ("::1",) if ip.version == 6 else ("127.0.0.1",)
+        for name, value, low in (("resync_after", resync_after, 1), ("max_gap", max_gap, 1)):
+            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= 10_000:
+                raise ValueError(f"{name} must be an int in {low}..10000, got {value!r}")
+        self.address = (str(ip), port)
+        self.allowed_senders = parse_senders(allowed_senders)
+        self.resync_after, self.max_gap = resync_after, max_gap
+        self._sock = socket.socket(socket.AF_INET6 if ip.version == 6 else socket.AF_INET, socket.SOCK_DGRAM)
         try:
-            self._sock.bind(address)
+            self._sock.bind(self.address)
         except OSError:
             self._sock.close()
             raise
         self._sock.setblocking(False)
+        self._stamped = _kernel_timestamps(self._sock)
         self._latest: MarkerFrame | None = None
         self._candidate: list[MarkerFrame] = []
         self._seq = 0
         self.rejected: dict[str, int] = {}
         """Rejected datagrams per reason: ``sender``, ``oversize``, ``malformed``, ``non_finite``,
-        ``implausible``, ``counter`` (a counter that does not follow on, while no resync took it)."""
+        ``implausible``, ``empty`` (no marker seen: not a fresh measurement), ``counter`` (a
+        counter that does not follow on, while no resync took it)."""
         self.resyncs = 0
 
     @property
@@ -164,31 +239,54 @@ class UdpMarkerSource(MarkerSource):
     def _reject(self, reason: str) -> None:
         self.rejected[reason] = self.rejected.get(reason, 0) + 1
 
+    def _allowed(self, sender: tuple) -> bool:
+        try:
+            host = str(ipaddress.ip_address(sender[0]))
+        except ValueError:
+            return False
+        return (host, None) in self.allowed_senders or (host, int(sender[1])) in self.allowed_senders
+
+    def _receive(self) -> tuple[bytes, tuple, float]:
+        """One datagram, its sender and its arrival time (monotonic clock)."""
+        if not self._stamped:
+            data, sender = self._sock.recvfrom(MAX_DATAGRAM + 1)
+            return data, sender, time.monotonic()
+        data, ancillary, _, sender = self._sock.recvmsg(MAX_DATAGRAM + 1, 64)
+        now_wall, now = time.time(), time.monotonic()
+        for level, kind, payload in ancillary:
+            if level == socket.SOL_SOCKET and kind == _SO_TIMESTAMPNS and len(payload) >= 16:
+                seconds, nanoseconds = struct.unpack_from("@qq", payload)
+                return data, sender, now - max(0.0, now_wall - (seconds + nanoseconds * 1e-9))
+        return data, sender, now
+
     def _drain(self) -> None:
         while True:
             try:
-                data, sender = self._sock.recvfrom(MAX_DATAGRAM + 1)
+                data, sender, received = self._receive()
             except (BlockingIOError, InterruptedError):
                 return
-            if sender[0] not in self.allowed_senders:
+            if not self._allowed(sender):
                 self._reject("sender")
                 continue
             try:
-                frame = unpack_frame(data, time.monotonic())
+                frame = unpack_frame(data, received)
             except MarkerFormatError as err:
                 self._reject(err.reason)
+                continue
+            if frame.markers.size and np.isnan(frame.markers).all():
+                self._reject("empty")
                 continue
             self._accept(frame)
 
     def _accept(self, frame: MarkerFrame) -> None:
         last = self._latest
-        if last is None or 0 < frame.frame - last.frame <= self.max_gap:
+        if last is None or 0 < (frame.frame - last.frame) % 2**32 <= self.max_gap:
             self._take(frame)
             self._candidate.clear()
             return
         # A counter that went down (a restarted bridge) or far ahead: follow it only once
         # resync_after consecutive frames agree on it.
-        if self._candidate and frame.frame == self._candidate[-1].frame + 1:
+        if self._candidate and frame.frame == (self._candidate[-1].frame + 1) % 2**32:
             self._candidate.append(frame)
         else:
             self._candidate = [frame]

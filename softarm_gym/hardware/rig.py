@@ -37,6 +37,7 @@ import signal
 import threading
 import time
 import weakref
+from collections.abc import Callable
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any, NoReturn
@@ -48,7 +49,7 @@ from softarm_gym.backend import Backend, BackendFault, Measurement
 from softarm_gym.hardware import jrk
 from softarm_gym.hardware.bus import ActuatorBus, JrkBus, JrkError, JrkReplyError
 from softarm_gym.hardware.calibration import Calibration
-from softarm_gym.hardware.markers import MarkerSource, UdpMarkerSource
+from softarm_gym.hardware.markers import MarkerFrame, MarkerSource, UdpMarkerSource
 from softarm_gym.params import ArmParams, CylinderParams
 
 __all__ = ["RigFault", "RigConfig", "RigBackend", "make_rig_env"]
@@ -81,6 +82,8 @@ class RigConfig:
     """Pa: targets are held below the piston position whose steady channel pressure this is."""
     marker_timeout: float = 0.15
     """s: older marker data is a fault."""
+    reset_marker_wait: float = 0.5
+    """s: how long reset() waits for a fresh marker frame (a bridge that just restarted resyncs meanwhile)."""
     watchdog: float = 0.1
     """s: longer without a control step (once armed) is a fault."""
     flag_reads_per_step: int = 3
@@ -110,6 +113,29 @@ class RigConfig:
                 or not (math.isfinite(value) and value > 0)
             ):
                 raise ValueError(f"RigConfig.{f.name} must be a positive number, got {value!r}")
+        self._check_consistent()
+
+    def _check_consistent(self) -> None:
+        """Settings that are each valid but cannot work together."""
+        period = self.control_period
+        if not 0.005 <= period <= 1.0:
+            raise ValueError(f"RigConfig.control_period must be within [0.005, 1] s, got {period!r}")
+        for name in ("watchdog", "marker_timeout"):
+            if getattr(self, name) <= period:
+                raise ValueError(
+                    f"RigConfig.{name} ({getattr(self, name)} s) must exceed control_period ({period} s): "
+                    "it would fire between two healthy steps"
+                )
+        if self.max_feedback_jump < self.max_speed * period:
+            raise ValueError(
+                f"RigConfig.max_feedback_jump ({self.max_feedback_jump} m) is below one period's allowed travel "
+                f"(max_speed * control_period = {self.max_speed * period} m)"
+            )
+        if self.n_segments > 16 or self.flag_reads_per_step > 2 * self.n_segments:
+            raise ValueError(
+                f"RigConfig: at most 16 segments and 2 * n_segments flag reads per step, got "
+                f"{self.n_segments} and {self.flag_reads_per_step}"
+            )
 
 
 class RigBackend(Backend):
@@ -118,7 +144,8 @@ class RigBackend(Backend):
     ``port``: a serial port name (a :class:`JrkBus` is opened on it at :meth:`connect`) or
     an :class:`ActuatorBus`; ``markers``: a :class:`MarkerSource` or a loopback
     ``(host, port)`` to bind at :meth:`connect`; ``calibration``: the rig's
-    :class:`Calibration` or its file; ``config``: :class:`RigConfig`.
+    :class:`Calibration` or its file; ``config``: :class:`RigConfig`; ``watchdog_clock``: the
+    watchdog's clock (default ``time.monotonic``; a test passes one it advances by hand).
     """
 
     def __init__(
@@ -127,7 +154,10 @@ class RigBackend(Backend):
         markers: MarkerSource | tuple[str, int],
         calibration: Calibration | str | Path,
         config: RigConfig | None = None,
+        watchdog_clock: Callable[[], float] | None = None,
     ) -> None:
+        self.watchdog_clock = watchdog_clock or time.monotonic
+        """What the watchdog measures the time between steps with (tests drive it instead of racing it)."""
         self.calibration = calibration if isinstance(calibration, Calibration) else Calibration.load(calibration)
         self.config = cfg = config if config is not None else RigConfig()
         if not isinstance(cfg, RigConfig):
@@ -160,12 +190,11 @@ class RigBackend(Backend):
         self._last_frame = -1
         self._flag_cursor = 0
         self._deadline = 0.0
-        self._alive = time.monotonic()
+        self._alive = self.watchdog_clock()
         self._active = False
         self._in_step = False
         self._lock = threading.RLock()
         self._watchdog_stop = threading.Event()
-        self._previous_sigint: Any = None
 
     # ------------------------------------------------------------- lifetime
     def connect(self) -> RigBackend:
@@ -208,15 +237,14 @@ class RigBackend(Backend):
 
     def _start(self) -> None:
         watchdog = self.config.watchdog
-        self._alive = time.monotonic()
+        self._alive = self.watchdog_clock()
         self._closed = False
         # The watchdog holds only a weak reference, so a dropped backend is collected (and closed).
         self._watchdog = threading.Thread(
             target=_watch, args=(weakref.ref(self), self._watchdog_stop, watchdog / 4), daemon=True
         )
         self._watchdog.start()
-        if threading.current_thread() is threading.main_thread():
-            self._previous_sigint = signal.signal(signal.SIGINT, _sigint_handler(weakref.ref(self)))
+        _SIGINT.add(self)
 
     # ------------------------------------------------------------- safety
     def safe(self, reason: str) -> None:
@@ -240,25 +268,25 @@ class RigBackend(Backend):
         """The Backend interface's safe stop: Motor Off to every actuator (:meth:`safe`)."""
         self.safe(reason)
 
+    def _watchdog_due(self) -> bool:
+        return self._active and not self._in_step and self.watchdog_clock() - self._alive > self.watchdog_timeout
+
     def _check_watchdog(self) -> None:
         # Watches the time *between* control steps (a stalled or crashed caller);
         # a step in progress bounds itself with the serial and marker timeouts.
-        if self._active and not self._in_step and time.monotonic() - self._alive > self.watchdog_timeout:
-            self.safe(f"watchdog: no control step for {self.watchdog_timeout * 1e3:.0f} ms")
-
-    def _on_sigint(self, signum, frame) -> None:
-        self.safe("SIGINT")
-        previous = self._previous_sigint
-        if callable(previous):
-            previous(signum, frame)
-        else:
-            raise KeyboardInterrupt
+        if not self._watchdog_due():
+            return
+        with self._lock:  # reset() disarms under this lock: check again once it is ours
+            if self._watchdog_due():
+                self.safe(f"watchdog: no control step for {self.watchdog_timeout * 1e3:.0f} ms")
 
     # ------------------------------------------------------------- commands
     def reset(self, rng: np.random.Generator) -> Measurement:
         """Clear a past fault, send every piston to rest and wait for it, then measure."""
         bus, _ = self._require_connected()
         with self._lock:
+            # Disarm first: waiting for rest is not a stalled caller (the pistons are commanded).
+            self._active = False
             self.fault, self.fault_time = None, None
             rest = np.zeros(self.n_cylinders)
             try:
@@ -276,10 +304,9 @@ class RigBackend(Backend):
             self._sent, self._feedback = rest, fb
             self._last_frame = -1
             self._deadline = time.monotonic()
-            self._alive = time.monotonic()
+            self._alive = self.watchdog_clock()
             # The watchdog is armed by the first command, not here: between reset and the first
             # step the pistons hold at rest, and the caller may still be loading (JIT, a policy).
-            self._active = False
             self.time = 0.0
         return self._measure(first=True)
 
@@ -299,7 +326,7 @@ class RigBackend(Backend):
             except JrkError as err:
                 self._fail(f"serial failure sending targets: {err}", err)
             self._sent = x
-            self._alive = time.monotonic()
+            self._alive = self.watchdog_clock()
             if not self._active:  # the first command of an episode arms the watchdog
                 self._active = True
                 self._deadline = time.monotonic()
@@ -309,16 +336,16 @@ class RigBackend(Backend):
         self._require_connected()
         if self.fault is not None:
             raise RigFault(f"rig is in its safe state ({self.fault}); reset() first")
-        self._deadline += self.control_period
-        wait = self._deadline - time.monotonic()
-        if wait > 0:
-            time.sleep(wait)
-        else:
-            self.overruns += 1
-            self._deadline = time.monotonic()  # start the next period now
-        self.time += self.control_period
-        self._in_step = True
+        self._in_step = True  # waiting for the period boundary is part of the step
         try:
+            self._deadline += self.control_period
+            wait = self._deadline - time.monotonic()
+            if wait > 0:
+                time.sleep(wait)
+            else:
+                self.overruns += 1
+                self._deadline = time.monotonic()  # start the next period now
+            self.time += self.control_period
             return self._measure()
         except RigFault:
             raise
@@ -326,23 +353,20 @@ class RigBackend(Backend):
             self._fail(f"{type(err).__name__}: {err}", err)
         finally:
             self._in_step = False
-            self._alive = time.monotonic()
+            self._alive = self.watchdog_clock()
 
     # ------------------------------------------------------------- measuring
     def _measure(self, first: bool = False) -> Measurement:
         bus, markers = self._require_connected()
         started = time.monotonic()
-        counts = []
+        flagged = [(self._flag_cursor + k) % self.n_cylinders for k in range(self.flag_reads_per_step)]
+        self._flag_cursor = (self._flag_cursor + self.flag_reads_per_step) % self.n_cylinders
         try:
-            for i in range(self.n_cylinders):
-                value = bus.feedback(i)
+            counts, halting = bus.sweep(range(self.n_cylinders), flagged)
+            for i, value in enumerate(counts):
                 if value > jrk.TARGET_MAX:
                     raise JrkReplyError(f"jrk {self.calibration.devices[i]}: impossible feedback {value}")
-                counts.append(value)
-            for _ in range(self.flag_reads_per_step):
-                i = self._flag_cursor
-                self._flag_cursor = (i + 1) % self.n_cylinders
-                flags = bus.error_flags_halting(i)
+            for i, flags in zip(flagged, halting, strict=True):
                 if int(flags) & _FLAGS_THAT_STOP:
                     # A stop is confirmed by a second read: one reply alone could be a stray
                     # (a late feedback reply reads as plausible flags: both fit in 13 bits).
@@ -358,7 +382,7 @@ class RigBackend(Backend):
         if not first and jump > self.max_feedback_jump:
             self._fail(f"implausible feedback jump of {jump * 1e3:.1f} mm in one period")
         self._feedback = feedback
-        frame = markers.latest(timeout=self.marker_timeout if first else 0.0)
+        frame = self._first_frame(markers) if first else markers.latest(timeout=0.0)
         # Mocap and control both run near 20 Hz without a common clock: wait a little
         # for a frame newer than the last one; a repeat is fine while it is fresh.
         wait_until = time.monotonic() + self.control_period / 2
@@ -375,7 +399,7 @@ class RigBackend(Backend):
         if frame.markers.shape != (self.n_segments + 1, 2):
             self._fail(f"marker frame holds {frame.markers.shape[0]} markers, expected {self.n_segments + 1}")
         self._last_frame = frame.seq
-        self._alive = time.monotonic()
+        self._alive = self.watchdog_clock()
         return Measurement(
             time=self.time,
             markers=self.calibration.to_arm(frame.markers),
@@ -390,6 +414,17 @@ class RigBackend(Backend):
             },
         )
 
+    def _first_frame(self, markers: MarkerSource) -> MarkerFrame | None:
+        """At reset: the newest frame once it is fresh, waiting up to ``reset_marker_wait``."""
+        deadline = time.monotonic() + self.config.reset_marker_wait
+        frame = markers.latest(timeout=self.config.reset_marker_wait)
+        while (frame is None or time.monotonic() - frame.received > self.marker_timeout) and (
+            time.monotonic() < deadline
+        ):
+            time.sleep(0.002)
+            frame = markers.latest(timeout=0.0)
+        return frame
+
     # ------------------------------------------------------------- lifetime
     def close(self) -> None:
         if self._closed:
@@ -397,8 +432,7 @@ class RigBackend(Backend):
         self._closed = True
         self.safe("closed")
         self._watchdog_stop.set()
-        if self._previous_sigint is not None and threading.current_thread() is threading.main_thread():
-            signal.signal(signal.SIGINT, self._previous_sigint)
+        _SIGINT.discard(self)
         if self._bus is not None:
             self._bus.close()
         if self._markers is not None:
@@ -417,16 +451,41 @@ class RigBackend(Backend):
             pass
 
 
-def _sigint_handler(ref: weakref.ReferenceType[RigBackend]):
-    """A SIGINT handler that holds the backend weakly (a handler is a global: it would keep it alive)."""
+class _SigintGuard:
+    """One process-wide SIGINT handler for every connected rig: Ctrl-C puts each of them in its safe
+    state, then does what the handler before it did. It holds the backends weakly (a handler is a
+    global: it would keep them alive) and is uninstalled when the last one closes, so closing one
+    of two rigs leaves the other guarded."""
 
-    def handler(signum, frame) -> None:
-        backend = ref()
-        if backend is None:
+    def __init__(self) -> None:
+        self._backends: weakref.WeakSet[RigBackend] = weakref.WeakSet()
+        self._previous: Any = None
+        self._installed = False
+
+    def add(self, backend: RigBackend) -> None:
+        self._backends.add(backend)
+        if not self._installed and threading.current_thread() is threading.main_thread():
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+            self._installed = True
+
+    def discard(self, backend: RigBackend) -> None:
+        self._backends.discard(backend)
+        if self._installed and not self._backends and threading.current_thread() is threading.main_thread():
+            if signal.getsignal(signal.SIGINT) == self._handle:  # someone else's handler since: keep it
+                signal.signal(signal.SIGINT, self._previous)
+            self._installed = False
+
+    def _handle(self, signum, frame) -> None:
+        for backend in list(self._backends):
+            backend.safe("SIGINT")
+        previous = self._previous
+        if callable(previous):
+            previous(signum, frame)
+        else:
             raise KeyboardInterrupt
-        backend._on_sigint(signum, frame)
 
-    return handler
+
+_SIGINT = _SigintGuard()
 
 
 def _watch(ref: weakref.ReferenceType[RigBackend], stop: threading.Event, interval: float) -> None:
@@ -446,6 +505,7 @@ def make_rig_env(
     calibration: Calibration | str | Path,
     config: RigConfig | None = None,
     log: str | Path | None = None,
+    watchdog_clock: Callable[[], float] | None = None,
     **kwargs: Any,
 ) -> Any:
     """``gym.make(env_id, backend=RigBackend(...).connect())``: the same env API on the real rig.
@@ -453,6 +513,7 @@ def make_rig_env(
     Rig settings come as ``config`` or as :class:`RigConfig` field names among ``kwargs``
     (``max_speed=0.02``, ...); the other kwargs go to the env. ``log``: record every reset and
     step to this MCAP file (:class:`~softarm_gym.sysid.logs.RunLogger`; the ``sysid`` extra).
+    ``watchdog_clock``: see :class:`RigBackend`.
     """
     import gymnasium as gym
 
@@ -460,7 +521,8 @@ def make_rig_env(
     rig_kwargs = {k: kwargs.pop(k) for k in list(kwargs) if k in rig_keys}
     if rig_kwargs and config is not None:
         raise ValueError(f"give rig settings as config or as keywords, not both: {sorted(rig_kwargs)}")
-    backend = RigBackend(port, markers, calibration, config if config is not None else RigConfig(**rig_kwargs))
+    config = config if config is not None else RigConfig(**rig_kwargs)
+    backend = RigBackend(port, markers, calibration, config, watchdog_clock=watchdog_clock)
     backend.connect()
     try:
         env = gym.make(env_id, backend=backend, **kwargs)

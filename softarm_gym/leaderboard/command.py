@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import subprocess
 import sys
@@ -29,6 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from softarm_gym._extras import require
+from softarm_gym._files import read_json_object
 from softarm_gym.leaderboard.protocol import ALGOS, BASELINES, DEFAULT_BUDGETS, Cell
 from softarm_gym.leaderboard.scoring import Scoring
 
@@ -66,11 +68,42 @@ def _kept(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any] | None:
     if not path.is_file():
         return None
     try:
-        result = json.loads(path.read_text())
-    except json.JSONDecodeError:
-        return None
+        result = read_json_object(path, "cell result", allow_nan=True)
+    except ValueError:
+        return None  # a cell killed while writing its result: run it again
     same = result.get("cell") == asdict(cell) and result.get("scoring") == scoring.to_dict()
+    if same:
+        check_result(result, path)
     return result if same else None
+
+
+def check_result(result: dict[str, Any], path: Path) -> None:
+    """A kept result is data from a folder: its scores must be what scoring writes (per split, one
+    case name, a non-negative or NaN error and a fault flag per case) before a table is built on them."""
+    scores = result.get("scores")
+    if not isinstance(scores, dict) or set(scores) != {"targets", "shifted"}:
+        raise ValueError(f"{path}: scores must hold the splits 'targets' and 'shifted' (delete the folder to rerun)")
+    for split, data in scores.items():
+        if not isinstance(data, dict):
+            raise ValueError(f"{path}: scores.{split} must be a mapping")
+        cases = data.get("cases")
+        if not (isinstance(cases, list) and cases and all(isinstance(c, str) for c in cases)):
+            raise ValueError(f"{path}: scores.{split}.cases must be a non-empty list of names")
+        for key in ("pos_error_cm", "rot_error_deg"):
+            values = data.get(key)
+            if not (isinstance(values, list) and len(values) == len(cases) and all(map(_error_value, values))):
+                raise ValueError(f"{path}: scores.{split}.{key} must be {len(cases)} errors >= 0 (or NaN)")
+        faulted = data.get("faulted")
+        if not (isinstance(faulted, list) and len(faulted) == len(cases) and all(type(f) is bool for f in faulted)):
+            raise ValueError(f"{path}: scores.{split}.faulted must be {len(cases)} true/false flags")
+    wall = result.get("train_wall_s")
+    if not _error_value(wall) or wall != wall:  # NaN is no time
+        raise ValueError(f"{path}: train_wall_s must be a time >= 0, got {wall!r}")
+
+
+def _error_value(value: Any) -> bool:
+    """A number >= 0 and finite, or NaN (a case without a measurement)."""
+    return type(value) in (int, float) and (math.isnan(value) or 0 <= value < math.inf)
 
 
 def _run_cell(cell: dict, work: str, scoring: dict) -> dict:

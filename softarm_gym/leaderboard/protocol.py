@@ -16,6 +16,8 @@ a new rig instance every reset; residual runs draw from a pool of 8 instances,
 ``rig_pool=8``, so that the baseline inside calibrates each arm once, as a lab with 8
 arms would). Hyperparameters are the tier config's (``softarm_gym/training/configs``);
 the final policy of every run is scored (no evaluation-based model selection).
+A finished cell (its ``cell.json``) is rescored from its pickle-free policy; an unfinished one
+is trained again from the start, never resumed from its pickled checkpoint.
 """
 
 from __future__ import annotations
@@ -136,13 +138,22 @@ def _train_rl(cell: Cell, folder: Path) -> Path:
         "--runs", str(folder), "--run-name", "run", "--no-progress",
         "--eval-freq", str(10**12), "--checkpoint-freq", str(10**12),
     ]  # fmt: skip
-    if (folder / "run" / "config.json").is_file():
-        argv += ["--resume", str(folder / "run")]
+    _restart(folder / "run")
     if cell.algo == "residual_ppo":
         argv += ["--residual", str(RESIDUAL_SCALE)]
         if cell.realism == "rig":
             argv += ["--hp", f'env_kwargs={{control_mode = "curvature", rig_pool = {RIG_POOL}}}']
     return train(algo, argv)
+
+
+def _restart(run: Path) -> None:
+    """An unfinished cell starts over: resuming would unpickle its SB3 checkpoint (last.zip,
+    last_vecnormalize.pkl), and a work folder may come from anyone (docs/security.md)."""
+    import shutil
+
+    if run.exists():
+        print(f"{run.parent.name}: unfinished run found; training it again from the start (never unpickled)")
+        shutil.rmtree(run)
 
 
 def bc_dataset(tier: str, realism: str, episodes: int) -> Any:
@@ -157,13 +168,12 @@ def bc_dataset(tier: str, realism: str, episodes: int) -> Any:
 def _train_bc(cell: Cell, folder: Path) -> Path:
     import shutil
 
-    import minari
-
     from softarm_gym.offline.bc import train_bc
+    from softarm_gym.offline.datasets import open_dataset
 
     dataset = bc_dataset(cell.tier, cell.realism, cell.budget)
     shutil.rmtree(folder / "run", ignore_errors=True)
-    return train_bc(minari.load_dataset(dataset.spec.dataset_id), folder / "run", seed=cell.seed)
+    return train_bc(open_dataset(dataset.spec.dataset_id), folder / "run", seed=cell.seed)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -156,12 +156,14 @@ def main(argv: list[str] | None = None) -> int:
     require("torch", "train")
     if args.root:
         os.environ["MINARI_DATASETS_PATH"] = str(Path(args.root).expanduser().resolve())
-    import minari
+    from softarm_gym.offline.datasets import open_dataset
 
-    if args.dataset not in minari.list_local_datasets():
-        raise SystemExit(f"no local Minari dataset {args.dataset!r}; make it with `softarm-gym datasets`")
+    try:
+        dataset = open_dataset(args.dataset)
+    except FileNotFoundError as err:
+        raise SystemExit(f"{err}; make it with `softarm-gym datasets`") from None
     out = args.out or f"runs/bc__{args.dataset.replace('/', '_')}__{args.seed}__{time.strftime('%Y%m%d-%H%M%S')}"
-    run = train_bc(minari.load_dataset(args.dataset), out, BCSettings(epochs=args.epochs), args.seed)
+    run = train_bc(dataset, out, BCSettings(epochs=args.epochs), args.seed)
     final = json.loads((run / "bc_log.json").read_text())[-1]
     print(f"{run}: train MSE {final['train_mse']:.4g}, held-out MSE {final.get('heldout_mse', float('nan')):.4g}")
     return 0

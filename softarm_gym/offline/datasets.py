@@ -21,7 +21,9 @@ behaviours). Datasets go to ``--root`` (default: Minari's, ``$MINARI_DATASETS_PA
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import re
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -32,8 +34,9 @@ import numpy as np
 
 from softarm_gym import _progress
 from softarm_gym._extras import require
+from softarm_gym._files import read_json_object
 
-__all__ = ["DatasetSpec", "dataset_id", "collect", "main"]
+__all__ = ["DatasetSpec", "dataset_id", "collect", "open_dataset", "main"]
 
 TASKS = {"reach": "Reach", "path": "PathTrack"}
 BEHAVIOURS = ("expert", "noisy-expert")
@@ -75,6 +78,60 @@ def dataset_id(spec: DatasetSpec) -> str:
     return f"softarm/{spec.task}-{spec.tier}{rig}/{spec.behaviour}-v0"
 
 
+_DATASET_ID = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.\-]*(/[A-Za-z0-9_][A-Za-z0-9_.\-]*)*-v\d+")
+_MAX_METADATA_BYTES = 1 << 20
+
+
+def open_dataset(dataset_id: str) -> Any:
+    """``minari.load_dataset(dataset_id)`` for a dataset folder that may come from anyone.
+
+    Minari rebuilds a dataset's spaces by ``gym.make`` of the ``env_spec`` in its
+    ``data/metadata.json`` when the spaces are missing there, and an env spec names any
+    importable callable (``os:system`` included). So the metadata is read first, as JSON
+    only, and the dataset is opened only if it carries its own spaces and every env spec
+    in it is one of this package's registered ids with that id's own entry point, as
+    :func:`collect` writes them. Anything else is a ``ValueError`` naming the file and
+    the field; nothing of the dataset runs."""
+    require("minari", "offline")
+    import minari
+    from minari.storage.datasets_root_dir import get_dataset_path
+
+    if not isinstance(dataset_id, str) or not _DATASET_ID.fullmatch(dataset_id) or ".." in dataset_id:
+        raise ValueError(f"not a Minari dataset id: {dataset_id!r} (expected namespace/name-v0)")
+    metadata_path = get_dataset_path(dataset_id) / "data" / "metadata.json"
+    if not metadata_path.is_file():
+        raise FileNotFoundError(f"dataset {dataset_id!r} not found: no {metadata_path}")
+    metadata = read_json_object(metadata_path, "dataset metadata", _MAX_METADATA_BYTES, allow_nan=True)
+    check_dataset_metadata(metadata, metadata_path)
+    return minari.load_dataset(dataset_id)
+
+
+def check_dataset_metadata(metadata: dict[str, Any], path: Path) -> None:
+    """The checks of :func:`open_dataset` on a dataset's parsed ``metadata.json``."""
+    from gymnasium.envs.registration import registry
+
+    for field in ("observation_space", "action_space"):
+        if not isinstance(metadata.get(field), str):
+            raise ValueError(f"{path}: {field} is missing (Minari would rebuild it by running the env spec)")
+    for field in ("env_spec", "eval_env_spec"):
+        text = metadata.get(field)
+        if text is None:
+            continue
+        try:
+            spec = json.loads(text) if isinstance(text, str) else None
+        except (json.JSONDecodeError, RecursionError):
+            spec = None
+        if not isinstance(spec, dict):
+            raise ValueError(f"{path}: {field} is not an env spec in JSON")
+        env_id, entry_point = spec.get("id"), spec.get("entry_point")
+        known = registry.get(env_id) if isinstance(env_id, str) and env_id.startswith("SoftArm-") else None
+        if known is None or entry_point != known.entry_point:
+            raise ValueError(
+                f"{path}: {field} names {env_id!r} with entry point {entry_point!r}, which is not a "
+                "softarm-gym env: refusing to open a dataset whose env would run code from elsewhere"
+            )
+
+
 def collect(
     spec: DatasetSpec,
     episodes: int,
@@ -97,7 +154,7 @@ def collect(
         raise ValueError(f"noise must be a finite s.d. >= 0, got {noise!r}")
     if spec.id in minari.list_local_datasets():
         if not overwrite:
-            return minari.load_dataset(spec.id)
+            return open_dataset(spec.id)
         minari.delete_dataset(spec.id)
     env = gym.make(spec.env_id)
     policy = ClassicalPolicy(env)

@@ -184,12 +184,12 @@ class RigInstance:
 
     @classmethod
     def load(cls, path: str | Path) -> RigInstance:
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"rig instance file not found: {path}")
+        from softarm_gym._files import read_json_object
+
+        data = read_json_object(path, "rig instance file")
         try:
-            return cls.from_dict(json.loads(path.read_text()))
-        except (json.JSONDecodeError, TypeError, ValueError) as err:
+            return cls.from_dict(data)
+        except (TypeError, ValueError) as err:
             raise ValueError(f"{path} is not a valid rig instance: {err}") from err
 
 

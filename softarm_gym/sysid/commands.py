@@ -8,9 +8,10 @@ import os
 from pathlib import Path
 from typing import Any
 
-__all__ = ["FITTED_FORMAT", "excite_main", "sysid_main", "save_fitted"]
+from softarm_gym._files import check_writable
+from softarm_gym.params import FITTED_FORMAT
 
-FITTED_FORMAT = "softarm-gym-fitted/1"
+__all__ = ["FITTED_FORMAT", "excite_main", "sysid_main", "save_fitted"]
 
 
 def _rig_env(args: argparse.Namespace) -> Any:
@@ -83,6 +84,9 @@ def sysid_main(argv: list[str] | None = None) -> None:
     p.add_argument("--iterations", type=int, default=5, help="Levenberg-Marquardt iterations at most")
     args = p.parse_args(argv)
     require("mcap", "sysid")
+    check_writable(args.out, "--out")
+    if args.report:
+        check_writable(args.report, "--report", folder=True)
     from softarm_gym.params import SystemParams
     from softarm_gym.physics.realism import RigInstance
     from softarm_gym.sysid.fit import FitSettings, Replay, fit

@@ -302,6 +302,36 @@ def _array(values: Any, shape: tuple[int, ...], what: str, path: Path) -> np.nda
     return array
 
 
+MAX_CHUNK_BYTES = 64 << 20
+"""The largest uncompressed chunk a log may hold (the writer's chunks are about 1 MiB)."""
+MAX_LOG_BYTES = 2 << 30
+"""The largest uncompressed log (about 10 hours at 20 Hz)."""
+
+
+def _check_chunks(path: Path) -> None:
+    """Refuse a decompression bomb before anything is inflated: every chunk's stated size is
+    bounded, and a zstd frame must state the same size (so it cannot inflate past it)."""
+    import zstandard
+    from mcap.records import Chunk
+    from mcap.stream_reader import StreamReader
+
+    total = 0
+    with open(path, "rb") as f:
+        for record in StreamReader(f, emit_chunks=True, record_size_limit=MAX_CHUNK_BYTES).records:
+            if not isinstance(record, Chunk):
+                continue
+            total += record.uncompressed_size
+            if record.uncompressed_size > MAX_CHUNK_BYTES or total > MAX_LOG_BYTES:
+                raise LogError(
+                    f"{path}: a chunk inflates to {record.uncompressed_size} bytes (limit {MAX_CHUNK_BYTES})"
+                )
+            if record.compression == "zstd":
+                if zstandard.frame_content_size(record.data) != record.uncompressed_size:
+                    raise LogError(f"{path}: a zstd chunk does not state its own size")
+            elif record.compression != "":
+                raise LogError(f"{path}: chunk compression {record.compression!r} (the logs use zstd)")
+
+
 def read_log(path: str | Path) -> RunLog:
     """Read and check a log; every problem is a :class:`LogError` naming the file."""
     from mcap.exceptions import McapError
@@ -314,9 +344,12 @@ def read_log(path: str | Path) -> RunLog:
     raw: dict[int, dict[str, Any]] = {}
     order: list[int] = []
     try:
+        _check_chunks(path)
         with open(path, "rb") as f:
-            for _, channel, message in make_reader(f).iter_messages(log_time_order=False):
+            for _, channel, message in make_reader(f, validate_crcs=True).iter_messages(log_time_order=False):
                 body = json.loads(message.data)
+                if not isinstance(body, dict):
+                    raise LogError(f"{path}: a {channel.topic} message is not a JSON object")
                 if channel.topic == "/softarm/meta":
                     meta = body
                 elif channel.topic == "/softarm/reset":
@@ -328,8 +361,10 @@ def read_log(path: str | Path) -> RunLog:
                     raw[body["episode"]]["steps"].append(body)
     except LogError:
         raise
-    except (McapError, json.JSONDecodeError, KeyError, EOFError, ValueError, OSError) as err:
+    except (McapError, KeyError, TypeError, EOFError, ValueError, OSError, RecursionError, OverflowError) as err:
         raise LogError(f"{path}: truncated or not a softarm-gym MCAP log ({type(err).__name__}: {err})") from None
+    except Exception as err:  # the compression libraries' own errors (zstd) are not ValueErrors
+        raise LogError(f"{path}: damaged MCAP log ({type(err).__name__}: {err})") from None
     if meta is None or meta.get("format") != FORMAT:
         raise LogError(f"{path}: no {FORMAT} meta message (not a softarm-gym log, or its start is missing)")
     n, period = int(meta["n_segments"]), float(meta["control_period"])

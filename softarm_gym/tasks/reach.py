@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from softarm_gym.params import MAX_CURVATURE
 from softarm_gym.tasks.base import ArmGeometry, ArmState, Goal, Task, _pose_delta, _pose_feature_floats
 from softarm_gym.tasks.tiers import POSITION_SCALE, ROTATION_SCALE, Tier, tier
 
@@ -59,9 +60,9 @@ class ReachTask(Task):
             isinstance(sample_range, (int, float))
             and not isinstance(sample_range, bool)
             and math.isfinite(sample_range)
-            and sample_range > 0
+            and 0 < sample_range <= MAX_CURVATURE
         ):
-            raise ValueError(f"sample_range must be a positive curvature (1/m), got {sample_range!r}")
+            raise ValueError(f"sample_range must be a curvature in (0, {MAX_CURVATURE}] 1/m, got {sample_range!r}")
         self.sample_range = sample_range
         self.fixed_target = None if target is None else np.asarray(target, dtype=float)
         if self.fixed_target is not None and (

@@ -21,6 +21,7 @@ A legacy SB3 zip or ``.pkl`` loads only through :func:`load_legacy` with
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import warnings
@@ -30,6 +31,8 @@ from typing import Any
 
 import numpy as np
 from gymnasium import spaces
+
+from softarm_gym._files import parse_json_object, read_json_object
 
 __all__ = [
     "FORMAT",
@@ -199,12 +202,9 @@ def load_policy(path: Path | str) -> LoadedPolicy:
     for p in (meta_path, weights):
         if not p.is_file():
             raise FileNotFoundError(f"policy file not found: {p}")
-    try:
-        meta = json.loads(meta_path.read_text())
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{meta_path} is not valid JSON: {err}") from err
-    if not isinstance(meta, dict) or meta.get("format") != FORMAT:
-        raise ValueError(f"{meta_path}: not a {FORMAT} file")
+    meta = read_json_object(meta_path, "policy file")
+    if meta.get("format") != FORMAT:
+        raise ValueError(f"{meta_path}: not a {FORMAT} file (format: {meta.get('format')!r})")
     algo = meta.get("algo")
     if algo not in ("ppo", "sac"):
         raise ValueError(f"{meta_path}: unknown algo {algo!r}")
@@ -223,15 +223,77 @@ def load_policy(path: Path | str) -> LoadedPolicy:
         if kwargs["activation_fn"] not in _ACTIVATIONS:
             raise ValueError(f"{meta_path}: unknown activation {kwargs['activation_fn']!r}")
         kwargs["activation_fn"] = getattr(torch.nn, kwargs["activation_fn"])
+    stored = _tensor_sizes(weights)
+    try:
+        needed = _weight_count(algo, obs_space.shape[0], act_space.shape[0], kwargs)
+    except ValueError as err:
+        raise ValueError(f"{meta_path}: {err}") from None
+    if needed > sum(stored.values()):  # checked before the network is built: a tiny file cannot claim a huge one
+        raise ValueError(
+            f"{meta_path}: policy_kwargs describe a network of at least {needed} weights; "
+            f"{weights} holds {sum(stored.values())}"
+        )
     policy_class = PPOPolicy if algo == "ppo" else SACPolicy
     policy = policy_class(obs_space, act_space, lambda _: 0.0, **kwargs)
     try:
         policy.load_state_dict(load_file(str(weights)), strict=True)
     except (RuntimeError, ValueError, OSError) as err:
         raise ValueError(f"{weights} does not fit the network described in {meta_path}: {err}") from err
+    bad = [name for name, tensor in policy.state_dict().items() if not bool(torch.isfinite(tensor).all())]
+    if bad:
+        raise ValueError(f"{weights}: non-finite weights in {bad[:3]}")
     policy.set_training_mode(False)
     normalization = _normalization(meta.get("normalization"), obs_space.shape[0], meta_path)
     return LoadedPolicy(policy, normalization, dict(meta.get("config") or {}))
+
+
+_MAX_HEADER_BYTES = 1 << 20
+_MAX_N_CRITICS = 16
+_FLOAT_DTYPES = ("F16", "BF16", "F32", "F64")
+
+
+def _tensor_sizes(path: Path) -> dict[str, int]:
+    """The element count of each tensor in a safetensors file, from its header alone (nothing is
+    allocated); ``ValueError`` naming the file for a damaged header or non-float tensors."""
+    size = path.stat().st_size
+    with open(path, "rb") as f:
+        head = f.read(8)
+        length = int.from_bytes(head, "little") if len(head) == 8 else -1
+        if not 0 < length <= min(_MAX_HEADER_BYTES, size - 8):
+            raise ValueError(f"{path}: not a safetensors file (header length {length}, file {size} bytes)")
+        header = parse_json_object(f.read(length).decode("utf-8", "replace"), str(path))
+    sizes: dict[str, int] = {}
+    for name, entry in header.items():
+        if name == "__metadata__":
+            continue
+        shape = entry.get("shape") if isinstance(entry, dict) else None
+        if not (
+            isinstance(shape, list) and all(isinstance(n, int) and not isinstance(n, bool) and n >= 0 for n in shape)
+        ):
+            raise ValueError(f"{path}: tensor {name!r} has no valid shape")
+        if entry.get("dtype") not in _FLOAT_DTYPES:
+            raise ValueError(f"{path}: tensor {name!r} is {entry.get('dtype')!r}; policy weights are floats")
+        sizes[name] = math.prod(shape)
+    return sizes
+
+
+def _weight_count(algo: str, n_obs: int, n_act: int, kwargs: dict[str, Any]) -> int:
+    """A lower bound on the weights of the policy network that ``kwargs`` describe (its linear
+    layers' matrices), as SB3 builds it for ``algo``."""
+    arch = kwargs.get("net_arch", [64, 64] if algo == "ppo" else [256, 256])
+    heads = ("pi", "vf") if algo == "ppo" else ("pi", "qf")
+    layers = {h: arch.get(h, []) for h in heads} if isinstance(arch, dict) else dict.fromkeys(heads, arch)
+
+    def chain(n_in: int, sizes: list[int], n_out: int) -> int:
+        dims = [n_in, *sizes]
+        return sum(a * b for a, b in itertools.pairwise(dims)) + dims[-1] * n_out
+
+    if algo == "ppo":
+        return chain(n_obs, layers["pi"], n_act) + chain(n_obs, layers["vf"], 1)
+    n_critics = kwargs.get("n_critics", 2)
+    if isinstance(n_critics, bool) or not isinstance(n_critics, int) or not 1 <= n_critics <= _MAX_N_CRITICS:
+        raise ValueError(f"n_critics must be an int in 1..{_MAX_N_CRITICS}, got {n_critics!r}")
+    return chain(n_obs, layers["pi"], 2 * n_act) + 2 * n_critics * chain(n_obs + n_act, layers["qf"], 1)
 
 
 def load_legacy(model_path: Path, norm_path: Path | None, algo: str, trust_pickle: bool = False) -> LoadedPolicy:

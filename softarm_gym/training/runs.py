@@ -95,7 +95,12 @@ def train_parser(doc: str, prog: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--control-mode", default=None, help="curvature / piston / voltage (default: the config's)")
     p.add_argument("--residual", type=float, default=None, help="learn a correction of this scale to the baseline")
     p.add_argument("--runs", default="runs", help="parent folder of run directories")
-    p.add_argument("--resume", default=None, help="a run directory to continue")
+    p.add_argument(
+        "--resume",
+        default=None,
+        help="a run directory of your own to continue: resuming unpickles its last.zip, last_vecnormalize.pkl "
+        "(and SAC's replay_buffer.pkl), which runs any code their author put there; a warning names each file",
+    )
     p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evaluations")
     p.add_argument("--eval-episodes", type=int, default=10)
     p.add_argument("--checkpoint-freq", type=int, default=10_000, help="env steps between checkpoints")

@@ -34,6 +34,7 @@ def _model(algo: str, run_dir: Path, config: dict, train_env: Any, resume: bool)
 
     cls = getattr(stable_baselines3, algo.upper())
     if resume:
+        _warn_unpickling(run_dir, algo)
         train_env = VecNormalize.load(str(run_dir / "last_vecnormalize.pkl"), train_env)
         model = cls.load(run_dir / "last.zip", env=train_env, device="cpu")
         check_model_matches(model, train_env, config, config["env_kwargs"].get("control_mode"))
@@ -57,6 +58,16 @@ def _model(algo: str, run_dir: Path, config: dict, train_env: Any, resume: bool)
         **hp,
     )
     return model, train_env
+
+
+def _warn_unpickling(run_dir: Path, algo: str) -> None:
+    """``--resume`` is the opt-in to unpickle a run's checkpoint: say so, naming each file."""
+    import warnings
+
+    names = ["last.zip", "last_vecnormalize.pkl", *(["replay_buffer.pkl"] if algo == "sac" else [])]
+    for name in names:
+        if (run_dir / name).is_file():
+            warnings.warn(f"unpickling {run_dir / name} (--resume): only do this for runs you made", stacklevel=3)
 
 
 def train(algo: str, argv: list[str] | None = None) -> Path:

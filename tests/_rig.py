@@ -1,0 +1,32 @@
+"""What the rig tests share: an env on the emulator whose watchdog runs on a clock the test drives,
+with timeouts that a loaded machine cannot trip (no test races the scheduler)."""
+
+from softarm_gym.hardware import make_rig_env
+
+RIG_TEST_SETTINGS = {"marker_timeout": 1.0, "serial_timeout": 0.2, "reset_marker_wait": 3.0}
+"""For tests that are not about timing: a starved emulator thread delays a marker frame or a
+reply by far more than the rig's own 150 ms and 20 ms limits."""
+
+
+class ManualClock:
+    """A clock that moves only when the test advances it. As the watchdog's clock, a step that a
+    loaded machine stretches to 300 ms never trips it, and a test that needs it to fire says so by
+    advancing the clock instead of sleeping past a timeout."""
+
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+    def advance(self, seconds: float) -> None:
+        self.now += seconds
+
+
+def make_env(emulator, markers, env_id="SoftArm-Reach-v0", **kwargs):
+    """``make_rig_env`` on the emulator: a :class:`ManualClock` watchdog unless ``watchdog_clock`` is
+    given, and :data:`RIG_TEST_SETTINGS` unless the test sets those fields or a ``config``."""
+    kwargs.setdefault("watchdog_clock", ManualClock())
+    if "config" not in kwargs:
+        kwargs = {**RIG_TEST_SETTINGS, **kwargs}
+    return make_rig_env(env_id, emulator.port, markers, emulator.true_calibration, **kwargs)
