@@ -153,7 +153,7 @@ def test_calibration_that_does_not_fit_the_env_is_refused(tmp_path):
     with pytest.raises(ValueError, match="not a valid arm calibration"):
         gym.make("SoftArm-Reach-v0", calibration=str(path))
     path.write_text("[1, 2]")
-    with pytest.raises(ValueError, match="not a valid arm calibration"):
+    with pytest.raises(ValueError, match=r"bad\.json: expected a JSON object"):
         ArmCalibration.load(path)
     with pytest.raises(FileNotFoundError):
         ArmCalibration.load(tmp_path / "missing.json")

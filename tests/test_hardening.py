@@ -609,6 +609,16 @@ def test_loaders_name_the_file_for_a_list_or_nested_json(tmp_path):
                 loader(path)
 
 
+@pytest.mark.parametrize("text", ["[1, 2]", "{not json"])
+def test_a_run_config_that_is_not_an_object_names_the_file(tmp_path, text):
+    from softarm_gym.training.runs import LearnedPolicy
+
+    path, _ = _policy_files(tmp_path)
+    (tmp_path / "config.json").write_text(text)
+    with pytest.raises(ValueError, match=r"config\.json"):
+        LearnedPolicy(gym.make("SoftArm-Reach-v0"), path)
+
+
 def test_warnings_of_the_resume_path_are_raised_with_names(tmp_path):
     from softarm_gym.training.train import _warn_unpickling
 

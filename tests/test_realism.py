@@ -223,7 +223,7 @@ def test_rig_instance_file_round_trip_and_bad_file(tmp_path):
     env.reset(seed=0)
     assert env.unwrapped.rig_instance == inst
     path.write_text("{not json")
-    with pytest.raises(ValueError, match="not a valid rig instance"):
+    with pytest.raises(ValueError, match=r"rig\.json is not valid JSON"):
         RigInstance.load(path)
     with pytest.raises(FileNotFoundError):
         RigInstance.load(tmp_path / "missing.json")

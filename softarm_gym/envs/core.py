@@ -50,10 +50,10 @@ _CURVATURE_BOUND = 60.0  # 1/m; the actuated range is about +-35
 
 def _load_params(path: str | Path) -> tuple[SystemParams, RigInstance | None]:
     """A parameter file's SystemParams and, for a fitted twin, its rig instance."""
-    import json
+    from softarm_gym._files import read_json_object
 
     params = SystemParams.load(path)  # checks the file and names it in every error
-    data = json.loads(Path(path).read_text())
+    data = read_json_object(path, "parameter file")
     instance = data.get("rig_instance")
     try:
         return params, None if instance is None else RigInstance.from_dict(instance)

@@ -9,12 +9,13 @@ enough: a reply that a device sends twice, or late, lands in the read of the
 next request and looks like an answer from the wrong jrk (a swapped feedback is
 off by about a millimetre, too little for any plausibility check). So:
 
-* every position read asks twice (``verify``): the answers must agree within
-  ``agree_within`` counts (a moving piston changes between them) and no stray
+* every position read asks twice (``verify``): the answers must agree within what
+  a piston can move between them (``max_rate``, plus 2 counts) and no stray
   byte may come before, between or right after them; otherwise the attempt is
   void, the line is settled (flushed until it stays quiet for ``guard_time``)
   and the read retried. Flag reads are asked once (reading clears latched
-  errors on the jrk), and a read on its own waits ``quiet_time`` for a stray;
+  errors on the jrk), and a read on its own waits ``quiet_time`` for a stray
+  (``noisy_quiet_time`` while the line has been noisy in the last 0.5 s);
 * :meth:`ActuatorBus.sweep` reads a period's feedbacks and flags as one unit:
   every reply the bus did not consume arrives later as a stray byte, so a sweep
   during which any stray appeared (or that one shows up in ``quiet_time`` after
@@ -31,6 +32,7 @@ Every byte written is kept in ``sent`` (the command actually sent).
 from __future__ import annotations
 
 import abc
+import math
 import threading
 import time
 from collections import deque
@@ -67,7 +69,14 @@ class JrkPortError(JrkError):
     """The serial port could not be opened or went away."""
 
 
+class _Suspect(JrkReplyError):
+    """Two answers with no stray byte in sight that still do not settle it: they differ by more than a
+    piston moves between them, or one repeats another jrk's recent reply. Asked again at once."""
+
+
 _POSITIONS = (jrk.GET_FEEDBACK, jrk.GET_SCALED_FEEDBACK, jrk.GET_TARGET)
+_RECENT_S = 0.3
+"""s: how long a reply may come back doubled or late (doubles seen up to 30 ms, delays up to 200 ms)."""
 
 
 def _plausible(device: int, command: int, value: int) -> int:
@@ -119,12 +128,13 @@ class JrkBus(ActuatorBus):
         devices: list[int],
         baudrate: int = 115200,
         timeout: float = 0.02,
-        retries: int = 2,
+        retries: int = 3,
         crc: bool = False,
         guard_time: float | None = None,
         verify: bool = True,
-        agree_within: int = 16,
+        max_rate: float = 4000.0,
         quiet_time: float = 0.002,
+        noisy_quiet_time: float = 0.035,
     ) -> None:
         import serial
 
@@ -133,14 +143,22 @@ class JrkBus(ActuatorBus):
         self.retries = retries
         self.verify = verify
         """Ask twice and require agreement (the default; off only to measure what it costs)."""
-        self.agree_within = int(agree_within)
-        """Counts two answers for a position may differ by (a piston at full speed moves about 8 in 1 ms)."""
+        self.max_rate = float(max_rate)
+        """counts/s a position can change (50 mm/s at 80 counts/mm; the paper's cylinders reach about 36):
+        two answers may differ by what it moves between them, up to 2 ms apart, plus 2 counts of noise."""
         self.quiet_time = float(quiet_time)
-        """s: how long after a sweep a reply owed to it may still arrive."""
+        """s: how long after a read or sweep a reply it displaced may still arrive."""
+        self.noisy_quiet_time = float(noisy_quiet_time)
+        """s: the same while the line is noisy (a stray in the last 0.5 s): a doubled reply comes up to 30 ms late."""
+        self._noisy_until = 0.0
+        self._recent: deque[tuple[float, int, bytes]] = deque(maxlen=64)
+        """(time, device, reply) of the answers read in the last ``_RECENT_S``: a doubled reply is a copy of one."""
         self.disagreements = 0
         """Read attempts voided because the two answers differed or a stray byte came with them."""
         self.resweeps = 0
         """Sweeps read again because a stray byte appeared during or right after them."""
+        self.echoes = 0
+        """Bytes thrown away as copies of the answer just read (a jrk that sent it twice)."""
         self.guard_time = max(3 * timeout, 0.25) if guard_time is None else float(guard_time)
         """After a failed attempt the line must stay quiet this long before it is trusted again, s
         (late replies land in it; a USB-serial adapter has been seen to hold one for 200 ms)."""
@@ -229,24 +247,61 @@ class JrkBus(ActuatorBus):
         length = jrk.REPLY_LENGTH[command]
         strays = self.discarded
         first = self._ask(request, length, device, command)
+        first_at = time.monotonic()
         if isinstance(first, JrkError) or not self.verify or command not in _POSITIONS:
             return first  # flag reads clear latched errors on the jrk: a second one may rightly differ
         second = self._ask(request, length, device, command)
         if isinstance(second, JrkError):
             return second
         apart = abs(jrk.decode_u16(second) - jrk.decode_u16(first))
-        if apart > self.agree_within or self.discarded != strays or self._port.in_waiting:
+        # Capped: a long gap between the answers is what a late reply makes, not leave to differ more.
+        allowed = 2 + math.ceil(self.max_rate * min(time.monotonic() - first_at, 0.002))
+        if self.discarded != strays or self._port.in_waiting:
             self.disagreements += 1
             return JrkReplyError(
-                f"jrk {device}: answers {first.hex()} and {second.hex()} to command {command:#04x} "
-                "disagree or came with stray bytes (a late or doubled reply on the line)"
+                f"jrk {device}: stray bytes came with the answers to command {command:#04x} (a late or doubled reply)"
             )
+        if apart > allowed:
+            self.disagreements += 1
+            return _Suspect(
+                f"jrk {device}: answers {first.hex()} and {second.hex()} to command {command:#04x} disagree"
+            )
+        if apart and self._echoes_another(device, first, second):
+            self.disagreements += 1
+            return _Suspect(f"jrk {device}: an answer to {command:#04x} repeats another jrk's recent reply")
+        self._remember(device, first)
+        self._remember(device, second)
         return second  # the newer of two that agree
+
+    def _remember(self, device: int, reply: bytes) -> None:
+        self._recent.append((time.monotonic(), device, reply))
+
+    def _echoes_another(self, device: int, *answers: bytes) -> bool:
+        """Two answers that differ a little, one of them a byte copy of another jrk's reply of the last
+        ``_RECENT_S``: the shape of a doubled reply filling the slot of a late one."""
+        since = time.monotonic() - _RECENT_S
+        return any(t >= since and d != device and r in answers for t, d, r in self._recent)
 
     @property
     def strays(self) -> int:
         """Stray bytes and void pairs so far: any increase means the line carried a reply nobody asked for."""
         return self.discarded + self.disagreements
+
+    def _wait_quiet(self, strays_before: int, own: tuple[bytes, ...] = ()) -> bool:
+        """Wait for a displaced reply to show; True if the line stayed quiet (and nothing stray came
+        meanwhile). Copies of ``own`` (this read's answers, sent twice by the jrk) are thrown away as harmless."""
+        now = time.monotonic()
+        time.sleep(self.noisy_quiet_time if now < self._noisy_until else self.quiet_time)
+        quiet = self.strays == strays_before and not self._port.in_waiting
+        if not quiet and own and self.strays == strays_before:
+            data = self._port.read(self._port.in_waiting)
+            pieces = [data[k : k + 2] for k in range(0, len(data), 2)]
+            quiet = len(data) % 2 == 0 and all(piece in own for piece in pieces)
+            self.echoes += len(data) if quiet else 0
+            self.discarded += 0 if quiet else len(data)
+        if not quiet:
+            self._noisy_until = time.monotonic() + 0.5
+        return quiet
 
     def sweep(self, feedback: Sequence[int], flags: Sequence[int]) -> tuple[list[int], list[jrk.ErrorFlags]]:
         last: JrkError | None = None
@@ -258,8 +313,7 @@ class JrkBus(ActuatorBus):
                 before = self.strays
                 values = [self._read(i, jrk.GET_FEEDBACK, quiet=False) for i in feedback]
                 halting = [jrk.ErrorFlags(self._read(i, jrk.GET_ERROR_FLAGS_HALTING, quiet=False)) for i in flags]
-                time.sleep(self.quiet_time)  # a reply owed to this sweep would land now
-                if self.strays == before and not self._port.in_waiting:
+                if self._wait_quiet(before):  # a reply this sweep displaced would land now
                     return values, halting
                 last = JrkReplyError("stray replies on the line during every sweep (a late or doubled reply)")
         assert last is not None
@@ -273,22 +327,28 @@ class JrkBus(ActuatorBus):
         device = self.devices[index]
         request = jrk.read_command(command, device, self.crc)
         last: JrkError | None = None
+        troubled = False  # an attempt failed for a reason other than motion: replies may still be on their way
         with self._lock:
             try:
                 for attempt in range(self.retries + 1):
                     if attempt:
                         self.retried += 1
+                    before = self.strays
                     reply = self._attempt(request, device, command)
-                    if quiet and self.verify and not isinstance(reply, JrkError):
-                        time.sleep(self.quiet_time)
-                        if self._port.in_waiting:
-                            self.disagreements += 1
-                            reply = JrkReplyError(f"jrk {device}: a stray reply followed the answer to {command:#04x}")
+                    own = tuple(r for _, d, r in list(self._recent)[-2:] if d == device)
+                    if quiet and self.verify and not isinstance(reply, JrkError) and not self._wait_quiet(before, own):
+                        self.disagreements += 1
+                        reply = JrkReplyError(f"jrk {device}: a stray reply came with the answer to {command:#04x}")
+                    if isinstance(reply, _Suspect) and not self._port.in_waiting:
+                        last = reply  # no stray in sight (motion, or a copy without its late original): ask again now
+                        self._noisy_until = time.monotonic() + 0.5
+                        continue
                     if isinstance(reply, JrkError):
-                        last = reply
+                        self._noisy_until = time.monotonic() + 0.5
+                        last, troubled = reply, True
                         self._settle_line()
                         continue
-                    if attempt:  # replies to the failed attempts may still be on their way
+                    if troubled:  # replies to the failed attempts may still be on their way
                         self._settle_line()
                     return _plausible(device, command, jrk.decode_u16(reply))
             except (serial.SerialException, OSError) as err:

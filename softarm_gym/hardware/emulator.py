@@ -149,11 +149,15 @@ class RigEmulator:
 
     def feedback_counts(self) -> np.ndarray:
         """What the jrks read now. The physics runs in 10 ms ticks; a jrk samples its potentiometer at
-        1 kHz, so between ticks the position moves linearly from the last tick's start to its end."""
-        start, end, tick = self._tick
-        f = min(max((time.monotonic() - tick) / self.backend.control_period, 0.0), 1.0)
-        x_mm = (start + f * (end - start)) * 1e3
+        1 kHz, so the position it shows moves linearly over a tick's length towards the newest tick's end,
+        from where it was shown when that tick came (continuous even when a late thread ticks early)."""
+        x_mm = self._shown_position(time.monotonic()) * 1e3
         return np.clip(np.rint(self.counts_at_rest + self.counts_per_mm * x_mm), 0, 4095).astype(int)
+
+    def _shown_position(self, now: float) -> np.ndarray:
+        start, end, tick = self._tick
+        f = min(max((now - tick) / self.backend.control_period, 0.0), 1.0)
+        return start + f * (end - start)
 
     def motors_off(self) -> np.ndarray:
         return np.array([t is None for t in self.targets])
@@ -297,9 +301,9 @@ class RigEmulator:
                 x = np.clip((counts - self.counts_at_rest) / self.counts_per_mm * 1e-3, 0.0, self.backend.stroke)
             self.backend.set_piston_targets(x)
             self.backend.set_motors_enabled(enabled)
-            before = self.backend.drive.position.copy()
             measurement = self.backend.advance()
-            self._tick = (before, self.backend.drive.position.copy(), time.monotonic())  # one assignment: atomic
+            now = time.monotonic()
+            self._tick = (self._shown_position(now), self.backend.drive.position.copy(), now)  # one assignment
             sub += 1
             if sub % 5 == 0:
                 self._send_markers(measurement.markers)

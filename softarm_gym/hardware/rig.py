@@ -89,7 +89,7 @@ class RigConfig:
     flag_reads_per_step: int = 3
     """jrks whose error flags are read each period (round robin)."""
     max_feedback_jump: float = 0.004
-    """m: a larger feedback change in one period is a fault."""
+    """m: a larger feedback change in one period is a fault (in proportion for a period that overran)."""
     serial_timeout: float = 0.02
     """s: per reply on the serial line."""
     cylinder: CylinderParams = field(default_factory=CylinderParams)
@@ -187,6 +187,7 @@ class RigBackend(Backend):
         self._connected = False
         self._sent = np.zeros(self.n_cylinders)
         self._feedback = np.zeros(self.n_cylinders)
+        self._feedback_time = time.monotonic()
         self._last_frame = -1
         self._flag_cursor = 0
         self._deadline = 0.0
@@ -379,9 +380,12 @@ class RigBackend(Backend):
         serial_time = time.monotonic() - started
         feedback = self.calibration.position(np.array(counts))
         jump = np.max(np.abs(feedback - self._feedback))
-        if not first and jump > self.max_feedback_jump:
-            self._fail(f"implausible feedback jump of {jump * 1e3:.1f} mm in one period")
-        self._feedback = feedback
+        # A speed limit: an overrun period (a loaded host, a line that had to settle) allows a longer move;
+        # the reads span from the last sweep's start to this one's end.
+        periods = max(1.0, (started + serial_time - self._feedback_time) / self.control_period)
+        if not first and jump > self.max_feedback_jump * periods:
+            self._fail(f"implausible feedback jump of {jump * 1e3:.1f} mm in {periods:.1f} period(s)")
+        self._feedback, self._feedback_time = feedback, started
         frame = self._first_frame(markers) if first else markers.latest(timeout=0.0)
         # Mocap and control both run near 20 Hz without a common clock: wait a little
         # for a frame newer than the last one; a repeat is fine while it is fresh.

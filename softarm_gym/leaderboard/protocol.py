@@ -28,6 +28,7 @@ from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from softarm_gym._files import read_json_object
 from softarm_gym.leaderboard.scoring import Scoring, score
 from softarm_gym.tasks.tiers import tier as check_tier
 
@@ -101,8 +102,8 @@ def _trained(cell: Cell, folder: Path) -> float | None:
     if cell.algo not in ALGOS or not path.is_file() or not (folder / "run" / "config.json").is_file():
         return None
     try:
-        earlier = json.loads(path.read_text())
-    except json.JSONDecodeError:
+        earlier = read_json_object(path, "cell result")
+    except ValueError:
         return None
     return float(earlier["train_wall_s"]) if earlier.get("cell") == asdict(cell) else None
 

@@ -59,7 +59,11 @@ def learning_curve(monitor: Path, out: Path, window: int = 20) -> dict[str, floa
 def ship(cell_name: str, work: Path, leaderboard: Path, out: Path, headline: Path | None = None) -> Path:
     """Copy the cell's policy to ``out`` with its card; ``headline``: another leaderboard JSON of the same row
     (a larger scoring) whose figures the card adds."""
-    cell = json.loads((work / cell_name / "cell.json").read_text())
+    from softarm_gym._files import read_json_object
+    from softarm_gym.leaderboard.command import check_result
+
+    cell = read_json_object(work / cell_name / "cell.json", "cell result")
+    check_result(cell, work / cell_name / "cell.json")
     run = work / cell_name / "run"
     board = json.loads(leaderboard.read_text())
     c = cell["cell"]

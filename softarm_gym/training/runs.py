@@ -28,6 +28,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from softarm_gym._files import read_json_object
+
 __all__ = [
     "SHIPPED_POLICY",
     "learned_spec",
@@ -136,7 +138,7 @@ def prepare_run(args, algo: str) -> tuple[Path, dict]:
         run_dir = Path(args.resume)
         if not (run_dir / "config.json").is_file() or not (run_dir / "last.zip").is_file():
             raise FileNotFoundError(f"--resume {run_dir}: no config.json and last.zip there")
-        config = json.loads((run_dir / "config.json").read_text())
+        config = read_json_object(run_dir / "config.json", "run config")
         if config["algo"] != algo:
             raise ValueError(f"--resume {run_dir}: that run is {config['algo']}, not {algo}")
         if args.timesteps:
@@ -264,7 +266,7 @@ def _atomic_save(model, vecnormalize, folder: Path, stem: str) -> None:
         os.replace(tmp_norm, folder / f"{stem}_vecnormalize.pkl")
     os.replace(tmp_model, folder / f"{stem}.zip")
     config_path = folder / "config.json"
-    config = json.loads(config_path.read_text()) if config_path.is_file() else {}
+    config = read_json_object(config_path, "run config") if config_path.is_file() else {}
     tmp = export_policy(model, vecnormalize, folder / f".{stem}_policy.tmp", config)
     os.replace(tmp.with_suffix(".safetensors"), folder / f"{stem}_policy.safetensors")
     os.replace(tmp, folder / f"{stem}_policy.json")
@@ -357,7 +359,7 @@ def _find_model(path: Path) -> tuple[str, Path, Path | None, dict]:
         raise FileNotFoundError(f"no model at {path}")
     norm = model_path.with_name(model_path.stem + "_vecnormalize.pkl") if kind == "pickle" else None
     config_path = model_path.parent / "config.json"
-    config = json.loads(config_path.read_text()) if config_path.is_file() else {}
+    config = read_json_object(config_path, "run config") if config_path.is_file() else {}
     return kind, model_path, (norm if norm is not None and norm.is_file() else None), config
 
 
