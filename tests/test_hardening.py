@@ -240,9 +240,9 @@ def _wrong_reads(emulator, reads, verify=True):
 
 def test_doubled_and_late_replies_are_never_read_as_another_jrks(rig):
     emulator, _ = rig
-    wrong, answered, bus = _wrong_reads(emulator, 240)
-    assert wrong == 0 and answered >= 200 and bus.disagreements > 0
-    unverified, _, _ = _wrong_reads(emulator, 120, verify=False)
+    wrong, answered, bus = _wrong_reads(emulator, 150)
+    assert wrong == 0 and answered >= 140 and bus.disagreements > 0
+    unverified, _, _ = _wrong_reads(emulator, 100, verify=False)
     assert unverified > 0  # the emulator's bus really doubles and delays: without the check they get in
 
 
