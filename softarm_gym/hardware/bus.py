@@ -145,12 +145,14 @@ class JrkBus(ActuatorBus):
         """Ask twice and require agreement (the default; off only to measure what it costs)."""
         self.max_rate = float(max_rate)
         """counts/s a position can change (50 mm/s at 80 counts/mm; the paper's cylinders reach about 36):
-        two answers may differ by what it moves between them, up to 2 ms apart, plus 2 counts of noise."""
+        two answers may differ by what it moves between them, up to 10 ms apart, plus 2 counts of noise."""
         self.quiet_time = float(quiet_time)
         """s: how long after a read or sweep a reply it displaced may still arrive."""
         self.noisy_quiet_time = float(noisy_quiet_time)
         """s: the same while the line is noisy (a stray in the last 0.5 s): a doubled reply comes up to 30 ms late."""
         self._noisy_until = 0.0
+        self._ask_times: deque[float] = deque(maxlen=64)
+        self._doubtful = False  # an answer since the last quiet check was a slow copy of another jrk's reply
         self._recent: deque[tuple[float, int, bytes]] = deque(maxlen=64)
         """(time, device, reply) of the answers read in the last ``_RECENT_S``: a doubled reply is a copy of one."""
         self.disagreements = 0
@@ -246,6 +248,7 @@ class JrkBus(ActuatorBus):
         """One verified read: two answers that agree, with no stray byte before, between or after."""
         length = jrk.REPLY_LENGTH[command]
         strays = self.discarded
+        asked = time.monotonic()
         first = self._ask(request, length, device, command)
         first_at = time.monotonic()
         if isinstance(first, JrkError) or not self.verify or command not in _POSITIONS:
@@ -253,9 +256,13 @@ class JrkBus(ActuatorBus):
         second = self._ask(request, length, device, command)
         if isinstance(second, JrkError):
             return second
+        slowest = max(first_at - asked, time.monotonic() - first_at)
+        slow = slowest > max(0.002, 3 * self._typical_ask())
+        self._ask_times.append(slowest)
         apart = abs(jrk.decode_u16(second) - jrk.decode_u16(first))
-        # Capped: a long gap between the answers is what a late reply makes, not leave to differ more.
-        allowed = 2 + math.ceil(self.max_rate * min(time.monotonic() - first_at, 0.002))
+        # Capped: a long gap between the answers is what a late reply makes, not leave to differ more
+        # (10 ms: what a loaded host stretches an honest pair to; a stale copy is caught below anyway).
+        allowed = 2 + math.ceil(self.max_rate * min(time.monotonic() - first_at, 0.01))
         if self.discarded != strays or self._port.in_waiting:
             self.disagreements += 1
             return JrkReplyError(
@@ -266,12 +273,23 @@ class JrkBus(ActuatorBus):
             return _Suspect(
                 f"jrk {device}: answers {first.hex()} and {second.hex()} to command {command:#04x} disagree"
             )
-        if apart and self._echoes_another(device, first, second):
-            self.disagreements += 1
-            return _Suspect(f"jrk {device}: an answer to {command:#04x} repeats another jrk's recent reply")
+        # Identical answers that copy another jrk's are suspect only on a noisy line or when an answer was
+        # slow (its own reply late, a copy in its place): on a quiet, prompt line two jrks can read the
+        # same count, and refusing that would stop a healthy rig.
+        noisy = time.monotonic() < self._noisy_until
+        if (apart or noisy or slow) and self._echoes_another(device, first, second):
+            if not (apart or noisy):  # ambiguous: wait for the late replies a double copy would leave behind
+                self._doubtful = True
+            else:
+                self.disagreements += 1
+                return _Suspect(f"jrk {device}: an answer to {command:#04x} repeats another jrk's recent reply")
         self._remember(device, first)
         self._remember(device, second)
         return second  # the newer of two that agree
+
+    def _typical_ask(self) -> float:
+        """s: the median time of the last verified pairs' slower answer (1 ms before there are any)."""
+        return float(np.median(self._ask_times)) if self._ask_times else 0.001
 
     def _remember(self, device: int, reply: bytes) -> None:
         self._recent.append((time.monotonic(), device, reply))
@@ -289,9 +307,12 @@ class JrkBus(ActuatorBus):
 
     def _wait_quiet(self, strays_before: int, own: tuple[bytes, ...] = ()) -> bool:
         """Wait for a displaced reply to show; True if the line stayed quiet (and nothing stray came
-        meanwhile). Copies of ``own`` (this read's answers, sent twice by the jrk) are thrown away as harmless."""
+        meanwhile). Copies of ``own`` (this read's answers, sent twice by the jrk) are thrown away as harmless.
+        After a doubtful answer (a slow copy of another jrk's reply) the wait is the whole ``_RECENT_S``."""
         now = time.monotonic()
-        time.sleep(self.noisy_quiet_time if now < self._noisy_until else self.quiet_time)
+        wait = self.noisy_quiet_time if now < self._noisy_until else self.quiet_time
+        time.sleep(_RECENT_S if self._doubtful else wait)
+        self._doubtful = False
         quiet = self.strays == strays_before and not self._port.in_waiting
         if not quiet and own and self.strays == strays_before:
             data = self._port.read(self._port.in_waiting)
@@ -341,7 +362,6 @@ class JrkBus(ActuatorBus):
                         reply = JrkReplyError(f"jrk {device}: a stray reply came with the answer to {command:#04x}")
                     if isinstance(reply, _Suspect) and not self._port.in_waiting:
                         last = reply  # no stray in sight (motion, or a copy without its late original): ask again now
-                        self._noisy_until = time.monotonic() + 0.5
                         continue
                     if isinstance(reply, JrkError):
                         self._noisy_until = time.monotonic() + 0.5
