@@ -561,6 +561,8 @@ def test_closing_one_of_two_rigs_leaves_the_other_guarded_against_sigint(rig):
     from softarm_gym.hardware.emulator import RigEmulator
 
     emulator, markers = rig
+    seen = []  # the handler before the rigs': records instead of raising KeyboardInterrupt, which a loaded
+    original = signal.signal(signal.SIGINT, lambda *_: seen.append(True))  # machine can land anywhere
     other_markers = UdpMarkerSource(("127.0.0.1", 0))
     other = RigEmulator(marker_address=other_markers.bound_address, seed=1).start()
     try:
@@ -569,17 +571,18 @@ def test_closing_one_of_two_rigs_leaves_the_other_guarded_against_sigint(rig):
         second.reset(seed=0)
         second.step(np.zeros(6, np.float32))
         first.close()
-        with pytest.raises(KeyboardInterrupt):
-            os.kill(os.getpid(), signal.SIGINT)
-            time.sleep(5)
-        assert second.unwrapped.backend.fault == "SIGINT"
-        deadline = time.monotonic() + 10
+        os.kill(os.getpid(), signal.SIGINT)
+        deadline = time.monotonic() + 30
+        while not seen and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert seen and second.unwrapped.backend.fault == "SIGINT"
         while not other.motors_off().all() and time.monotonic() < deadline:
             time.sleep(0.005)
         assert other.motors_off().all()
         second.close()
     finally:
         other.stop()
+        signal.signal(signal.SIGINT, original)
 
 
 @pytest.mark.parametrize("command", ["sysid", "calibrate"])

@@ -295,16 +295,27 @@ def test_watchdog_stops_the_rig_when_the_policy_raises(rig):
     env.close()
 
 
-def test_sigint_stops_the_rig(rig):
+@pytest.fixture
+def sigint_seen():
+    """SIGINT's handler before the rig's records instead of raising: the rig's guard calls it after
+    Motor Off, and a KeyboardInterrupt on a loaded machine can land anywhere (a gc callback swallows it)."""
+    seen: list[bool] = []
+    original = signal.signal(signal.SIGINT, lambda *_: seen.append(True))
+    yield seen
+    signal.signal(signal.SIGINT, original)
+
+
+def test_sigint_stops_the_rig(rig, sigint_seen):
     emulator, markers = rig
     env = make_env(emulator, markers)
     obs, _ = env.reset(seed=0)
     threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
-    with pytest.raises(KeyboardInterrupt):
-        for _ in range(100):
-            env.step(np.full(6, 0.5, np.float32))
-    backend = env.unwrapped.backend
-    assert backend.fault == "SIGINT"
+    for _ in range(2000):
+        _, _, terminated, _, info = env.step(np.full(6, 0.5, np.float32))
+        if terminated:
+            break
+    assert sigint_seen and terminated and "SIGINT" in info["fault"]  # the handler before it ran, after Motor Off
+    assert env.unwrapped.backend.fault == "SIGINT"
     assert_all_off(emulator)
     env.close()
 
@@ -384,7 +395,7 @@ def test_emulator_command_prints_its_port(tmp_path):
         proc.wait(timeout=10)
 
 
-def test_sigint_during_bus_writes_never_deadlocks(rig):
+def test_sigint_during_bus_writes_never_deadlocks(rig, sigint_seen):
     """SIGINT landing while the main thread is inside a bus write must still reach Motor Off
     (the handler runs on that thread; a non-reentrant bus lock deadlocked here once)."""
     import faulthandler
@@ -393,16 +404,18 @@ def test_sigint_during_bus_writes_never_deadlocks(rig):
     env = make_env(emulator, markers, control_mode="piston")
     backend = env.unwrapped.backend
     rng = np.random.default_rng(0)
-    faulthandler.dump_traceback_later(60, exit=True)  # a deadlock fails the run instead of hanging it
+    faulthandler.dump_traceback_later(120, exit=True)  # a deadlock fails the run instead of hanging it
     try:
-        for _ in range(6):
+        for round_ in range(6):
             env.reset(seed=0)
             threading.Timer(float(rng.uniform(0.02, 0.2)), lambda: os.kill(os.getpid(), signal.SIGINT)).start()
-            with pytest.raises(KeyboardInterrupt):
-                for _ in range(200):
+            for _ in range(4000):
+                try:
                     backend.set_piston_targets(np.full(12, 0.01))
-                    env.step(np.zeros(12, np.float32))
-            assert backend.fault == "SIGINT"
+                except RigFault:
+                    break  # the guard put the rig in its safe state mid-write
+                env.step(np.zeros(12, np.float32))
+            assert len(sigint_seen) == round_ + 1 and backend.fault == "SIGINT"
             assert_all_off(emulator)
     finally:
         faulthandler.cancel_dump_traceback_later()
