@@ -2,7 +2,6 @@
 before it. Letters follow the issue: A/B crafted folders, C reset and the watchdog, D doubled and
 late bus replies, E/F the marker input, G the vector env, H resource bounds, then the small ones."""
 
-import base64
 import json
 import os
 import pickle
@@ -13,7 +12,6 @@ import sys
 import textwrap
 import time
 import warnings
-import zipfile
 from pathlib import Path
 
 import gymnasium as gym
@@ -24,6 +22,7 @@ from softarm_gym.hardware import RigBackend, RigConfig
 from softarm_gym.hardware.bus import ActuatorBus, JrkBus, JrkError
 from softarm_gym.hardware.markers import UdpMarkerSource, pack_frame
 
+from _payloads import WritesAFile, poison_zip
 from _rig import ManualClock, make_env
 
 REPO = Path(__file__).resolve().parent.parent
@@ -34,16 +33,6 @@ def run(args, timeout=600, **env):
     return subprocess.run(
         [sys.executable, *args], capture_output=True, text=True, timeout=timeout, env={**os.environ, **env}
     )
-
-
-class _WritesAFile:
-    """Unpickling this writes its path: the stand-in for any code a crafted pickle could run."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = str(path)
-
-    def __reduce__(self):
-        return (Path.write_text, (Path(self.path), "pwned"))
 
 
 def make_run(runs: Path, name: str, env_id: str) -> Path:
@@ -58,16 +47,8 @@ def make_run(runs: Path, name: str, env_id: str) -> Path:
 
 def plant(run_dir: Path, marker: Path) -> None:
     """The run's pickles rewritten by an attacker: loading either writes ``marker``."""
-    evil = pickle.dumps(_WritesAFile(marker))
-    (run_dir / "last_vecnormalize.pkl").write_bytes(evil)
-    with zipfile.ZipFile(run_dir / "last.zip") as z:
-        files = {name: z.read(name) for name in z.namelist()}
-    data = json.loads(files["data"])
-    data["lr_schedule"][":serialized:"] = base64.b64encode(evil).decode()
-    files["data"] = json.dumps(data).encode()
-    with zipfile.ZipFile(run_dir / "last.zip", "w") as z:
-        for name, content in files.items():
-            z.writestr(name, content)
+    (run_dir / "last_vecnormalize.pkl").write_bytes(pickle.dumps(WritesAFile(marker)))
+    poison_zip(run_dir / "last.zip", marker)
 
 
 # A. ------------------------------------------------------------ a leaderboard work folder

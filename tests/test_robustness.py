@@ -351,7 +351,7 @@ def test_a_bad_output_path_fails_before_the_run(tmp_path, command):
         timeout=300,
         cwd=os.path.dirname(os.path.dirname(__file__)),
     )
-    assert out.returncode != 0 and "cannot write results" in out.stderr + out.stdout
+    assert out.returncode != 0 and "results: cannot write" in out.stderr + out.stdout
     assert "running" not in out.stdout  # nothing ran
 
 

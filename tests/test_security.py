@@ -1,13 +1,11 @@
 """Files from elsewhere are untrusted: loading a run directory never unpickles by default."""
 
-import base64
 import json
 import os
 import pickle
 import subprocess
 import sys
 import warnings
-import zipfile
 from pathlib import Path
 
 import gymnasium as gym
@@ -17,17 +15,9 @@ import pytest
 from softarm_gym.training.policy_io import UntrustedFileError, export_policy, load_policy
 from softarm_gym.training.runs import SHIPPED_POLICY, LearnedPolicy
 
+from _payloads import WritesAFile, poison_zip
+
 REPO = Path(__file__).resolve().parent.parent
-
-
-class _WritesAFile:
-    """Unpickling this writes its path: the stand-in for any code a crafted pickle could run."""
-
-    def __init__(self, path: Path) -> None:
-        self.path = str(path)
-
-    def __reduce__(self):
-        return (Path.write_text, (Path(self.path), "pwned"))
 
 
 def _evil_run(tmp_path: Path, where: str) -> tuple[Path, Path]:
@@ -41,18 +31,10 @@ def _evil_run(tmp_path: Path, where: str) -> tuple[Path, Path]:
     (run / "config.json").write_text(
         json.dumps({"algo": "ppo", "env_id": "SoftArm-Reach-v0", "env_kwargs": {"control_mode": "curvature"}})
     )
-    evil = pickle.dumps(_WritesAFile(marker))
     if where == "vecnormalize":
-        (run / "last_vecnormalize.pkl").write_bytes(evil)
+        (run / "last_vecnormalize.pkl").write_bytes(pickle.dumps(WritesAFile(marker)))
     else:  # a cloudpickled field of the zip's data file
-        with zipfile.ZipFile(run / "last.zip") as z:
-            files = {name: z.read(name) for name in z.namelist()}
-        data = json.loads(files["data"])
-        data["lr_schedule"][":serialized:"] = base64.b64encode(evil).decode()
-        files["data"] = json.dumps(data).encode()
-        with zipfile.ZipFile(run / "last.zip", "w") as z:
-            for name, content in files.items():
-                z.writestr(name, content)
+        poison_zip(run / "last.zip", marker)
     return run, marker
 
 

@@ -14,15 +14,9 @@ __all__ = ["table_iv", "steady_table_iv", "costs_table", "comparison_table", "re
 def output_folder(path: Path | str) -> Path:
     """Create ``path`` and check that files can be written there, before a long run starts
     (``SystemExit`` with the reason otherwise, so nothing runs for minutes and then fails)."""
-    folder = Path(path)
-    try:
-        folder.mkdir(parents=True, exist_ok=True)
-        probe = folder / ".softarm-write-test"
-        probe.write_text("")
-        probe.unlink()
-    except OSError as err:
-        raise SystemExit(f"cannot write results to {folder}: {err}") from None
-    return folder
+    from softarm_gym._files import check_writable
+
+    return check_writable(path, "results", folder=True)
 
 
 def _pm(d: dict, scale: float = 1.0, digits: int = 2) -> str:
