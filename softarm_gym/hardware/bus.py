@@ -273,12 +273,12 @@ class JrkBus(ActuatorBus):
             return _Suspect(
                 f"jrk {device}: answers {first.hex()} and {second.hex()} to command {command:#04x} disagree"
             )
-        # Identical answers that copy another jrk's are suspect only on a noisy line or when an answer was
-        # slow (its own reply late, a copy in its place): on a quiet, prompt line two jrks can read the
-        # same count, and refusing that would stop a healthy rig.
+        # A copy of another jrk's reply is suspect (asked again) on a noisy line or in a slow pair that differs;
+        # doubtful (the quiet check waits 0.3 s for the late replies a copy leaves behind) if the pair differs or
+        # came slowly; and fine when identical on a prompt, quiet line: two jrks at the same count.
         noisy = time.monotonic() < self._noisy_until
-        if (apart or noisy or slow) and self._echoes_another(device, first, second):
-            if not (apart or noisy):  # ambiguous: wait for the late replies a double copy would leave behind
+        if (apart or slow or noisy) and self._echoes_another(device, first, second):
+            if not (noisy or (slow and apart)):
                 self._doubtful = True
             else:
                 self.disagreements += 1
