@@ -305,13 +305,13 @@ class JrkBus(ActuatorBus):
         """Stray bytes and void pairs so far: any increase means the line carried a reply nobody asked for."""
         return self.discarded + self.disagreements
 
-    def _wait_quiet(self, strays_before: int, own: tuple[bytes, ...] = ()) -> bool:
+    def _wait_quiet(self, strays_before: int, own: tuple[bytes, ...] = (), doubt: bool = True) -> bool:
         """Wait for a displaced reply to show; True if the line stayed quiet (and nothing stray came
         meanwhile). Copies of ``own`` (this read's answers, sent twice by the jrk) are thrown away as harmless.
         After a doubtful answer (a slow copy of another jrk's reply) the wait is the whole ``_RECENT_S``."""
         now = time.monotonic()
         wait = self.noisy_quiet_time if now < self._noisy_until else self.quiet_time
-        time.sleep(_RECENT_S if self._doubtful else wait)
+        time.sleep(_RECENT_S if self._doubtful and doubt else wait)
         self._doubtful = False
         quiet = self.strays == strays_before and not self._port.in_waiting
         if not quiet and own and self.strays == strays_before:
@@ -334,7 +334,9 @@ class JrkBus(ActuatorBus):
                 before = self.strays
                 values = [self._read(i, jrk.GET_FEEDBACK, quiet=False) for i in feedback]
                 halting = [jrk.ErrorFlags(self._read(i, jrk.GET_ERROR_FLAGS_HALTING, quiet=False)) for i in flags]
-                if self._wait_quiet(before):  # a reply this sweep displaced would land now
+                # a reply this sweep displaced would land now; a doubtful copy is left to this check (a 0.3 s
+                # wait inside the control period would stretch it)
+                if self._wait_quiet(before, doubt=False):
                     return values, halting
                 last = JrkReplyError("stray replies on the line during every sweep (a late or doubled reply)")
         assert last is not None
