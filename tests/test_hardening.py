@@ -235,6 +235,24 @@ def test_doubled_and_late_replies_3000_reads(rig):
     assert wrong == 0 and answered >= 2900
 
 
+def test_two_jrks_at_one_count_read_fine_on_a_noisy_line(rig):
+    """A healthy arm's jrks often read the same count. An answer that repeats another jrk's reply must not
+    fail the read by itself, even on a line that just carried a stray (it stopped a moving arm in CI)."""
+    emulator, _ = rig
+    emulator.counts_at_rest[:] = emulator.counts_at_rest[0]
+    emulator.counts_per_mm[:] = emulator.counts_per_mm[0]
+    truth = emulator.feedback_counts()
+    assert len(set(truth.tolist())) == 1
+    bus = JrkBus(emulator.port, emulator.devices, timeout=0.2)
+    bus._noisy_until = float("inf")  # as if a stray had just been seen
+    try:
+        values, _ = bus.sweep(range(len(emulator.devices)), [])
+        assert values == truth.tolist()
+        assert bus.feedback(1) == truth[1]
+    finally:
+        bus.close()
+
+
 # E. ------------------------------------------------------------ the marker allowlist
 def _send(address, payload, source=("127.0.0.1", 0), family=socket.AF_INET):
     with socket.socket(family, socket.SOCK_DGRAM) as s:

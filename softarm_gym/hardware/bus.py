@@ -19,7 +19,12 @@ off by about a millimetre, too little for any plausibility check). So:
 * :meth:`ActuatorBus.sweep` reads a period's feedbacks and flags as one unit:
   every reply the bus did not consume arrives later as a stray byte, so a sweep
   during which any stray appeared (or that one shows up in ``quiet_time`` after
-  it) is read again after the line settles.
+  it) is read again after the line settles;
+* an answer that repeats another jrk's reply of the last ``_RECENT_S`` in a pair that
+  differs, came slowly or on a noisy line is the shape of a doubled reply, but also
+  of two jrks at one count: it voids nothing by itself and only lengthens the
+  quiet check (to ``_RECENT_S`` for a read on its own), so that the late reply a
+  doubled copy displaced is seen.
 
 A stale reply is taken only if it repeats itself at the right two moments and
 the replies it displaced never arrive. ``strays`` counts the stray bytes and
@@ -70,8 +75,8 @@ class JrkPortError(JrkError):
 
 
 class _Suspect(JrkReplyError):
-    """Two answers with no stray byte in sight that still do not settle it: they differ by more than a
-    piston moves between them, or one repeats another jrk's recent reply. Asked again at once."""
+    """Two answers with no stray byte in sight that differ by more than a piston moves between them.
+    Asked again at once."""
 
 
 _POSITIONS = (jrk.GET_FEEDBACK, jrk.GET_SCALED_FEEDBACK, jrk.GET_TARGET)
@@ -273,16 +278,11 @@ class JrkBus(ActuatorBus):
             return _Suspect(
                 f"jrk {device}: answers {first.hex()} and {second.hex()} to command {command:#04x} disagree"
             )
-        # A copy of another jrk's reply is suspect (asked again) on a noisy line or in a slow pair that differs;
-        # doubtful (the quiet check waits 0.3 s for the late replies a copy leaves behind) if the pair differs or
-        # came slowly; and fine when identical on a prompt, quiet line: two jrks at the same count.
-        noisy = time.monotonic() < self._noisy_until
-        if (apart or slow or noisy) and self._echoes_another(device, first, second):
-            if not (noisy or (slow and apart)):
-                self._doubtful = True
-            else:
-                self.disagreements += 1
-                return _Suspect(f"jrk {device}: an answer to {command:#04x} repeats another jrk's recent reply")
+        # A copy of another jrk's reply proves nothing by itself (two jrks of one arm often read the same count):
+        # it makes the answer doubtful, and the quiet check then waits long enough for the late reply a doubled
+        # copy displaces. Only that late reply voids the read.
+        if (apart or slow or time.monotonic() < self._noisy_until) and self._echoes_another(device, first, second):
+            self._doubtful = True
         self._remember(device, first)
         self._remember(device, second)
         return second  # the newer of two that agree
@@ -305,13 +305,16 @@ class JrkBus(ActuatorBus):
         """Stray bytes and void pairs so far: any increase means the line carried a reply nobody asked for."""
         return self.discarded + self.disagreements
 
-    def _wait_quiet(self, strays_before: int, own: tuple[bytes, ...] = (), doubt: bool = True) -> bool:
+    def _wait_quiet(self, strays_before: int, own: tuple[bytes, ...] = (), single: bool = True) -> bool:
         """Wait for a displaced reply to show; True if the line stayed quiet (and nothing stray came
         meanwhile). Copies of ``own`` (this read's answers, sent twice by the jrk) are thrown away as harmless.
-        After a doubtful answer (a slow copy of another jrk's reply) the wait is the whole ``_RECENT_S``."""
-        now = time.monotonic()
-        wait = self.noisy_quiet_time if now < self._noisy_until else self.quiet_time
-        time.sleep(_RECENT_S if self._doubtful and doubt else wait)
+        After a doubtful answer the wait is the whole ``_RECENT_S`` for a ``single`` read, and the noisy wait for
+        a sweep (a 0.3 s wait inside every control period of a moving arm would stretch it)."""
+        noisy = time.monotonic() < self._noisy_until
+        wait = self.noisy_quiet_time if noisy else self.quiet_time
+        if self._doubtful:
+            wait = _RECENT_S if single else max(wait, self.noisy_quiet_time)
+        time.sleep(wait)
         self._doubtful = False
         quiet = self.strays == strays_before and not self._port.in_waiting
         if not quiet and own and self.strays == strays_before:
@@ -334,9 +337,7 @@ class JrkBus(ActuatorBus):
                 before = self.strays
                 values = [self._read(i, jrk.GET_FEEDBACK, quiet=False) for i in feedback]
                 halting = [jrk.ErrorFlags(self._read(i, jrk.GET_ERROR_FLAGS_HALTING, quiet=False)) for i in flags]
-                # a reply this sweep displaced would land now; a doubtful copy is left to this check (a 0.3 s
-                # wait inside the control period would stretch it)
-                if self._wait_quiet(before, doubt=False):
+                if self._wait_quiet(before, single=False):  # a reply this sweep displaced would land now
                     return values, halting
                 last = JrkReplyError("stray replies on the line during every sweep (a late or doubled reply)")
         assert last is not None
