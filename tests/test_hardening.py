@@ -249,6 +249,7 @@ def test_two_jrks_at_one_count_read_fine_on_a_noisy_line(rig):
         values, _ = bus.sweep(range(len(emulator.devices)), [])
         assert values == truth.tolist()
         assert bus.feedback(1) == truth[1]
+        assert bus.held_copies > 0  # asked again, then taken once the line stayed quiet
     finally:
         bus.close()
 

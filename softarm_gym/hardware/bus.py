@@ -20,11 +20,11 @@ off by about a millimetre, too little for any plausibility check). So:
   every reply the bus did not consume arrives later as a stray byte, so a sweep
   during which any stray appeared (or that one shows up in ``quiet_time`` after
   it) is read again after the line settles;
-* an answer that repeats another jrk's reply of the last ``_RECENT_S`` in a pair that
-  differs, came slowly or on a noisy line is the shape of a doubled reply, but also
-  of two jrks at one count: it voids nothing by itself and only lengthens the
-  quiet check (to ``_RECENT_S`` for a read on its own), so that the late reply a
-  doubled copy displaced is seen.
+* an answer that repeats another jrk's reply of the last ``_RECENT_S`` (on a noisy line,
+  or in a pair that differs) has the shape of a doubled reply and is asked
+  again at once. Two jrks of one arm can read the same count, though: a copy
+  that persists through every retry is taken if the line then stays quiet for
+  ``_RECENT_S`` (the late reply a doubled copy displaces would land in it).
 
 A stale reply is taken only if it repeats itself at the right two moments and
 the replies it displaced never arrive. ``strays`` counts the stray bytes and
@@ -75,8 +75,16 @@ class JrkPortError(JrkError):
 
 
 class _Suspect(JrkReplyError):
-    """Two answers with no stray byte in sight that differ by more than a piston moves between them.
-    Asked again at once."""
+    """Two answers with no stray byte in sight that still do not settle it: they differ by more than a
+    piston moves between them, or one repeats another jrk's recent reply. Asked again at once."""
+
+
+class _Copy(_Suspect):
+    """A pair of answers that repeats another jrk's recent reply; ``reply``: the newer answer."""
+
+    def __init__(self, message: str, reply: bytes) -> None:
+        super().__init__(message)
+        self.reply = reply
 
 
 _POSITIONS = (jrk.GET_FEEDBACK, jrk.GET_SCALED_FEEDBACK, jrk.GET_TARGET)
@@ -166,6 +174,8 @@ class JrkBus(ActuatorBus):
         """Sweeps read again because a stray byte appeared during or right after them."""
         self.echoes = 0
         """Bytes thrown away as copies of the answer just read (a jrk that sent it twice)."""
+        self.held_copies = 0
+        """Reads that repeated another jrk's reply through every retry, taken after a quiet ``_RECENT_S``."""
         self.guard_time = max(3 * timeout, 0.25) if guard_time is None else float(guard_time)
         """After a failed attempt the line must stay quiet this long before it is trusted again, s
         (late replies land in it; a USB-serial adapter has been seen to hold one for 200 ms)."""
@@ -278,11 +288,16 @@ class JrkBus(ActuatorBus):
             return _Suspect(
                 f"jrk {device}: answers {first.hex()} and {second.hex()} to command {command:#04x} disagree"
             )
-        # A copy of another jrk's reply proves nothing by itself (two jrks of one arm often read the same count):
-        # it makes the answer doubtful, and the quiet check then waits long enough for the late reply a doubled
-        # copy displaces. Only that late reply voids the read.
-        if (apart or slow or time.monotonic() < self._noisy_until) and self._echoes_another(device, first, second):
-            self._doubtful = True
+        # A copy of another jrk's reply is asked again when the pair differs or the line is noisy (a copy that
+        # persists is held: see _held_copy); doubtful (the quiet check waits 0.3 s for the late replies a copy
+        # leaves behind) when identical and slow; and fine when identical on a prompt, quiet line.
+        noisy = time.monotonic() < self._noisy_until
+        if (apart or slow or noisy) and self._echoes_another(device, first, second):
+            if not (apart or noisy):
+                self._doubtful = True
+            else:
+                self.disagreements += 1
+                return _Copy(f"jrk {device}: an answer to {command:#04x} repeats another jrk's recent reply", second)
         self._remember(device, first)
         self._remember(device, second)
         return second  # the newer of two that agree
@@ -305,16 +320,13 @@ class JrkBus(ActuatorBus):
         """Stray bytes and void pairs so far: any increase means the line carried a reply nobody asked for."""
         return self.discarded + self.disagreements
 
-    def _wait_quiet(self, strays_before: int, own: tuple[bytes, ...] = (), single: bool = True) -> bool:
+    def _wait_quiet(self, strays_before: int, own: tuple[bytes, ...] = (), doubt: bool = True) -> bool:
         """Wait for a displaced reply to show; True if the line stayed quiet (and nothing stray came
         meanwhile). Copies of ``own`` (this read's answers, sent twice by the jrk) are thrown away as harmless.
-        After a doubtful answer the wait is the whole ``_RECENT_S`` for a ``single`` read, and the noisy wait for
-        a sweep (a 0.3 s wait inside every control period of a moving arm would stretch it)."""
-        noisy = time.monotonic() < self._noisy_until
-        wait = self.noisy_quiet_time if noisy else self.quiet_time
-        if self._doubtful:
-            wait = _RECENT_S if single else max(wait, self.noisy_quiet_time)
-        time.sleep(wait)
+        After a doubtful answer (a slow copy of another jrk's reply) the wait is the whole ``_RECENT_S``."""
+        now = time.monotonic()
+        wait = self.noisy_quiet_time if now < self._noisy_until else self.quiet_time
+        time.sleep(_RECENT_S if self._doubtful and doubt else wait)
         self._doubtful = False
         quiet = self.strays == strays_before and not self._port.in_waiting
         if not quiet and own and self.strays == strays_before:
@@ -337,7 +349,9 @@ class JrkBus(ActuatorBus):
                 before = self.strays
                 values = [self._read(i, jrk.GET_FEEDBACK, quiet=False) for i in feedback]
                 halting = [jrk.ErrorFlags(self._read(i, jrk.GET_ERROR_FLAGS_HALTING, quiet=False)) for i in flags]
-                if self._wait_quiet(before, single=False):  # a reply this sweep displaced would land now
+                # a reply this sweep displaced would land now; a doubtful copy is left to this check (a 0.3 s
+                # wait inside the control period would stretch it)
+                if self._wait_quiet(before, doubt=False):
                     return values, halting
                 last = JrkReplyError("stray replies on the line during every sweep (a late or doubled reply)")
         assert last is not None
@@ -352,6 +366,7 @@ class JrkBus(ActuatorBus):
         request = jrk.read_command(command, device, self.crc)
         last: JrkError | None = None
         troubled = False  # an attempt failed for a reason other than motion: replies may still be on their way
+        copies = 0  # attempts whose answers repeated another jrk's recent reply
         with self._lock:
             try:
                 for attempt in range(self.retries + 1):
@@ -363,6 +378,7 @@ class JrkBus(ActuatorBus):
                     if quiet and self.verify and not isinstance(reply, JrkError) and not self._wait_quiet(before, own):
                         self.disagreements += 1
                         reply = JrkReplyError(f"jrk {device}: a stray reply came with the answer to {command:#04x}")
+                    copies += isinstance(reply, _Copy)
                     if isinstance(reply, _Suspect) and not self._port.in_waiting:
                         last = reply  # no stray in sight (motion, or a copy without its late original): ask again now
                         continue
@@ -374,10 +390,24 @@ class JrkBus(ActuatorBus):
                     if troubled:  # replies to the failed attempts may still be on their way
                         self._settle_line()
                     return _plausible(device, command, jrk.decode_u16(reply))
+                if isinstance(last, _Copy) and copies > self.retries:
+                    return self._held_copy(device, command, last)
             except (serial.SerialException, OSError) as err:
                 raise JrkPortError(f"serial port {self.port_name!r} failed: {err}") from err
         assert last is not None
         raise last
+
+    def _held_copy(self, device: int, command: int, copy: _Copy) -> int:
+        """Every attempt repeated another jrk's reply, with nothing stray in sight: two jrks at one count, unless
+        the late replies a doubled copy displaces land in the next ``_RECENT_S``."""
+        strays = self.strays
+        time.sleep(_RECENT_S)
+        if self.strays != strays or self._port.in_waiting:
+            self._settle_line()
+            raise copy
+        self.held_copies += 1
+        self._remember(device, copy.reply)
+        return _plausible(device, command, jrk.decode_u16(copy.reply))
 
     def feedback(self, index: int) -> int:
         """Raw feedback (0..4095) of actuator ``index``."""
