@@ -20,7 +20,7 @@ from softarm_gym.hardware.bus import JrkBus, JrkReplyError, JrkTimeout
 from softarm_gym.hardware.emulator import RigEmulator
 from softarm_gym.hardware.markers import MarkerFormatError, UdpMarkerSource, pack_frame, unpack_frame
 
-from _rig import ManualClock, make_env
+from _rig import RIG_TEST_SETTINGS, ManualClock, make_env
 
 # ----------------------------------------------------------------- protocol
 
@@ -335,7 +335,7 @@ def test_targets_are_clamped_and_rate_limited(rig):
 
 def test_bus_errors_are_clear(rig):
     emulator, _ = rig
-    bus = JrkBus(emulator.port, emulator.devices, timeout=0.02, retries=0)
+    bus = JrkBus(emulator.port, emulator.devices, timeout=RIG_TEST_SETTINGS["serial_timeout"], retries=0)
     assert 0 <= bus.feedback(0) <= 4095
     assert abs(bus.scaled_feedback(0) - bus.feedback(0)) <= 2  # the emulator scales 1:1
     bus.set_target(0, 500)
@@ -359,7 +359,7 @@ def test_bus_errors_are_clear(rig):
 
 def test_calibration_routine_recovers_the_emulator_scaling(rig):
     emulator, markers = rig
-    bus = JrkBus(emulator.port, emulator.devices)
+    bus = JrkBus(emulator.port, emulator.devices, timeout=RIG_TEST_SETTINGS["serial_timeout"])
     found = calibrate(bus, markers)
     truth = emulator.true_calibration
     np.testing.assert_allclose(found.counts_per_mm, truth.counts_per_mm, rtol=0.01)
@@ -426,12 +426,13 @@ def test_the_rig_connects_explicitly_and_is_a_context_manager(rig):
     from softarm_gym.hardware import RigBackend, RigConfig
 
     emulator, markers = rig
-    backend = RigBackend(emulator.port, markers, emulator.true_calibration, RigConfig(max_speed=0.02))
+    config = RigConfig(max_speed=0.02, **RIG_TEST_SETTINGS)
+    backend = RigBackend(emulator.port, markers, emulator.true_calibration, config)
     assert not backend.connected
     with pytest.raises(RuntimeError, match="connect"):
         backend.reset(np.random.default_rng(0))
     backend.close()  # closing an unconnected rig releases nothing and sends nothing
-    with RigBackend(emulator.port, markers, emulator.true_calibration, RigConfig(max_speed=0.02)) as backend:
+    with RigBackend(emulator.port, markers, emulator.true_calibration, config, watchdog_clock=ManualClock()) as backend:
         assert backend.connected and backend.max_step == pytest.approx(0.02 * 0.05)
         backend.reset(np.random.default_rng(0))
         backend.set_piston_targets(np.full(12, 0.01))

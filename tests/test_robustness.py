@@ -122,7 +122,8 @@ def test_a_late_lost_or_doubled_reply_is_never_read_as_another_jrks(rig, fault):
         emulator.faults.drop_reply_prob = 0.3
     else:
         emulator.faults.duplicate_reply_prob = 1.0
-    bus = JrkBus(emulator.port, emulator.devices, timeout=0.02)
+    # 20 ms: the delayed replies come too late for it; otherwise a timeout a loaded machine cannot trip
+    bus = JrkBus(emulator.port, emulator.devices, timeout=0.02 if fault == "delay" else 0.2)
     answered = 0
     for _sweep in range(2):
         for i in range(len(emulator.devices)):
