@@ -18,6 +18,8 @@ from softarm_gym.sysid.excite import ExcitationSettings, program, run_excitation
 from softarm_gym.sysid.fit import FitSettings, Replay, fit, hidden_instance, values_of
 from softarm_gym.sysid.logs import TOPICS, LogError, LogWriter, RunLogger, read_log
 
+from _rig import RIG_TEST_SETTINGS
+
 
 def excitation_log(path, instance, duration=4.0, seed=0, env_id="SoftArm-Reach-Rig-v0", **kwargs):
     env = gym.make(env_id, rig_instance=instance, control_mode="piston", **kwargs)
@@ -238,18 +240,21 @@ def test_the_excitation_runs_on_the_emulated_rig_and_its_log_names_the_rig(tmp_p
     host, port = markers.bound_address
     markers.close()  # the rig backend binds the marker port itself
     emulator.true_calibration.save(tmp_path / "rig.json")
+    rig_args = ["--port", emulator.port, "--markers", f"{host}:{port}", "--rig-calibration", str(tmp_path / "rig.json")]
+    (tmp_path / "bad.json").write_text('{"serial_timeout": 0.2, "serial_timout": 0.2}')
+    with pytest.raises(ValueError, match=r"bad.json: unknown settings \['serial_timout'\]"):
+        excite_main(["--out", str(tmp_path / "bad.mcap"), *rig_args, "--rig-config", str(tmp_path / "bad.json")])
+    # the timeouts and watchdog a loaded machine cannot trip (the test is not about timing)
+    (tmp_path / "slow.json").write_text(json.dumps({**RIG_TEST_SETTINGS, "watchdog": 2.0}))
     excite_main(
         [
             "--out",
             str(tmp_path / "rig.mcap"),
             "--duration",
             "1.5",
-            "--port",
-            emulator.port,
-            "--markers",
-            f"{host}:{port}",
-            "--rig-calibration",
-            str(tmp_path / "rig.json"),
+            *rig_args,
+            "--rig-config",
+            str(tmp_path / "slow.json"),
         ]
     )
     log = read_log(tmp_path / "rig.mcap")

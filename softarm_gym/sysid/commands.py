@@ -22,11 +22,28 @@ def _rig_env(args: argparse.Namespace) -> Any:
 
         host, port = args.markers.rsplit(":", 1)
         env_id = args.env.replace("-Rig-v", "-v")  # the rig is the real thing: no simulated non-idealities
-        return make_rig_env(env_id, args.port, (host, int(port)), args.rig_calibration, control_mode="piston")
+        config = _rig_config(args.rig_config) if args.rig_config else None
+        return make_rig_env(
+            env_id, args.port, (host, int(port)), args.rig_calibration, config=config, control_mode="piston"
+        )
     kwargs: dict[str, Any] = {"control_mode": "piston"}
     if args.rig_instance:
         kwargs["rig_instance"] = args.rig_instance
     return gym.make(args.env, **kwargs)
+
+
+def _rig_config(path: str) -> Any:
+    """A JSON object of :class:`~softarm_gym.hardware.RigConfig` settings (a slow adapter's longer timeouts)."""
+    from dataclasses import fields
+
+    from softarm_gym._files import read_json_object
+    from softarm_gym.hardware import RigConfig
+
+    settings = read_json_object(path, "rig config")
+    unknown = sorted(set(settings) - {f.name for f in fields(RigConfig)})
+    if unknown:
+        raise ValueError(f"rig config {path}: unknown settings {unknown}")
+    return RigConfig(**settings)
 
 
 def excite_main(argv: list[str] | None = None) -> None:
@@ -46,6 +63,7 @@ def excite_main(argv: list[str] | None = None) -> None:
     p.add_argument("--port", default=None, help="serial port of a rig or emulator: excite that instead")
     p.add_argument("--markers", default="127.0.0.1:9870", help="host:port of the marker stream (with --port)")
     p.add_argument("--rig-calibration", default="rig.json", help="the rig's jrk/mocap calibration (with --port)")
+    p.add_argument("--rig-config", default=None, help="a JSON object of RigConfig settings (with --port)")
     args = p.parse_args(argv)
     require("mcap", "sysid")
     env = _rig_env(args)
