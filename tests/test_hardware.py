@@ -391,8 +391,11 @@ def test_emulator_command_prints_its_port(tmp_path):
         assert line.startswith("serial port: /dev/pts/")
         assert Calibration.load(tmp_path / "rig.json").devices == list(range(11, 23))
     finally:
-        proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=10)
+        proc.terminate()  # SIGTERM: a background CI job starts its children with SIGINT ignored
+        try:
+            assert proc.wait(timeout=60) == 0  # stopped cleanly, as by Ctrl-C
+        finally:
+            proc.kill()
 
 
 def test_sigint_during_bus_writes_never_deadlocks(rig, sigint_seen):

@@ -33,6 +33,7 @@ import itertools
 import math
 import os
 import select
+import signal
 import socket
 import threading
 import time
@@ -359,6 +360,8 @@ def main(argv: list[str] | None = None) -> None:
     print(f"serial port: {emulator.port}", flush=True)
     print(f"markers to: {host}:{port} (UDP)", flush=True)
     print(f"devices: {emulator.devices}" + ("; CRC on" if args.crc else ""), flush=True)
+    # SIGTERM stops it as Ctrl-C does (a shell starts a background job with SIGINT ignored)
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     try:
         while True:
             time.sleep(0.5)
