@@ -24,7 +24,8 @@ def _leaderboard(tmp_path, *args):
     cmd = [sys.executable, "-m", "softarm_gym", "leaderboard", "--work", str(tmp_path / "work"),
            "--out", str(tmp_path / "out"), *TINY, *args]  # fmt: skip
     env = {**os.environ, "MINARI_DATASETS_PATH": str(tmp_path / "datasets")}
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=900, env=env)
+    # a hang guard, not a speed check: at load average 6-8 on 2 cores the tiny board ran past 900 s
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=2400, env=env)
     assert proc.returncode == 0, proc.stdout[-3000:] + proc.stderr[-3000:]
     return proc.stdout
 

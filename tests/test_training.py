@@ -145,7 +145,8 @@ def test_ray_sweep_runs_two_trials_locally_and_writes_the_combined_table(tmp_pat
         "--out",
         str(out),
     ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600, env={**os.environ, "MUJOCO_GL": "egl"})
+    # a hang guard, not a speed check: at load average 6-8 on 2 cores the sweep ran past 600 s
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=2400, env={**os.environ, "MUJOCO_GL": "egl"})
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     rows = json.loads((out / "results.json").read_text())
     assert [r["overrides"] for r in rows] == ["n_steps=32", "n_steps=64"]
