@@ -1,6 +1,8 @@
 """What the rig tests share: an env on the emulator whose watchdog runs on a clock the test drives,
 with timeouts that a loaded machine cannot trip (no test races the scheduler)."""
 
+import weakref
+
 from softarm_gym.hardware import make_rig_env
 
 RIG_TEST_SETTINGS = {"marker_timeout": 1.0, "serial_timeout": 0.2, "reset_marker_wait": 3.0}
@@ -29,4 +31,17 @@ def make_env(emulator, markers, env_id="SoftArm-Reach-v0", **kwargs):
     kwargs.setdefault("watchdog_clock", ManualClock())
     if "config" not in kwargs:
         kwargs = {**RIG_TEST_SETTINGS, **kwargs}
-    return make_rig_env(env_id, emulator.port, markers, emulator.true_calibration, **kwargs)
+    env = make_rig_env(env_id, emulator.port, markers, emulator.true_calibration, **kwargs)
+    _OPEN.append(weakref.ref(env))
+    return env
+
+
+_OPEN: list[weakref.ReferenceType] = []
+
+
+def close_rig_envs() -> None:
+    """Closes every env :func:`make_env` made that is still alive (closing twice is harmless)."""
+    while _OPEN:
+        env = _OPEN.pop()()
+        if env is not None:
+            env.close()

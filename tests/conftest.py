@@ -15,7 +15,10 @@ def rig():
     from softarm_gym.hardware.emulator import RigEmulator
     from softarm_gym.hardware.markers import UdpMarkerSource
 
+    from _rig import close_rig_envs
+
     markers = UdpMarkerSource(("127.0.0.1", 0))
     emulator = RigEmulator(marker_address=markers.bound_address).start()
     yield emulator, markers
+    close_rig_envs()  # a test that failed before its env.close() leaves no rig (nor its SIGINT guard) open
     emulator.stop()

@@ -250,6 +250,7 @@ def test_two_jrks_at_one_count_read_fine_on_a_noisy_line(rig):
         assert values == truth.tolist()
         assert bus.feedback(1) == truth[1]
         assert bus.held_copies > 0  # asked again, then taken once the line stayed quiet
+        assert bus.suspects > 0 and bus.resweeps == 0  # a copy with no stray in sight voids no sweep
     finally:
         bus.close()
 
@@ -580,6 +581,46 @@ def test_closing_one_of_two_rigs_leaves_the_other_guarded_against_sigint(rig):
             time.sleep(0.005)
         assert other.motors_off().all()
         second.close()
+    finally:
+        other.stop()
+        signal.signal(signal.SIGINT, original)
+
+
+@pytest.mark.parametrize("chains", [False, True])
+def test_a_rig_connected_after_the_handler_was_replaced_is_guarded(rig, chains):
+    """A rig still open (a failed test's traceback, a user's other script) kept the guard's bookkeeping
+    at "installed" while another handler took SIGINT over; the next rig must reinstall it (CI, 538fa9b).
+    If that handler calls the one it replaced (the guard), as handlers may, the chain must not loop."""
+    from softarm_gym.hardware.emulator import RigEmulator
+
+    emulator, markers = rig
+    other_markers = UdpMarkerSource(("127.0.0.1", 0))
+    other = RigEmulator(marker_address=other_markers.bound_address, seed=1).start()
+    seen: list[str] = []
+    original = signal.signal(signal.SIGINT, lambda *_: seen.append("first"))
+    try:
+        left_open = make_env(other, other_markers)
+        guard = signal.getsignal(signal.SIGINT)
+
+        def takes_over(signum, frame):  # e.g. the next test's fixture, or the user's own Ctrl-C handler
+            seen.append("takes_over")
+            if chains:
+                guard(signum, frame)
+
+        signal.signal(signal.SIGINT, takes_over)
+        env = make_env(emulator, markers)
+        env.reset(seed=0)
+        env.step(np.zeros(6, np.float32))
+        os.kill(os.getpid(), signal.SIGINT)
+        deadline = time.monotonic() + 30
+        while len(seen) < 1 + chains and time.monotonic() < deadline:
+            time.sleep(0.005)
+        assert seen == ["takes_over", "first"][: 1 + chains]  # each once, in order
+        assert env.unwrapped.backend.fault == left_open.unwrapped.backend.fault == "SIGINT"  # Motor Off first
+        assert signal.getsignal(signal.SIGINT) is not takes_over  # still the guard, while a rig is open
+        env.close()
+        left_open.close()
+        assert signal.getsignal(signal.SIGINT) is takes_over  # the last rig closed: the handler it replaced
     finally:
         other.stop()
         signal.signal(signal.SIGINT, original)

@@ -19,7 +19,8 @@ off by about a millimetre, too little for any plausibility check). So:
 * :meth:`ActuatorBus.sweep` reads a period's feedbacks and flags as one unit:
   every reply the bus did not consume arrives later as a stray byte, so a sweep
   during which any stray appeared (or that one shows up in ``quiet_time`` after
-  it) is read again after the line settles;
+  it) is read again after the line settles; a pair asked again with no stray in
+  sight (``suspects``: a moving arm makes them) is not one;
 * an answer that repeats another jrk's reply of the last ``_RECENT_S`` (on a noisy line,
   or in a pair that differs) has the shape of a doubled reply and is asked
   again at once. Two jrks of one arm can read the same count, though: a copy
@@ -170,6 +171,9 @@ class JrkBus(ActuatorBus):
         """(time, device, reply) of the answers read in the last ``_RECENT_S``: a doubled reply is a copy of one."""
         self.disagreements = 0
         """Read attempts voided because the two answers differed or a stray byte came with them."""
+        self.suspects = 0
+        """Of those, the ones asked again at once with no stray in sight (answers farther apart than motion
+        allows, or a copy of another jrk's reply): a moving piston makes them too, so they void no sweep."""
         self.resweeps = 0
         """Sweeps read again because a stray byte appeared during or right after them."""
         self.echoes = 0
@@ -285,6 +289,7 @@ class JrkBus(ActuatorBus):
             )
         if apart > allowed:
             self.disagreements += 1
+            self.suspects += 1
             return _Suspect(
                 f"jrk {device}: answers {first.hex()} and {second.hex()} to command {command:#04x} disagree"
             )
@@ -297,6 +302,7 @@ class JrkBus(ActuatorBus):
                 self._doubtful = True
             else:
                 self.disagreements += 1
+                self.suspects += 1
                 return _Copy(f"jrk {device}: an answer to {command:#04x} repeats another jrk's recent reply", second)
         self._remember(device, first)
         self._remember(device, second)
@@ -320,6 +326,12 @@ class JrkBus(ActuatorBus):
         """Stray bytes and void pairs so far: any increase means the line carried a reply nobody asked for."""
         return self.discarded + self.disagreements
 
+    @property
+    def _noise(self) -> int:
+        """Stray bytes, and pairs voided by one: what a displaced reply leaves, where a suspect pair alone need
+        not (two jrks of a moving arm pass each other's counts; a displaced chain ends in a stray all the same)."""
+        return self.discarded + self.disagreements - self.suspects
+
     def _wait_quiet(self, strays_before: int, own: tuple[bytes, ...] = (), doubt: bool = True) -> bool:
         """Wait for a displaced reply to show; True if the line stayed quiet (and nothing stray came
         meanwhile). Copies of ``own`` (this read's answers, sent twice by the jrk) are thrown away as harmless.
@@ -328,8 +340,8 @@ class JrkBus(ActuatorBus):
         wait = self.noisy_quiet_time if now < self._noisy_until else self.quiet_time
         time.sleep(_RECENT_S if self._doubtful and doubt else wait)
         self._doubtful = False
-        quiet = self.strays == strays_before and not self._port.in_waiting
-        if not quiet and own and self.strays == strays_before:
+        quiet = self._noise == strays_before and not self._port.in_waiting
+        if not quiet and own and self._noise == strays_before:
             data = self._port.read(self._port.in_waiting)
             pieces = [data[k : k + 2] for k in range(0, len(data), 2)]
             quiet = len(data) % 2 == 0 and all(piece in own for piece in pieces)
@@ -346,7 +358,7 @@ class JrkBus(ActuatorBus):
                 if attempt:
                     self.resweeps += 1
                     self._settle_line()
-                before = self.strays
+                before = self._noise
                 values = [self._read(i, jrk.GET_FEEDBACK, quiet=False) for i in feedback]
                 halting = [jrk.ErrorFlags(self._read(i, jrk.GET_ERROR_FLAGS_HALTING, quiet=False)) for i in flags]
                 # a reply this sweep displaced would land now; a doubtful copy is left to this check (a 0.3 s
@@ -372,7 +384,7 @@ class JrkBus(ActuatorBus):
                 for attempt in range(self.retries + 1):
                     if attempt:
                         self.retried += 1
-                    before = self.strays
+                    before = self._noise
                     reply = self._attempt(request, device, command)
                     own = tuple(r for _, d, r in list(self._recent)[-2:] if d == device)
                     if quiet and self.verify and not isinstance(reply, JrkError) and not self._wait_quiet(before, own):
@@ -400,9 +412,9 @@ class JrkBus(ActuatorBus):
     def _held_copy(self, device: int, command: int, copy: _Copy) -> int:
         """Every attempt repeated another jrk's reply, with nothing stray in sight: two jrks at one count, unless
         the late replies a doubled copy displaces land in the next ``_RECENT_S``."""
-        strays = self.strays
+        strays = self._noise
         time.sleep(_RECENT_S)
-        if self.strays != strays or self._port.in_waiting:
+        if self._noise != strays or self._port.in_waiting:
             self._settle_line()
             raise copy
         self.held_copies += 1

@@ -1,7 +1,7 @@
 """Measure the rig path on the emulator: serial round trip of a control step, fault-to-safe times,
 and how often a doubled or late reply is read as another jrk's.
 
-    python -m softarm_gym.hardware.latency [--steps 200] [--bus-faults 3000]
+    python -m softarm_gym.hardware.latency [--steps 200] [--bus-faults 3000 [--sweeps]]
 
 Prints JSON: the serial I/O time of one control step (12 feedback reads and 3
 error-flag reads over the pty; median and 99th percentile), with the bus's
@@ -9,7 +9,8 @@ read-twice check and without it, measured in the same run; for each injected
 fault, the time from the rig detecting it to the last of the 12 emulated jrks
 receiving Motor Off; and with ``--bus-faults N``, N feedback reads on a bus
 that doubles 15 % of replies (0.5-30 ms later) and delays 15 % (up to 200 ms):
-the wrong-device reads with the check and, for contrast, without it.
+the wrong-device reads with the check and, for contrast, without it (``--sweeps``: read as a control
+step reads, in sweeps of 12 feedbacks and 3 error flags, at 2 % doubled and 2 % delayed).
 """
 
 from __future__ import annotations
@@ -88,30 +89,36 @@ def fault_to_safe() -> dict:
     return out
 
 
-def bus_faults(reads: int, verify: bool = True, seed: int = 0) -> dict:
-    """``reads`` feedback reads (the jrks in turn, pistons at rest) on a bus that doubles and delays replies."""
+def bus_faults(reads: int, verify: bool = True, seed: int = 0, sweeps: bool = False, prob: float = 0.15) -> dict:
+    """``reads`` feedback reads (the jrks in turn, pistons at rest) on a bus that doubles ``prob`` of the replies
+    and delays ``prob``; ``sweeps``: read as control steps do, 12 feedbacks and 3 error flags per
+    :meth:`JrkBus.sweep` (at 15 % nearly every sweep of 27 replies is disturbed: measure it at 2 %)."""
     from softarm_gym.hardware.bus import JrkBus, JrkError
 
     emulator = RigEmulator(marker_address=("127.0.0.1", 9), seed=seed).start()
     f = emulator.faults
-    f.duplicate_reply_prob, f.delayed_reply_prob, f.max_reply_delay = 0.15, 0.15, 0.2
+    f.duplicate_reply_prob, f.delayed_reply_prob, f.max_reply_delay = prob, prob, 0.2
     bus = JrkBus(emulator.port, emulator.devices, timeout=0.02, verify=verify)
     truth = emulator.feedback_counts()  # motors off at rest: each jrk's value is its own
+    n = len(emulator.devices)
     wrong = failed = 0
     start = time.perf_counter()
     try:
-        for k in range(reads):
-            i = k % len(emulator.devices)
+        for k in range(0, reads, n if sweeps else 1):
             try:
-                wrong += abs(bus.feedback(i) - int(truth[i])) > 1
+                if sweeps:
+                    values, _ = bus.sweep(range(n), [(k // n * 3 + j) % n for j in range(3)])
+                    wrong += int(np.sum(np.abs(np.array(values) - truth) > 1))
+                else:
+                    wrong += abs(bus.feedback(k % n) - int(truth[k % n])) > 1
             except JrkError:
-                failed += 1
+                failed += n if sweeps else 1
     finally:
         bus.close()
         emulator.stop()
     return {
         "reads": reads, "wrong_device": wrong, "failed_reads": failed, "voided_pairs": bus.disagreements,
-        "wall_s": round(time.perf_counter() - start, 1),
+        "resweeps": bus.resweeps, "wall_s": round(time.perf_counter() - start, 1),
     }  # fmt: skip
 
 
@@ -119,6 +126,7 @@ def main(argv=None) -> None:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--bus-faults", type=int, default=0, metavar="N", help="N reads on a doubling, delaying bus")
+    p.add_argument("--sweeps", action="store_true", help="--bus-faults reads in control-step sweeps")
     args = p.parse_args(argv)
     report: dict = {
         "control_step": step_io(args.steps),
@@ -126,8 +134,9 @@ def main(argv=None) -> None:
         "fault_to_safe": fault_to_safe(),
     }
     if args.bus_faults:
-        report["bus_faults"] = bus_faults(args.bus_faults)
-        report["bus_faults_without_read_twice"] = bus_faults(min(args.bus_faults, 300), verify=False)
+        prob = 0.02 if args.sweeps else 0.15
+        report["bus_faults"] = bus_faults(args.bus_faults, sweeps=args.sweeps, prob=prob)
+        report["bus_faults_without_read_twice"] = bus_faults(min(args.bus_faults, 300), False, 0, args.sweeps, prob)
     print(json.dumps(report, indent=2))
 
 

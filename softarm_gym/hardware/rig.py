@@ -459,34 +459,40 @@ class _SigintGuard:
     """One process-wide SIGINT handler for every connected rig: Ctrl-C puts each of them in its safe
     state, then does what the handler before it did. It holds the backends weakly (a handler is a
     global: it would keep them alive) and is uninstalled when the last one closes, so closing one
-    of two rigs leaves the other guarded."""
+    of two rigs leaves the other guarded. A rig that connects while another handler holds SIGINT
+    installs it again, in front of that one."""
 
     def __init__(self) -> None:
         self._backends: weakref.WeakSet[RigBackend] = weakref.WeakSet()
-        self._previous: Any = None
-        self._installed = False
+        self._replaced: list[Any] = []  # the handlers ours went in front of, oldest first; [] = not installed
+        self._depth = 0
 
     def add(self, backend: RigBackend) -> None:
         self._backends.add(backend)
-        if not self._installed and threading.current_thread() is threading.main_thread():
-            self._previous = signal.signal(signal.SIGINT, self._handle)
-            self._installed = True
+        # Installed once is not enough: a handler set since (the caller's own) may have taken SIGINT over.
+        if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGINT) != self._handle:
+            self._replaced.append(signal.signal(signal.SIGINT, self._handle))
 
     def discard(self, backend: RigBackend) -> None:
         self._backends.discard(backend)
-        if self._installed and not self._backends and threading.current_thread() is threading.main_thread():
+        if self._replaced and not self._backends and threading.current_thread() is threading.main_thread():
             if signal.getsignal(signal.SIGINT) == self._handle:  # someone else's handler since: keep it
-                signal.signal(signal.SIGINT, self._previous)
-            self._installed = False
+                signal.signal(signal.SIGINT, self._replaced[-1])
+            self._replaced = []
 
     def _handle(self, signum, frame) -> None:
         for backend in list(self._backends):
             backend.safe("SIGINT")
-        previous = self._previous
-        if callable(previous):
-            previous(signum, frame)
-        else:
+        # A handler that calls the one it replaced (ours) gets the one before it: no loop.
+        depth = self._depth
+        previous = self._replaced[-1 - depth] if depth < len(self._replaced) else None
+        if not callable(previous):
             raise KeyboardInterrupt
+        self._depth += 1
+        try:
+            previous(signum, frame)
+        finally:
+            self._depth = depth
 
 
 _SIGINT = _SigintGuard()
