@@ -103,10 +103,11 @@ def _calibrate(args) -> None:
     given = {k: v for k, v in (("settle", args.settle), ("average", args.average)) if v is not None}
     settings = CalibrationSettings(**given)
     if args.port:
-        from softarm_gym.hardware.rig import RigBackend
+        from softarm_gym.hardware.rig import RigBackend, RigConfig
 
         host, port = args.markers.rsplit(":", 1)
-        with RigBackend(args.port, (host, int(port)), args.rig_calibration) as backend:
+        config = RigConfig.load(args.rig_config) if args.rig_config else None
+        with RigBackend(args.port, (host, int(port)), args.rig_calibration, config) as backend:
             cal = calibrate(backend, settings, progress=True)
     else:
         kwargs = {} if args.rig_instance is None else {"rig_instance": args.rig_instance}
@@ -146,6 +147,7 @@ def _main(argv: list[str] | None) -> None:
     p.add_argument("--port", default=None, help="serial port of a rig or emulator: calibrate that instead")
     p.add_argument("--markers", default="127.0.0.1:9870", help="host:port of the marker stream (with --port)")
     p.add_argument("--rig-calibration", default="rig.json", help="the rig's jrk/mocap calibration (with --port)")
+    p.add_argument("--rig-config", default=None, help="a JSON object of RigConfig settings (with --port)")
     p.add_argument("--settle", type=float, default=None, help="seconds to hold each level before averaging")
     p.add_argument("--average", type=float, default=None, help="seconds of averaging at each level")
     p.add_argument("--out", default="arm_calibration.json")

@@ -231,6 +231,29 @@ def test_the_same_calibration_procedure_runs_on_the_rig_backend(rig):
     assert_all_off(emulator)
 
 
+def test_the_calibrate_command_runs_on_the_emulated_rig_with_its_settings_file(rig, tmp_path):
+    import json
+
+    from softarm_gym.cli import main
+    from softarm_gym.control.calibration import ArmCalibration
+
+    emulator, markers = rig
+    host, port = markers.bound_address
+    markers.close()  # the rig backend binds the marker port itself
+    emulator.true_calibration.save(tmp_path / "rig.json")
+    args = ["calibrate", "--port", emulator.port, "--markers", f"{host}:{port}"]
+    args += ["--rig-calibration", str(tmp_path / "rig.json"), "--settle", "0.5", "--average", "0.2"]
+    (tmp_path / "bad.json").write_text('{"serial_timout": 0.2}')
+    with pytest.raises(ValueError, match=r"bad\.json: unknown settings \['serial_timout'\]"):
+        main([*args, "--rig-config", str(tmp_path / "bad.json"), "--out", str(tmp_path / "never.json")])
+    assert not (tmp_path / "never.json").exists()
+    (tmp_path / "slow.json").write_text(json.dumps({**RIG_TEST_SETTINGS, "watchdog": 2.0}))
+    main([*args, "--rig-config", str(tmp_path / "slow.json"), "--out", str(tmp_path / "arm.json")])
+    cal = ArmCalibration.load(tmp_path / "arm.json")
+    assert cal.source == "RigBackend" and all(g > 0 for g in cal.gain_agonist)
+    assert_all_off(emulator)
+
+
 def test_a_trained_policy_runs_through_the_same_path(rig, tmp_path):
     from softarm_gym.training.runs import SHIPPED_POLICY, LearnedPolicy
 

@@ -115,6 +115,18 @@ class RigConfig:
                 raise ValueError(f"RigConfig.{f.name} must be a positive number, got {value!r}")
         self._check_consistent()
 
+    @classmethod
+    def load(cls, path: str | Path) -> RigConfig:
+        """Settings from a JSON object of field names, every one but ``cylinder`` (``{"serial_timeout": 0.05}``
+        for a slow adapter); an unknown name is refused with the file named."""
+        from softarm_gym._files import read_json_object
+
+        settings = read_json_object(path, "rig config")
+        unknown = sorted(set(settings) - {f.name for f in fields(cls) if f.name != "cylinder"})
+        if unknown:
+            raise ValueError(f"rig config {path}: unknown settings {unknown}")
+        return cls(**settings)
+
     def _check_consistent(self) -> None:
         """Settings that are each valid but cannot work together."""
         period = self.control_period

@@ -18,11 +18,11 @@ def _rig_env(args: argparse.Namespace) -> Any:
     import gymnasium as gym
 
     if args.port:
-        from softarm_gym.hardware import make_rig_env
+        from softarm_gym.hardware import RigConfig, make_rig_env
 
         host, port = args.markers.rsplit(":", 1)
         env_id = args.env.replace("-Rig-v", "-v")  # the rig is the real thing: no simulated non-idealities
-        config = _rig_config(args.rig_config) if args.rig_config else None
+        config = RigConfig.load(args.rig_config) if args.rig_config else None
         return make_rig_env(
             env_id, args.port, (host, int(port)), args.rig_calibration, config=config, control_mode="piston"
         )
@@ -30,20 +30,6 @@ def _rig_env(args: argparse.Namespace) -> Any:
     if args.rig_instance:
         kwargs["rig_instance"] = args.rig_instance
     return gym.make(args.env, **kwargs)
-
-
-def _rig_config(path: str) -> Any:
-    """A JSON object of :class:`~softarm_gym.hardware.RigConfig` settings (a slow adapter's longer timeouts)."""
-    from dataclasses import fields
-
-    from softarm_gym._files import read_json_object
-    from softarm_gym.hardware import RigConfig
-
-    settings = read_json_object(path, "rig config")
-    unknown = sorted(set(settings) - {f.name for f in fields(RigConfig)})
-    if unknown:
-        raise ValueError(f"rig config {path}: unknown settings {unknown}")
-    return RigConfig(**settings)
 
 
 def excite_main(argv: list[str] | None = None) -> None:
