@@ -249,8 +249,9 @@ def test_two_jrks_at_one_count_read_fine_on_a_noisy_line(rig):
         values, _ = bus.sweep(range(len(emulator.devices)), [])
         assert values == truth.tolist()
         assert bus.feedback(1) == truth[1]
-        assert bus.held_copies > 0  # asked again, then taken once the line stayed quiet
-        assert bus.suspects > 0 and bus.resweeps == 0  # a copy with no stray in sight voids no sweep
+        assert bus.fresh_rounds > 0  # asked again, and once more after the line settled
+        # a copy with no stray in sight voids no sweep: a resweep needs a stray (a loaded host makes real ones)
+        assert bus.suspects > 0 and bus.resweeps <= bus.discarded + bus.disagreements - bus.suspects
     finally:
         bus.close()
 

@@ -23,9 +23,10 @@ off by about a millimetre, too little for any plausibility check). So:
   sight (``suspects``: a moving arm makes them) is not one;
 * an answer that repeats another jrk's reply of the last ``_RECENT_S`` (on a noisy line,
   or in a pair that differs) has the shape of a doubled reply and is asked
-  again at once. Two jrks of one arm can read the same count, though: a copy
-  that persists through every retry is taken if the line then stays quiet for
-  ``_RECENT_S`` (the late reply a doubled copy displaces would land in it).
+  again at once. Two jrks of one arm can read the same count, though: a read
+  whose every retry was suspect with no stray in sight gets one fresh round
+  after the line settles (a settled line holds no doubled reply of an earlier
+  answer, so the answers it remembers are forgotten).
 
 A stale reply is taken only if it repeats itself at the right two moments and
 the replies it displaced never arrive. ``strays`` counts the stray bytes and
@@ -78,14 +79,6 @@ class JrkPortError(JrkError):
 class _Suspect(JrkReplyError):
     """Two answers with no stray byte in sight that still do not settle it: they differ by more than a
     piston moves between them, or one repeats another jrk's recent reply. Asked again at once."""
-
-
-class _Copy(_Suspect):
-    """A pair of answers that repeats another jrk's recent reply; ``reply``: the newer answer."""
-
-    def __init__(self, message: str, reply: bytes) -> None:
-        super().__init__(message)
-        self.reply = reply
 
 
 _POSITIONS = (jrk.GET_FEEDBACK, jrk.GET_SCALED_FEEDBACK, jrk.GET_TARGET)
@@ -178,8 +171,8 @@ class JrkBus(ActuatorBus):
         """Sweeps read again because a stray byte appeared during or right after them."""
         self.echoes = 0
         """Bytes thrown away as copies of the answer just read (a jrk that sent it twice)."""
-        self.held_copies = 0
-        """Reads that repeated another jrk's reply through every retry, taken after a quiet ``_RECENT_S``."""
+        self.fresh_rounds = 0
+        """Reads whose every attempt was suspect with no stray in sight, asked again after the line settled."""
         self.guard_time = max(3 * timeout, 0.25) if guard_time is None else float(guard_time)
         """After a failed attempt the line must stay quiet this long before it is trusted again, s
         (late replies land in it; a USB-serial adapter has been seen to hold one for 200 ms)."""
@@ -248,6 +241,7 @@ class JrkBus(ActuatorBus):
             self._flush()
             time.sleep(self.guard_time)
             if not self._port.in_waiting:
+                self._recent.clear()  # quiet for a guard time: no doubled or late reply of an earlier answer is left
                 break
         self._flush()
 
@@ -294,7 +288,7 @@ class JrkBus(ActuatorBus):
                 f"jrk {device}: answers {first.hex()} and {second.hex()} to command {command:#04x} disagree"
             )
         # A copy of another jrk's reply is asked again when the pair differs or the line is noisy (a copy that
-        # persists is held: see _held_copy); doubtful (the quiet check waits 0.3 s for the late replies a copy
+        # persists gets a fresh round: see _read); doubtful (the quiet check waits 0.3 s for the late replies a copy
         # leaves behind) when identical and slow; and fine when identical on a prompt, quiet line.
         noisy = time.monotonic() < self._noisy_until
         if (apart or slow or noisy) and self._echoes_another(device, first, second):
@@ -303,7 +297,7 @@ class JrkBus(ActuatorBus):
             else:
                 self.disagreements += 1
                 self.suspects += 1
-                return _Copy(f"jrk {device}: an answer to {command:#04x} repeats another jrk's recent reply", second)
+                return _Suspect(f"jrk {device}: an answer to {command:#04x} repeats another jrk's recent reply")
         self._remember(device, first)
         self._remember(device, second)
         return second  # the newer of two that agree
@@ -376,50 +370,46 @@ class JrkBus(ActuatorBus):
 
         device = self.devices[index]
         request = jrk.read_command(command, device, self.crc)
-        last: JrkError | None = None
-        troubled = False  # an attempt failed for a reason other than motion: replies may still be on their way
-        copies = 0  # attempts whose answers repeated another jrk's recent reply
         with self._lock:
             try:
-                for attempt in range(self.retries + 1):
-                    if attempt:
-                        self.retried += 1
-                    before = self._noise
-                    reply = self._attempt(request, device, command)
-                    own = tuple(r for _, d, r in list(self._recent)[-2:] if d == device)
-                    if quiet and self.verify and not isinstance(reply, JrkError) and not self._wait_quiet(before, own):
-                        self.disagreements += 1
-                        reply = JrkReplyError(f"jrk {device}: a stray reply came with the answer to {command:#04x}")
-                    copies += isinstance(reply, _Copy)
-                    if isinstance(reply, _Suspect) and not self._port.in_waiting:
-                        last = reply  # no stray in sight (motion, or a copy without its late original): ask again now
-                        continue
-                    if isinstance(reply, JrkError):
-                        self._noisy_until = time.monotonic() + 0.5
-                        last, troubled = reply, True
-                        self._settle_line()
-                        continue
-                    if troubled:  # replies to the failed attempts may still be on their way
-                        self._settle_line()
-                    return _plausible(device, command, jrk.decode_u16(reply))
-                if isinstance(last, _Copy) and copies > self.retries:
-                    return self._held_copy(device, command, last)
+                value = self._attempts(request, device, command, quiet)
+                if isinstance(value, _Suspect):
+                    # Every retry suspect, nothing stray in sight: two jrks of a moving arm at one count, or a fast
+                    # piston. A settled line holds no doubled reply of an earlier answer (and forgets them): again.
+                    self.fresh_rounds += 1
+                    self._settle_line()
+                    value = self._attempts(request, device, command, quiet)
             except (serial.SerialException, OSError) as err:
                 raise JrkPortError(f"serial port {self.port_name!r} failed: {err}") from err
-        assert last is not None
-        raise last
+        if isinstance(value, JrkError):
+            raise value
+        return value
 
-    def _held_copy(self, device: int, command: int, copy: _Copy) -> int:
-        """Every attempt repeated another jrk's reply, with nothing stray in sight: two jrks at one count, unless
-        the late replies a doubled copy displaces land in the next ``_RECENT_S``."""
-        strays = self._noise
-        time.sleep(_RECENT_S)
-        if self._noise != strays or self._port.in_waiting:
-            self._settle_line()
-            raise copy
-        self.held_copies += 1
-        self._remember(device, copy.reply)
-        return _plausible(device, command, jrk.decode_u16(copy.reply))
+    def _attempts(self, request: bytes, device: int, command: int, quiet: bool) -> int | JrkError:
+        """Up to ``retries + 1`` verified attempts: the value, or the last attempt's error."""
+        last: JrkError = JrkTimeout(f"jrk {device} was not asked")
+        troubled = False  # an attempt failed for a reason other than motion: replies may still be on their way
+        for attempt in range(self.retries + 1):
+            if attempt:
+                self.retried += 1
+            before = self._noise
+            reply = self._attempt(request, device, command)
+            own = tuple(r for _, d, r in list(self._recent)[-2:] if d == device)
+            if quiet and self.verify and not isinstance(reply, JrkError) and not self._wait_quiet(before, own):
+                self.disagreements += 1
+                reply = JrkReplyError(f"jrk {device}: a stray reply came with the answer to {command:#04x}")
+            if isinstance(reply, _Suspect) and not self._port.in_waiting:
+                last = reply  # no stray in sight (motion, or a copy without its late original): ask again now
+                continue
+            if isinstance(reply, JrkError):
+                self._noisy_until = time.monotonic() + 0.5
+                last, troubled = reply, True
+                self._settle_line()
+                continue
+            if troubled:  # replies to the failed attempts may still be on their way
+                self._settle_line()
+            return _plausible(device, command, jrk.decode_u16(reply))
+        return last
 
     def feedback(self, index: int) -> int:
         """Raw feedback (0..4095) of actuator ``index``."""
