@@ -242,7 +242,7 @@ def test_the_calibrate_command_runs_on_the_emulated_rig_with_its_settings_file(r
     markers.close()  # the rig backend binds the marker port itself
     emulator.true_calibration.save(tmp_path / "rig.json")
     args = ["calibrate", "--port", emulator.port, "--markers", f"{host}:{port}"]
-    args += ["--rig-calibration", str(tmp_path / "rig.json"), "--settle", "0.5", "--average", "0.2"]
+    args += ["--rig-calibration", str(tmp_path / "rig.json"), "--settle", "2.0", "--average", "0.5"]  # as above
     (tmp_path / "bad.json").write_text('{"serial_timout": 0.2}')
     with pytest.raises(ValueError, match=r"bad\.json: unknown settings \['serial_timout'\]"):
         main([*args, "--rig-config", str(tmp_path / "bad.json"), "--out", str(tmp_path / "never.json")])
