@@ -5,9 +5,19 @@ import weakref
 
 from softarm_gym.hardware import make_rig_env
 
-RIG_TEST_SETTINGS = {"marker_timeout": 1.0, "serial_timeout": 0.2, "reset_marker_wait": 3.0}
+RIG_TEST_SETTINGS = {"marker_timeout": 1.0, "serial_timeout": 0.2, "write_timeout": 2.0, "reset_marker_wait": 3.0}
 """For tests that are not about timing: a starved emulator thread delays a marker frame or a
-reply by far more than the rig's own 150 ms and 20 ms limits."""
+reply by far more than the rig's own 150 ms and 20 ms limits, and a descheduled test thread
+spends a write's 250 ms (pyserial times a write in wall time)."""
+
+
+def rig_bus(emulator, **kwargs):
+    """A :class:`JrkBus` on the emulator with the test timeouts unless the test sets them."""
+    from softarm_gym.hardware.bus import JrkBus
+
+    kwargs.setdefault("timeout", RIG_TEST_SETTINGS["serial_timeout"])
+    kwargs.setdefault("write_timeout", RIG_TEST_SETTINGS["write_timeout"])
+    return JrkBus(emulator.port, emulator.devices, **kwargs)
 
 
 class ManualClock:

@@ -23,7 +23,7 @@ from softarm_gym.hardware.bus import ActuatorBus, JrkBus, JrkError
 from softarm_gym.hardware.markers import UdpMarkerSource, pack_frame
 
 from _payloads import WritesAFile, poison_zip
-from _rig import ManualClock, make_env
+from _rig import ManualClock, make_env, rig_bus
 
 REPO = Path(__file__).resolve().parent.parent
 STRAIGHT = np.stack([np.zeros(7), 0.033 * np.arange(7)], 1)
@@ -186,7 +186,7 @@ class _SlowRest(ActuatorBus):
 def test_a_reset_after_a_real_episode_does_not_trip_the_watchdog(rig):
     emulator, markers = rig
     clock = ManualClock()
-    bus = _SlowRest(JrkBus(emulator.port, emulator.devices, timeout=0.2), clock)
+    bus = _SlowRest(rig_bus(emulator), clock)
     backend = RigBackend(bus, markers, emulator.true_calibration, RigConfig(marker_timeout=1.0), watchdog_clock=clock)
     env = gym.make("SoftArm-Reach-v0", backend=backend.connect())
     bus.backend = env.unwrapped.backend
@@ -204,7 +204,7 @@ def test_a_reset_after_a_real_episode_does_not_trip_the_watchdog(rig):
 def _wrong_reads(emulator, reads, verify=True):
     f = emulator.faults
     f.duplicate_reply_prob, f.delayed_reply_prob, f.max_reply_delay = 0.15, 0.15, 0.2
-    bus = JrkBus(emulator.port, emulator.devices, timeout=0.02, verify=verify)
+    bus = rig_bus(emulator, timeout=0.02, verify=verify)
     truth = emulator.feedback_counts()  # the pistons rest: each jrk's value is its own
     wrong = answered = 0
     for k in range(reads):
@@ -243,7 +243,7 @@ def test_two_jrks_at_one_count_read_fine_on_a_noisy_line(rig):
     emulator.counts_per_mm[:] = emulator.counts_per_mm[0]
     truth = emulator.feedback_counts()
     assert len(set(truth.tolist())) == 1
-    bus = JrkBus(emulator.port, emulator.devices, timeout=0.2)
+    bus = rig_bus(emulator)
     bus._noisy_until = float("inf")  # as if a stray had just been seen
     try:
         values, _ = bus.sweep(range(len(emulator.devices)), [])

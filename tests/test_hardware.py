@@ -16,11 +16,11 @@ from softarm_gym.control.calibration import calibrate as calibrate_arm
 from softarm_gym.control.classical import ClassicalPolicy
 from softarm_gym.evaluation.suite import target_pose
 from softarm_gym.hardware import Calibration, RigFault, calibrate, jrk
-from softarm_gym.hardware.bus import JrkBus, JrkReplyError, JrkTimeout
+from softarm_gym.hardware.bus import JrkReplyError, JrkTimeout
 from softarm_gym.hardware.emulator import RigEmulator
 from softarm_gym.hardware.markers import MarkerFormatError, UdpMarkerSource, pack_frame, unpack_frame
 
-from _rig import RIG_TEST_SETTINGS, ManualClock, make_env
+from _rig import RIG_TEST_SETTINGS, ManualClock, make_env, rig_bus
 
 # ----------------------------------------------------------------- protocol
 
@@ -358,7 +358,7 @@ def test_targets_are_clamped_and_rate_limited(rig):
 
 def test_bus_errors_are_clear(rig):
     emulator, _ = rig
-    bus = JrkBus(emulator.port, emulator.devices, timeout=RIG_TEST_SETTINGS["serial_timeout"], retries=0)
+    bus = rig_bus(emulator, retries=0)
     assert 0 <= bus.feedback(0) <= 4095
     assert abs(bus.scaled_feedback(0) - bus.feedback(0)) <= 2  # the emulator scales 1:1
     bus.set_target(0, 500)
@@ -382,7 +382,7 @@ def test_bus_errors_are_clear(rig):
 
 def test_calibration_routine_recovers_the_emulator_scaling(rig):
     emulator, markers = rig
-    bus = JrkBus(emulator.port, emulator.devices, timeout=RIG_TEST_SETTINGS["serial_timeout"])
+    bus = rig_bus(emulator)
     found = calibrate(bus, markers)
     truth = emulator.true_calibration
     np.testing.assert_allclose(found.counts_per_mm, truth.counts_per_mm, rtol=0.01)
@@ -460,6 +460,7 @@ def test_the_rig_connects_explicitly_and_is_a_context_manager(rig):
     backend.close()  # closing an unconnected rig releases nothing and sends nothing
     with RigBackend(emulator.port, markers, emulator.true_calibration, config, watchdog_clock=ManualClock()) as backend:
         assert backend.connected and backend.max_step == pytest.approx(0.02 * 0.05)
+        assert backend._bus._port.write_timeout == RIG_TEST_SETTINGS["write_timeout"]  # the config reaches the port
         backend.reset(np.random.default_rng(0))
         backend.set_piston_targets(np.full(12, 0.01))
         backend.advance()

@@ -23,7 +23,7 @@ from hypothesis import strategies as st
 from softarm_gym.backend import Backend, Measurement
 from softarm_gym.envs.vector import WorkerError
 from softarm_gym.hardware import Calibration, RigFault, jrk, make_rig_env
-from softarm_gym.hardware.bus import JrkBus, JrkError, _plausible
+from softarm_gym.hardware.bus import JrkError, _plausible
 from softarm_gym.hardware.markers import (
     MAX_COORDINATE,
     MAX_MARKERS,
@@ -33,7 +33,7 @@ from softarm_gym.hardware.markers import (
     unpack_frame,
 )
 
-from _rig import ManualClock, make_env
+from _rig import ManualClock, make_env, rig_bus
 
 
 def rest_steps(env, n):
@@ -123,7 +123,7 @@ def test_a_late_lost_or_doubled_reply_is_never_read_as_another_jrks(rig, fault):
     else:
         emulator.faults.duplicate_reply_prob = 1.0
     # 20 ms: the delayed replies come too late for it; otherwise a timeout a loaded machine cannot trip
-    bus = JrkBus(emulator.port, emulator.devices, timeout=0.02 if fault == "delay" else 0.2)
+    bus = rig_bus(emulator, timeout=0.02) if fault == "delay" else rig_bus(emulator)
     answered = 0
     for _sweep in range(2):
         for i in range(len(emulator.devices)):

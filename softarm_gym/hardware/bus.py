@@ -81,6 +81,10 @@ class _Suspect(JrkReplyError):
     piston moves between them, or one repeats another jrk's recent reply. Asked again at once."""
 
 
+WRITE_TIMEOUT = 0.25
+"""s: how long one write may take before the line counts as stuck. Longer than a reply's timeout: pyserial
+measures it in wall time around the write, so a host thread descheduled for a moment spends it."""
+
 _POSITIONS = (jrk.GET_FEEDBACK, jrk.GET_SCALED_FEEDBACK, jrk.GET_TARGET)
 _RECENT_S = 0.3
 """s: how long a reply may come back doubled or late (doubles seen up to 30 ms, delays up to 200 ms)."""
@@ -142,6 +146,7 @@ class JrkBus(ActuatorBus):
         max_rate: float = 4000.0,
         quiet_time: float = 0.002,
         noisy_quiet_time: float = 0.035,
+        write_timeout: float = WRITE_TIMEOUT,
     ) -> None:
         import serial
 
@@ -186,7 +191,7 @@ class JrkBus(ActuatorBus):
         # bytecodes, so its bytes follow the interrupted write's complete packet.
         self._lock = threading.RLock()
         try:
-            self._port = serial.serial_for_url(port, baudrate=baudrate, timeout=timeout, write_timeout=timeout)
+            self._port = serial.serial_for_url(port, baudrate=baudrate, timeout=timeout, write_timeout=write_timeout)
         except (serial.SerialException, OSError) as err:
             raise JrkPortError(f"cannot open serial port {port!r}: {err}") from err
         self.port_name = port

@@ -47,7 +47,7 @@ from numpy.typing import ArrayLike
 
 from softarm_gym.backend import Backend, BackendFault, Measurement
 from softarm_gym.hardware import jrk
-from softarm_gym.hardware.bus import ActuatorBus, JrkBus, JrkError, JrkReplyError
+from softarm_gym.hardware.bus import WRITE_TIMEOUT, ActuatorBus, JrkBus, JrkError, JrkReplyError
 from softarm_gym.hardware.calibration import Calibration
 from softarm_gym.hardware.markers import MarkerFrame, MarkerSource, UdpMarkerSource
 from softarm_gym.params import ArmParams, CylinderParams
@@ -92,6 +92,8 @@ class RigConfig:
     """m: a larger feedback change in one period is a fault (in proportion for a period that overran)."""
     serial_timeout: float = 0.02
     """s: per reply on the serial line."""
+    write_timeout: float = WRITE_TIMEOUT
+    """s: per write on the serial line: a stuck line or adapter (:data:`softarm_gym.hardware.bus.WRITE_TIMEOUT`)."""
     cylinder: CylinderParams = field(default_factory=CylinderParams)
     """For the pressure limit's volume balance."""
 
@@ -218,7 +220,14 @@ class RigBackend(Backend):
         self._bus = (
             self._port
             if isinstance(self._port, ActuatorBus)
-            else JrkBus(self._port, c.devices, c.baudrate, self.config.serial_timeout, crc=c.crc)
+            else JrkBus(
+                self._port,
+                c.devices,
+                c.baudrate,
+                self.config.serial_timeout,
+                crc=c.crc,
+                write_timeout=self.config.write_timeout,
+            )
         )
         try:
             self._markers = (
