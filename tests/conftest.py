@@ -5,6 +5,8 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 os.environ.setdefault("SOFTARM_GYM_PROGRESS", "0")  # progress bars are for people; test logs stay short
+# Ray starts its workers at nice 15: beside other load the leaderboard and sweep tests' cells starved (38 min+)
+os.environ.setdefault("RAY_worker_niceness", "0")
 
 import pytest
 
