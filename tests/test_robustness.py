@@ -172,6 +172,27 @@ def test_the_first_reset_in_a_fresh_process_does_not_trip_the_watchdog(rig, tmp_
     assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-2000:]
 
 
+def test_reset_loads_the_kernels_a_step_runs_after_its_command():
+    """A kernel's first call compiles it (seconds, after an install) or loads it. On the rig the watchdog runs
+    from the first command: a kernel first called after it (the estimator's, in measure) tripped it on a cold
+    cache. In a fresh process, reset must leave nothing of that part of the step to load."""
+    code = textwrap.dedent("""
+        import gymnasium as gym, numpy as np, softarm_gym
+        from softarm_gym import arrays
+        from softarm_gym.control import loops
+        kernels = [loops._integrity_kernel, loops._fused_kernel, loops._chained_curvatures, arrays.concatenate_clipped]
+        env = gym.make("SoftArm-Reach-v0")
+        env.reset(seed=0)
+        after_reset = [list(k.signatures) for k in kernels]
+        env.step(np.zeros(6, np.float32))
+        assert all(after_reset[1:3]), after_reset  # the estimator's kernels loaded by reset
+        assert [list(k.signatures) for k in kernels] == after_reset  # and the step loaded no more of them
+        print("ok")
+    """)
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip().endswith("ok"), out.stderr[-2000:]
+
+
 # 6. ------------------------------------------------------------- faults inside step end the episode
 def test_watchdog_and_safe_state_faults_end_the_episode_instead_of_raising(rig):
     emulator, markers = rig

@@ -306,7 +306,22 @@ class CurvatureEstimator:
         # holds; a bias taken from one noisy frame would take seconds to forget.
         self.bias = np.zeros(self.n_segments)
         self.estimate = self.model.copy() if self.params.mode == "fused" else self.raw.copy()
+        self._load_kernel(markers, pistons)
         return self.estimate
+
+    def _load_kernel(self, markers: ArrayLike, pistons: ArrayLike | None) -> None:
+        """Runs :meth:`update`'s kernel once on scratch copies, so that its first call (a compile after an
+        install, seconds) falls in reset and not in the first step, where the rig's watchdog runs."""
+        m = np.array(markers, dtype=float)
+        scratch = [a.copy() for a in (self.raw, self.model, self.bias, self.estimate)]
+        if self.params.mode != "fused":
+            _chained_curvatures(m, self.base_angle, scratch[0])
+            return
+        x = np.zeros(2 * self.n_segments) if pistons is None else np.array(pistons, dtype=float)
+        _fused_kernel(
+            m, self.base_angle, x, self._map_mean, self._map_difference, self._alpha_lag, self._alpha_bias,
+            self.params.settled_band, *scratch,
+        )  # fmt: skip
 
     def update(self, markers: ArrayLike, pistons: ArrayLike | None = None) -> Array:
         """One frame of clean markers (and piston feedback, m) -> curvature estimate, 1/m."""
