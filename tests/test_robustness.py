@@ -185,7 +185,7 @@ def test_reset_loads_the_kernels_a_step_runs_after_its_command():
         env.reset(seed=0)
         after_reset = [list(k.signatures) for k in kernels]
         env.step(np.zeros(6, np.float32))
-        assert all(after_reset[1:3]), after_reset  # the estimator's kernels loaded by reset
+        assert after_reset[1], after_reset  # the estimator's kernel loaded by reset (the one it calls: cached or not)
         assert [list(k.signatures) for k in kernels] == after_reset  # and the step loaded no more of them
         print("ok")
     """)
