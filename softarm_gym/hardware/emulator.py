@@ -179,6 +179,8 @@ class RigEmulator:
         return self
 
     def stop(self) -> None:
+        if not self._threads:
+            return  # never started
         self._stop.set()
         with self._outbox_ready:
             self._outbox_ready.notify_all()
@@ -351,18 +353,20 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--write-calibration", default=None, help="write the emulator's true calibration here")
     args = p.parse_args(argv)
     host, port = args.markers.rsplit(":", 1)
+    # SIGTERM stops it as Ctrl-C does (a shell starts a background job with SIGINT ignored); set before the port
+    # is printed: whoever reads it may stop the emulator at once
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     instance = draw_instance(np.random.default_rng(args.seed), 1.0) if args.realism == "rig" else None
     emulator = RigEmulator(
         marker_address=(host, int(port)), crc=args.crc, latency=args.latency, seed=args.seed, rig_instance=instance
-    ).start()
-    if args.write_calibration:
-        emulator.true_calibration.save(args.write_calibration)
-    print(f"serial port: {emulator.port}", flush=True)
-    print(f"markers to: {host}:{port} (UDP)", flush=True)
-    print(f"devices: {emulator.devices}" + ("; CRC on" if args.crc else ""), flush=True)
-    # SIGTERM stops it as Ctrl-C does (a shell starts a background job with SIGINT ignored)
-    signal.signal(signal.SIGTERM, signal.default_int_handler)
+    )
     try:
+        emulator.start()
+        if args.write_calibration:
+            emulator.true_calibration.save(args.write_calibration)
+        print(f"serial port: {emulator.port}", flush=True)
+        print(f"markers to: {host}:{port} (UDP)", flush=True)
+        print(f"devices: {emulator.devices}" + ("; CRC on" if args.crc else ""), flush=True)
         while True:
             time.sleep(0.5)
     except KeyboardInterrupt:
