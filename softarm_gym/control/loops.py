@@ -312,15 +312,22 @@ class CurvatureEstimator:
     def _load_kernel(self, markers: ArrayLike, pistons: ArrayLike | None) -> None:
         """Runs :meth:`update`'s kernel once on scratch copies, so that its first call (a compile after an
         install, seconds) falls in reset and not in the first step, where the rig's watchdog runs."""
-        m = np.array(markers, dtype=float)
-        scratch = [a.copy() for a in (self.raw, self.model, self.bias, self.estimate)]
+        x = None if pistons is None else np.array(pistons, dtype=float)
+        self._frame(
+            np.array(markers, dtype=float), x, *(a.copy() for a in (self.raw, self.model, self.bias, self.estimate))
+        )
+
+    def _frame(self, m: Array, pistons: Array | None, raw: Array, model: Array, bias: Array, estimate: Array) -> None:
+        """A frame's compiled part, into the arrays given: Alg. 1 into ``raw``; in fused mode also the map, lag
+        and bias into ``model``, ``bias`` and ``estimate``."""
         if self.params.mode != "fused":
-            _chained_curvatures(m, self.base_angle, scratch[0])
+            _chained_curvatures(m, self.base_angle, raw)
             return
-        x = np.zeros(2 * self.n_segments) if pistons is None else np.array(pistons, dtype=float)
+        self._require_map()
+        x = np.zeros(2 * self.n_segments) if pistons is None else pistons
         _fused_kernel(
             m, self.base_angle, x, self._map_mean, self._map_difference, self._alpha_lag, self._alpha_bias,
-            self.params.settled_band, *scratch,
+            self.params.settled_band, raw, model, bias, estimate,
         )  # fmt: skip
 
     def update(self, markers: ArrayLike, pistons: ArrayLike | None = None) -> Array:
@@ -328,26 +335,9 @@ class CurvatureEstimator:
         m = np.asarray(markers, dtype=float)
         if m.shape != (self.n_segments + 1, 2):
             raise ValueError(f"markers must have shape {(self.n_segments + 1, 2)}, got {m.shape}")
-        p = self.params
-        if p.mode == "fused":
-            x = np.zeros(2 * self.n_segments) if pistons is None else np.asarray(pistons, dtype=float)
-            self._require_map()
-            _fused_kernel(
-                m,
-                self.base_angle,
-                x,
-                self._map_mean,
-                self._map_difference,
-                self._alpha_lag,
-                self._alpha_bias,
-                p.settled_band,
-                self.raw,
-                self.model,
-                self.bias,
-                self.estimate,
-            )
-        else:
-            _chained_curvatures(m, self.base_angle, self.raw)
+        x = None if pistons is None else np.asarray(pistons, dtype=float)
+        self._frame(m, x, self.raw, self.model, self.bias, self.estimate)
+        if self.params.mode != "fused":
             self.estimate += self._alpha * (self.raw - self.estimate)
         return self.estimate.copy()
 
