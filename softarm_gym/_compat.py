@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib
 import importlib.abc
 import importlib.machinery
+import math
 import sys
 import warnings
 from types import ModuleType
@@ -19,7 +20,6 @@ MOVED: dict[str, str] = {
     "model": "physics.model",
     "sim": "physics.sim",
     "sensors": "physics.sensors",
-    "realism": "physics.realism",
     "measure": "evaluation.model_figures",
     "baseline": "control.classical",
     "calibration": "control.calibration",
@@ -35,10 +35,67 @@ MOVED: dict[str, str] = {
     "trajectories": "evaluation.trajectories",
     "bench": "evaluation.speed",
     "sb3": "training.sb3",
-    "policy_io": "training.policy_io",
+    "policy_io": "policies.format",
+    "training.policy_io": "policies.format",
+    "hardware.emulator": "emulation.emulator",
+    "hardware.latency": "emulation.latency",
+    "sysid.logs": "envs.runlog",
+    "physics.realism": "realism",
 }
 """Old module name (under ``softarm_gym.``) -> its new path. ``envs``, ``control`` and ``training``
 became packages that re-export what the old modules held."""
+
+MOVED_NAMES: dict[str, str] = {
+    **{
+        f"training.{name}": f"training.runs:{name}"
+        for name in ("train_parser", "prepare_run", "run_name", "make_vec_env", "AtomicCheckpoint", "TaskMetrics")
+    },
+    **{
+        f"training.{name}": f"policies.learned:{name}"
+        for name in ("SHIPPED_POLICY", "LearnedPolicy", "check_model_matches", "ModelMismatch")
+    },
+    "training.learned_spec": "evaluation.suite:learned_spec",
+    "hardware.make_rig_env": "envs.rig:make_rig_env",
+    "hardware.rig.make_rig_env": "envs.rig:make_rig_env",
+    "backend.agonist": "_compat:_agonist",
+    "backend.antagonist": "_compat:_antagonist",
+    "kinematics.wrap_scalar": "_compat:_wrap_scalar",
+    "physics.sensors.mocap_frame": "physics.sensors:measure_markers",
+}
+"""Names release 0.1 exported that moved or went: ``<module>.<name>`` (under ``softarm_gym.``) ->
+``<module>:<name>`` of what replaces it. The module's ``__getattr__`` calls :func:`moved_name`; the
+target is imported by name at first use, so a deprecated path adds no import arrow between layers."""
+
+
+def moved_name(module: str, name: str) -> object:
+    """The replacement of ``module.name`` with a DeprecationWarning; AttributeError if it never existed."""
+    short = module.removeprefix("softarm_gym.")
+    target = MOVED_NAMES.get(f"{short}.{name}")
+    if target is None:
+        raise AttributeError(f"module {module!r} has no attribute {name!r}")
+    path, _, attr = target.partition(":")
+    instead = (
+        f"use softarm_gym.{path}.{attr}" if not attr.startswith("_") else f"inline it (softarm_gym._compat.{attr})"
+    )
+    warnings.warn(
+        f"{module}.{name} is deprecated and goes in the next release; {instead}", DeprecationWarning, stacklevel=3
+    )
+    return getattr(importlib.import_module(f"softarm_gym.{path}"), attr)
+
+
+def _agonist(segment: int) -> int:
+    """Index of the cylinder that bends ``segment`` to negative curvature (0.1: ``backend.agonist``)."""
+    return 2 * segment
+
+
+def _antagonist(segment: int) -> int:
+    """Index of the cylinder that bends ``segment`` to positive curvature (0.1: ``backend.antagonist``)."""
+    return 2 * segment + 1
+
+
+def _wrap_scalar(angle: float) -> float:
+    """One angle wrapped to (-pi, pi] (0.1: ``kinematics.wrap_scalar``; use ``kinematics.wrap_angle``)."""
+    return math.pi - (math.pi - angle) % (2.0 * math.pi)
 
 
 class _AliasLoader(importlib.abc.Loader):

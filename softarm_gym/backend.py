@@ -110,7 +110,7 @@ class Backend(abc.ABC):
         return None
 
     def apply_instance(self, instance: Any) -> None:
-        """Give the arm the non-idealities of a :class:`~softarm_gym.physics.realism.RigInstance`
+        """Give the arm the non-idealities of a :class:`~softarm_gym.realism.RigInstance`
         (None: the ideal arm); only where :attr:`supports_instances`."""
         raise UnsupportedCommand(f"{type(self).__name__} is a physical arm: it cannot take a rig instance")
 
@@ -155,7 +155,9 @@ class PeriodBatch(abc.ABC):
 class BatchedBackend(Backend):
     """The optional capability of advancing many arms of one kind together (the simulator:
     one ``mujoco.rollout`` call on a thread pool). The vector env uses it when its arms'
-    backends have it and steps them one by one with :meth:`advance` otherwise."""
+    backends are all of one such class and steps them one by one with :meth:`advance`
+    otherwise (:class:`SequentialBatch`). Another physics engine for the simulated arm
+    subclasses :class:`softarm_gym.physics.sim.SimBatch` (see its docstring)."""
 
     @classmethod
     @abc.abstractmethod
@@ -177,3 +179,9 @@ class SequentialBatch(PeriodBatch):
 
     def end(self, arm: int) -> Measurement:
         return self.backends[arm].advance()
+
+
+def __getattr__(name: str) -> object:
+    from softarm_gym import _compat  # names release 0.1 had here
+
+    return _compat.moved_name(__name__, name)

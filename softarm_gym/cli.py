@@ -168,7 +168,7 @@ def _main(argv: list[str] | None) -> None:
         ("fit-rig", "softarm_gym.evaluation.fit_rig", "fit the rig preset to Table IV"),
         ("excite", "softarm_gym.sysid.commands:excite_main", "log the excitation program (for sysid)"),
         ("sysid", "softarm_gym.sysid.commands:sysid_main", "fit the simulator to logs"),
-        ("rig-emulator", "softarm_gym.hardware.emulator", "the jrk/mocap rig emulator"),
+        ("rig-emulator", "softarm_gym.emulation.emulator", "the jrk/mocap rig emulator"),
     ):
         p = sub.add_parser(name, help=f"{what} (softarm-gym {name} --help)", add_help=False)
         p.set_defaults(run=None, module=module)

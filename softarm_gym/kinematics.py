@@ -422,3 +422,9 @@ def solve_ik(
         rotation_error=rot,
         converged=bool(pos <= position_tolerance and rot <= rotation_tolerance),
     )
+
+
+def __getattr__(name: str) -> object:
+    from softarm_gym import _compat  # names release 0.1 had here
+
+    return _compat.moved_name(__name__, name)

@@ -3,7 +3,7 @@ with timeouts that a loaded machine cannot trip (no test races the scheduler).""
 
 import weakref
 
-from softarm_gym.hardware import make_rig_env
+from softarm_gym.envs.rig import make_rig_env
 
 RIG_TEST_SETTINGS = {"marker_timeout": 1.0, "serial_timeout": 0.2, "write_timeout": 2.0, "reset_marker_wait": 3.0}
 """For tests that are not about timing: a starved emulator thread delays a marker frame or a

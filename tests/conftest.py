@@ -14,7 +14,7 @@ import pytest
 @pytest.fixture
 def rig():
     """A running rig emulator and the marker source its frames go to (loopback)."""
-    from softarm_gym.hardware.emulator import RigEmulator
+    from softarm_gym.emulation.emulator import RigEmulator
     from softarm_gym.hardware.markers import UdpMarkerSource
 
     from _rig import close_rig_envs

@@ -16,7 +16,7 @@ from softarm_gym.control.calibration import ArmCalibration, calibrate
 from softarm_gym.control.classical import ClassicalPolicy
 from softarm_gym.evaluation.suite import POINT_TARGETS, target_pose
 from softarm_gym.params import SystemParams
-from softarm_gym.physics.realism import RigInstance
+from softarm_gym.realism import RigInstance
 
 TRUE_GAIN = 35.0 / 0.05  # (1/m)/m of the default plant: c_m P / EI per piston metre (SPEC 1.3)
 IDEAL = RigInstance.ideal()

@@ -1,6 +1,7 @@
 """The two extension points, used from outside the package: a new task (one class and one
 registration call) and a new backend (the Backend interface alone)."""
 
+import json
 import math
 
 import gymnasium as gym
@@ -9,7 +10,8 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import softarm_gym
-from softarm_gym.backend import Backend, Measurement
+import softarm_gym.learning
+from softarm_gym.backend import Backend, BatchedBackend, Measurement, PeriodBatch, SequentialBatch
 from softarm_gym.tasks import Task
 from softarm_gym.tasks.base import Goal
 
@@ -168,3 +170,158 @@ def test_the_default_stack_calibrates_itself_on_a_backend_defined_outside_the_pa
     for _ in range(60):
         obs, _, _, _, info = env.step(policy.predict(obs)[0])
     assert info["pos_error_m"] < 0.015, info
+
+
+class BatchedChainBackend(PlanarChainBackend, BatchedBackend):
+    """The same arm with the batching capability: its batch steps every arm in one numpy call, as a
+    batched GPU simulator would run one kernel. ``batches`` counts the shared runs."""
+
+    batches = 0
+
+    @classmethod
+    def batch(cls, backends, num_threads):
+        return _ChainBatch(list(backends))
+
+
+class _ChainBatch(PeriodBatch):
+    def __init__(self, backends):
+        self.backends, self.stepping = backends, []
+
+    def begin(self, arm):
+        self.stepping.append(arm)
+
+    def run(self):
+        arms = [self.backends[i] for i in self.stepping]
+        k = np.array([b.k for b in arms])
+        drive = np.array([35.0 * (b.pistons[1::2] - b.pistons[0::2]) / b.stroke for b in arms])
+        k += (drive - k) * (1 - math.exp(-PlanarChainBackend.control_period / 0.2))
+        for b, row in zip(arms, k, strict=True):
+            b.k, b.time = row, b.time + b.control_period
+        self.stepping = []
+        BatchedChainBackend.batches += 1
+
+    def end(self, arm):
+        return self.backends[arm]._measure()
+
+
+def test_the_vector_env_runs_a_backend_defined_outside_the_package():
+    """gym.make_vec on an outside backend: arm by arm (SequentialBatch) without the batching capability,
+    one shared run per step with it, and the same numbers as single envs either way."""
+    from softarm_gym.envs.vector import SoftArmVectorEnv
+
+    steps, seeds = 15, [3, 4, 5]
+    actions = np.random.default_rng(0).uniform(-1, 1, (steps, 3, 6)).astype(np.float32)
+    singles = []
+    for i, seed in enumerate(seeds):
+        env = gym.make("SoftArm-Reach-v0", backend=PlanarChainBackend(), control_mode="curvature")
+        obs = [env.reset(seed=seed)[0]] + [env.step(actions[t, i])[0] for t in range(steps)]
+        singles.append(np.array(obs))
+    for kind in (PlanarChainBackend, BatchedChainBackend):
+        envs = gym.make_vec("SoftArm-Reach-v0", num_envs=3, backend=kind, control_mode="curvature")
+        assert isinstance(envs.unwrapped, SoftArmVectorEnv)
+        batch = envs.unwrapped._local._batch
+        assert type(batch) is (SequentialBatch if kind is PlanarChainBackend else _ChainBatch)
+        before = BatchedChainBackend.batches
+        obs = [envs.reset(seed=seeds)[0]] + [envs.step(actions[t])[0] for t in range(steps)]
+        np.testing.assert_array_equal(np.array(obs).transpose(1, 0, 2), np.array(singles))
+        assert BatchedChainBackend.batches - before == (steps if kind is BatchedChainBackend else 0)
+        envs.close()
+    with pytest.raises(ValueError, match="backend of its own"):
+        gym.make_vec("SoftArm-Reach-v0", num_envs=2, backend=PlanarChainBackend())
+    with pytest.raises(TypeError, match="not a Backend"):
+        gym.make("SoftArm-Reach-v0", backend=lambda: object())
+
+
+def test_another_physics_engine_is_one_batch_class():
+    """The batching contract of SimBatch: an engine that steps the shared buffers itself (here plain
+    mj_step per arm, standing in for a batched GPU simulator) reuses the drive units, the rig effects,
+    the mocap model and the checks, and gives the rollout engine's numbers bit for bit."""
+    import mujoco
+
+    from softarm_gym.physics.sim import SimBackend, SimBatch
+
+    full = mujoco.mjtState.mjSTATE_FULLPHYSICS
+
+    class StepBatch(SimBatch):
+        def rollout(self):
+            io = self.buffers
+            for i, model in enumerate(self.models):
+                data = mujoco.MjData(model)
+                mujoco.mj_setState(model, data, io.initial_state[i], full)
+                for t in range(io.control.shape[1]):
+                    data.ctrl[:] = io.control[i, t]
+                    mujoco.mj_step(model, data)
+                    mujoco.mj_getState(model, data, io.states[i, t], full)
+                    io.sensordata[i, t] = data.sensordata
+
+    class StepBackend(SimBackend):
+        @classmethod
+        def batch(cls, backends, num_threads):
+            return StepBatch(backends, num_threads)
+
+    def rig_arm():
+        return StepBackend(rig_model=True)
+
+    actions = np.random.default_rng(1).uniform(-1, 1, (12, 2, 6)).astype(np.float32)
+    runs = []
+    for backend, batch in (("sim", SimBatch), (rig_arm, StepBatch)):
+        envs = gym.make_vec("SoftArm-Reach-Rig-v0", num_envs=2, backend=backend)
+        assert type(envs.unwrapped._local._batch) is batch
+        obs = [envs.reset(seed=[7, 8])[0]] + [envs.step(a)[0] for a in actions]
+        runs.append(np.array(obs))
+        envs.close()
+    np.testing.assert_array_equal(runs[0], runs[1])
+
+
+# --------------------------------------------------------------------- a new learner
+class LinearImitation(softarm_gym.learning.Learner):
+    """A learner from outside the package, not SB3: ridge regression of the classical controller's
+    actions on the observations of a few of its episodes; the policy is a JSON matrix run in numpy."""
+
+    name = "linear_imitation"
+    summary = "A linear map fitted to the classical controller's actions"
+    budget_unit = "episodes"
+    default_budget = 2
+
+    def train(self, request):
+        env = gym.make(request.env_id)
+        expert = softarm_gym.ClassicalPolicy(env)
+        obs_rows, actions = [], []
+        for episode in range(request.budget):
+            obs, _ = env.reset(seed=request.seed * 1000 + episode)
+            for _ in range(40):
+                action = expert.predict(obs)[0]
+                obs_rows.append(np.append(obs, 1.0))
+                actions.append(action)
+                obs, *_ = env.step(action)
+        x, y = np.array(obs_rows), np.array(actions)
+        weights = np.linalg.solve(x.T @ x + 1e-3 * np.eye(x.shape[1]), x.T @ y)
+        request.run_dir.mkdir(parents=True)
+        (request.run_dir / "weights.json").write_text(json.dumps(weights.tolist()))
+        return request.run_dir
+
+    def policy(self, env, run_dir, name):
+        weights = np.array(json.loads((run_dir / "weights.json").read_text()))
+
+        class Linear:
+            def predict(self, obs, state=None, episode_start=None, deterministic=True):
+                return np.clip(np.append(obs, 1.0) @ weights, -1, 1).astype(np.float32), state
+
+        return Linear()
+
+
+def test_a_learner_defined_outside_the_package_runs_a_leaderboard_cell(tmp_path, monkeypatch):
+    from softarm_gym.leaderboard.protocol import Cell, default_budgets, run_cell
+    from softarm_gym.leaderboard.scoring import Scoring
+
+    monkeypatch.setattr(softarm_gym.learning, "_REGISTRY", dict(softarm_gym.learning._REGISTRY))
+    softarm_gym.learning.register_learner("linear_imitation", LinearImitation)
+    assert default_budgets()["linear_imitation"] == 2
+    result = run_cell(Cell("linear_imitation", "easy", "ideal", 0, 2), tmp_path, Scoring(2, 1, 1))
+    assert (tmp_path / "linear_imitation__easy__ideal__0" / "run" / "weights.json").is_file()
+    errors = result["scores"]["targets"]["pos_error_cm"] + result["scores"]["shifted"]["pos_error_cm"]
+    assert len(errors) == 3 and all(np.isfinite(errors)), result["scores"]
+    with pytest.raises(ValueError, match="already registered"):
+        softarm_gym.learning.register_learner("linear_imitation", LinearImitation)
+    with pytest.raises(ValueError, match="algo must be one of .*linear_imitation.*, got 'nope'"):
+        Cell("nope", "easy", "ideal", 0, 1)

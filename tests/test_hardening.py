@@ -393,7 +393,7 @@ def _policy_files(tmp_path, **kwargs):
     from safetensors.torch import save_file
     from stable_baselines3 import PPO
 
-    from softarm_gym.training.policy_io import export_policy
+    from softarm_gym.policies.format import export_policy
 
     model = PPO("MlpPolicy", gym.make("SoftArm-Reach-v0"), n_steps=64, batch_size=64, device="cpu")
     path = export_policy(model, None, tmp_path / "p")
@@ -412,7 +412,7 @@ def _policy_files(tmp_path, **kwargs):
     ],
 )
 def test_a_tiny_policy_file_cannot_claim_a_huge_network(tmp_path, change):
-    from softarm_gym.training.policy_io import load_policy
+    from softarm_gym.policies.format import load_policy
 
     path, _ = _policy_files(tmp_path, **change)
     with pytest.raises(ValueError, match=r"p.json: (policy_kwargs describe a network|n_critics must be)"):
@@ -423,7 +423,7 @@ def test_a_tiny_policy_file_cannot_claim_a_huge_network(tmp_path, change):
 def test_damaged_weights_name_the_file(tmp_path, damage):
     import torch
 
-    from softarm_gym.training.policy_io import load_policy
+    from softarm_gym.policies.format import load_policy
 
     path, save_file = _policy_files(tmp_path)
     weights = path.with_suffix(".safetensors")
@@ -446,7 +446,7 @@ def test_damaged_weights_name_the_file(tmp_path, damage):
 
 @pytest.mark.parametrize("text", ["[" * 100_000 + "]" * 100_000, "[1, 2]", "not json", '{"format": NaN}'])
 def test_a_hostile_policy_json_names_the_file(tmp_path, text):
-    from softarm_gym.training.policy_io import load_policy
+    from softarm_gym.policies.format import load_policy
 
     path, _ = _policy_files(tmp_path)
     path.write_text(text)
@@ -460,7 +460,7 @@ def test_a_decompression_bomb_in_a_log_is_refused_before_it_inflates(tmp_path):
     from mcap.records import Chunk, DataEnd, Footer, Header
     from mcap.writer import MCAP0_MAGIC
 
-    from softarm_gym.sysid.logs import LogError, read_log
+    from softarm_gym.envs.runlog import LogError, read_log
 
     inflated = 1 << 30  # 1 GiB of zeros compresses to about 30 kB
     packer = zstandard.ZstdCompressor(write_content_size=False).compressobj()
@@ -560,7 +560,7 @@ def test_rig_settings_that_cannot_work_together_are_refused(settings, field):
 
 
 def test_closing_one_of_two_rigs_leaves_the_other_guarded_against_sigint(rig):
-    from softarm_gym.hardware.emulator import RigEmulator
+    from softarm_gym.emulation.emulator import RigEmulator
 
     emulator, markers = rig
     seen = []  # the handler before the rigs': records instead of raising KeyboardInterrupt, which a loaded
@@ -592,7 +592,7 @@ def test_a_rig_connected_after_the_handler_was_replaced_is_guarded(rig, chains):
     """A rig still open (a failed test's traceback, a user's other script) kept the guard's bookkeeping
     at "installed" while another handler took SIGINT over; the next rig must reinstall it (CI, 538fa9b).
     If that handler calls the one it replaced (the guard), as handlers may, the chain must not loop."""
-    from softarm_gym.hardware.emulator import RigEmulator
+    from softarm_gym.emulation.emulator import RigEmulator
 
     emulator, markers = rig
     other_markers = UdpMarkerSource(("127.0.0.1", 0))
@@ -644,7 +644,7 @@ def test_loaders_name_the_file_for_a_list_or_nested_json(tmp_path):
     from softarm_gym.control.calibration import ArmCalibration
     from softarm_gym.hardware import Calibration
     from softarm_gym.params import SystemParams
-    from softarm_gym.physics.realism import RigInstance
+    from softarm_gym.realism import RigInstance
 
     path = tmp_path / "x.json"
     for text in ("[1, 2]", "[" * 50_000):
@@ -656,7 +656,7 @@ def test_loaders_name_the_file_for_a_list_or_nested_json(tmp_path):
 
 @pytest.mark.parametrize("text", ["[1, 2]", "{not json"])
 def test_a_run_config_that_is_not_an_object_names_the_file(tmp_path, text):
-    from softarm_gym.training.runs import LearnedPolicy
+    from softarm_gym.policies.learned import LearnedPolicy
 
     path, _ = _policy_files(tmp_path)
     (tmp_path / "config.json").write_text(text)

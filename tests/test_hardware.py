@@ -14,10 +14,10 @@ from hypothesis import strategies as st
 
 from softarm_gym.control.calibration import calibrate as calibrate_arm
 from softarm_gym.control.classical import ClassicalPolicy
+from softarm_gym.emulation.emulator import RigEmulator
 from softarm_gym.evaluation.suite import target_pose
 from softarm_gym.hardware import Calibration, RigFault, calibrate, jrk
 from softarm_gym.hardware.bus import JrkReplyError, JrkTimeout
-from softarm_gym.hardware.emulator import RigEmulator
 from softarm_gym.hardware.markers import MarkerFormatError, UdpMarkerSource, pack_frame, unpack_frame
 
 from _rig import RIG_TEST_SETTINGS, ManualClock, make_env, rig_bus
@@ -134,7 +134,7 @@ def test_calibration_file_round_trip_and_validation(tmp_path):
 
 def assert_all_off(emulator):
     """Every actuator got Motor Off and no target after it. How fast is a timing figure, measured by
-    ``python -m softarm_gym.hardware.latency`` (docs/hardware.md), never asserted: these machines are shared."""
+    ``python -m softarm_gym.emulation.latency`` (docs/hardware.md), never asserted: these machines are shared."""
 
     def last_motor_off() -> dict:
         return {device: t for t, device, command in list(emulator.commands) if command.command == jrk.MOTOR_OFF}
@@ -193,7 +193,7 @@ def test_baseline_reaches_b_on_the_emulated_rig_like_in_simulation(rig):
 def test_the_emulator_runs_rig_grade_physics_and_the_baseline_sees_it():
     from dataclasses import replace as dc_replace
 
-    from softarm_gym.physics.realism import draw_instance
+    from softarm_gym.realism import draw_instance
 
     instance = dc_replace(draw_instance(np.random.default_rng(5), 1.0), latency=0)
     markers = UdpMarkerSource(("127.0.0.1", 0))
@@ -255,7 +255,7 @@ def test_the_calibrate_command_runs_on_the_emulated_rig_with_its_settings_file(r
 
 
 def test_a_trained_policy_runs_through_the_same_path(rig, tmp_path):
-    from softarm_gym.training.runs import SHIPPED_POLICY, LearnedPolicy
+    from softarm_gym.policies.learned import SHIPPED_POLICY, LearnedPolicy
 
     emulator, markers = rig
     env = make_env(emulator, markers)
@@ -400,7 +400,7 @@ def test_emulator_command_prints_its_port(tmp_path):
         [
             sys.executable,
             "-m",
-            "softarm_gym.hardware.emulator",
+            "softarm_gym.emulation.emulator",
             "--markers",
             "127.0.0.1:9999",
             "--write-calibration",

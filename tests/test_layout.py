@@ -87,3 +87,59 @@ def test_only_the_first_process_compiles_and_it_says_so(tmp_path):
     assert "compiling" in first.stderr
     assert "compiling" not in second.stderr
     assert any(tmp_path.rglob("*.nbi"))
+
+
+RELEASE_0_1_NAMES_GONE_FROM_THEIR_MODULE = {
+    # what release 0.1 exported (each module's __all__, or its public defs) that its module no longer
+    # defines: found by importing 0.1's names from today's package
+    "backend": ("agonist", "antagonist"),
+    "kinematics": ("wrap_scalar",),
+    "sensors": ("mocap_frame",),
+    "training": (
+        "SHIPPED_POLICY",
+        "learned_spec",
+        "train_parser",
+        "prepare_run",
+        "run_name",
+        "make_vec_env",
+        "AtomicCheckpoint",
+        "TaskMetrics",
+        "LearnedPolicy",
+        "check_model_matches",
+        "ModelMismatch",
+    ),
+}
+
+
+@pytest.mark.parametrize(
+    "module, name", [(m, n) for m, names in sorted(RELEASE_0_1_NAMES_GONE_FROM_THEIR_MODULE.items()) for n in names]
+)
+def test_every_name_release_0_1_exported_still_resolves_with_a_warning(module, name):
+    code = (
+        f"import warnings, importlib\n"
+        f"with warnings.catch_warnings(record=True) as caught:\n"
+        f"    warnings.simplefilter('always')\n"
+        f"    mod = importlib.import_module('softarm_gym.{module}')\n"
+        f"    value = getattr(mod, {name!r})\n"
+        f"assert value is not None\n"
+        f"assert any(issubclass(w.category, DeprecationWarning) and {name!r} in str(w.message)\n"
+        f"           for w in caught), [str(w.message) for w in caught]\n"
+    )
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+
+
+def test_the_old_one_liners_behave_as_in_release_0_1():
+    import math
+
+    from softarm_gym import _compat
+
+    assert (_compat._agonist(2), _compat._antagonist(2)) == (4, 5)
+    assert _compat._wrap_scalar(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
+    assert _compat._wrap_scalar(math.pi) == pytest.approx(math.pi)
+
+
+def test_a_name_that_never_existed_is_an_attribute_error():
+    import softarm_gym.training
+
+    with pytest.raises(AttributeError, match="has no attribute 'nope'"):
+        softarm_gym.training.nope  # noqa: B018

@@ -51,7 +51,7 @@ def test_leaderboard_command_end_to_end_on_a_tiny_budget(tmp_path):
     assert data["headline"][0]["tier"] == "easy"
     # a cell ships with its model card, pickle-free, and loads as a policy
     from softarm_gym.leaderboard.ship import ship
-    from softarm_gym.training.runs import LearnedPolicy
+    from softarm_gym.policies.learned import LearnedPolicy
 
     shipped = ship("ppo__easy__ideal__1", tmp_path / "work", tmp_path / "out" / "leaderboard.json", tmp_path / "card")
     card = (shipped / "README.md").read_text()

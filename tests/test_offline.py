@@ -47,9 +47,10 @@ def test_bad_dataset_requests_fail_clearly(datasets):
 
 
 def test_bc_trains_on_a_dataset_and_loads_as_a_policy(datasets, tmp_path):
+    from softarm_gym.evaluation.suite import learned_spec
     from softarm_gym.offline.bc import BCSettings, train_bc
     from softarm_gym.offline.datasets import DatasetSpec, collect
-    from softarm_gym.training.runs import LearnedPolicy, learned_spec
+    from softarm_gym.policies.learned import LearnedPolicy
 
     data = collect(DatasetSpec("reach", "medium", "ideal", "noisy-expert"), 3)
     run = train_bc(data, tmp_path / "bc", BCSettings(epochs=30), seed=0)

@@ -11,8 +11,8 @@ import pytest
 
 import softarm_gym
 from softarm_gym.params import SensorParams, SystemParams
-from softarm_gym.physics.realism import TRANSFERS_PER_FOOT, RealismRanges, RigInstance, draw_instance
 from softarm_gym.physics.sim import SimBackend
+from softarm_gym.realism import TRANSFERS_PER_FOOT, RealismRanges, RigInstance, draw_instance
 
 IDEAL = RigInstance.ideal()
 EI, L = 2.0e-3, 0.033

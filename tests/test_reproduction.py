@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from softarm_gym.evaluation.suite import classical_spec, run_shifted, shifted_rigs, steady_point_to_point
-from softarm_gym.physics.realism import LIMITS, RealismRanges
+from softarm_gym.realism import LIMITS, RealismRanges
 
 
 @pytest.fixture(scope="module")

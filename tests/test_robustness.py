@@ -21,8 +21,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from softarm_gym.backend import Backend, Measurement
+from softarm_gym.envs.rig import make_rig_env
 from softarm_gym.envs.vector import WorkerError
-from softarm_gym.hardware import Calibration, RigFault, jrk, make_rig_env
+from softarm_gym.hardware import Calibration, RigFault, jrk
 from softarm_gym.hardware.bus import JrkError, _plausible
 from softarm_gym.hardware.markers import (
     MAX_COORDINATE,
@@ -156,7 +157,7 @@ def test_the_first_reset_in_a_fresh_process_does_not_trip_the_watchdog(rig, tmp_
     emulator.true_calibration.save(cal)
     code = textwrap.dedent(f"""
         import numpy as np
-        from softarm_gym.hardware import make_rig_env
+        from softarm_gym.envs.rig import make_rig_env
         # a watchdog of 2 s: a loaded machine's hiccup stays below it, a JIT compile after
         # reset (10-15 s on a cold cache) would not, were the watchdog armed by reset
         env = make_rig_env("SoftArm-Reach-v0", {emulator.port!r}, {tuple(address)!r}, {str(cal)!r},

@@ -12,8 +12,8 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from softarm_gym.training.policy_io import UntrustedFileError, export_policy, load_policy
-from softarm_gym.training.runs import SHIPPED_POLICY, LearnedPolicy
+from softarm_gym.policies.format import UntrustedFileError, export_policy, load_policy
+from softarm_gym.policies.learned import SHIPPED_POLICY, LearnedPolicy
 
 from _payloads import WritesAFile, poison_zip
 

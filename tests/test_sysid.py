@@ -12,11 +12,11 @@ import numpy as np
 import pytest
 
 import softarm_gym
+from softarm_gym.envs.runlog import TOPICS, LogError, LogWriter, RunLogger, read_log
 from softarm_gym.params import SystemParams
-from softarm_gym.physics.realism import RealismRanges, RigInstance
+from softarm_gym.realism import RealismRanges, RigInstance
 from softarm_gym.sysid.excite import ExcitationSettings, program, run_excitation
 from softarm_gym.sysid.fit import FitSettings, Replay, fit, hidden_instance, values_of
-from softarm_gym.sysid.logs import TOPICS, LogError, LogWriter, RunLogger, read_log
 
 from _rig import RIG_TEST_SETTINGS
 

@@ -12,7 +12,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from softarm_gym.training.runs import LearnedPolicy, ModelMismatch
+from softarm_gym.policies.learned import LearnedPolicy, ModelMismatch
 
 REPO = Path(__file__).resolve().parent.parent
 TINY = ["--no-progress", "--eval-episodes", "1", "--n-envs", "1"]

@@ -6,7 +6,7 @@ The rule, for every arm: the agent sees the env's observation with the baseline'
 over as float32. A zero correction reproduces the baseline exactly. The single-env
 wrapper (:class:`~softarm_gym.envs.wrappers.ResidualWrapper`), the SB3 vector wrapper
 (:class:`~softarm_gym.training.sb3.VecResidual`) and the evaluation of a trained model
-(:class:`~softarm_gym.training.runs.LearnedPolicy`) all use :class:`Residual`.
+(:class:`~softarm_gym.policies.learned.LearnedPolicy`) all use :class:`Residual`.
 """
 
 from __future__ import annotations

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import copy
 import os
+from collections.abc import Callable
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -37,7 +38,7 @@ from softarm_gym.control.loops import EstimatorParams, IntegrityParams, OuterPIG
 from softarm_gym.control.stack import SEGMENT_CONTROLS, ControlStack
 from softarm_gym.envs.options import CONTROL_MODES, RENDER_MODES, EnvOptions, reward_weights
 from softarm_gym.params import SensorParams, SystemParams
-from softarm_gym.physics.realism import RealismRanges, RigInstance, draw_instance, rig_instance_from
+from softarm_gym.realism import RealismRanges, RigInstance, draw_instance, rig_instance_from
 from softarm_gym.tasks import ArmGeometry, ArmState, CurvatureTask, PathTask, ReachTask, Task
 from softarm_gym.tasks.base import apply_weights
 
@@ -146,8 +147,9 @@ class SoftArmEnv(gym.Env):
     ## Arguments
     * ``task``: a :class:`~softarm_gym.tasks.Task` (set by the registered ids).
     * ``control_mode``: ``"curvature"``, ``"piston"`` or ``"voltage"``.
-    * ``backend``: ``"sim"`` (default), or a :class:`~softarm_gym.backend.Backend`
-      instance (e.g. the rig backend of :mod:`softarm_gym.hardware`).
+    * ``backend``: ``"sim"`` (default), a :class:`~softarm_gym.backend.Backend`
+      instance (e.g. the rig backend of :mod:`softarm_gym.hardware`), or a callable
+      that makes one (a Backend subclass or a function; the vector env calls it once per arm).
     * ``params``: :class:`~softarm_gym.params.SystemParams` for the simulator, or the path of a
       parameter file (``SystemParams.save``) or of a fitted twin (``softarm-gym sysid``); a twin
       also brings its fitted rig instance, used at every reset (as ``rig_instance``) unless one
@@ -159,15 +161,15 @@ class SoftArmEnv(gym.Env):
       stiction, elastomer hysteresis and creep, channel gain differences,
       marker offsets, mocap misregistration and latency; docs/realism.md).
       Under ``"rig"`` every reset draws a new rig instance from the ranges
-      of :class:`~softarm_gym.physics.realism.RealismRanges` with the env's seed.
-    * ``rig_instance``: a :class:`~softarm_gym.physics.realism.RigInstance` (or its dict
+      of :class:`~softarm_gym.realism.RealismRanges` with the env's seed.
+    * ``rig_instance``: a :class:`~softarm_gym.realism.RigInstance` (or its dict
       or JSON file) to use at every reset instead of drawing one.
     * ``randomize``: width in [0, 1] of those draws (the one meaning of domain
       randomization here): every value is drawn within that fraction of its
       range around the nominal value. Default 1 for ``"rig"`` (the whole
       ranges), 0 for ``"ideal"`` (under ``"ideal"`` only the physical spread
       of the ideal model's own parameters is drawn).
-    * ``realism_ranges``: the :class:`~softarm_gym.physics.realism.RealismRanges` to draw
+    * ``realism_ranges``: the :class:`~softarm_gym.realism.RealismRanges` to draw
       from (default: the documented ranges around the fitted nominal rig).
     * ``rig_pool``: under ``"rig"``, a pool of this many rig instances drawn once (from a
       fixed stream of their own, ``default_rng([7, i])``: the same pool whatever the seed,
@@ -213,7 +215,7 @@ class SoftArmEnv(gym.Env):
         self,
         task: Task,
         control_mode: str | None = None,
-        backend: str | Backend = "sim",
+        backend: str | Backend | Callable[[], Backend] = "sim",
         params: SystemParams | str | Path | None = None,
         noise: str | SensorParams = "default",
         realism: str = "ideal",
@@ -375,14 +377,18 @@ class SoftArmEnv(gym.Env):
 
     @staticmethod
     def _make_backend(backend, params, noise, control_period, realism: str = "ideal") -> Backend:
+        if not isinstance(backend, (Backend, str)) and callable(backend):
+            backend = backend()  # a Backend class or factory: what the vector env gives each arm
+            if not isinstance(backend, Backend):
+                raise TypeError(f"the backend factory returned {type(backend).__name__}, not a Backend")
         if isinstance(backend, Backend):
             if params is not None:
                 raise ValueError("params apply to the simulator; a Backend instance brings its own")
             return backend
         if backend != "sim":
             raise ValueError(
-                f"backend must be 'sim' or a Backend instance, got {backend!r} "
-                "(for the rig use softarm_gym.hardware.make_rig_env)"
+                f"backend must be 'sim', a Backend instance or a callable that makes one, got {backend!r} "
+                "(for the rig use softarm_gym.envs.rig.make_rig_env)"
             )
         from softarm_gym.physics.sim import SimBackend
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from softarm_gym.params import MAX_CURVATURE
-from softarm_gym.physics.realism import REALISM_PRESETS
+from softarm_gym.realism import REALISM_PRESETS
 
 __all__ = ["CONTROL_MODES", "RENDER_MODES", "MAX_FRAME", "EnvOptions", "reward_weights"]
 

@@ -44,7 +44,7 @@ import numpy as np
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from softarm_gym.backend import BackendFault, BatchedBackend, PeriodBatch, SequentialBatch
+from softarm_gym.backend import Backend, BackendFault, BatchedBackend, PeriodBatch, SequentialBatch
 from softarm_gym.envs.core import CurvatureEnv, PathTrackEnv, ReachEnv, SoftArmEnv
 
 __all__ = [
@@ -242,8 +242,11 @@ class SoftArmVectorEnv(VectorEnv):
             default, as ``AsyncVectorEnv``; ``"spawn"`` / ``"forkserver"`` need the
             ``if __name__ == "__main__":`` guard in the calling script).
         **env_kwargs: passed to every arm's ``env_class`` (e.g. ``control_mode``,
-            ``noise``, ``randomize``, ``render_mode="rgb_array"``); the simulator
-            backend only (``backend="sim"``). With ``workers > 1`` they must pickle.
+            ``noise``, ``randomize``, ``render_mode="rgb_array"``). ``backend``: ``"sim"``
+            (default) or a callable that makes one :class:`~softarm_gym.backend.Backend` per arm;
+            arms of a :class:`~softarm_gym.backend.BatchedBackend` step together, any other
+            backend arm by arm (:class:`~softarm_gym.backend.SequentialBatch`), with the same
+            results. With ``workers > 1`` they must pickle.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 20, "autoreset_mode": AutoresetMode.NEXT_STEP}
@@ -276,9 +279,10 @@ class SoftArmVectorEnv(VectorEnv):
         if not 1 <= workers <= num_envs:
             raise ValueError(f"workers must be in [1, num_envs={num_envs}], got {workers}")
         self.worker_timeout = float(worker_timeout)
-        if env_kwargs.get("backend", "sim") != "sim":
+        if isinstance(env_kwargs.get("backend"), Backend):
             raise ValueError(
-                "the native vector env runs the simulator only; use gymnasium's SyncVectorEnv for other backends"
+                "each arm needs a backend of its own: pass a Backend class or a function that makes one "
+                "(backend=MyBackend), not an instance"
             )
         if env_kwargs.get("render_mode") == "human":
             raise ValueError("the vector env renders rgb_array frames only")

@@ -32,11 +32,12 @@ from softarm_gym.evaluation.suite import (
     BenchmarkResult,
     PolicySpec,
     classical_spec,
+    learned_spec,
     random_spec,
     run_suite,
     target_pose,
 )
-from softarm_gym.training.runs import SHIPPED_POLICY, learned_spec
+from softarm_gym.policies.learned import SHIPPED_POLICY
 
 __all__ = ["make_spec", "record", "compare", "main"]
 

@@ -24,7 +24,7 @@ The data are the position and rotation means of targets A and B (4 of Table
 IV's 16 numbers), as relative residuals, with a weak prior (weight 0.1 in
 units of each range) pulling each magnitude toward the middle of its range.
 Held out: everything of C and D and every s.d. The result, with the held-out comparison, is written as JSON;
-:data:`softarm_gym.physics.realism.FITTED` holds the values in force.
+:data:`softarm_gym.realism.FITTED` holds the values in force.
 """
 
 from __future__ import annotations
@@ -39,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from softarm_gym.evaluation.suite import PAPER_TABLE_IV, classical_spec, steady_point_to_point
-from softarm_gym.physics.realism import RealismRanges
+from softarm_gym.realism import RealismRanges
 
 __all__ = ["FIT_PARAMETERS", "FIT_DATA", "ranges_with", "table_iv", "fit", "main"]
 

@@ -9,7 +9,7 @@ import numpy as np
 
 from softarm_gym import _progress
 from softarm_gym.evaluation.suite import PolicySpec, classical_spec, random_spec, steady_point_to_point
-from softarm_gym.physics.realism import RealismRanges, RigInstance
+from softarm_gym.realism import RealismRanges, RigInstance
 
 __all__ = ["TABLE_IV_COLUMNS", "table_iv_columns", "effect_instances", "nonideality_costs"]
 

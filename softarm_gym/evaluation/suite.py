@@ -47,7 +47,7 @@ import numpy as np
 from softarm_gym import __version__, _progress
 from softarm_gym import kinematics as kin
 from softarm_gym.params import ArmParams
-from softarm_gym.physics.realism import RigInstance
+from softarm_gym.realism import RigInstance
 
 __all__ = [
     "POINT_TARGETS",
@@ -57,6 +57,7 @@ __all__ = [
     "run_suite",
     "classical_spec",
     "random_spec",
+    "learned_spec",
     "target_pose",
     "PARTS",
 ]
@@ -151,6 +152,25 @@ def random_spec(control_mode: str = "curvature", seed: int = 0) -> PolicySpec:
     from softarm_gym.control.classical import RandomPolicy
 
     return PolicySpec(f"random-{control_mode}", control_mode, lambda env: RandomPolicy(env, seed))
+
+
+def learned_spec(path: Path | str, name: str | None = None, trust_pickle: bool = False) -> PolicySpec:
+    """A :class:`PolicySpec` for a trained model (run directory,
+    pickle-free policy, or an SB3 .zip with ``trust_pickle``)."""
+    from softarm_gym.policies.learned import LearnedPolicy, find_model
+
+    _, _, _, config = find_model(Path(path))
+    if not config:
+        raise FileNotFoundError(f"{path}: no config.json beside the model (needed for its env and control mode)")
+    mode = config.get("env_kwargs", {}).get("control_mode", "curvature")
+    label = name or ("residual-" if config.get("residual") else "") + f"{config['algo']}-{mode}"
+    return PolicySpec(
+        label,
+        mode,
+        lambda env: LearnedPolicy(env, path, label, trust_pickle=trust_pickle),
+        env_kwargs={},
+        trained_on=config["env_id"],
+    )
 
 
 # ---------------------------------------------------------------------- rollouts

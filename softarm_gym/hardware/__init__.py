@@ -1,10 +1,18 @@
-"""The real rig: jrk serial protocol, bus, marker sources, calibration, rig backend, emulator.
+"""The real rig: jrk serial protocol, bus, marker sources, calibration and the rig backend. It imports
+only the root layer; the env on a rig is :func:`softarm_gym.envs.rig.make_rig_env`, the emulator
+:mod:`softarm_gym.emulation`.
 
 Needs the ``hardware`` extra (pyserial): ``pip install "softarm-gym[hardware]"``.
 See docs/hardware.md for wiring, jrk settings, calibration and the bring-up checklist.
 """
 
 from softarm_gym.hardware.calibration import Calibration, calibrate
-from softarm_gym.hardware.rig import RigBackend, RigConfig, RigFault, make_rig_env
+from softarm_gym.hardware.rig import RigBackend, RigConfig, RigFault
 
-__all__ = ["Calibration", "calibrate", "RigBackend", "RigConfig", "RigFault", "make_rig_env"]
+__all__ = ["Calibration", "calibrate", "RigBackend", "RigConfig", "RigFault"]
+
+
+def __getattr__(name: str) -> object:
+    from softarm_gym import _compat  # names release 0.1 had here
+
+    return _compat.moved_name(__name__, name)

@@ -1,6 +1,6 @@
 """The real rig behind the same :class:`~softarm_gym.backend.Backend` interface as the simulator.
 
-    from softarm_gym.hardware import make_rig_env
+    from softarm_gym.envs.rig import make_rig_env
     env = make_rig_env("SoftArm-Reach-v0", port="/dev/ttyACM0",
                        markers=UdpMarkerSource(("0.0.0.0", 9870), allowed_senders=("192.0.2.10",)),
                        calibration="rig.json")      # the mocap bridge's address; loopback needs none
@@ -52,7 +52,7 @@ from softarm_gym.hardware.calibration import Calibration
 from softarm_gym.hardware.markers import MarkerFrame, MarkerSource, UdpMarkerSource
 from softarm_gym.params import ArmParams, CylinderParams
 
-__all__ = ["RigFault", "RigConfig", "RigBackend", "make_rig_env"]
+__all__ = ["RigFault", "RigConfig", "RigBackend"]
 
 _FLAGS_THAT_STOP = ~int(jrk.ErrorFlags.AWAITING_COMMAND) & 0xFFFF
 
@@ -529,39 +529,7 @@ def _watch(ref: weakref.ReferenceType[RigBackend], stop: threading.Event, interv
         del backend  # no strong reference between checks
 
 
-def make_rig_env(
-    env_id: str,
-    port: str | ActuatorBus,
-    markers: MarkerSource | tuple[str, int],
-    calibration: Calibration | str | Path,
-    config: RigConfig | None = None,
-    log: str | Path | None = None,
-    watchdog_clock: Callable[[], float] | None = None,
-    **kwargs: Any,
-) -> Any:
-    """``gym.make(env_id, backend=RigBackend(...).connect())``: the same env API on the real rig.
+def __getattr__(name: str) -> object:
+    from softarm_gym import _compat  # make_rig_env moved to envs/
 
-    Rig settings come as ``config`` or as :class:`RigConfig` field names among ``kwargs``
-    (``max_speed=0.02``, ...); the other kwargs go to the env. ``log``: record every reset and
-    step to this MCAP file (:class:`~softarm_gym.sysid.logs.RunLogger`; the ``sysid`` extra).
-    ``watchdog_clock``: see :class:`RigBackend`.
-    """
-    import gymnasium as gym
-
-    rig_keys = {f.name for f in fields(RigConfig)}
-    rig_kwargs = {k: kwargs.pop(k) for k in list(kwargs) if k in rig_keys}
-    if rig_kwargs and config is not None:
-        raise ValueError(f"give rig settings as config or as keywords, not both: {sorted(rig_kwargs)}")
-    config = config if config is not None else RigConfig(**rig_kwargs)
-    backend = RigBackend(port, markers, calibration, config, watchdog_clock=watchdog_clock)
-    backend.connect()
-    try:
-        env = gym.make(env_id, backend=backend, **kwargs)
-        if log is None:
-            return env
-        from softarm_gym.sysid.logs import RunLogger
-
-        return RunLogger(env, log)
-    except Exception:
-        backend.close()  # releases the port and the marker socket; the actuators are off
-        raise
+    return _compat.moved_name(__name__, name)

@@ -31,7 +31,7 @@ from typing import Any
 
 from softarm_gym._extras import require
 from softarm_gym._files import read_json_object
-from softarm_gym.leaderboard.protocol import ALGOS, BASELINES, DEFAULT_BUDGETS, Cell
+from softarm_gym.leaderboard.protocol import BASELINES, Cell, default_budgets, learners
 from softarm_gym.leaderboard.scoring import Scoring
 
 __all__ = ["plan", "main"]
@@ -44,7 +44,7 @@ def plan(
     cells = [
         Cell(a, t, r, s, budgets[a])
         for a in algos
-        if a in ALGOS
+        if a not in BASELINES
         for t in tiers
         for r in realisms
         for s in range(medium_seeds if t == "medium" else seeds)
@@ -54,11 +54,11 @@ def plan(
 
 
 def _parse_budgets(items: list[str]) -> dict[str, int]:
-    budgets = dict(DEFAULT_BUDGETS)
+    budgets = default_budgets()
     for item in items:
         key, sep, value = item.partition("=")
-        if not sep or key not in ALGOS or not value.isdigit() or int(value) < 1:
-            raise SystemExit(f"--budget expects ALGO=N with ALGO in {ALGOS}, got {item!r}")
+        if not sep or key not in budgets or not value.isdigit() or int(value) < 1:
+            raise SystemExit(f"--budget expects ALGO=N with ALGO in {tuple(budgets)}, got {item!r}")
         budgets[key] = int(value)
     return budgets
 
@@ -119,7 +119,7 @@ def _run_cell(cell: dict, work: str, scoring: dict) -> dict:
 
 def _prepare_datasets(cells: list[Cell]) -> None:
     """BC cells share their dataset: make each one once, before the cells run in parallel."""
-    from softarm_gym.leaderboard.protocol import bc_dataset
+    from softarm_gym.offline.learner import bc_dataset
 
     for tier, realism, episodes in sorted({(c.tier, c.realism, c.budget) for c in cells if c.algo == "bc"}):
         data = bc_dataset(tier, realism, episodes)
@@ -155,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog="softarm-gym leaderboard", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    p.add_argument("--algos", nargs="+", default=list(ALGOS), choices=ALGOS)
+    p.add_argument("--algos", nargs="+", default=list(learners()), choices=learners())
     p.add_argument("--tiers", nargs="+", default=["easy", "medium", "hard"], choices=["easy", "medium", "hard"])
     p.add_argument("--realism", nargs="+", default=["ideal", "rig"], choices=["ideal", "rig"])
     p.add_argument("--seeds", type=int, default=3, help="seeds per cell (tiers other than medium)")

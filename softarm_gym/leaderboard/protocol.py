@@ -1,5 +1,8 @@
 """The leaderboard's cells: one algorithm, tier, model and seed, trained at a stated budget and scored.
 
+The algorithms are the registered learners (:mod:`softarm_gym.learning`; each is one file that trains,
+saves and loads its policy) and two baselines that do not learn. The package's:
+
 ============  =================================================================  ==============
 algo          what one cell does                                                 budget unit
 ============  =================================================================  ==============
@@ -30,16 +33,21 @@ from typing import Any
 
 from softarm_gym._files import read_json_object
 from softarm_gym.leaderboard.scoring import Scoring, score
+from softarm_gym.learning import TrainRequest, learner, learner_names
 from softarm_gym.tasks.tiers import tier as check_tier
 
-__all__ = ["ALGOS", "BASELINES", "DEFAULT_BUDGETS", "Cell", "run_cell", "env_id"]
+__all__ = ["BASELINES", "learners", "default_budgets", "Cell", "run_cell", "env_id"]
 
-ALGOS = ("ppo", "sac", "residual_ppo", "bc")
 BASELINES = ("classical", "random")
-DEFAULT_BUDGETS = {"ppo": 15_000, "sac": 5_000, "residual_ppo": 30_000, "bc": 40}
-"""Budgets that fit two cores (docs/leaderboard.md states each one's wall time)."""
-RESIDUAL_SCALE = 0.2
-RIG_POOL = 8
+
+
+def learners() -> tuple[str, ...]:
+    """The learning methods a cell may run: every registered learner (:mod:`softarm_gym.learning`)."""
+    return learner_names()
+
+
+def default_budgets() -> dict[str, int]:
+    return {name: learner(name).default_budget for name in learner_names()}
 
 
 def env_id(tier: str, realism: str) -> str:
@@ -57,12 +65,12 @@ class Cell:
     budget: int = 0
 
     def __post_init__(self) -> None:
-        if self.algo not in ALGOS + BASELINES:
-            raise ValueError(f"algo must be one of {ALGOS + BASELINES}, got {self.algo!r}")
+        if self.algo not in learners() + BASELINES:
+            raise ValueError(f"algo must be one of {learners() + BASELINES}, got {self.algo!r}")
         check_tier(self.tier)
         if self.realism not in ("ideal", "rig"):
             raise ValueError(f"realism must be 'ideal' or 'rig', got {self.realism!r}")
-        if self.algo in ALGOS and self.budget < 1:
+        if self.algo not in BASELINES and self.budget < 1:
             raise ValueError(f"{self.algo} needs a positive budget, got {self.budget!r}")
 
     @property
@@ -99,7 +107,7 @@ def _trained(cell: Cell, folder: Path) -> float | None:
     """The training wall time of this cell's finished run, if an earlier result (of any scoring) says it finished:
     a new scoring then rescores the same final policy instead of training again."""
     path = folder / "cell.json"
-    if cell.algo not in ALGOS or not path.is_file() or not (folder / "run" / "config.json").is_file():
+    if cell.algo in BASELINES or not path.is_file() or not (folder / "run" / "config.json").is_file():
         return None
     try:
         earlier = read_json_object(path, "cell result")
@@ -115,66 +123,20 @@ def _train(cell: Cell, folder: Path) -> Any:
         return classical_spec()
     if cell.algo == "random":
         return random_spec(seed=cell.seed)
-    if cell.algo == "bc":
-        _train_bc(cell, folder)
-    else:
-        _train_rl(cell, folder)
+    learner(cell.algo).train(request(cell, folder))
     return _policy(cell, folder)
+
+
+def request(cell: Cell, folder: Path) -> TrainRequest:
+    """What a cell asks its learner for: its env, budget and seed, into ``<folder>/run``."""
+    return TrainRequest(cell.env_id, cell.budget, cell.seed, Path(folder) / "run", cell.tier, cell.realism)
 
 
 def _policy(cell: Cell, folder: Path) -> Any:
     from softarm_gym.evaluation.suite import PolicySpec
-    from softarm_gym.training.runs import LearnedPolicy
 
-    run = folder / "run"
-    return PolicySpec(cell.algo, "curvature", lambda env: LearnedPolicy(env, run, cell.algo))
-
-
-def _train_rl(cell: Cell, folder: Path) -> Path:
-    from softarm_gym.training.train import train
-
-    algo = "sac" if cell.algo == "sac" else "ppo"
-    argv = [
-        "--env", cell.env_id, "--seed", str(cell.seed), "--timesteps", str(cell.budget),
-        "--runs", str(folder), "--run-name", "run", "--no-progress",
-        "--eval-freq", str(10**12), "--checkpoint-freq", str(10**12),
-    ]  # fmt: skip
-    _restart(folder / "run")
-    if cell.algo == "residual_ppo":
-        argv += ["--residual", str(RESIDUAL_SCALE)]
-        if cell.realism == "rig":
-            argv += ["--hp", f'env_kwargs={{control_mode = "curvature", rig_pool = {RIG_POOL}}}']
-    return train(algo, argv)
-
-
-def _restart(run: Path) -> None:
-    """An unfinished cell starts over: resuming would unpickle its SB3 checkpoint (last.zip,
-    last_vecnormalize.pkl), and a work folder may come from anyone (docs/security.md)."""
-    import shutil
-
-    if run.exists():
-        print(f"{run.parent.name}: unfinished run found; training it again from the start (never unpickled)")
-        shutil.rmtree(run)
-
-
-def bc_dataset(tier: str, realism: str, episodes: int) -> Any:
-    """The noisy-expert reach dataset of a BC cell with exactly ``episodes`` episodes (made, or remade, if needed)."""
-    from softarm_gym.offline.datasets import DatasetSpec, collect
-
-    spec = DatasetSpec("reach", tier, realism, "noisy-expert")
-    dataset = collect(spec, episodes)
-    return dataset if dataset.total_episodes == episodes else collect(spec, episodes, overwrite=True)
-
-
-def _train_bc(cell: Cell, folder: Path) -> Path:
-    import shutil
-
-    from softarm_gym.offline.bc import train_bc
-    from softarm_gym.offline.datasets import open_dataset
-
-    dataset = bc_dataset(cell.tier, cell.realism, cell.budget)
-    shutil.rmtree(folder / "run", ignore_errors=True)
-    return train_bc(open_dataset(dataset.spec.dataset_id), folder / "run", seed=cell.seed)
+    method, run = learner(cell.algo), Path(folder) / "run"
+    return PolicySpec(cell.algo, "curvature", lambda env: method.policy(env, run, cell.algo))
 
 
 def main(argv: list[str] | None = None) -> int:

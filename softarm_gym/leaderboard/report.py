@@ -12,13 +12,24 @@ import numpy as np
 
 from softarm_gym import __version__
 from softarm_gym.leaderboard.aggregate import REPS, Row, interval, profiles, rows_from_cells, summarize
-from softarm_gym.leaderboard.protocol import RESIDUAL_SCALE, RIG_POOL
+from softarm_gym.leaderboard.protocol import BASELINES
+from softarm_gym.learning import learner, learner_names
 from softarm_gym.tasks.tiers import TIERS
+from softarm_gym.training.learners.residual_ppo import RESIDUAL_SCALE, RIG_POOL
 
 __all__ = ["write_report", "headline"]
 
-ORDER = ("classical", "residual_ppo", "bc", "ppo", "sac", "random")
-UNITS = {"ppo": "env steps", "sac": "env steps", "residual_ppo": "env steps", "bc": "dataset episodes"}
+_ORDER = ("classical", "residual_ppo", "bc", "ppo", "sac")
+
+
+def _rank(algo: str) -> int:
+    """Row order: the package's rows as before, other learners after them, random last."""
+    order = [*_ORDER, *(n for n in learner_names() if n not in _ORDER), "random"]
+    return order.index(algo) if algo in order else len(order)
+
+
+def _unit(algo: str) -> str | None:
+    return None if algo in BASELINES else learner(algo).budget_unit
 
 
 def _ci(x: tuple[float, float, float], digits: int = 2, percent: bool = False) -> str:
@@ -64,7 +75,7 @@ def headline(
 def write_report(cells: list[dict[str, Any]], tiers: list[str], out: Path, command: str, wall_s: float) -> None:
     out.mkdir(parents=True, exist_ok=True)
     rows = rows_from_cells(cells, tiers)
-    rows.sort(key=lambda r: (tiers.index(r.tier), r.realism, ORDER.index(r.algo)))
+    rows.sort(key=lambda r: (tiers.index(r.tier), r.realism, _rank(r.algo)))
     summaries = [summarize(r) for r in rows]
     heads = [h for t in tiers for m in ("ideal", "rig") if (h := headline(summaries, t, m, rows)) is not None]
     images = _plots(rows, tiers, out)
@@ -123,8 +134,9 @@ def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data:
     )
     lines += ["", header, "|" + "---|" * 11]
     for s in summaries:
-        budget = f"{s['budget']:,} {UNITS[s['algo']]}" if s["algo"] in UNITS else "-"
-        train = f"{s['train_wall_s']['mean']:.0f}" if s["algo"] in UNITS else "-"
+        unit = _unit(s["algo"])
+        budget = f"{s['budget']:,} {unit}" if unit else "-"
+        train = f"{s['train_wall_s']['mean']:.0f}" if unit else "-"
         t, sh = s["targets"], s["shifted"]
         lines.append(
             f"| {s['tier']} | {s['realism']} | {s['algo']} | {len(s['seeds'])} | {budget} | {train} "

@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from softarm_gym.learning import learner
+
 __all__ = ["ship", "learning_curve"]
 
 
@@ -119,23 +121,17 @@ def _ci(x: list[float], unit: str = "cm", scale: float = 1.0) -> str:
     return f"{x[0] * scale:.2f} [{x[1] * scale:.2f}, {x[2] * scale:.2f}] {unit}"
 
 
-_WHAT = {
-    "residual_ppo": (
-        "A **residual** policy: PPO learned corrections (at most {scale} of the action range) on top of the "
-        "self-calibrated classical controller's curvature set-points (`softarm_gym.control.residual.Residual`)"
-    ),
-    "ppo": "PPO from scratch (curvature set-points)",
-    "sac": "SAC from scratch (curvature set-points)",
-    "bc": "Behaviour cloning of the classical controller's noisy-expert Minari dataset (`softarm-gym bc`)",
-}
-
-
 def _card(cell: dict[str, Any], row: dict, classical: dict, curve: dict, own: dict, command: str) -> str:
-    from softarm_gym.leaderboard.protocol import RESIDUAL_SCALE, RIG_POOL
+    from softarm_gym.training.learners.residual_ppo import RIG_POOL
 
     c, env_id = cell["cell"], cell["env_id"]
-    pool = f", a pool of {RIG_POOL} rig instances (`rig_pool={RIG_POOL}`)" if c["realism"] == "rig" else ""
-    unit = "dataset episodes" if c["algo"] == "bc" else "env steps"
+    method = learner(c["algo"])
+    pool = (
+        f", a pool of {RIG_POOL} rig instances (`rig_pool={RIG_POOL}`)"
+        if c["algo"] == "residual_ppo" and c["realism"] == "rig"
+        else ""
+    )
+    unit = method.budget_unit
     curve_text = (
         f"* learning curve (`learning_curve.png`, {curve['episodes']} training episodes with exploration noise): "
         f"final tip error {curve['first_error_cm']:.2f} cm over the first 20 episodes, {curve['last_error_cm']:.2f} cm "
@@ -146,14 +142,14 @@ def _card(cell: dict[str, Any], row: dict, classical: dict, curve: dict, own: di
     )
     return f"""# Shipped policy: {c["algo"]} on `{env_id}`
 
-{_WHAT[c["algo"]].format(scale=RESIDUAL_SCALE)}, trained on `{env_id}`{pool}. It is cell
+{method.summary}, trained on `{env_id}`{pool}. It is cell
 `{c["algo"]}__{c["tier"]}__{c["realism"]}__{c["seed"]}` of the leaderboard: seed {c["seed"]}, named in advance, not
 picked as the best of its row's seeds.
 
 * made by `{command}` (that cell; hyperparameters in `config.json`, from
   `softarm_gym/training/configs/SoftArm-Reach-v1.toml`){_train_command(c, env_id)}
 * budget: {c["budget"]:,} {unit}; training wall time {cell["train_wall_s"]:.0f} s on the machine of the leaderboard
-* files: `policy.safetensors` and `policy.json`, the pickle-free format of `softarm_gym.training.policy_io`
+* files: `policy.safetensors` and `policy.json`, the pickle-free format of `softarm_gym.policies.format`
   (the final policy of the run: no evaluation-based selection)
 {curve_text}
 
@@ -166,17 +162,11 @@ How it scores on the whole benchmark suite: `softarm-gym compare` (`docs/compari
 
 
 def _train_command(c: dict, env_id: str) -> str:
-    from softarm_gym.leaderboard.protocol import RESIDUAL_SCALE, RIG_POOL
+    from softarm_gym.learning import TrainRequest
 
-    if c["algo"] == "bc":
-        return ""
-    algo = "sac" if c["algo"] == "sac" else "ppo"
-    cmd = f"softarm-gym train --algo {algo} --env {env_id} --timesteps {c['budget']} --seed {c['seed']}"
-    if c["algo"] == "residual_ppo":
-        cmd += f" --residual {RESIDUAL_SCALE}"
-        if c["realism"] == "rig":
-            cmd += f" --hp 'env_kwargs={{control_mode = \"curvature\", rig_pool = {RIG_POOL}}}'"
-    return f"; alone: `{cmd}`"
+    request = TrainRequest(env_id, c["budget"], c["seed"], Path("run"), c["tier"], c["realism"])
+    cmd = learner(c["algo"]).command(request)
+    return f"; alone: `{cmd}`" if cmd else ""
 
 
 def _table(row: dict, classical: dict, own: dict, tier: str) -> str:

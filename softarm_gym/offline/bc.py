@@ -6,7 +6,7 @@ The policy is Stable-Baselines3 PPO's actor network (``MlpPolicy``, the net_arch
 task's training config) trained by regression of its mean action on the dataset's
 actions (mean squared error, Adam, observations normalized by the dataset's statistics).
 So it saves in the package's pickle-free policy format and loads wherever a trained
-policy does (:class:`~softarm_gym.training.runs.LearnedPolicy`, the comparison, the
+policy does (:class:`~softarm_gym.policies.learned.LearnedPolicy`, the comparison, the
 leaderboard, the rig), and PPO can fine-tune it. A tenth of the episodes (at least
 one) is held out; the run directory gets ``policy.json`` / ``policy.safetensors``,
 ``config.json`` and ``bc_log.json`` (training and held-out loss per epoch).
@@ -72,7 +72,7 @@ def train_bc(dataset: Any, out_dir: str | Path, settings: BCSettings | None = No
     from gymnasium import spaces
     from stable_baselines3.common.policies import ActorCriticPolicy
 
-    from softarm_gym.training.policy_io import export_policy
+    from softarm_gym.policies.format import export_policy
 
     cfg = settings or BCSettings()
     out = Path(out_dir)

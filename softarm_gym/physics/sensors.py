@@ -75,3 +75,9 @@ def apply_mocap_model(
         if uniform[0, i] < dropout_prob:
             x = y = math.nan
         out[i, 0], out[i, 1] = x, y
+
+
+def __getattr__(name: str) -> object:
+    from softarm_gym import _compat  # names release 0.1 had here
+
+    return _compat.moved_name(__name__, name)

@@ -29,10 +29,10 @@ from softarm_gym.backend import BatchedBackend, Measurement, PeriodBatch, Simula
 from softarm_gym.params import SystemParams
 from softarm_gym.physics.drive import DriveBank
 from softarm_gym.physics.model import FRICTION_STIFFNESS, build_model
-from softarm_gym.physics.realism import TRANSFERS_PER_FOOT, RigInstance
 from softarm_gym.physics.sensors import _mocap_frame, apply_mocap_model, draw_mocap_noise
+from softarm_gym.realism import TRANSFERS_PER_FOOT, RigInstance
 
-__all__ = ["SimBackend", "PeriodBuffers", "rollout_period"]
+__all__ = ["SimBackend", "SimBatch", "PeriodBuffers", "rollout_period"]
 
 Array = NDArray[np.float64]
 
@@ -247,8 +247,17 @@ class _RigState:
         self.frames: list[Array] = []
 
 
-class _SimBatch(PeriodBatch):
-    """Simulated arms sharing period buffers, rolled out in one ``mujoco.rollout`` call."""
+class SimBatch(PeriodBatch):
+    """Simulated arms sharing period buffers, rolled out in one ``mujoco.rollout`` call.
+
+    The batching contract for another physics engine (a batched GPU simulator such as MuJoCo Warp)
+    is this class's :meth:`rollout`: every arm's :meth:`SimBackend.begin_period` has written its
+    initial state and moment sequence into :attr:`buffers` (the drive units, the rig effects and the
+    moments, all reused), and :meth:`SimBackend.end_period` reads the recorded states and sensors
+    back (the mocap model, the health checks and the measurement, all reused). A subclass that
+    overrides :meth:`rollout`, and a ``SimBackend`` subclass whose :meth:`~SimBackend.batch` returns
+    it, are the whole new backend (``tests/test_extension.py`` has one that steps with ``mj_step``).
+    """
 
     def __init__(self, backends: Sequence[SimBackend], num_threads: int) -> None:
         self.backends = list(backends)
@@ -257,6 +266,7 @@ class _SimBatch(PeriodBatch):
         for i, backend in enumerate(self.backends):
             backend.attach(self.buffers.arm(i))
         self.models = [b.model for b in self.backends]
+        self.num_threads = num_threads
         self.pool = rollout.Rollout(nthread=0 if num_threads == 1 else num_threads)
         self.scratch = [mujoco.MjData(first.model) for _ in range(num_threads)]
 
@@ -264,7 +274,12 @@ class _SimBatch(PeriodBatch):
         self.backends[arm].begin_period()
 
     def run(self) -> None:
-        # arms that do not step this period are rolled out too, and ignored
+        self.rollout()
+
+    def rollout(self) -> None:
+        """Step every arm of :attr:`buffers` from ``initial_state`` through ``control``, recording
+        ``states`` and ``sensordata`` after each physics step; arms that do not step this period
+        are rolled out too, and ignored."""
         rollout_period(self.pool, self.models, self.scratch, self.buffers)
 
     def end(self, arm: int) -> Measurement:
@@ -279,7 +294,7 @@ class SimBackend(BatchedBackend):
 
     ``rig_model=True`` builds the rig-grade model (ball-transfer friction actuators);
     :meth:`apply_instance` sets the non-idealities and physical spread of a
-    :class:`~softarm_gym.physics.realism.RigInstance`. Without an instance (or with the ideal
+    :class:`~softarm_gym.realism.RigInstance`. Without an instance (or with the ideal
     one) the backend runs the ideal model.
     """
 
@@ -564,7 +579,7 @@ class SimBackend(BatchedBackend):
         sims = [b for b in backends if isinstance(b, SimBackend)]
         if len(sims) != len(backends):
             raise TypeError("a simulator batch takes SimBackend arms only")
-        return _SimBatch(sims, num_threads)
+        return SimBatch(sims, num_threads)
 
     def describe(self) -> dict[str, Any]:
         instance = self.rig_instance

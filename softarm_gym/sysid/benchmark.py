@@ -25,7 +25,7 @@ from typing import Any
 import gymnasium as gym
 
 from softarm_gym.params import SystemParams
-from softarm_gym.physics.realism import RealismRanges, RigInstance
+from softarm_gym.realism import RealismRanges, RigInstance
 
 __all__ = ["run", "main"]
 
@@ -52,8 +52,8 @@ def _baseline_error(arm: RigInstance, calibration: Any, trials: int) -> dict[str
 
 def run(seed: int = 1, duration: float = 60.0, holdout: float = 10.0, trials: int = 5) -> dict[str, Any]:
     from softarm_gym.control.calibration import calibrate
+    from softarm_gym.envs.runlog import read_log
     from softarm_gym.sysid.fit import Replay, fit, hidden_instance, values_of
-    from softarm_gym.sysid.logs import read_log
 
     hidden = hidden_instance(seed)
     prior = RealismRanges().nominal

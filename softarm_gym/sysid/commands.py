@@ -18,7 +18,8 @@ def _rig_env(args: argparse.Namespace) -> Any:
     import gymnasium as gym
 
     if args.port:
-        from softarm_gym.hardware import RigConfig, make_rig_env
+        from softarm_gym.envs.rig import make_rig_env
+        from softarm_gym.hardware import RigConfig
 
         host, port = args.markers.rsplit(":", 1)
         env_id = args.env.replace("-Rig-v", "-v")  # the rig is the real thing: no simulated non-idealities
@@ -91,10 +92,10 @@ def sysid_main(argv: list[str] | None = None) -> None:
     check_writable(args.out, "--out")
     if args.report:
         check_writable(args.report, "--report", folder=True)
+    from softarm_gym.envs.runlog import read_log
     from softarm_gym.params import SystemParams
-    from softarm_gym.physics.realism import RigInstance
+    from softarm_gym.realism import RigInstance
     from softarm_gym.sysid.fit import FitSettings, Replay, fit
-    from softarm_gym.sysid.logs import read_log
 
     logs = [read_log(path) for path in args.logs]
     params = SystemParams.load(args.params) if args.params else SystemParams()

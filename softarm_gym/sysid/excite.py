@@ -99,7 +99,7 @@ def run_excitation(
 ) -> Path:
     """Run the program on a softarm env in piston mode (simulator, emulator or rig) and log it to ``out``."""
     from softarm_gym import _progress
-    from softarm_gym.sysid.logs import RunLogger
+    from softarm_gym.envs.runlog import RunLogger
 
     base = env.unwrapped
     if base.control_mode != "piston":

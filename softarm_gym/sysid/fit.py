@@ -1,6 +1,6 @@
 """Fit the simulator to logs: replay the logged commands, compare markers and piston feedback.
 
-The unknowns are the fields of a :class:`~softarm_gym.physics.realism.RigInstance` (the
+The unknowns are the fields of a :class:`~softarm_gym.realism.RigInstance` (the
 non-idealities and the physical spread of one arm) around a prior (default: the rig preset's
 nominal instance). They are fitted in the parametrization the data can see: each channel's
 **static gain** (moment per pascal over the segment's bending stiffness, the only combination a
@@ -32,10 +32,10 @@ from typing import Any
 
 import numpy as np
 
+from softarm_gym.envs.runlog import LogError, RunLog
 from softarm_gym.params import SensorParams, SystemParams
-from softarm_gym.physics.realism import RealismRanges, RigInstance
 from softarm_gym.physics.sim import SimBackend
-from softarm_gym.sysid.logs import LogError, RunLog
+from softarm_gym.realism import RealismRanges, RigInstance
 
 __all__ = ["Parameter", "parameters", "instance_from", "values_of", "Replay", "FitSettings", "FitResult", "fit"]
 

@@ -8,9 +8,9 @@ from typing import Any
 import numpy as np
 from matplotlib.figure import Figure
 
+from softarm_gym.envs.runlog import RunLog
 from softarm_gym.params import SystemParams
 from softarm_gym.sysid.fit import FitResult, Replay
-from softarm_gym.sysid.logs import RunLog
 
 __all__ = ["write_report"]
 

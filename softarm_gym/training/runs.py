@@ -6,7 +6,7 @@ Run directory layout (``runs/<env>__<algo>__<seed>__<timestamp>/``):
 ``config.json``             the exact settings: env id and kwargs, algorithm,
                             hyperparameters, seed, total timesteps, residual scale
 ``last_policy.json``        the latest checkpoint, pickle-free (with ``last_policy.safetensors``;
-                            :mod:`softarm_gym.training.policy_io`): what loaders read by default
+                            :mod:`softarm_gym.policies.format`): what loaders read by default
 ``last.zip``                the same checkpoint for resuming (SB3 zip, written atomically)
 ``last_vecnormalize.pkl``   its observation-normalization statistics (a pickle)
 ``best_policy.json``        the best model by evaluation (and ``best.zip``, ``best_vecnormalize.pkl``)
@@ -25,14 +25,11 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
-import gymnasium as gym
 import numpy as np
 
 from softarm_gym._files import read_json_object
 
 __all__ = [
-    "SHIPPED_POLICY",
-    "learned_spec",
     "train_parser",
     "prepare_run",
     "load_config",
@@ -40,20 +37,10 @@ __all__ = [
     "make_vec_env",
     "AtomicCheckpoint",
     "TaskMetrics",
-    "LearnedPolicy",
-    "check_model_matches",
-    "ModelMismatch",
 ]
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 """The hyperparameter configs, one TOML per env id (package data)."""
-SHIPPED_POLICY = Path(__file__).resolve().parents[1] / "policies" / "reach_residual_rig"
-"""The residual PPO policy trained on SoftArm-Reach-Medium-Rig-v1 that ships with the package (its README is
-the model card: how it was made and how it scores)."""
-
-
-class ModelMismatch(ValueError):
-    """A saved model does not fit the env it is used with."""
 
 
 def config_path(env_id: str, folder: Path | str | None = None) -> Path:
@@ -256,7 +243,7 @@ def _atomic_save(model, vecnormalize, folder: Path, stem: str) -> None:
     """Write ``stem.zip`` and ``stem_vecnormalize.pkl`` (for resuming) and the pickle-free
     ``stem_policy.safetensors`` / ``.json`` (for loading) via temporary files and rename:
     a run killed at any moment leaves the previous complete set."""
-    from softarm_gym.training.policy_io import export_policy
+    from softarm_gym.policies.format import export_policy
 
     tmp_model = folder / f".{stem}.tmp.zip"
     model.save(tmp_model)
@@ -316,125 +303,3 @@ def _callbacks():
 
 
 AtomicCheckpoint, TaskMetrics = _callbacks()
-
-
-def check_model_matches(model, env: gym.Env | Any, config: dict | None = None, control_mode: str | None = None) -> None:
-    """Raise :class:`ModelMismatch` with a clear message when a model cannot drive ``env``."""
-    problems = []
-    if model.observation_space.shape != env.observation_space.shape:
-        problems.append(f"observation shape {model.observation_space.shape} vs env {env.observation_space.shape}")
-    if model.action_space.shape != env.action_space.shape:
-        problems.append(f"action shape {model.action_space.shape} vs env {env.action_space.shape}")
-    if config is not None and control_mode is not None:
-        saved = config.get("env_kwargs", {}).get("control_mode")
-        if saved is not None and saved != control_mode:
-            problems.append(f"trained in control_mode={saved!r}, env uses {control_mode!r}")
-    if problems:
-        raise ModelMismatch("model does not match the env: " + "; ".join(problems))
-
-
-def _find_model(path: Path) -> tuple[str, Path, Path | None, dict]:
-    """Accept a run directory, a pickle-free policy (``.json`` / ``.safetensors``) or a model ``.zip``;
-    returns ``(kind, model, vecnormalize or None, config)``, kind ``"safe"`` or ``"pickle"``. In a run
-    directory the pickle-free files come first (best, then last, then ``policy``)."""
-    path = Path(path)
-    if path.is_dir():
-        for stem in ("best_policy", "last_policy", "policy"):
-            if (path / f"{stem}.json").is_file():
-                model_path, kind = path / f"{stem}.json", "safe"
-                break
-        else:
-            for stem in ("best", "last"):
-                if (path / f"{stem}.zip").is_file():
-                    model_path, kind = path / f"{stem}.zip", "pickle"
-                    break
-            else:
-                raise FileNotFoundError(
-                    f"{path} holds no policy (best_policy.json, last_policy.json, best.zip, last.zip)"
-                )
-    elif path.is_file():
-        model_path = path
-        kind = "safe" if path.suffix in (".json", ".safetensors") else "pickle"
-    else:
-        raise FileNotFoundError(f"no model at {path}")
-    norm = model_path.with_name(model_path.stem + "_vecnormalize.pkl") if kind == "pickle" else None
-    config_path = model_path.parent / "config.json"
-    config = read_json_object(config_path, "run config") if config_path.is_file() else {}
-    return kind, model_path, (norm if norm is not None and norm.is_file() else None), config
-
-
-class LearnedPolicy:
-    """A trained policy as a benchmark policy: normalizes observations with the saved
-    statistics and, for residual models, adds the correction to the classical baseline
-    (which calibrates the env itself unless given ``calibration``, as ClassicalPolicy).
-
-    Loads the pickle-free format (:mod:`softarm_gym.training.policy_io`) by default; an SB3 zip or a
-    VecNormalize pickle runs code when loaded, so it needs ``trust_pickle=True`` (and warns).
-    """
-
-    def __init__(
-        self, env: gym.Env, path: Path | str, name: str | None = None, calibration=None, trust_pickle: bool = False
-    ) -> None:
-        from softarm_gym.training.policy_io import load_legacy, load_policy
-
-        kind, model_path, norm_path, config = _find_model(Path(path))
-        if kind == "safe":
-            self.model = load_policy(model_path)
-            config = config or self.model.config
-        else:
-            self.model = load_legacy(model_path, norm_path, config.get("algo", "ppo"), trust_pickle)
-        self.config = config
-        self.residual = config.get("residual")
-        from softarm_gym.control.classical import ClassicalPolicy
-        from softarm_gym.control.residual import Residual
-
-        base: Any = env.unwrapped  # a SoftArmEnv: Box spaces
-        self._rule = (
-            Residual(ClassicalPolicy(env, calibration), self.residual, base.action_space.shape[0])
-            if self.residual
-            else None
-        )
-        space = self._rule.observation_space(base.observation_space) if self._rule else env.observation_space
-        check_model_matches(self.model.policy, _Spaces(space, env.action_space), config, base.control_mode)
-        label = ("residual-" if self.residual else "") + config.get("algo", "model")
-        self.name = name or label
-
-    def reset(self) -> None:
-        if self._rule is not None:
-            self._rule.reset()
-
-    def predict(self, observation, state=None, episode_start=None, deterministic: bool = True):
-        obs = np.asarray(observation, dtype=np.float32)
-        if obs.ndim != 1:
-            raise ValueError("LearnedPolicy drives one env at a time (a residual policy keeps per-episode state)")
-        start = bool(np.asarray(episode_start).reshape(-1)[0]) if episode_start is not None else False
-        if self._rule is not None:
-            obs = self._rule.augment(obs[None], [start])[0]
-        action = self.model.predict(obs, deterministic=deterministic)
-        if self._rule is not None:
-            action = self._rule.compose(np.asarray(action)[None])[0]
-        return np.asarray(action, dtype=np.float32), state
-
-
-class _Spaces:
-    def __init__(self, observation_space, action_space) -> None:
-        self.observation_space, self.action_space = observation_space, action_space
-
-
-def learned_spec(path: Path | str, name: str | None = None, trust_pickle: bool = False):
-    """A benchmark :class:`~softarm_gym.evaluation.suite.PolicySpec` for a trained model (run directory,
-    pickle-free policy, or an SB3 .zip with ``trust_pickle``)."""
-    from softarm_gym.evaluation.suite import PolicySpec
-
-    _, _, _, config = _find_model(Path(path))
-    if not config:
-        raise FileNotFoundError(f"{path}: no config.json beside the model (needed for its env and control mode)")
-    mode = config.get("env_kwargs", {}).get("control_mode", "curvature")
-    label = name or ("residual-" if config.get("residual") else "") + f"{config['algo']}-{mode}"
-    return PolicySpec(
-        label,
-        mode,
-        lambda env: LearnedPolicy(env, path, label, trust_pickle=trust_pickle),
-        env_kwargs={},
-        trained_on=config["env_id"],
-    )

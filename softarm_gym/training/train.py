@@ -30,7 +30,7 @@ def _model(algo: str, run_dir: Path, config: dict, train_env: Any, resume: bool)
     import stable_baselines3
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from softarm_gym.training.runs import check_model_matches
+    from softarm_gym.policies.learned import check_model_matches
 
     cls = getattr(stable_baselines3, algo.upper())
     if resume:

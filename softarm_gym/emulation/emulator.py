@@ -1,6 +1,6 @@
 """Rig emulator: 12 jrk motor controllers on a pseudo-terminal plus a mocap stream, backed by the simulator.
 
-    python -m softarm_gym.hardware.emulator --markers 127.0.0.1:9870 --write-calibration rig.json
+    python -m softarm_gym.emulation.emulator --markers 127.0.0.1:9870 --write-calibration rig.json
     softarm-gym rig-emulator ...            (the same)
 
 It prints the serial port path (a pty) and the marker address, then runs in
@@ -46,8 +46,8 @@ from softarm_gym.hardware import jrk
 from softarm_gym.hardware.calibration import Calibration
 from softarm_gym.hardware.markers import pack_frame
 from softarm_gym.params import SensorParams, SystemParams
-from softarm_gym.physics.realism import RigInstance, draw_instance
 from softarm_gym.physics.sim import SimBackend
+from softarm_gym.realism import RigInstance, draw_instance
 
 __all__ = ["Faults", "RigEmulator", "main"]
 

@@ -302,7 +302,7 @@ def load_legacy(model_path: Path, norm_path: Path | None, algo: str, trust_pickl
         raise UntrustedFileError(
             f"{model_path} is a Stable-Baselines3 zip{' with ' + str(norm_path) if norm_path else ''}: loading it "
             "unpickles its contents, which runs any code its author put there. Convert it once where you trust it "
-            "(softarm_gym.training.policy_io.export_policy) or pass trust_pickle=True / --trust-pickle "
+            "(softarm_gym.policies.format.export_policy) or pass trust_pickle=True / --trust-pickle "
             "for files you made."
         )
     import pickle

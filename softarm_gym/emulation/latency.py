@@ -1,7 +1,7 @@
 """Measure the rig path on the emulator: serial round trip of a control step, fault-to-safe times,
 and how often a doubled or late reply is read as another jrk's.
 
-    python -m softarm_gym.hardware.latency [--steps 200] [--bus-faults 3000 [--sweeps]]
+    python -m softarm_gym.emulation.latency [--steps 200] [--bus-faults 3000 [--sweeps]]
 
 Prints JSON: the serial I/O time of one control step (12 feedback reads and 3
 error-flag reads over the pty; median and 99th percentile), with the bus's
@@ -21,9 +21,9 @@ import time
 
 import numpy as np
 
-from softarm_gym.hardware.emulator import RigEmulator
+from softarm_gym.emulation.emulator import RigEmulator
+from softarm_gym.envs.rig import make_rig_env
 from softarm_gym.hardware.markers import UdpMarkerSource
-from softarm_gym.hardware.rig import make_rig_env
 
 
 def _rig():
