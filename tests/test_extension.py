@@ -323,5 +323,5 @@ def test_a_learner_defined_outside_the_package_runs_a_leaderboard_cell(tmp_path,
     assert len(errors) == 3 and all(np.isfinite(errors)), result["scores"]
     with pytest.raises(ValueError, match="already registered"):
         softarm_gym.learning.register_learner("linear_imitation", LinearImitation)
-    with pytest.raises(ValueError, match="algo must be one of .*linear_imitation.*, got 'nope'"):
+    with pytest.raises(ValueError, match=r"algo must be one of .*linear_imitation.*, got 'nope'"):
         Cell("nope", "easy", "ideal", 0, 1)
