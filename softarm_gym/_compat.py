@@ -14,6 +14,7 @@ import math
 import sys
 import warnings
 from types import ModuleType
+from typing import Any
 
 MOVED: dict[str, str] = {
     "cylinder": "physics.drive",
@@ -57,14 +58,29 @@ MOVED_NAMES: dict[str, str] = {
     "training.learned_spec": "evaluation.suite:learned_spec",
     "hardware.make_rig_env": "envs.rig:make_rig_env",
     "hardware.rig.make_rig_env": "envs.rig:make_rig_env",
+    "hardware.calibrate": "hardware.calibration:calibrate_rig",
+    "hardware.calibration.calibrate": "hardware.calibration:calibrate_rig",
     "backend.agonist": "_compat:_agonist",
     "backend.antagonist": "_compat:_antagonist",
     "kinematics.wrap_scalar": "_compat:_wrap_scalar",
     "physics.sensors.mocap_frame": "physics.sensors:measure_markers",
+    **{f"envs.vector.{task}VectorEnv": f"envs.vector:_{task}VectorEnv" for task in ("Curvature", "Reach", "PathTrack")},
 }
 """Names release 0.1 exported that moved or went: ``<module>.<name>`` (under ``softarm_gym.``) ->
 ``<module>:<name>`` of what replaces it. The module's ``__getattr__`` calls :func:`moved_name`; the
 target is imported by name at first use, so a deprecated path adds no import arrow between layers."""
+
+
+_HINTS = {
+    "backend.agonist": "the agonist of segment i is cylinder 2 i",
+    "backend.antagonist": "the antagonist of segment i is cylinder 2 i + 1",
+    "kinematics.wrap_scalar": "use softarm_gym.kinematics.wrap_angle",
+    **{
+        f"envs.vector.{task}VectorEnv": f"use gym.make_vec(id, num_envs) or SoftArmVectorEnv(num_envs, {task}Env)"
+        for task in ("Curvature", "Reach", "PathTrack")
+    },
+}
+"""What to use instead, where the replacement is not one name."""
 
 
 def moved_name(module: str, name: str) -> object:
@@ -74,13 +90,27 @@ def moved_name(module: str, name: str) -> object:
     if target is None:
         raise AttributeError(f"module {module!r} has no attribute {name!r}")
     path, _, attr = target.partition(":")
-    instead = (
-        f"use softarm_gym.{path}.{attr}" if not attr.startswith("_") else f"inline it (softarm_gym._compat.{attr})"
-    )
+    instead = _HINTS.get(f"{short}.{name}") or f"use softarm_gym.{path}.{attr}"
     warnings.warn(
         f"{module}.{name} is deprecated and goes in the next release; {instead}", DeprecationWarning, stacklevel=3
     )
     return getattr(importlib.import_module(f"softarm_gym.{path}"), attr)
+
+
+def private_method(name: str) -> Any:
+    """A public method of release 0.1 that became private (``name`` without its underscore): calls
+    it with a DeprecationWarning."""
+
+    def method(self: Any, *args: Any, **kwargs: Any) -> Any:
+        warnings.warn(
+            f"{type(self).__name__}.{name.lstrip('_')} is private from 0.2 on ({name}) and goes in the next release",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return getattr(self, name)(*args, **kwargs)
+
+    method.__name__ = name.lstrip("_")
+    return method
 
 
 def _agonist(segment: int) -> int:

@@ -4,10 +4,13 @@ that name the file (docs/security.md)."""
 from __future__ import annotations
 
 import json
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
-__all__ = ["MAX_JSON_BYTES", "MAX_JSON_DEPTH", "read_json_object", "parse_json_object", "check_writable"]
+T = TypeVar("T")
+
+__all__ = ["MAX_JSON_BYTES", "MAX_JSON_DEPTH", "read_json_object", "load_json", "parse_json_object", "check_writable"]
 
 MAX_JSON_BYTES = 16 << 20
 """The largest JSON file the package reads (a policy's spaces and normalization are a few kB)."""
@@ -32,6 +35,16 @@ def read_json_object(
     except (OSError, UnicodeDecodeError) as err:
         raise ValueError(f"{path}: cannot be read as UTF-8 text: {err}") from err
     return parse_json_object(text, str(path), allow_nan)
+
+
+def load_json(path: str | Path, what: str, build: Callable[[dict[str, Any]], T], valid: str | None = None) -> T:
+    """``build(data)`` of the JSON object in ``path`` (:func:`read_json_object`); a bad value is a
+    ``ValueError`` that names the file: "<path> is not a valid <valid, else what>: ..."."""
+    data = read_json_object(path, what)
+    try:
+        return build(data)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{path} is not a valid {valid or what}: {err}") from err
 
 
 def parse_json_object(text: str, name: str, allow_nan: bool = False) -> dict[str, Any]:

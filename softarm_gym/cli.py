@@ -158,7 +158,7 @@ def _main(argv: list[str] | None) -> None:
     p.set_defaults(run=_reproduce)
     for name, module, what in (
         ("compare", "softarm_gym.evaluation.compare", "policies compared on the suite (the main job)"),
-        ("train", "softarm_gym.training.train", "train PPO or SAC"),
+        ("train", "softarm_gym.training.train", "train a Stable-Baselines3 learner (ppo, sac, residual_ppo)"),
         ("sweep", "softarm_gym.training.sweep", "seeds x hyperparameters on Ray"),
         ("leaderboard", "softarm_gym.leaderboard.command", "the learning benchmark with confidence intervals"),
         ("datasets", "softarm_gym.offline.datasets", "Minari datasets of the classical controller"),

@@ -39,6 +39,7 @@ from typing import Any
 import numpy as np
 
 __all__ = [
+    "ArmSource",
     "FITTED",
     "LIMITS",
     "REALISM_PRESETS",
@@ -55,21 +56,27 @@ TRANSFERS_PER_FOOT = (1, 1, 2, 1, 1, 2)
 """Ball transfers on the foot at the end of each segment (paper Sec. III: four feet hold one
 transfer, two feet hold two; which two is not stated: we take the middle and the tip foot)."""
 
-_SCALARS = (
-    "damping",
-    "mass",
-    "drag",
-    "tube_resistance",
-    "channel_compliance",
-    "transfer_friction",
-    "stiction_ratio",
-    "hysteresis",
-    "creep_fraction",
-    "creep_time",
-    "mocap_angle",
-    "latency",
-)
-_PER_SEGMENT = ("stiffness", "agonist_gain", "antagonist_gain")
+KINDS = ("segment_factor", "factor", "magnitude", "markers", "angle", "shift")
+"""What a rig instance's field is, in its metadata: a factor per segment, a factor of the arm, the magnitude
+of a non-ideality, the marker offsets, the mocap frame's angle or shift. Everything that walks the fields
+(files, checks, sysid's parameter lists) reads the kind instead of a typed-out list of names."""
+
+
+def _value(default: Any, kind: str, limit: str | tuple[float, float]) -> Any:
+    """A RigInstance field: its default, its kind (:data:`KINDS`) and its physical limits (a key of
+    :data:`LIMITS`, or ``(low, high)``) in the dataclass metadata."""
+    if kind not in KINDS:
+        raise ValueError(f"kind must be one of {KINDS}, got {kind!r}")
+    return field(default=default, metadata={"kind": kind, "limit": limit})
+
+
+nonideality = _value
+"""``field`` of a new non-ideality in a RigInstance subclass: ``nonideality(0.0, "magnitude", (0.0, 1.0))``."""
+
+
+def fields_of(instance: RigInstance | type[RigInstance], *kinds: str) -> tuple[str, ...]:
+    """The names of the instance's fields of these kinds (all kinds if none), in declaration order."""
+    return tuple(f.name for f in fields(instance) if f.metadata.get("kind") in (kinds or KINDS))
 
 
 @dataclass(frozen=True)
@@ -80,44 +87,44 @@ class RigInstance:
     one entry per segment (``marker_offsets`` one per marker, base first).
     """
 
-    stiffness: tuple[float, ...] = (1.0,) * 6
+    stiffness: tuple[float, ...] = _value((1.0,) * 6, "segment_factor", "factor")
     """Bending stiffness EI of each segment, factor (molding spread)."""
-    agonist_gain: tuple[float, ...] = (1.0,) * 6
+    agonist_gain: tuple[float, ...] = _value((1.0,) * 6, "segment_factor", "factor")
     """Moment per pascal c_m of each segment's agonist channel group, factor."""
-    antagonist_gain: tuple[float, ...] = (1.0,) * 6
+    antagonist_gain: tuple[float, ...] = _value((1.0,) * 6, "segment_factor", "factor")
     """Moment per pascal c_m of each segment's antagonist channel group, factor."""
-    damping: float = 1.0
+    damping: float = _value(1.0, "factor", "factor")
     """Material damping, factor."""
-    mass: float = 1.0
+    mass: float = _value(1.0, "factor", "factor")
     """Link mass and inertia, factor."""
-    drag: float = 1.0
+    drag: float = _value(1.0, "factor", "factor")
     """Viscous ball-transfer drag, factor."""
-    tube_resistance: float = 1.0
+    tube_resistance: float = _value(1.0, "factor", "factor")
     """Tube flow resistance R_t of every cylinder, factor."""
-    channel_compliance: float = 1.0
+    channel_compliance: float = _value(1.0, "factor", "factor")
     """Channel compliance C_a of every cylinder, factor."""
-    transfer_friction: float = 0.0
+    transfer_friction: float = _value(0.0, "magnitude", "transfer_friction")
     """Kinetic Coulomb friction of one ball transfer, N (0: none)."""
-    stiction_ratio: float = 1.0
+    stiction_ratio: float = _value(1.0, "magnitude", "stiction_ratio")
     """Static over kinetic friction (>= 1)."""
-    hysteresis: float = 0.0
+    hysteresis: float = _value(0.0, "magnitude", "hysteresis")
     """Half-width of the elastomer's hysteresis band, 1/m of curvature (0: none)."""
-    creep_fraction: float = 0.0
+    creep_fraction: float = _value(0.0, "magnitude", "creep_fraction")
     """Part of the moment that acts through the creep element (0: no creep)."""
-    creep_time: float = 3.0
+    creep_time: float = _value(3.0, "magnitude", "creep_time")
     """Time constant of the creep, s."""
-    marker_offsets: tuple[tuple[float, float], ...] = ((0.0, 0.0),) * 7
+    marker_offsets: tuple[tuple[float, float], ...] = _value(((0.0, 0.0),) * 7, "markers", "marker_offset")
     """Placement of each marker off its segment end, m, (along the arm's tangent there, across it)."""
-    mocap_angle: float = 0.0
+    mocap_angle: float = _value(0.0, "angle", "mocap_angle")
     """Rotation of the measured frame against the arm frame (registration residual), rad."""
-    mocap_offset: tuple[float, float] = (0.0, 0.0)
+    mocap_offset: tuple[float, float] = _value((0.0, 0.0), "shift", "marker_offset")
     """Shift of the measured frame against the arm frame, m."""
-    latency: int = 0
+    latency: int = _value(0, "magnitude", "latency")
     """Mocap-to-controller latency, control periods (frames)."""
 
     def __post_init__(self) -> None:
         n = len(self.stiffness)
-        for name in _PER_SEGMENT:
+        for name in fields_of(self, "segment_factor"):
             values = getattr(self, name)
             if not isinstance(values, tuple) or len(values) != n:
                 raise ValueError(f"RigInstance.{name} must be a tuple of {n} factors (one per segment), got {values!r}")
@@ -130,12 +137,18 @@ class RigInstance:
                 raise ValueError(f"RigInstance.{name} must be finite, got {value!r}")
 
     def _flat(self) -> dict[str, float]:
-        out = {name: float(getattr(self, name)) for name in _SCALARS}
-        for name in _PER_SEGMENT:
-            out.update({f"{name}[{i}]": float(v) for i, v in enumerate(getattr(self, name))})
-        for i, (a, b) in enumerate(self.marker_offsets):
-            out[f"marker_offsets[{i}]"] = math.hypot(a, b)
-        out["mocap_offset"] = math.hypot(*self.mocap_offset)
+        """Every value as one number (a pair by its length), keyed ``name`` or ``name[i]``."""
+        out = {}
+        for f in fields(self):
+            value, kind = getattr(self, f.name), f.metadata.get("kind")
+            if kind == "segment_factor":
+                out.update({f"{f.name}[{i}]": float(v) for i, v in enumerate(value)})
+            elif kind == "markers":
+                out.update({f"{f.name}[{i}]": math.hypot(a, b) for i, (a, b) in enumerate(value)})
+            elif kind == "shift":
+                out[f.name] = math.hypot(*value)
+            elif kind is not None:
+                out[f.name] = float(value)
         return out
 
     @property
@@ -157,7 +170,7 @@ class RigInstance:
         )
 
     def is_ideal(self) -> bool:
-        return self == RigInstance.ideal(self.n_segments)
+        return self == type(self).ideal(self.n_segments)
 
     # ------------------------------------------------------------ files
     def to_dict(self) -> dict[str, Any]:
@@ -170,13 +183,12 @@ class RigInstance:
         if unknown:
             raise ValueError(f"unknown rig instance field(s) {sorted(unknown)}; known: {sorted(known)}")
         values = dict(data)
-        for name in _PER_SEGMENT:
-            if name in values:
-                values[name] = tuple(float(v) for v in values[name])
-        if "marker_offsets" in values:
-            values["marker_offsets"] = tuple((float(a), float(b)) for a, b in values["marker_offsets"])
-        if "mocap_offset" in values:
-            values["mocap_offset"] = tuple(float(v) for v in values["mocap_offset"])
+        for f in fields(cls):
+            kind = f.metadata.get("kind")
+            if f.name in values and kind in ("segment_factor", "shift"):
+                values[f.name] = tuple(float(v) for v in values[f.name])
+            elif f.name in values and kind == "markers":
+                values[f.name] = tuple((float(a), float(b)) for a, b in values[f.name])
         return cls(**values)
 
     def save(self, path: str | Path) -> None:
@@ -184,13 +196,9 @@ class RigInstance:
 
     @classmethod
     def load(cls, path: str | Path) -> RigInstance:
-        from softarm_gym._files import read_json_object
+        from softarm_gym._files import load_json
 
-        data = read_json_object(path, "rig instance file")
-        try:
-            return cls.from_dict(data)
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"{path} is not a valid rig instance: {err}") from err
+        return load_json(path, "rig instance file", cls.from_dict, valid="rig instance")
 
 
 FITTED = {"transfer_friction": 0.0066, "hysteresis": 0.25, "marker_offset": 0.00046, "mocap_angle": 0.01289}
@@ -274,6 +282,11 @@ class RealismRanges:
             elif isinstance(value, float) and not (math.isfinite(value) and value >= 0):
                 raise ValueError(f"RealismRanges.{f.name} must be a non-negative half-width, got {value!r}")
 
+    def draw_extra(self, rng: np.random.Generator, width: float, n_segments: int, rig: bool) -> dict[str, Any]:
+        """Values of the non-idealities added after the four groups of :func:`draw_instance`, drawn
+        from ``rng`` (a stream of their own); a subclass with a new effect returns its fields here."""
+        return {}
+
     def bounds(self, name: str) -> tuple[float, float]:
         """The absolute draw range of a scalar non-ideality (relative ranges times the nominal)."""
         low, high = getattr(self, name)
@@ -292,17 +305,14 @@ class RealismRanges:
             if not low - 1e-12 <= value <= high + 1e-12:
                 problems.append(f"{name}={value:.6g} outside [{low:.6g}, {high:.6g}]")
 
-        for name in _PER_SEGMENT:
-            for i, v in enumerate(getattr(instance, name)):
-                within(f"{name}[{i}]", v, *LIMITS["factor"])
-        for name in ("damping", "mass", "drag", "tube_resistance", "channel_compliance"):
-            within(name, getattr(instance, name), *LIMITS["factor"])
-        for name in ("transfer_friction", "stiction_ratio", "hysteresis", "creep_fraction", "creep_time", "latency"):
-            within(name, getattr(instance, name), *LIMITS[name])
-        for i, (a, b) in enumerate(instance.marker_offsets):
-            within(f"marker_offsets[{i}]", math.hypot(a, b), *LIMITS["marker_offset"])
-        within("mocap_angle", abs(instance.mocap_angle), *LIMITS["mocap_angle"])
-        within("mocap_offset", math.hypot(*instance.mocap_offset), *LIMITS["marker_offset"])
+        flat = instance._flat()
+        for f in fields(instance):
+            limit = f.metadata.get("limit")
+            if limit is None:
+                continue
+            low, high = LIMITS[limit] if isinstance(limit, str) else limit
+            for key in [k for k in flat if k == f.name or k.startswith(f.name + "[")]:
+                within(key, abs(flat[key]) if f.metadata["kind"] == "angle" else flat[key], low, high)
         if problems:
             raise ValueError("rig instance outside its physical limits: " + "; ".join(problems))
 
@@ -333,8 +343,17 @@ def draw_instance(
 ) -> RigInstance:
     """Draw a rig instance (``rig=False``: the physical spread only, non-idealities off).
 
-    ``width`` in [0, 1] scales every range toward the nominal value. The draws
-    come in a fixed order, so the same generator state gives the same instance.
+    ``width`` in [0, 1] scales every range toward the nominal value. The draws come from ``rng`` in
+    this fixed order, whatever is used, so the same generator state gives the same instance:
+
+    1. stiffness (n), the arm's moment gain, agonist channel gains (n), antagonist channel gains (n);
+    2. damping, mass, drag, tube resistance, channel compliance;
+    3. transfer friction, stiction ratio, hysteresis, creep fraction, creep time;
+    4. marker offsets ((n + 1) x 2), mocap angle, mocap shift (2), latency.
+
+    A non-ideality added later draws in :meth:`RealismRanges.draw_extra`, from a generator spawned
+    off ``rng`` (``rng.spawn``), which takes nothing from ``rng``'s own stream: a new effect cannot
+    shift these draws, nor the env's draws after them (targets, noise).
     """
     if not (isinstance(width, (int, float)) and 0.0 <= width <= 1.0):
         raise ValueError(f"randomization width must be in [0, 1], got {width!r}")
@@ -352,7 +371,8 @@ def draw_instance(
     damping, mass, drag, tube, compliance = (
         float(factor(getattr(r, name))) for name in ("damping", "mass", "drag", "tube_resistance", "channel_compliance")
     )
-    instance = RigInstance(
+    instance = replace(
+        type(nom).ideal(n),
         stiffness=tuple(stiffness.tolist()),
         agonist_gain=tuple(agonist.tolist()),
         antagonist_gain=tuple(antagonist.tolist()),
@@ -374,10 +394,12 @@ def draw_instance(
     low = round(nom.latency - width * (nom.latency - r.latency[0]))
     high = round(nom.latency + width * (r.latency[1] - nom.latency))
     latency = int(rng.integers(low, high + 1))
+    extra = r.draw_extra(rng.spawn(1)[0], width, n, rig)
     if not rig:
-        return instance
+        return replace(instance, **extra) if extra else instance
     return replace(
         instance,
+        **extra,
         transfer_friction=friction,
         stiction_ratio=stiction,
         hysteresis=hysteresis,
@@ -406,3 +428,94 @@ def rig_instance_from(
         raise ValueError(f"rig instance is for {instance.n_segments} segments; this arm has {n_segments}")
     (ranges or RealismRanges()).check(instance)
     return instance
+
+
+POOL_STREAM = 7
+"""A rig pool's instance ``i`` is drawn from ``default_rng([POOL_STREAM, i])``: the same pool for every seed and env."""
+
+
+@dataclass(frozen=True)
+class ArmSource:
+    """Which arm an env gets at each reset: the one owner of the env's ``realism``, ``randomize``,
+    ``rig_instance``, ``rig_pool`` and ``realism_ranges`` arguments (:meth:`from_env_kwargs` is
+    their one meaning). The env and the vector env take it as ``arms=``.
+
+    * ``ArmSource()``: the ideal arm, the paper's equations, at every reset;
+    * ``ArmSource(width=w)``: ideal, with the physical spread (damping, mass, ...) drawn every reset;
+    * ``ArmSource("rig")``: the non-idealities on, a new rig instance drawn every reset
+      (``width`` 1 by default: the whole ranges);
+    * ``ArmSource("rig", pool_size=8)``: 8 rig instances drawn once, one picked every reset
+      (a lab with 8 arms; the baseline calibrates each once);
+    * ``ArmSource(realism, instance=i)``: the instance ``i`` at every reset.
+    """
+
+    realism: str = "ideal"
+    width: float | None = None
+    """Draw width in [0, 1] over ``ranges`` (None: 1 under "rig", 0 under "ideal")."""
+    ranges: RealismRanges = field(default_factory=RealismRanges)
+    instance: RigInstance | None = None
+    pool_size: int | None = None
+    n_segments: int = 6
+    pool: tuple[RigInstance, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if self.realism not in REALISM_PRESETS:
+            raise ValueError(f"realism must be one of {REALISM_PRESETS}, got {self.realism!r}")
+        width = (1.0 if self.realism == "rig" else 0.0) if self.width is None else self.width
+        if isinstance(width, bool) or not isinstance(width, (int, float)) or not 0.0 <= width <= 1.0:
+            raise ValueError(f"randomize must be a width in [0, 1] (a fraction of the realism ranges), got {width!r}")
+        object.__setattr__(self, "width", float(width))
+        if not isinstance(self.ranges, RealismRanges):
+            raise TypeError(f"realism_ranges must be a RealismRanges, got {type(self.ranges).__name__}")
+        if self.instance is not None:
+            object.__setattr__(self, "instance", rig_instance_from(self.instance, self.n_segments, self.ranges))
+            if self.instance.has_friction and self.realism != "rig":
+                raise ValueError("a rig instance with friction needs realism='rig'")
+        object.__setattr__(self, "pool", self._draw_pool())
+
+    def _draw_pool(self) -> tuple[RigInstance, ...]:
+        size = self.pool_size
+        if size is None:
+            return ()
+        if isinstance(size, bool) or not isinstance(size, int) or size < 1:
+            raise ValueError(f"rig_pool must be a positive number of rig instances, got {size!r}")
+        if self.realism != "rig" or self.instance is not None:
+            raise ValueError("rig_pool draws rig instances: it needs realism='rig' and no rig_instance")
+        width = float(self.width or 0.0)
+        return tuple(
+            draw_instance(np.random.default_rng([POOL_STREAM, i]), width, self.n_segments, True, self.ranges)
+            for i in range(size)
+        )
+
+    @classmethod
+    def from_env_kwargs(
+        cls,
+        realism: str = "ideal",
+        randomize: float | None = None,
+        rig_instance: RigInstance | dict | str | Path | None = None,
+        rig_pool: int | None = None,
+        realism_ranges: RealismRanges | None = None,
+        n_segments: int = 6,
+    ) -> ArmSource:
+        """The env's five realism arguments as one source (their documented meaning)."""
+        if realism_ranges is not None and not isinstance(realism_ranges, RealismRanges):
+            raise TypeError(f"realism_ranges must be a RealismRanges, got {type(realism_ranges).__name__}")
+        instance = None if rig_instance is None else rig_instance_from(rig_instance, n_segments, realism_ranges)
+        return cls(realism, randomize, realism_ranges or RealismRanges(), instance, rig_pool, n_segments)
+
+    @property
+    def needs_simulator(self) -> bool:
+        """Whether an arm other than the backend's own is ever asked for (a rig cannot take one)."""
+        return self.instance is not None or bool(self.width) or self.realism == "rig"
+
+    def next(self, rng: np.random.Generator) -> RigInstance | None:
+        """The arm of the next episode, drawn from ``rng`` (the env's stream); None: the ideal arm."""
+        if self.instance is not None:
+            return self.instance
+        if self.pool:
+            return self.pool[int(rng.integers(len(self.pool)))]
+        if self.realism == "rig":
+            return draw_instance(rng, float(self.width or 0.0), self.n_segments, rig=True, ranges=self.ranges)
+        if self.width:
+            return draw_instance(rng, float(self.width), self.n_segments, rig=False, ranges=self.ranges)
+        return None

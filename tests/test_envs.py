@@ -252,3 +252,29 @@ def test_rerun_recording_reads_back(tmp_path):
     ):
         assert entity in rows, sorted(rows)
     assert rows["/arm/markers"] == 11 and rows["/reward/total"] == 10
+
+
+def test_grouped_options_are_the_keywords_they_stand_for():
+    from softarm_gym.control.stack import StackOptions
+    from softarm_gym.envs.options import EnvOptions
+
+    def run(**kwargs):
+        env = gym.make("SoftArm-Reach-v0", **kwargs)
+        obs = [env.reset(seed=4)[0]]
+        obs += [env.step(np.full(env.action_space.shape, 0.3, np.float32))[0] for _ in range(5)]
+        return np.array(obs)
+
+    flat = run(control_mode="piston", curvature_limit=30.0, segment_control="paper", noise="noise_free")
+    grouped = run(
+        options=EnvOptions(control_mode="piston", curvature_limit=30.0),
+        stack=StackOptions(segment_control="paper"),
+        noise="noise_free",
+    )
+    np.testing.assert_array_equal(flat, grouped)
+    assert gym.make("SoftArm-Reach-v0").unwrapped.options == EnvOptions(control_mode="curvature")
+    with pytest.raises(ValueError, match=r"give options= or its keywords \['width'\], not both"):
+        gym.make("SoftArm-Reach-v0", options=EnvOptions(), width=64)
+    with pytest.raises(TypeError, match="stack must be a StackOptions"):
+        gym.make("SoftArm-Reach-v0", stack={"segment_control": "paper"})
+    with pytest.raises(TypeError, match="unexpected keyword argument 'colour'"):
+        gym.make("SoftArm-Reach-v0", colour="red")

@@ -3,6 +3,7 @@ registration call) and a new backend (the Backend interface alone)."""
 
 import json
 import math
+from dataclasses import dataclass, field, replace
 
 import gymnasium as gym
 import numpy as np
@@ -12,6 +13,8 @@ from gymnasium.utils.env_checker import check_env
 import softarm_gym
 import softarm_gym.learning
 from softarm_gym.backend import Backend, BatchedBackend, Measurement, PeriodBatch, SequentialBatch
+from softarm_gym.physics.sim import SimBackend
+from softarm_gym.realism import RealismRanges, RigInstance, nonideality
 from softarm_gym.tasks import Task
 from softarm_gym.tasks.base import Goal
 
@@ -238,7 +241,7 @@ def test_another_physics_engine_is_one_batch_class():
     the mocap model and the checks, and gives the rollout engine's numbers bit for bit."""
     import mujoco
 
-    from softarm_gym.physics.sim import SimBackend, SimBatch
+    from softarm_gym.physics.sim import SimBatch
 
     full = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
@@ -325,3 +328,68 @@ def test_a_learner_defined_outside_the_package_runs_a_leaderboard_cell(tmp_path,
         softarm_gym.learning.register_learner("linear_imitation", LinearImitation)
     with pytest.raises(ValueError, match=r"algo must be one of .*linear_imitation.*, got 'nope'"):
         Cell("nope", "easy", "ideal", 0, 1)
+
+
+# --------------------------------------------------------------------- a new non-ideality
+@dataclass(frozen=True)
+class ClampInstance(RigInstance):
+    """A rig instance with one more non-ideality: the base clamp stiffens the first segment."""
+
+    clamp_stiffening: float = nonideality(0.0, "magnitude", (0.0, 0.5))
+    """Extra bending stiffness of segment 0 from the clamp, as a fraction of its own."""
+
+
+def _clamp_nominal() -> ClampInstance:
+    return replace(ClampInstance.from_dict(RealismRanges().nominal.to_dict()), clamp_stiffening=0.2)
+
+
+@dataclass(frozen=True)
+class ClampRanges(RealismRanges):
+    nominal: RigInstance = field(default_factory=_clamp_nominal)
+    clamp_stiffening: tuple[float, float] = (0.5, 1.5)
+    """Factor on the nominal stiffening."""
+
+    def draw_extra(self, rng, width, n_segments, rig):
+        low, high = (f * self.nominal.clamp_stiffening for f in self.clamp_stiffening)
+        return {"clamp_stiffening": float(rng.uniform(low, high))} if rig else {}
+
+
+class ClampSim(SimBackend):
+    def apply_instance(self, instance):
+        super().apply_instance(instance)
+        extra = getattr(instance, "clamp_stiffening", 0.0)
+        per_segment = self.model.njnt // self.n_segments
+        self.model.jnt_stiffness[:per_segment] *= 1.0 + extra
+
+
+def test_a_non_ideality_is_a_field_a_range_and_its_physics():
+    """One file from outside: the instance's field (files, checks and sysid's lists read its metadata), its
+    range and draw (from a stream of its own: every other draw, and the env's stream after it, unchanged),
+    and where the simulator applies it."""
+    from softarm_gym.realism import ArmSource, draw_instance, fields_of
+
+    instance = draw_instance(np.random.default_rng(5), 1.0, ranges=ClampRanges())
+    assert isinstance(instance, ClampInstance) and 0.1 <= instance.clamp_stiffening <= 0.3
+    assert ClampInstance.from_dict(instance.to_dict()) == instance
+    assert "clamp_stiffening" in fields_of(instance, "magnitude")
+    with pytest.raises(ValueError, match=r"clamp_stiffening=0\.9 outside \[0, 0\.5\]"):
+        ClampRanges().check(replace(instance, clamp_stiffening=0.9))
+    plain_rng, clamp_rng = np.random.default_rng(5), np.random.default_rng(5)
+    plain = draw_instance(plain_rng, 1.0)
+    clamped = draw_instance(clamp_rng, 1.0, ranges=ClampRanges())
+    assert {k: v for k, v in clamped.to_dict().items() if k != "clamp_stiffening"} == plain.to_dict()
+    assert plain_rng.bit_generator.state == clamp_rng.bit_generator.state
+
+    def env(**kwargs):
+        return gym.make("SoftArm-Reach-v0", backend=lambda: ClampSim(rig_model=True), **kwargs).unwrapped
+
+    clamp_env, plain_env = env(arms=ArmSource("rig", ranges=ClampRanges())), env(realism="rig")
+    clamp_env.reset(seed=3)
+    plain_env.reset(seed=3)
+    assert clamp_env.np_random.bit_generator.state == plain_env.np_random.bit_generator.state
+    per_segment = clamp_env.backend.model.njnt // 6
+    stiffening = clamp_env.backend.model.jnt_stiffness[0] / plain_env.backend.model.jnt_stiffness[0]
+    assert stiffening == pytest.approx(1.0 + clamp_env.rig_instance.clamp_stiffening)
+    np.testing.assert_array_equal(
+        clamp_env.backend.model.jnt_stiffness[per_segment:], plain_env.backend.model.jnt_stiffness[per_segment:]
+    )

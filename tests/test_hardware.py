@@ -16,7 +16,7 @@ from softarm_gym.control.calibration import calibrate as calibrate_arm
 from softarm_gym.control.classical import ClassicalPolicy
 from softarm_gym.emulation.emulator import RigEmulator
 from softarm_gym.evaluation.suite import target_pose
-from softarm_gym.hardware import Calibration, RigFault, calibrate, jrk
+from softarm_gym.hardware import Calibration, RigFault, calibrate_rig, jrk
 from softarm_gym.hardware.bus import JrkReplyError, JrkTimeout
 from softarm_gym.hardware.markers import MarkerFormatError, UdpMarkerSource, pack_frame, unpack_frame
 
@@ -383,7 +383,7 @@ def test_bus_errors_are_clear(rig):
 def test_calibration_routine_recovers_the_emulator_scaling(rig):
     emulator, markers = rig
     bus = rig_bus(emulator)
-    found = calibrate(bus, markers)
+    found = calibrate_rig(bus, markers)
     truth = emulator.true_calibration
     np.testing.assert_allclose(found.counts_per_mm, truth.counts_per_mm, rtol=0.01)
     np.testing.assert_allclose(found.counts_at_rest, truth.counts_at_rest, atol=3)

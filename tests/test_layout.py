@@ -7,6 +7,7 @@ import subprocess
 import sys
 import warnings
 
+import numpy as np
 import pytest
 
 import softarm_gym
@@ -95,6 +96,7 @@ RELEASE_0_1_NAMES_GONE_FROM_THEIR_MODULE = {
     "backend": ("agonist", "antagonist"),
     "kinematics": ("wrap_scalar",),
     "sensors": ("mocap_frame",),
+    "vector": ("CurvatureVectorEnv", "ReachVectorEnv", "PathTrackVectorEnv"),
     "training": (
         "SHIPPED_POLICY",
         "learned_spec",
@@ -143,3 +145,15 @@ def test_a_name_that_never_existed_is_an_attribute_error():
 
     with pytest.raises(AttributeError, match="has no attribute 'nope'"):
         softarm_gym.training.nope  # noqa: B018
+
+
+def test_the_step_hooks_release_0_1_had_warn_and_still_work():
+    import gymnasium as gym
+
+    env = gym.make("SoftArm-Reach-v0").unwrapped
+    env.reset(seed=0)
+    with pytest.warns(DeprecationWarning, match=r"ReachEnv\.begin_step is private"):
+        action = env.begin_step(np.zeros(6, np.float32))
+    with pytest.warns(DeprecationWarning, match="end_step"):
+        obs, *_ = env.end_step(action, env.backend.advance())
+    assert obs.shape == env.observation_space.shape

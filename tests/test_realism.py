@@ -252,3 +252,38 @@ def test_rig_vector_env_matches_single_envs():
         env = gym.make("SoftArm-Reach-Rig-v0")
         single = [env.reset(seed=10 + i)[0]] + [env.step(a[i])[0] for a in actions]
         np.testing.assert_array_equal(np.array(batched)[:, i], np.array(single))
+
+
+def test_an_arm_source_is_the_env_kwargs_it_stands_for():
+    """arms=ArmSource(...) and the five realism kwargs give the same episodes, in the env and the vector env."""
+    import gymnasium as gym
+
+    from softarm_gym.realism import ArmSource
+
+    def rollout(make, n=1):
+        env = make()
+        obs = [env.reset(seed=[11, 12][:n] if n > 1 else 11)[0]]
+        actions = np.random.default_rng(0).uniform(-1, 1, (10, *env.action_space.shape)).astype(np.float32)
+        obs += [env.step(a)[0] for a in actions]
+        env.close()
+        return np.array(obs)
+
+    for kwargs, arms in (
+        ({"realism": "rig", "rig_pool": 2}, ArmSource("rig", pool_size=2)),
+        ({"realism": "rig", "randomize": 0.5}, ArmSource("rig", width=0.5)),
+        ({"randomize": 0.3}, ArmSource(width=0.3)),
+    ):
+        np.testing.assert_array_equal(
+            rollout(lambda k=kwargs: gym.make("SoftArm-Reach-v0", **k)),
+            rollout(lambda a=arms: gym.make("SoftArm-Reach-v0", arms=a)),
+        )
+    np.testing.assert_array_equal(
+        rollout(lambda: gym.make_vec("SoftArm-Reach-v0", num_envs=2, realism="rig", rig_pool=3), 2),
+        rollout(lambda: gym.make_vec("SoftArm-Reach-v0", num_envs=2, arms=ArmSource("rig", pool_size=3)), 2),
+    )
+    with pytest.raises(ValueError, match="not both"):
+        gym.make("SoftArm-Reach-v0", arms=ArmSource("rig"), realism="rig")
+    with pytest.raises(ValueError, match="needs realism='rig' and no rig_instance"):
+        ArmSource("ideal", pool_size=2)
+    with pytest.raises(ValueError, match="randomize must be a width"):
+        ArmSource(width=2.0)

@@ -133,3 +133,17 @@ def test_command_line_hyperparameters_win_over_the_residual_overrides(tmp_path):
     _, config = prepare_run(args, "ppo")
     assert config["hyperparameters"]["learning_rate"] == 3e-4  # not the override's 1e-4
     assert config["n_envs"] == 2 and config["hyperparameters"]["n_steps"] == 512  # the overrides' own values
+
+
+def test_env_ids_are_spelled_in_one_place():
+    from softarm_gym.envs.registration import EnvId, rig_twin_id
+
+    parts = EnvId.parse("MyLab/SoftArm-Reach-Medium-Rig-v1")
+    assert parts == EnvId("MyLab/SoftArm-Reach", "medium", True, 1)
+    assert parts.format(rig=False) == "MyLab/SoftArm-Reach-Medium-v1"
+    assert parts.format(tier="", rig=False) == "MyLab/SoftArm-Reach-v1"
+    assert rig_twin_id("SoftArm-Hold-Easy-v0") == "SoftArm-Hold-Easy-Rig-v0"
+    for id_ in softarm_gym.ENV_IDS + softarm_gym.RIG_ENV_IDS + softarm_gym.TIERED_ENV_IDS:
+        assert EnvId.parse(id_).format() == id_
+    with pytest.raises(ValueError, match="must end in -v<version>"):
+        EnvId.parse("SoftArm-Reach")

@@ -167,3 +167,16 @@ def test_hyperparameter_overrides_parse_as_toml():
     assert parse_override("schedule=linear") == ("schedule", "linear")
     with pytest.raises(Exception, match="KEY=VALUE"):
         parse_override("no-equals-sign")
+
+
+def test_train_takes_any_registered_sb3_learner(tmp_path):
+    """``softarm-gym train --algo residual_ppo`` is ``--algo ppo --residual 0.2`` (the learner's file says so)."""
+    from softarm_gym.training.train import main
+
+    main(["--algo", "residual_ppo", "--env", "SoftArm-Reach-v0", "--timesteps", "64", "--n-envs", "1",
+          "--runs", str(tmp_path), "--run-name", "r", "--no-progress",
+          "--eval-freq", "1000000", "--checkpoint-freq", "1000000",
+          "--hp", "n_steps=64", "--hp", "batch_size=32"])  # fmt: skip
+    config = json.loads((tmp_path / "r" / "config.json").read_text())
+    assert (config["algo"], config["residual"]) == ("ppo", 0.2)
+    assert (tmp_path / "r" / "last_policy.json").is_file()

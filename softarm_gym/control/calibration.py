@@ -42,7 +42,7 @@ import numpy as np
 
 from softarm_gym import _progress
 from softarm_gym import kinematics as kin
-from softarm_gym._files import read_json_object
+from softarm_gym._files import load_json
 from softarm_gym.backend import Backend
 from softarm_gym.control.loops import StaticMap
 from softarm_gym.params import MAX_CURVATURE
@@ -126,17 +126,15 @@ class ArmCalibration:
 
     @classmethod
     def load(cls, path: str | Path) -> ArmCalibration:
-        path = Path(path)
-        data = read_json_object(path, "arm calibration file")
-        try:
+        def build(data: dict) -> ArmCalibration:
             for name in ("gain_agonist", "gain_antagonist", "hysteresis"):
                 if name in data:
                     if not isinstance(data[name], list) or any(isinstance(v, bool) for v in data[name]):
                         raise ValueError(f"{name} must be a list of numbers")
                     data[name] = tuple(float(v) for v in data[name])
             return cls(**data)
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"{path} is not a valid arm calibration: {err}") from err
+
+        return load_json(path, "arm calibration file", build, valid="arm calibration")
 
 
 @dataclass(frozen=True)

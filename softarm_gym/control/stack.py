@@ -10,6 +10,7 @@ stays in the env.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -25,13 +26,29 @@ from softarm_gym.control.loops import (
     SegmentController,
 )
 
-__all__ = ["SEGMENT_CONTROLS", "ControlStack"]
+__all__ = ["SEGMENT_CONTROLS", "ControlStack", "StackOptions"]
 
 SEGMENT_CONTROLS = ("default", "paper")
 """``"default"``: the fused estimator and the feedforward of a static map; ``"paper"``: Alg. 1
 from the markers and a pure PI (no map needed)."""
 
 Array = np.ndarray
+
+
+@dataclass(frozen=True)
+class StackOptions:
+    """The env's control stack, as one group (the env's ``stack=``; its keywords mean the same)."""
+
+    segment_control: str = "default"
+    calibration: str | ArmCalibration | Path = "nominal"
+    integrity: IntegrityParams | None = None
+    estimator: EstimatorParams | None = None
+    outer_gains: OuterPIGains | None = None
+
+    def build(self, backend: Backend) -> ControlStack:
+        return ControlStack(
+            backend, self.segment_control, self.integrity, self.estimator, self.outer_gains, self.calibration
+        )
 
 
 class ControlStack:

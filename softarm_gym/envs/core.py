@@ -21,9 +21,8 @@ and reach as a goal-conditioned env (``SoftArm-ReachGoal-Medium-v1``,
 from __future__ import annotations
 
 import copy
-import os
 from collections.abc import Callable
-from dataclasses import replace
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
@@ -31,14 +30,16 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from softarm_gym import _compat
 from softarm_gym.arrays import checked_clip, concatenate_clipped
 from softarm_gym.backend import Backend, BackendFault, Measurement, SimulationDiverged
 from softarm_gym.control.calibration import ArmCalibration
-from softarm_gym.control.loops import EstimatorParams, IntegrityParams, OuterPIGains
-from softarm_gym.control.stack import SEGMENT_CONTROLS, ControlStack
+from softarm_gym.control.stack import SEGMENT_CONTROLS, StackOptions
+from softarm_gym.envs.actions import mapping_for
 from softarm_gym.envs.options import CONTROL_MODES, RENDER_MODES, EnvOptions, reward_weights
+from softarm_gym.envs.view import EnvView
 from softarm_gym.params import SensorParams, SystemParams
-from softarm_gym.realism import RealismRanges, RigInstance, draw_instance, rig_instance_from
+from softarm_gym.realism import ArmSource, RealismRanges, RigInstance
 from softarm_gym.tasks import ArmGeometry, ArmState, CurvatureTask, PathTask, ReachTask, Task
 from softarm_gym.tasks.base import apply_weights
 
@@ -76,6 +77,56 @@ def _announce_compile() -> None:
         loops._outer_pi_kernel,
         arrays.concatenate_clipped,
     )
+
+
+_OPTION_KEYS = tuple(f.name for f in fields(EnvOptions))
+_STACK_KEYS = tuple(f.name for f in fields(StackOptions))
+_ARM_KEYS = ("realism", "randomize", "rig_instance", "rig_pool", "realism_ranges")
+"""The keywords of each group: ``gym.make(id, control_mode=..., realism=..., segment_control=...)``."""
+
+
+def _take(kwargs: dict[str, Any], keys: tuple[str, ...]) -> dict[str, Any]:
+    return {key: kwargs.pop(key) for key in keys if key in kwargs}
+
+
+def _group(name: str, group: Any, kind: type, flat: dict[str, Any]) -> Any:
+    """The group ``name=`` as given, or built from its keywords; both at once is an error."""
+    if group is None:
+        return kind(**flat)
+    if not isinstance(group, kind):
+        raise TypeError(f"{name} must be a {kind.__name__}, got {type(group).__name__}")
+    if flat:
+        raise ValueError(f"give {name}= or its keywords {sorted(flat)}, not both")
+    return group
+
+
+def make_backend(backend: Any, params: Any, noise: Any, control_period: float, realism: str = "ideal") -> Backend:
+    """The env's ``backend`` argument as a Backend: an instance as it is, a factory called, ``"sim"`` built."""
+    if not isinstance(backend, (Backend, str)) and callable(backend):
+        backend = backend()  # a Backend class or factory: what the vector env gives each arm
+        if not isinstance(backend, Backend):
+            raise TypeError(f"the backend factory returned {type(backend).__name__}, not a Backend")
+    if isinstance(backend, Backend):
+        if params is not None:
+            raise ValueError("params apply to the simulator; a Backend instance brings its own")
+        return backend
+    if backend != "sim":
+        raise ValueError(
+            f"backend must be 'sim', a Backend instance or a callable that makes one, got {backend!r} "
+            "(for the rig use softarm_gym.envs.rig.make_rig_env)"
+        )
+    from softarm_gym.physics.sim import SimBackend
+
+    params = params or SystemParams()
+    if isinstance(noise, SensorParams):
+        sensor = noise
+    elif noise == "default":
+        sensor = params.sensor
+    elif noise == "noise_free":
+        sensor = SensorParams.noise_free()
+    else:
+        raise ValueError(f"noise must be 'default', 'noise_free' or SensorParams, got {noise!r}")
+    return SimBackend(replace(params, sensor=sensor), control_period=control_period, rig_model=realism == "rig")
 
 
 class SoftArmEnv(gym.Env):
@@ -145,8 +196,18 @@ class SoftArmEnv(gym.Env):
     ``-divergence_penalty``.
 
     ## Arguments
+    Every argument below is a keyword of the env and of ``gym.make``. They come in three groups,
+    each a validated dataclass that may be given whole instead of its keywords (one or the other):
+    ``options=`` (:class:`~softarm_gym.envs.options.EnvOptions`: ``control_mode``, ``control_period``,
+    ``curvature_limit``, ``privileged_obs``, ``divergence_penalty``, ``render_mode``, ``width``,
+    ``height``; its fields hold the defaults), ``arms=`` (:class:`~softarm_gym.realism.ArmSource`:
+    ``realism``, ``randomize``, ``rig_instance``, ``rig_pool``, ``realism_ranges``) and ``stack=``
+    (:class:`~softarm_gym.control.stack.StackOptions`: ``segment_control``, ``calibration``,
+    ``integrity``, ``estimator``, ``outer_gains``).
+
     * ``task``: a :class:`~softarm_gym.tasks.Task` (set by the registered ids).
-    * ``control_mode``: ``"curvature"``, ``"piston"`` or ``"voltage"``.
+    * ``control_mode``: ``"curvature"``, ``"piston"`` or ``"voltage"`` (the action mappings of
+      :mod:`softarm_gym.envs.actions`).
     * ``backend``: ``"sim"`` (default), a :class:`~softarm_gym.backend.Backend`
       instance (e.g. the rig backend of :mod:`softarm_gym.hardware`), or a callable
       that makes one (a Backend subclass or a function; the vector env calls it once per arm).
@@ -176,6 +237,8 @@ class SoftArmEnv(gym.Env):
       and none of the shifted rigs of the benchmark); each reset picks one with the env's
       seed, and an auto-calibrating stack calibrates each arm once (a lab with that many
       arms). Default None: a new instance every reset.
+    * ``arms``: the five arguments above as one :class:`~softarm_gym.realism.ArmSource`
+      (``ArmSource("rig", pool_size=8)``), which owns the draw; give one or the other.
     * ``segment_control``: the built-in estimator and outer loop (curvature
       mode; the estimate is in every observation). ``"default"``: the fused
       estimator and the feedforward of a static map; ``"paper"``: the paper's
@@ -206,7 +269,8 @@ class SoftArmEnv(gym.Env):
       same envs with ``realism="rig"``. ``params`` also takes a parameter
       file or a fitted twin (``softarm-gym sysid``); the env copies its task
       (a ``Task`` passed in is no longer changed); trajectories unchanged. ``rig_pool`` added
-      (off by default); reset options (the reach target) added.
+      (off by default); reset options (the reach target) added. The arguments grouped (``options``,
+      ``arms``, ``stack``; every keyword kept) and ``backend`` as a factory added; trajectories unchanged.
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
@@ -214,88 +278,62 @@ class SoftArmEnv(gym.Env):
     def __init__(
         self,
         task: Task,
-        control_mode: str | None = None,
+        options: EnvOptions | None = None,
+        *,
         backend: str | Backend | Callable[[], Backend] = "sim",
         params: SystemParams | str | Path | None = None,
         noise: str | SensorParams = "default",
-        realism: str = "ideal",
-        rig_instance: RigInstance | dict | str | None = None,
-        randomize: float | None = None,
-        realism_ranges: RealismRanges | None = None,
-        rig_pool: int | None = None,
-        segment_control: str = "default",
-        calibration: str | ArmCalibration = "nominal",
-        control_period: float = 0.05,
-        curvature_limit: float = 35.0,
-        integrity: IntegrityParams | None = None,
-        estimator: EstimatorParams | None = None,
-        outer_gains: OuterPIGains | None = None,
-        privileged_obs: bool = False,
-        divergence_penalty: float = 100.0,
-        render_mode: str | None = None,
-        width: int = 256,
-        height: int = 256,
-        **reward_weights_kwargs: float,
+        arms: ArmSource | None = None,
+        stack: StackOptions | None = None,
+        **kwargs: Any,
     ) -> None:
         super().__init__()
         _announce_compile()
         if not isinstance(task, Task):
             raise TypeError(f"task must be a softarm_gym Task, got {type(task).__name__}")
         self.task = task = copy.deepcopy(task)  # the env owns its task: the caller's is never changed
-        opts = EnvOptions(
-            control_mode=control_mode or task.default_control_mode,
-            realism=realism,
-            randomize=EnvOptions.default_randomize(randomize, realism),
-            control_period=control_period,
-            curvature_limit=curvature_limit,
-            privileged_obs=privileged_obs,
-            divergence_penalty=divergence_penalty,
-            render_mode=render_mode,
-            width=width,
-            height=height,
-        )
-        self.control_mode = opts.control_mode
-        weights = reward_weights(reward_weights_kwargs)
+        opts = _group("options", options, EnvOptions, _take(kwargs, _OPTION_KEYS))
+        stack = _group("stack", stack, StackOptions, _take(kwargs, _STACK_KEYS))
+        arm_kwargs = _take(kwargs, _ARM_KEYS)
+        if arms is not None and not isinstance(arms, ArmSource):
+            raise TypeError(f"arms must be an ArmSource, got {type(arms).__name__}")
+        if arms is not None and arm_kwargs:
+            raise ValueError(f"give the arm as arms= or as its keywords {sorted(arm_kwargs)}, not both")
+        ArmSource(arm_kwargs.get("realism", "ideal"), arm_kwargs.get("randomize"))  # bad values fail first
+        weights = reward_weights(kwargs)  # what is left: reward_<term>_weight, else an unexpected keyword
+        self.options = opts = replace(opts, control_mode=opts.control_mode or task.default_control_mode)
+        self.control_mode: str = opts.control_mode or task.default_control_mode
         if weights:
             task.weights = apply_weights(task.weights, weights)
         if isinstance(params, (str, Path)):
             params, twin = _load_params(params)
-            if rig_instance is None:
-                rig_instance = twin
+            if arms is None:
+                arm_kwargs.setdefault("rig_instance", twin)
         if params is not None and not isinstance(params, SystemParams):
             raise TypeError(f"params must be a SystemParams, a parameter file or None, got {type(params).__name__}")
-        self.realism = realism
-        self.backend = self._make_backend(backend, params, noise, control_period, realism)
-        self.randomize = float(opts.randomize)
-        if realism_ranges is not None and not isinstance(realism_ranges, RealismRanges):
-            raise TypeError(f"realism_ranges must be a RealismRanges, got {type(realism_ranges).__name__}")
-        self.realism_ranges = realism_ranges or RealismRanges()
-        self.fixed_instance = (
-            None
-            if rig_instance is None
-            else rig_instance_from(rig_instance, self.backend.n_segments, self.realism_ranges)
-        )
-        self.rig_pool = self._make_pool(rig_pool, realism)
-        needs_sim = self.fixed_instance is not None or self.randomize > 0 or realism == "rig"
-        if needs_sim and not self.backend.supports_instances:
+        realism = arms.realism if arms is not None else arm_kwargs.get("realism", "ideal")
+        self.backend = make_backend(backend, params, noise, opts.control_period, realism)
+        self.arms = arms or ArmSource.from_env_kwargs(**arm_kwargs, n_segments=self.backend.n_segments)
+        if self.arms.n_segments != self.backend.n_segments:
+            raise ValueError(f"arms are for {self.arms.n_segments} segments; the backend has {self.backend.n_segments}")
+        if self.arms.needs_simulator and not self.backend.supports_instances:
             raise ValueError("realism, rig_instance and randomize need the simulation backend")
-        if self.fixed_instance is not None:
-            if self.fixed_instance.has_friction and realism != "rig":
-                raise ValueError("a rig instance with friction needs realism='rig'")
-            self.backend.apply_instance(self.fixed_instance)  # in force from now: calibrate(env) sees it
+        if self.arms.instance is not None:
+            self.backend.apply_instance(self.arms.instance)  # in force from now: calibrate(env) sees it
         b = self.backend
         self.n = b.n_segments
-        self.curvature_limit = float(curvature_limit)
-        self.divergence_penalty = float(divergence_penalty)
-        self.privileged_obs = bool(privileged_obs)
+        self.curvature_limit = float(opts.curvature_limit)
+        self.divergence_penalty = float(opts.divergence_penalty)
+        self.privileged_obs = opts.privileged_obs
         if self.privileged_obs and not b.privileged_state():
             raise ValueError("privileged_obs needs a backend with ground truth (the simulator)")
         self.geometry = ArmGeometry(b.n_segments, b.segment_length, b.base_angle, self.curvature_limit)
         task.configure(self.geometry)
-        self.control = ControlStack(b, segment_control, integrity, estimator, outer_gains, calibration)
+        self.control = stack.build(b)
         self.rig_instance: RigInstance | None = None
 
-        n_act = self.n if self.control_mode == "curvature" else 2 * self.n
+        self.action_mapping = mapping_for(self.control_mode, self.curvature_limit)
+        n_act = self.action_mapping.size(self.n)
         self.action_space = spaces.Box(-1.0, 1.0, (n_act,), np.float32)
         self._action_shape = (n_act,)
         space, self.obs_layout = self._build_observation_space(n_act)
@@ -303,11 +341,9 @@ class SoftArmEnv(gym.Env):
         self._obs_low = space.low.astype(np.float64)
         self._obs_high = space.high.astype(np.float64)
 
-        self.render_mode = render_mode
-        self.width, self.height = int(width), int(height)
-        self._renderer: Any = None
-        self._viewer: Any = None
-        self._estimated_arm: Any = None
+        self.render_mode = opts.render_mode
+        self.width, self.height = opts.width, opts.height
+        self._view = EnvView(opts.render_mode, opts.width, opts.height)
         self._last_action = np.zeros(n_act)
         self._last_obs: np.ndarray | None = None
         self._state: ArmState | None = None
@@ -350,58 +386,26 @@ class SoftArmEnv(gym.Env):
     def segment_control(self):
         return self.control.segment_control
 
-    def _make_pool(self, size: int | None, realism: str) -> tuple[RigInstance, ...]:
-        """``size`` rig instances drawn once, from their own fixed stream (the same pool for every seed)."""
-        if size is None:
-            return ()
-        if isinstance(size, bool) or not isinstance(size, int) or size < 1:
-            raise ValueError(f"rig_pool must be a positive number of rig instances, got {size!r}")
-        if realism != "rig" or self.fixed_instance is not None:
-            raise ValueError("rig_pool draws rig instances: it needs realism='rig' and no rig_instance")
-        n = self.backend.n_segments
-        return tuple(
-            draw_instance(np.random.default_rng([7, i]), self.randomize, n, rig=True, ranges=self.realism_ranges)
-            for i in range(size)
-        )
+    # The arm's realism, as attributes of the env since v0 (the ArmSource owns them).
+    @property
+    def realism(self) -> str:
+        return self.arms.realism
 
-    def _draw_instance(self) -> RigInstance | None:
-        if self.fixed_instance is not None:
-            return self.fixed_instance
-        if self.rig_pool:
-            return self.rig_pool[int(self.np_random.integers(len(self.rig_pool)))]
-        if self.realism == "rig":
-            return draw_instance(self.np_random, self.randomize, self.n, rig=True, ranges=self.realism_ranges)
-        if self.randomize > 0:
-            return draw_instance(self.np_random, self.randomize, self.n, rig=False, ranges=self.realism_ranges)
-        return None
+    @property
+    def randomize(self) -> float:
+        return float(self.arms.width or 0.0)
 
-    @staticmethod
-    def _make_backend(backend, params, noise, control_period, realism: str = "ideal") -> Backend:
-        if not isinstance(backend, (Backend, str)) and callable(backend):
-            backend = backend()  # a Backend class or factory: what the vector env gives each arm
-            if not isinstance(backend, Backend):
-                raise TypeError(f"the backend factory returned {type(backend).__name__}, not a Backend")
-        if isinstance(backend, Backend):
-            if params is not None:
-                raise ValueError("params apply to the simulator; a Backend instance brings its own")
-            return backend
-        if backend != "sim":
-            raise ValueError(
-                f"backend must be 'sim', a Backend instance or a callable that makes one, got {backend!r} "
-                "(for the rig use softarm_gym.envs.rig.make_rig_env)"
-            )
-        from softarm_gym.physics.sim import SimBackend
+    @property
+    def realism_ranges(self) -> RealismRanges:
+        return self.arms.ranges
 
-        params = params or SystemParams()
-        if isinstance(noise, SensorParams):
-            sensor = noise
-        elif noise == "default":
-            sensor = params.sensor
-        elif noise == "noise_free":
-            sensor = SensorParams.noise_free()
-        else:
-            raise ValueError(f"noise must be 'default', 'noise_free' or SensorParams, got {noise!r}")
-        return SimBackend(replace(params, sensor=sensor), control_period=control_period, rig_model=realism == "rig")
+    @property
+    def fixed_instance(self) -> RigInstance | None:
+        return self.arms.instance
+
+    @property
+    def rig_pool(self) -> tuple[RigInstance, ...]:
+        return self.arms.pool
 
     def _build_observation_space(self, n_act: int):
         n = self.n
@@ -439,7 +443,7 @@ class SoftArmEnv(gym.Env):
             raise ValueError(f"unknown reset option(s) {unknown} for {type(self.task).__name__} (it takes: {known})")
         self.task.check_reset_options(**options)
         if self.backend.supports_instances:
-            instance = self._draw_instance()
+            instance = self.arms.next(self.np_random)
             if instance is not None or self.rig_instance is not None:
                 self.backend.apply_instance(instance)
             self.rig_instance = instance
@@ -466,18 +470,18 @@ class SoftArmEnv(gym.Env):
             self._command(action)
             measurement = self.backend.advance()
         except BackendFault as fault:  # every backend fault ends the episode (the rig is already safe)
-            return self.fault_step(fault)
-        return self.end_step(action, measurement)
+            return self._fault_step(fault)
+        return self._end_step(action, measurement)
 
-    # The three parts of a step, public to the native vector env (softarm_gym.envs.vector), which
-    # runs begin_step for every arm, advances all arms' physics at once, then end_step.
-    def begin_step(self, action) -> np.ndarray:
+    # The three parts of a step, for the package's native vector env (softarm_gym.envs.vector), which
+    # runs _begin_step for every arm, advances all arms' physics at once, then _end_step.
+    def _begin_step(self, action) -> np.ndarray:
         """Validate ``action`` and command the backend for the next period; returns the clipped action."""
         action = self._check_action(action)
         self._command(action)
         return action
 
-    def end_step(self, action: np.ndarray, measurement: Measurement):
+    def _end_step(self, action: np.ndarray, measurement: Measurement):
         """Finish a step from the period's ``measurement``: estimate, evaluate the task, observe."""
         clean, curvatures = self.control.measure(measurement.markers, measurement.piston_positions)
         if not (
@@ -488,7 +492,7 @@ class SoftArmEnv(gym.Env):
             # e.g. coincident markers accepted again by the integrity check: never observe NaN
             reason = "non-finite measurement (markers, curvature estimate or piston feedback)"
             self.backend.safe_stop(reason)
-            return self.fault_step(BackendFault(reason))
+            return self._fault_step(BackendFault(reason))
         self.last_measurement = measurement
         self._state = self._arm_state(measurement, clean, curvatures)
         task_obs, terms, info = self.task.evaluate(self._state, action - self._last_action)
@@ -506,7 +510,7 @@ class SoftArmEnv(gym.Env):
             self.render()
         return self._last_obs.copy(), float(sum(terms.values())), False, False, info
 
-    def fault_step(self, fault: BackendFault):
+    def _fault_step(self, fault: BackendFault):
         """The step result when the backend failed during the period (episode ends)."""
         if self._last_obs is None or self._state is None:
             raise RuntimeError("step() before reset()")
@@ -517,6 +521,10 @@ class SoftArmEnv(gym.Env):
             "reward_terms": {},
         }
         return self._last_obs.copy(), -self.divergence_penalty, True, False, info
+
+    begin_step = _compat.private_method("_begin_step")
+    end_step = _compat.private_method("_end_step")
+    fault_step = _compat.private_method("_fault_step")
 
     def _check_action(self, action) -> np.ndarray:
         a = np.asarray(action)
@@ -532,13 +540,7 @@ class SoftArmEnv(gym.Env):
         return clipped
 
     def _command(self, a: np.ndarray) -> None:
-        b = self.backend
-        if self.control_mode == "curvature":
-            b.set_piston_targets(self.control.command(a * self.curvature_limit))
-        elif self.control_mode == "piston":
-            b.set_piston_targets((a + 1.0) / 2.0 * b.stroke)
-        else:
-            b.set_voltages(a * 12.0)
+        self.action_mapping.apply(a, self.backend, self.control)
 
     def _arm_state(self, m: Measurement, clean: np.ndarray, curvatures: np.ndarray) -> ArmState:
         truth = self.backend.ground_truth()
@@ -586,53 +588,10 @@ class SoftArmEnv(gym.Env):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' to make()")
             return None
-        if self.render_mode == "human":
-            return self._render_human()
-        return self._render_frame()
-
-    def _render_model(self):
-        scene = self.backend.scene()
-        if scene is not None:
-            return scene
-        # No MuJoCo model behind the backend (the rig): draw the estimated arm.
-        from softarm_gym.envs.render import EstimatedArm
-
-        if self._estimated_arm is None:
-            self._estimated_arm = EstimatedArm(self.n, self.backend.segment_length)
-        return self._estimated_arm.pose(self.control.estimate)
-
-    def _render_frame(self):
-        from softarm_gym.envs.render import ArmRenderer
-
-        model, data = self._render_model()
-        if self._renderer is None:
-            self._renderer = ArmRenderer(model, data, self.width, self.height)
-        t = 0.0 if self._state is None else self._state.time
-        return self._renderer.render(self.task.target_poses(t), self.task.render_path())
-
-    def _render_human(self):
-        # The MuJoCo viewer needs a display; without one GLFW aborts the process,
-        # so check first and degrade to a no-op with a warning (headless CI).
-        if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-            if not getattr(self, "_warned_headless", False):
-                gym.logger.warn("render_mode='human' needs a display; nothing is drawn (use 'rgb_array')")
-                self._warned_headless = True
-            return None
-        import mujoco.viewer
-
-        model, data = self._render_model()
-        if self._viewer is None:
-            self._viewer = mujoco.viewer.launch_passive(model, data)
-        self._viewer.sync()
-        return None
+        return self._view.render(self)
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
-        if self._viewer is not None:
-            self._viewer.close()
-            self._viewer = None
+        self._view.close()
         self.backend.close()
         super().close()
 

@@ -1,5 +1,6 @@
-"""The env's scalar arguments, checked in one place (the defaults are in
-:class:`~softarm_gym.envs.core.SoftArmEnv`'s signature, its manual)."""
+"""The env's scalar options and their defaults, checked in one place (:class:`EnvOptions`); the arm's
+realism is :class:`~softarm_gym.realism.ArmSource`, the control stack's
+:class:`~softarm_gym.control.stack.StackOptions`."""
 
 from __future__ import annotations
 
@@ -7,12 +8,13 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from softarm_gym.envs.actions import MAPPINGS
 from softarm_gym.params import MAX_CURVATURE
-from softarm_gym.realism import REALISM_PRESETS
 
 __all__ = ["CONTROL_MODES", "RENDER_MODES", "MAX_FRAME", "EnvOptions", "reward_weights"]
 
-CONTROL_MODES = ("curvature", "piston", "voltage")
+CONTROL_MODES = tuple(MAPPINGS)
+"""``curvature``, ``piston``, ``voltage``: the action mappings of :mod:`softarm_gym.envs.actions`."""
 RENDER_MODES = ("rgb_array", "human")
 MAX_FRAME = 640
 """px: the scene's offscreen framebuffer (assets/scene.xml)."""
@@ -26,28 +28,22 @@ def _number(value: Any) -> bool:
 
 @dataclass(frozen=True)
 class EnvOptions:
-    """Validated on construction; every error names its argument."""
+    """The env's scalar options, as one group (the env's ``options=``; each is also a keyword of the env and of
+    ``gym.make``). The defaults here are the env's; validated on construction, every error naming its argument."""
 
-    control_mode: str
-    realism: str
-    randomize: float
-    control_period: float
-    curvature_limit: float
-    privileged_obs: bool
-    divergence_penalty: float
-    render_mode: str | None
-    width: int
-    height: int
+    control_mode: str | None = None
+    """``"curvature"``, ``"piston"`` or ``"voltage"``; None: the task's default."""
+    control_period: float = 0.05
+    curvature_limit: float = 35.0
+    privileged_obs: bool = False
+    divergence_penalty: float = 100.0
+    render_mode: str | None = None
+    width: int = 256
+    height: int = 256
 
     def __post_init__(self) -> None:
-        if self.control_mode not in CONTROL_MODES:
+        if self.control_mode is not None and self.control_mode not in CONTROL_MODES:
             raise ValueError(f"control_mode must be one of {CONTROL_MODES}, got {self.control_mode!r}")
-        if self.realism not in REALISM_PRESETS:
-            raise ValueError(f"realism must be one of {REALISM_PRESETS}, got {self.realism!r}")
-        if not (_number(self.randomize) and 0.0 <= self.randomize <= 1.0):
-            raise ValueError(
-                f"randomize must be a width in [0, 1] (a fraction of the realism ranges), got {self.randomize!r}"
-            )
         if not (_number(self.control_period) and 0 < self.control_period <= MAX_CONTROL_PERIOD):
             raise ValueError(
                 f"control_period must be a number of seconds in (0, {MAX_CONTROL_PERIOD}], got {self.control_period!r}"
@@ -66,13 +62,6 @@ class EnvOptions:
                 raise ValueError(
                     f"{name} must be an int in 1..{MAX_FRAME} pixels (the scene's offscreen framebuffer), got {value!r}"
                 )
-
-    @staticmethod
-    def default_randomize(randomize: float | None, realism: str) -> float:
-        """``randomize`` unless None: then 1 under ``"rig"`` (the whole ranges), 0 under ``"ideal"``."""
-        if randomize is None:
-            return 1.0 if realism == "rig" else 0.0
-        return randomize
 
 
 def reward_weights(kwargs: dict[str, Any]) -> dict[str, float]:

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import importlib
 import inspect
+from dataclasses import dataclass
 from typing import Any
 
 from gymnasium.envs.registration import register, registry
@@ -26,7 +27,7 @@ from gymnasium.vector import VectorEnv
 
 from softarm_gym.tasks.base import Task
 
-__all__ = ["register_task", "TaskEnvFactory", "rig_twin_id"]
+__all__ = ["register_task", "TaskEnvFactory", "rig_twin_id", "EnvId"]
 
 
 def _load(entry: str | type) -> Any:
@@ -85,12 +86,40 @@ def _vector_entry_point(env_id: str, factory: Any) -> str:
     return f"{__name__}:{name}"
 
 
+TIER_SUFFIXES = ("-Easy", "-Medium", "-Hard")
+
+
+@dataclass(frozen=True)
+class EnvId:
+    """The parts of a softarm id, the one place that knows how ids are spelled:
+    ``[NS/]<task>[-<Tier>][-Rig]-v<version>`` (``SoftArm-Reach-Medium-Rig-v1``)."""
+
+    task: str
+    """The task with its namespace, ``"SoftArm-Reach"`` (its family: any tier, model or version)."""
+    tier: str | None
+    rig: bool
+    version: int
+
+    @classmethod
+    def parse(cls, env_id: str) -> EnvId:
+        name, dash, version = env_id.rpartition("-v")
+        if not dash or not version.isdigit():
+            raise ValueError(f"env id {env_id!r} must end in -v<version>")
+        rig = name.endswith("-Rig")
+        name = name.removesuffix("-Rig")
+        tier = next((t for t in TIER_SUFFIXES if name.endswith(t)), None)
+        return cls(name.removesuffix(tier or ""), None if tier is None else tier[1:].lower(), rig, int(version))
+
+    def format(self, tier: str | None = None, rig: bool | None = None) -> str:
+        """This id, or its sibling with another tier (``""``: none) or model."""
+        tier = self.tier if tier is None else (tier or None)
+        rig = self.rig if rig is None else rig
+        return f"{self.task}{'-' + tier.title() if tier else ''}{'-Rig' if rig else ''}-v{self.version}"
+
+
 def rig_twin_id(env_id: str) -> str:
     """``"NS/Name-v3"`` -> ``"NS/Name-Rig-v3"``."""
-    name, dash, version = env_id.rpartition("-v")
-    if not dash or not version.isdigit():
-        raise ValueError(f"env id {env_id!r} must end in -v<version>")
-    return f"{name}-Rig-v{version}"
+    return EnvId.parse(env_id).format(rig=True)
 
 
 def register_task(
@@ -120,7 +149,8 @@ def register_task(
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 1:
         raise ValueError(f"max_episode_steps must be a positive int (the task's, or given), got {steps!r}")
     factory: Any = env_class if env_class is not None else TaskEnvFactory(task)
-    ids = [env_id] + ([rig_twin_id(env_id)] if rig_twin else [])
+    twin = rig_twin_id(env_id)
+    ids = [env_id] + ([twin] if rig_twin and twin != env_id else [])
     for variant, extra in zip(ids, ({}, {"realism": "rig"}), strict=False):  # the twin only if asked
         if variant in registry:
             raise ValueError(f"{variant} is already registered")

@@ -52,9 +52,6 @@ __all__ = [
     "WorkerError",
     "ArmBatch",
     "SoftArmVectorEnv",
-    "CurvatureVectorEnv",
-    "ReachVectorEnv",
-    "PathTrackVectorEnv",
 ]
 
 
@@ -113,7 +110,7 @@ class ArmBatch:
         stepping = ~self._needs_reset if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.ones(n, np.bool_)
         clipped: list[np.ndarray] = [np.empty(0)] * n
         for i in map(int, np.flatnonzero(stepping)):  # phase 1: drive units and moment sequences
-            clipped[i] = self.envs[i].begin_step(actions[i])
+            clipped[i] = self.envs[i]._begin_step(actions[i])
             self._batch.begin(i)
         self._batch.run()  # phase 2: every arm's physics in one call
         infos: list[dict[str, Any]] = []
@@ -140,9 +137,9 @@ class ArmBatch:
         try:
             measurement = self._batch.end(i)
         except BackendFault as fault:
-            result = env.fault_step(fault)
+            result = env._fault_step(fault)
         else:
-            result = env.end_step(action, measurement)
+            result = env._end_step(action, measurement)
         self._elapsed[i] += 1
         truncated = self.max_episode_steps is not None and self._elapsed[i] >= self.max_episode_steps
         obs, reward, terminated, _, info = result
@@ -554,22 +551,20 @@ def merge_infos(infos: list[dict[str, Any]]) -> dict[str, Any]:
 _MISSING = object()
 
 
-class CurvatureVectorEnv(SoftArmVectorEnv):
-    """``gym.make_vec("SoftArm-Curvature-v0", num_envs=N)``: N :class:`~softarm_gym.envs.core.CurvatureEnv` arms."""
+def _per_task(env_class: type[SoftArmEnv]) -> Any:
+    def make(num_envs: int, **kwargs: Any) -> SoftArmVectorEnv:
+        """``SoftArmVectorEnv(num_envs, <env class>, **kwargs)``, as 0.1's per-task class did."""
+        return SoftArmVectorEnv(num_envs, env_class, **kwargs)
 
-    def __init__(self, num_envs: int, **kwargs: Any) -> None:
-        super().__init__(num_envs, CurvatureEnv, **kwargs)
-
-
-class ReachVectorEnv(SoftArmVectorEnv):
-    """``gym.make_vec("SoftArm-Reach-v0", num_envs=N)``: N :class:`~softarm_gym.envs.core.ReachEnv` arms."""
-
-    def __init__(self, num_envs: int, **kwargs: Any) -> None:
-        super().__init__(num_envs, ReachEnv, **kwargs)
+    return make
 
 
-class PathTrackVectorEnv(SoftArmVectorEnv):
-    """``gym.make_vec("SoftArm-PathTrack-v0", num_envs=N)``: N :class:`~softarm_gym.envs.core.PathTrackEnv` arms."""
+_CurvatureVectorEnv = _per_task(CurvatureEnv)
+_ReachVectorEnv = _per_task(ReachEnv)
+_PathTrackVectorEnv = _per_task(PathTrackEnv)
 
-    def __init__(self, num_envs: int, **kwargs: Any) -> None:
-        super().__init__(num_envs, PathTrackEnv, **kwargs)
+
+def __getattr__(name: str) -> object:
+    from softarm_gym import _compat  # the per-task vector classes of release 0.1
+
+    return _compat.moved_name(__name__, name)

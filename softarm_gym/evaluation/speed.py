@@ -306,14 +306,18 @@ import json, sys, time
 import gymnasium as gym, numpy as np
 import softarm_gym
 env_id, mode, steps = sys.argv[1], sys.argv[2], int(sys.argv[3])
-env = gym.make(env_id, control_mode=mode)
+if mode == "vector":  # 8 arms of the native vector env in this process: steps counts arm-steps
+    env = gym.make_vec(env_id, num_envs=8, control_mode="curvature")
+    steps //= 8
+else:
+    env = gym.make(env_id, control_mode=mode)
 actions = np.random.default_rng(0).uniform(-1, 1, (steps + 1, *env.action_space.shape)).astype(np.float32)
 env.reset(seed=0)
 env.step(actions[0])  # warm-up: kernel loading, first allocations
 start = time.process_time()
 for a in actions[1:]:
     _, _, terminated, truncated, _ = env.step(a)
-    if terminated or truncated:
+    if mode != "vector" and (terminated or truncated):
         env.reset()
 print(json.dumps({"file": softarm_gym.__file__, "cpu_s": time.process_time() - start}))
 """
@@ -338,29 +342,30 @@ def _time_tree(root: Path, env_id: str, mode: str, steps: int) -> float:
 
 def against(other: Path | str, steps: int = 2000, repeats: int = 5) -> dict[str, dict[str, float]]:
     """Env step time of this checkout against another one (e.g. the previous commit in a
-    ``git worktree``), every env id and control mode, the two interleaved run by run in one
-    invocation; ``ratio`` = this / other CPU time per step (median of ``repeats``; above 1 is slower)."""
+    ``git worktree``), every env id and control mode, and 8 arms of the native vector env (``vector``), the
+    two interleaved run by run in one invocation; ``ratio`` = this / other CPU time per step (median of
+    ``repeats``; above 1 is slower)."""
     this, other = Path(__file__).resolve().parents[2], Path(other).resolve()
     out: dict[str, dict[str, float]] = {}
-    with _progress.progress(len(softarm_gym.ENV_IDS) * len(MODES) * repeats, "speed against", unit="pair"):
-        _against(out, this, other, steps, repeats)
+    cases = [(env_id, mode) for env_id in softarm_gym.ENV_IDS for mode in MODES] + [(VECTOR_ID, "vector")]
+    with _progress.progress(len(cases) * repeats, "speed against", unit="pair"):
+        _against(out, this, other, steps, repeats, cases)
     return out
 
 
-def _against(out: dict, this: Path, other: Path, steps: int, repeats: int) -> None:
-    for env_id in softarm_gym.ENV_IDS:
-        for mode in MODES:
-            ratios, mine, theirs = [], [], []
-            for _ in range(repeats):
-                a, b = _time_tree(this, env_id, mode, steps), _ticked(_time_tree(other, env_id, mode, steps))
-                ratios.append(a / b)
-                mine.append(steps / a)
-                theirs.append(steps / b)
-            out[f"{env_id}/{mode}"] = {
-                "steps_per_cpu_s": round(statistics.median(mine), 1),
-                "other_steps_per_cpu_s": round(statistics.median(theirs), 1),
-                "ratio": round(statistics.median(ratios), 3),
-            }
+def _against(out: dict, this: Path, other: Path, steps: int, repeats: int, cases: list[tuple[str, str]]) -> None:
+    for env_id, mode in cases:
+        ratios, mine, theirs = [], [], []
+        for _ in range(repeats):
+            a, b = _time_tree(this, env_id, mode, steps), _ticked(_time_tree(other, env_id, mode, steps))
+            ratios.append(a / b)
+            mine.append(steps / a)
+            theirs.append(steps / b)
+        out[f"{env_id}/{mode}"] = {
+            "steps_per_cpu_s": round(statistics.median(mine), 1),
+            "other_steps_per_cpu_s": round(statistics.median(theirs), 1),
+            "ratio": round(statistics.median(ratios), 3),
+        }
 
 
 def _table(result: dict) -> str:

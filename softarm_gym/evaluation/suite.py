@@ -129,11 +129,9 @@ class PolicySpec:
 
 def task_family(env_id: str) -> str:
     """The task of an id, whatever its tier, model or version: ``SoftArm-Reach-Medium-Rig-v1`` -> ``SoftArm-Reach``."""
-    name = env_id.rpartition("-v")[0] or env_id
-    name = name.removesuffix("-Rig")
-    for tier in ("-Easy", "-Medium", "-Hard"):
-        name = name.removesuffix(tier)
-    return name
+    from softarm_gym.envs.registration import EnvId
+
+    return EnvId.parse(env_id).task
 
 
 def classical_spec(control_mode: str = "curvature", segment_control: str = "default", **ik) -> PolicySpec:

@@ -10,7 +10,8 @@ observation, reward and every numeric info value, all in float64. The classical
 runs use the design-nominal calibration (``ArmCalibration.nominal``), the map the
 baseline assumed before it calibrated itself, so they also prove that the
 controller machinery is unchanged; the last runs are on the ``-Rig-v0`` ids, the
-classical one calibrating itself through the backend.
+classical one calibrating itself through the backend; then every tiered id and its rig
+twin, the paper's stack (``segment_control="paper"``) on both models and a rig pool.
 ``compare`` demands exact equality (bit-identical, NaN equal to NaN) and
 names the first difference. The set of runs is fixed here; changing it
 invalidates older recordings, so add runs only at the end.
@@ -27,7 +28,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-import softarm_gym  # noqa: F401  (registers the ids)
+import softarm_gym  # registers the ids
 
 __all__ = ["RUNS", "record", "compare", "main"]
 
@@ -51,6 +52,15 @@ RUNS: tuple[tuple[str, str, str, int, dict], ...] = (
     # the difficulty tiers (v1)
     ("classical-auto-reach-medium-rig", "SoftArm-Reach-Medium-Rig-v1", "classical-auto", 60, {}),
     ("random-path-hard", "SoftArm-PathTrack-Hard-v1", "random", 60, {}),
+    # every tiered id and its rig twin; the paper's stack on both models; a rig pool
+    *(
+        (f"random-{env_id}", env_id, "random", 25, {})
+        for tiered in softarm_gym.TIERED_ENV_IDS
+        for env_id in (tiered, tiered.replace("-v1", "-Rig-v1"))
+    ),
+    ("classical-paper-reach", "SoftArm-Reach-v0", "classical", 100, {"segment_control": "paper"}),
+    ("classical-paper-reach-rig", "SoftArm-Reach-Rig-v0", "classical", 100, {"segment_control": "paper"}),
+    ("classical-auto-reach-pool", "SoftArm-Reach-Rig-v0", "classical-auto", 60, {"rig_pool": 2}),
 )
 
 
@@ -79,7 +89,8 @@ def _run(env_id: str, policy_name: str, steps: int, kwargs: dict, seed: int = 0)
     columns: dict[str, list[np.ndarray]] = {}
     obs, info = env.reset(seed=seed)
     for step in range(steps):
-        action, _ = policy.predict(obs, episode_start=np.array([step == 0]))
+        flat = obs["observation"] if isinstance(obs, dict) else obs  # a goal env's Dict (random actions only)
+        action, _ = policy.predict(flat, episode_start=np.array([step == 0]))
         obs, reward, terminated, truncated, info = env.step(action)
         row = {"obs": obs, "reward": reward, "terminated": terminated, "info": info}
         for key, values in _numeric_items("", row):

@@ -6,10 +6,10 @@ Needs the ``hardware`` extra (pyserial): ``pip install "softarm-gym[hardware]"``
 See docs/hardware.md for wiring, jrk settings, calibration and the bring-up checklist.
 """
 
-from softarm_gym.hardware.calibration import Calibration, calibrate
+from softarm_gym.hardware.calibration import Calibration, calibrate_rig
 from softarm_gym.hardware.rig import RigBackend, RigConfig, RigFault
 
-__all__ = ["Calibration", "calibrate", "RigBackend", "RigConfig", "RigFault"]
+__all__ = ["Calibration", "calibrate_rig", "RigBackend", "RigConfig", "RigFault"]
 
 
 def __getattr__(name: str) -> object:

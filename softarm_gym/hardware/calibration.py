@@ -11,7 +11,7 @@ File format: JSON, e.g. ``rig.json``::
 
 The jrk's own target uses the same counts as its feedback (its feedback mode is
 the actuator potentiometer), so one linear map per actuator covers both.
-:func:`calibrate` measures all of it on a rig or the emulator.
+:func:`calibrate_rig` measures all of it on a rig or the emulator.
 """
 
 from __future__ import annotations
@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from softarm_gym._files import read_json_object
+from softarm_gym._files import load_json
 
-__all__ = ["Calibration", "calibrate", "BAUDRATE_RANGE", "MAX_MOCAP_OFFSET"]
+__all__ = ["Calibration", "calibrate_rig", "BAUDRATE_RANGE", "MAX_MOCAP_OFFSET"]
 
 BAUDRATE_RANGE = (300, 115_200)
 """bps: the rates a jrk 21v3's TTL serial port runs at (Pololu jrk user's guide, serial settings)."""
@@ -122,12 +122,7 @@ class Calibration:
 
     @classmethod
     def load(cls, path: str | Path) -> Calibration:
-        path = Path(path)
-        data = read_json_object(path, "calibration file")
-        try:
-            return cls(**data)
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"{path} is not a valid calibration file: {err}") from err
+        return load_json(path, "calibration file", lambda data: cls(**data))
 
 
 def _settle_all(bus, target: int, timeout: float = 6.0, tolerance: int = 2) -> np.ndarray:
@@ -145,7 +140,7 @@ def _settle_all(bus, target: int, timeout: float = 6.0, tolerance: int = 2) -> n
     return last
 
 
-def calibrate(bus, markers, stroke_mm: float = 50.0, base_angle: float = math.pi / 2) -> Calibration:
+def calibrate_rig(bus, markers, stroke_mm: float = 50.0, base_angle: float = math.pi / 2) -> Calibration:
     """Measure a rig (or the emulator): stroke endpoints, feedback scaling, marker frame.
 
     All actuators are driven against their two hard stops together (targets 0
@@ -177,3 +172,9 @@ def calibrate(bus, markers, stroke_mm: float = 50.0, base_angle: float = math.pi
         mocap_to_arm={"angle": angle, "offset": offset.tolist()},
         crc=bus.crc,
     )
+
+
+def __getattr__(name: str) -> object:
+    from softarm_gym import _compat  # calibrate is calibrate_rig (control.calibration.calibrate is the static map)
+
+    return _compat.moved_name(__name__, name)

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 from softarm_gym._files import read_json_object
+from softarm_gym.envs.registration import EnvId
 from softarm_gym.leaderboard.scoring import Scoring, score
 from softarm_gym.learning import TrainRequest, learner, learner_names
 from softarm_gym.tasks.tiers import tier as check_tier
@@ -51,7 +52,7 @@ def default_budgets() -> dict[str, int]:
 
 
 def env_id(tier: str, realism: str) -> str:
-    return f"SoftArm-Reach-{tier.title()}{'-Rig' if realism == 'rig' else ''}-v1"
+    return EnvId("SoftArm-Reach", tier, realism == "rig", 1).format()
 
 
 @dataclass(frozen=True)

@@ -506,7 +506,7 @@ class SimBackend(BatchedBackend):
     def _finish_rig_period(self, sensordata: Array, normal: Array, uniform: Array, markers: Array) -> Measurement:
         """The period end of a rig instance: truth, friction slip, where the mocap sees the
         markers, its noise, and its latency (the same random stream as the ideal model)."""
-        rig, sensor = self._rig, self.params.sensor
+        rig = self._rig
         assert rig is not None
         _read_truth(
             sensordata,
@@ -525,7 +525,14 @@ class SimBackend(BatchedBackend):
                 rig.instance.stiction_ratio,
                 FRICTION_STIFFNESS,
             )
-        placed = np.empty_like(markers)
+        return self._measurement(self._seen_markers(normal, uniform, markers))
+
+    def _seen_markers(self, normal: Array, uniform: Array, out: Array) -> Array:
+        """The rig's marker pipeline, at reset and at every period end: where the mocap sees the true
+        markers (offsets, frame registration), its noise from the pre-drawn numbers, its latency."""
+        rig, sensor = self._rig, self.params.sensor
+        assert rig is not None
+        placed = np.empty_like(out)
         _place_markers(
             self._true_markers,
             self._true_curvatures * self.segment_length,
@@ -544,9 +551,9 @@ class SimBackend(BatchedBackend):
             sensor.dropout_prob,
             sensor.outlier_prob,
             sensor.outlier_magnitude,
-            markers,
+            out,
         )
-        return self._measurement(self._delayed(markers))
+        return self._delayed(out)
 
     def _delayed(self, markers: Array) -> Array:
         """The frame ``latency`` periods old (the first frames repeat the one at reset)."""
@@ -682,21 +689,10 @@ class SimBackend(BatchedBackend):
 
     # ----------------------------------------------------------- internals
     def _measure(self) -> Measurement:
-        rig = self._rig
-        if rig is None:
+        if self._rig is None:
             return self._measurement(_mocap_frame(self._true_markers, self.params.sensor, self._rng))
-        placed = np.empty_like(self._true_markers)
-        _place_markers(
-            self._true_markers,
-            self._true_curvatures * self.segment_length,
-            self.base_angle,
-            rig.offsets,
-            rig.cos_a,
-            rig.sin_a,
-            rig.shift,
-            placed,
-        )
-        return self._measurement(self._delayed(_mocap_frame(placed, self.params.sensor, self._rng)))
+        normal, uniform = draw_mocap_noise(self._rng, self.n_segments + 1)
+        return self._measurement(self._seen_markers(normal, uniform, np.empty((self.n_segments + 1, 2))))
 
     def _measurement(self, markers: Array) -> Measurement:
         return Measurement(

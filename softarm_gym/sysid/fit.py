@@ -35,7 +35,11 @@ import numpy as np
 from softarm_gym.envs.runlog import LogError, RunLog
 from softarm_gym.params import SensorParams, SystemParams
 from softarm_gym.physics.sim import SimBackend
-from softarm_gym.realism import RealismRanges, RigInstance
+from softarm_gym.realism import RealismRanges, RigInstance, fields_of
+
+_MAGNITUDES = tuple(n for n in fields_of(RigInstance, "magnitude") if n not in ("stiction_ratio", "latency"))
+"""The non-ideality magnitudes fitted as they are (the stiction ratio is fitted above 1; the latency, in
+whole frames, is chosen by replay rather than fitted)."""
 
 __all__ = ["Parameter", "parameters", "instance_from", "values_of", "Replay", "FitSettings", "FitResult", "fit"]
 
@@ -65,10 +69,12 @@ def parameters(prior: RigInstance, ranges: RealismRanges | None = None) -> list[
         out.append(Parameter(f"stiffness_{i}", prior.stiffness[i], 0.2 * prior.stiffness[i], 0.05))
     lag = prior.tube_resistance * c
     out.append(Parameter("pressure_lag", lag, 0.2 * lag, 0.05 * lag))
-    for name in ("damping", "mass", "drag", "channel_compliance"):
+    for name in fields_of(prior, "factor"):
+        if name == "tube_resistance":  # fitted as the pressure lag above
+            continue
         value = float(getattr(prior, name))
         out.append(Parameter(name, value, 0.2 * value, 0.05 * value))
-    for name in ("transfer_friction", "hysteresis", "creep_fraction", "creep_time"):
+    for name in _MAGNITUDES:
         value = float(getattr(prior, name))
         out.append(Parameter(name, value, 0.2 * value if value > 0 else 1e-3, 0.0))
     out.append(Parameter("stiction_ratio", prior.stiction_ratio, 0.2 * max(prior.stiction_ratio - 1.0, 0.05), 1.0))
@@ -122,21 +128,8 @@ def instance_from(values: np.ndarray, params: Sequence[Parameter], base: RigInst
     ago = tuple(get(f"static_gain_agonist_{i}") * stiffness[i] * c for i in range(n))
     ant = tuple(get(f"static_gain_antagonist_{i}") * stiffness[i] * c for i in range(n))
     offsets = tuple((get(f"marker_offset_{m}"), across) for m, (_, across) in enumerate(base.marker_offsets))
-    scalars = {
-        name: get(name)
-        for name in (
-            "damping",
-            "mass",
-            "drag",
-            "channel_compliance",
-            "transfer_friction",
-            "hysteresis",
-            "creep_fraction",
-            "creep_time",
-            "stiction_ratio",
-            "mocap_angle",
-        )
-    }
+    fitted = {p.name for p in parameters(base)}
+    scalars = {name: get(name) for name in fields_of(base, "factor", "magnitude", "angle") if name in fitted}
     return replace(
         base,
         stiffness=stiffness,
@@ -485,17 +478,7 @@ def hidden_instance(seed: int, spread: float = 0.2, ranges: RealismRanges | None
             float(rng.uniform(-r.mocap_offset, r.mocap_offset)),
         ),
     }
-    for name in (
-        "damping",
-        "mass",
-        "drag",
-        "tube_resistance",
-        "channel_compliance",
-        "transfer_friction",
-        "hysteresis",
-        "creep_fraction",
-        "creep_time",
-    ):
+    for name in (*fields_of(prior, "factor"), *_MAGNITUDES):
         values[name] = f(float(getattr(prior, name)))
     values["stiction_ratio"] = 1.0 + f(prior.stiction_ratio - 1.0)
     return dataclasses.replace(prior, **values)

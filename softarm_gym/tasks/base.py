@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from softarm_gym import kinematics as kin
 
-__all__ = ["ArmGeometry", "ArmState", "Goal", "Task", "apply_weights", "pose_error"]
+__all__ = ["ArmGeometry", "ArmState", "Goal", "PoseWeights", "Task", "apply_weights", "pose_error"]
 
 Array = NDArray[np.float64]
 
@@ -129,6 +129,21 @@ class Goal(NamedTuple):
     """Target pose ``(x, y, theta)`` of ``point``, m and rad."""
     point: Array | None = None
     """The controlled point ``(segment, s)`` (s in m along the segment)."""
+
+
+@dataclass(frozen=True)
+class PoseWeights:
+    """Weights of the pose reward terms of reach and path tracking (env kwargs ``reward_<term>_weight``)."""
+
+    pos: float = 1.0
+    """Times -(position error / 1 cm)."""
+    rot: float = 0.5
+    """Times -(|rotation error| / 10 deg) (v0; a tier sets its balanced weight, :mod:`~softarm_gym.tasks.tiers`)."""
+    action: float = 0.05
+    """Times -|a_t - a_(t-1)|^2 (smooth commands; a in [-1, 1])."""
+    success: float = 1.0
+    """Times 1 while within the success tolerances (reach), or while on track within them (tiered paths only:
+    a v0 path has no such term)."""
 
 
 class Task(abc.ABC):

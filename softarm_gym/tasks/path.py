@@ -9,7 +9,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from softarm_gym import kinematics as kin
-from softarm_gym.tasks.base import ArmGeometry, ArmState, Goal, Task, _pose_delta, _pose_feature_floats
+from softarm_gym.tasks.base import ArmGeometry, ArmState, Goal, PoseWeights, Task, _pose_delta, _pose_feature_floats
 from softarm_gym.tasks.tiers import POSITION_SCALE, ROTATION_SCALE, Tier, tier
 
 __all__ = ["PosePath", "l_path", "random_path", "PathWeights", "PathTask"]
@@ -91,18 +91,8 @@ def random_path(
     return PosePath(np.array(times), poses)
 
 
-@dataclass(frozen=True)
-class PathWeights:
-    """Weights of the path reward terms (env kwargs ``reward_<term>_weight``)."""
-
-    pos: float = 1.0
-    """Times -(position error / 1 cm)."""
-    rot: float = 0.5
-    """Times -(|rotation error| / 10 deg) (v0; a tier sets its balanced weight)."""
-    action: float = 0.05
-    """Times -|a_t - a_(t-1)|^2."""
-    success: float = 1.0
-    """Times 1 while on track, within the tier's tolerances (tiered paths only: v0 has no such term)."""
+PathWeights = PoseWeights
+"""The path task's weights (the same terms as a reach's)."""
 
 
 class PathTask(Task):

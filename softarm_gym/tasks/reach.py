@@ -3,29 +3,18 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from softarm_gym.params import MAX_CURVATURE
-from softarm_gym.tasks.base import ArmGeometry, ArmState, Goal, Task, _pose_delta, _pose_feature_floats
+from softarm_gym.tasks.base import ArmGeometry, ArmState, Goal, PoseWeights, Task, _pose_delta, _pose_feature_floats
 from softarm_gym.tasks.tiers import POSITION_SCALE, ROTATION_SCALE, Tier, tier
 
 __all__ = ["ReachWeights", "ReachTask", "POSITION_SCALE", "ROTATION_SCALE"]
 
 
-@dataclass(frozen=True)
-class ReachWeights:
-    """Weights of the reach reward terms (env kwargs ``reward_<term>_weight``)."""
-
-    pos: float = 1.0
-    """Times -(position error / 1 cm)."""
-    rot: float = 0.5
-    """Times -(|rotation error| / 10 deg) (v0; a tier sets its balanced weight, :mod:`~softarm_gym.tasks.tiers`)."""
-    action: float = 0.05
-    """Times -|a_t - a_(t-1)|^2 (smooth commands; a in [-1, 1])."""
-    success: float = 1.0
-    """Times 1 while within the success tolerances."""
+ReachWeights = PoseWeights
+"""The reach task's weights (the same terms as a path's)."""
 
 
 class ReachTask(Task):

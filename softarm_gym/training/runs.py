@@ -46,12 +46,11 @@ CONFIG_DIR = Path(__file__).resolve().parent / "configs"
 def config_path(env_id: str, folder: Path | str | None = None) -> Path:
     """The config file of ``env_id``: ``<env_id>.toml``, else that of the id without its ``-Rig``
     twin suffix and difficulty tier (``SoftArm-Reach-Medium-Rig-v1`` -> ``SoftArm-Reach-v1.toml``)."""
+    from softarm_gym.envs.registration import EnvId
+
     folder = Path(folder or CONFIG_DIR)
-    name, _, version = env_id.rpartition("-v")
-    base = name.removesuffix("-Rig")
-    for tier in ("-Easy", "-Medium", "-Hard"):
-        base = base.removesuffix(tier)
-    for candidate in (env_id, f"{name.removesuffix('-Rig')}-v{version}", f"{base}-v{version}"):
+    parts = EnvId.parse(env_id)
+    for candidate in (env_id, parts.format(rig=False), parts.format(tier="", rig=False)):
         if (folder / f"{candidate}.toml").is_file():
             return folder / f"{candidate}.toml"
     raise FileNotFoundError(f"no training config for {env_id}: expected {folder / (env_id + '.toml')}")

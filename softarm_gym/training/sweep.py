@@ -135,7 +135,9 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(
         prog="softarm-gym sweep", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    p.add_argument("--algo", choices=["ppo", "sac"], default="ppo")
+    from softarm_gym.training.learners.sb3 import sb3_learners
+
+    p.add_argument("--algo", choices=sorted(sb3_learners()), default="ppo", help="a registered SB3 learner")
     p.add_argument("--env", default="SoftArm-Reach-v0")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2", help="a hyperparameter axis")

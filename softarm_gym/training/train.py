@@ -24,6 +24,7 @@ from softarm_gym._extras import require
 __all__ = ["ALGOS", "train", "main"]
 
 ALGOS = ("ppo", "sac")
+"""The Stable-Baselines3 algorithms this trainer builds (the learners that use them: :mod:`softarm_gym.learning`)."""
 
 
 def _model(algo: str, run_dir: Path, config: dict, train_env: Any, resume: bool) -> tuple[Any, Any]:
@@ -105,14 +106,19 @@ def train(algo: str, argv: list[str] | None = None) -> Path:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """``softarm-gym train --algo ppo|sac [training options]``."""
+    """``softarm-gym train --algo NAME [training options]``: NAME is a registered Stable-Baselines3 learner
+    (:mod:`softarm_gym.learning`: ``ppo``, ``sac``, ``residual_ppo`` = ``ppo --residual 0.2``, or one of yours)."""
     import argparse
 
+    from softarm_gym.training.learners.sb3 import sb3_learners
+
     os.environ.setdefault("MUJOCO_GL", "egl")
+    methods = sb3_learners()
     p = argparse.ArgumentParser(add_help=False)
-    p.add_argument("--algo", choices=ALGOS, default="ppo")
+    p.add_argument("--algo", choices=sorted(methods), default="ppo")
     known, rest = p.parse_known_args(argv)
-    train(known.algo, rest)
+    method = methods[known.algo]
+    train(method.algorithm, method.arguments() + rest)
 
 
 if __name__ == "__main__":

@@ -22,8 +22,11 @@ class ResidualPPOLearner(SB3Learner):
     )
     default_budget = 30_000
 
+    def arguments(self) -> list[str]:
+        return ["--residual", str(RESIDUAL_SCALE)]
+
     def extra_arguments(self, request: TrainRequest) -> list[str]:
-        argv = ["--residual", str(RESIDUAL_SCALE)]
+        argv = self.arguments()
         if request.realism == "rig":
             argv += ["--hp", f'env_kwargs={{control_mode = "curvature", rig_pool = {RIG_POOL}}}']
         return argv

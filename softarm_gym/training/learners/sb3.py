@@ -8,7 +8,7 @@ import shutil
 from pathlib import Path
 from typing import Any, ClassVar
 
-from softarm_gym.learning import Learner, TrainRequest
+from softarm_gym.learning import Learner, TrainRequest, learner, learner_names
 
 
 class SB3Learner(Learner):
@@ -17,9 +17,13 @@ class SB3Learner(Learner):
     algorithm: ClassVar[str]
     """The SB3 class (``"ppo"``, ``"sac"``): the ``--algo`` of ``softarm-gym train`` and its network family."""
 
-    def extra_arguments(self, request: TrainRequest) -> list[str]:
-        """Training options beyond env, seed and budget (the residual's scale, a rig pool)."""
+    def arguments(self) -> list[str]:
+        """What ``softarm-gym train --algo <name>`` adds to ``--algo <algorithm>`` (the residual's scale)."""
         return []
+
+    def extra_arguments(self, request: TrainRequest) -> list[str]:
+        """Training options of a leaderboard run beyond env, seed and budget (:meth:`arguments`, a rig pool)."""
+        return self.arguments()
 
     def train(self, request: TrainRequest) -> Path:
         from softarm_gym.training.train import train
@@ -44,3 +48,9 @@ class SB3Learner(Learner):
         argv = ["softarm-gym", "train", "--algo", self.algorithm, "--env", request.env_id]
         argv += ["--timesteps", str(request.budget), "--seed", str(request.seed), *self.extra_arguments(request)]
         return shlex.join(argv)
+
+
+def sb3_learners() -> dict[str, SB3Learner]:
+    """The registered learners that train through ``softarm-gym train`` (each one's module is imported)."""
+    methods = {name: learner(name) for name in learner_names()}
+    return {name: method for name, method in methods.items() if isinstance(method, SB3Learner)}
