@@ -54,7 +54,10 @@ def _benchmark(args) -> None:
     from softarm_gym.evaluation.report import output_folder
     from softarm_gym.evaluation.suite import classical_spec, random_spec, run_suite
 
-    spec = classical_spec(args.control_mode) if args.policy == "classical" else random_spec(args.control_mode)
+    if args.policy == "random":
+        spec = random_spec(args.control_mode)
+    else:  # "classical": the tuned stack; "paper": the paper's stack as published
+        spec = classical_spec(args.control_mode, segment_control="paper" if args.policy == "paper" else "tuned")
     out = output_folder(args.out)
     result = run_suite(spec, parts=tuple(args.parts), quick=args.quick)
     result.to_json(out / f"{spec.name}.json")
@@ -134,7 +137,7 @@ def _main(argv: list[str] | None) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(run=_demo)
     p = sub.add_parser("benchmark", help="one policy on the benchmark suite")
-    p.add_argument("--policy", choices=["classical", "random"], default="classical")
+    p.add_argument("--policy", choices=["classical", "paper", "random"], default="classical")
     p.add_argument("--control-mode", choices=["curvature", "piston"], default="curvature")
     p.add_argument("--parts", nargs="+", default=["p2p", "lpath", "curvature", "random_reach", "random_path"])
     p.add_argument("--quick", action="store_true", help="cut the trial counts (about a minute)")

@@ -61,8 +61,11 @@ def test_reproduce_quick_writes_the_side_by_side_report(tmp_path):
     for column in (
         "paper's controller, ideal",
         "paper's controller, rig-grade",
-        "default baseline, ideal",
-        "default baseline, rig-grade",
+        "classical controller, ideal",
+        "classical controller, rig-grade",
+        "default stack, ideal",
+        "default stack, rig-grade",
+        "rot true (measured), deg",
         "random, rig-grade",
         "ball-transfer friction",
         "shifted rigs",

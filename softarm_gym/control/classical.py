@@ -28,6 +28,12 @@ given :class:`~softarm_gym.control.calibration.ArmCalibration` (or its file);
 that configured it already). With the env's ``segment_control="paper"`` (Alg. 1 estimate and a pure PI) no map is
 needed and nothing is calibrated.
 
+The stack: ``ClassicalPolicy(env)`` runs the env's built-in estimator and outer loop with the tuned
+gains (``segment_control="tuned"``, :mod:`softarm_gym.control.gains`; it switches an env on
+``"default"`` to it), the strongest classical controller on both models (docs/control.md); an env on
+``"paper"`` keeps the paper's stack. ``stack="env"`` keeps the env's stack as it is (a residual
+policy's classical half: the stack it was trained with).
+
 The interface is Stable-Baselines3's: ``predict(obs, state=None,
 episode_start=None, deterministic=True) -> (action, state)`` for one
 observation or a batch, so ``stable_baselines3.common.evaluation.evaluate_policy``
@@ -88,12 +94,17 @@ class ClassicalPolicy:
         calibration: ArmCalibration | str | Path | None = None,
         ik: IKSettings | None = None,
         outer_gains: OuterPIGains | None = None,
+        stack: str = "tuned",
     ) -> None:
         base = env.unwrapped
         self.level = base.control_mode
         if self.level not in ("curvature", "piston"):
             raise ValueError(f"the classical baseline drives curvature or piston mode, not {self.level!r}")
+        if stack not in ("tuned", "env"):
+            raise ValueError(f"stack must be 'tuned' or 'env', got {stack!r}")
         self.env = base
+        if stack == "tuned" and base.segment_control_mode == "default":
+            base.set_segment_control("tuned")
         if base.segment_control_mode != "paper" and not (isinstance(calibration, str) and calibration == "env"):
             base.set_calibration("auto" if calibration is None else calibration)
         self.task = base.task

@@ -17,6 +17,7 @@ import numpy as np
 
 from softarm_gym.backend import Backend
 from softarm_gym.control.calibration import ArmCalibration, calibrate
+from softarm_gym.control.gains import DEFAULT_GAINS_FILE, ClassicalGains
 from softarm_gym.control.loops import (
     CurvatureEstimator,
     EstimatorParams,
@@ -28,9 +29,12 @@ from softarm_gym.control.loops import (
 
 __all__ = ["SEGMENT_CONTROLS", "ControlStack", "StackOptions"]
 
-SEGMENT_CONTROLS = ("default", "paper")
+SEGMENT_CONTROLS = ("default", "paper", "tuned")
 """``"default"``: the fused estimator and the feedforward of a static map; ``"paper"``: Alg. 1
-from the markers and a pure PI (no map needed)."""
+from the markers and a pure PI (no map needed); ``"tuned"``: the default's structure with the gains of a
+:class:`~softarm_gym.control.gains.ClassicalGains` file (tuned on training arms: the markers correct the
+map within a second, which pushes through friction), what :class:`~softarm_gym.control.classical.ClassicalPolicy`
+runs by default."""
 
 Array = np.ndarray
 
@@ -45,10 +49,14 @@ class StackOptions:
     estimator: EstimatorParams | None = None
     outer_gains: OuterPIGains | None = None
 
+    gains: str | Path | ClassicalGains | None = None
+    """The ``"tuned"`` stack's gains (a file or the gains; None: the package's tuned file)."""
+
     def build(self, backend: Backend) -> ControlStack:
         return ControlStack(
-            backend, self.segment_control, self.integrity, self.estimator, self.outer_gains, self.calibration
-        )
+            backend, self.segment_control, self.integrity, self.estimator, self.outer_gains, self.calibration,
+            self.gains,
+        )  # fmt: skip
 
 
 class ControlStack:
@@ -67,9 +75,8 @@ class ControlStack:
         estimator: EstimatorParams | None = None,
         outer_gains: OuterPIGains | None = None,
         calibration: str | ArmCalibration | Path = "nominal",
+        gains: str | Path | ClassicalGains | None = None,
     ) -> None:
-        if segment_control not in SEGMENT_CONTROLS:
-            raise ValueError(f"segment_control must be one of {SEGMENT_CONTROLS}, got {segment_control!r}")
         for name, value, kind in (
             ("integrity", integrity, IntegrityParams),
             ("estimator", estimator, EstimatorParams),
@@ -79,20 +86,49 @@ class ControlStack:
                 raise TypeError(f"{name} must be {kind.__name__} (or None), got {type(value).__name__}")
         self.backend = b = backend
         self.n = b.n_segments
-        self.mode = segment_control
-        paper = segment_control == "paper"
+        self._given = (estimator, outer_gains)
+        self._gains = gains
         self.integrity = MarkerIntegrity(self.n, b.segment_length, integrity)
+        self.calibration: ArmCalibration | None = None
+        self.set_mode(segment_control)
+        self._calibrated_for: object = None
+        self._cache: dict[int, tuple[object, ArmCalibration]] = {}
+        self.auto_calibrate = False
+        self.set_calibration(calibration)
+
+    def set_mode(self, segment_control: str) -> None:
+        """Build the estimator and the outer loop of ``segment_control`` (:data:`SEGMENT_CONTROLS`); the
+        calibration in force stays. Takes effect now: call between episodes."""
+        if segment_control not in SEGMENT_CONTROLS:
+            raise ValueError(f"segment_control must be one of {SEGMENT_CONTROLS}, got {segment_control!r}")
+        b, (estimator, outer_gains) = self.backend, self._given
+        self.mode = segment_control
+        if segment_control == "tuned":
+            tuned = self.tuned_gains()
+            estimator = estimator or EstimatorParams(
+                mode="fused", bias_time_constant=tuned.bias_time_constant, settled_band=tuned.settled_band
+            )
+            outer_gains = outer_gains or OuterPIGains(kp=tuned.kp, ki=tuned.ki, feedforward=True)
+        paper = segment_control == "paper"
         self.estimator = CurvatureEstimator(
             self.n, b.base_angle, b.control_period, estimator or EstimatorParams(mode="mocap" if paper else "fused")
         )
         self.segment_control = SegmentController(
             self.n, b.stroke, b.control_period, outer_gains or OuterPIGains(feedforward=not paper)
         )
-        self.calibration: ArmCalibration | None = None
-        self._calibrated_for: object = None
-        self._cache: dict[int, tuple[object, ArmCalibration]] = {}
-        self.auto_calibrate = False
-        self.set_calibration(calibration)
+        if self.calibration is not None:
+            self._install(self.calibration)
+
+    def tuned_gains(self) -> ClassicalGains:
+        """The ``"tuned"`` stack's gains, checked against this arm."""
+        gains = self._gains
+        if not isinstance(gains, ClassicalGains):
+            path = DEFAULT_GAINS_FILE if gains is None else Path(gains)
+            gains = ClassicalGains.load(path)
+            gains.check_fits(self.backend, path)
+        else:
+            gains.check_fits(self.backend)
+        return gains
 
     # ------------------------------------------------------------ the static map
     def set_calibration(self, calibration: str | ArmCalibration | Path) -> None:

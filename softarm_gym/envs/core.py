@@ -203,7 +203,7 @@ class SoftArmEnv(gym.Env):
     ``height``; its fields hold the defaults), ``arms=`` (:class:`~softarm_gym.realism.ArmSource`:
     ``realism``, ``randomize``, ``rig_instance``, ``rig_pool``, ``realism_ranges``) and ``stack=``
     (:class:`~softarm_gym.control.stack.StackOptions`: ``segment_control``, ``calibration``,
-    ``integrity``, ``estimator``, ``outer_gains``).
+    ``integrity``, ``estimator``, ``outer_gains``, ``gains``).
 
     * ``task``: a :class:`~softarm_gym.tasks.Task` (set by the registered ids).
     * ``control_mode``: ``"curvature"``, ``"piston"`` or ``"voltage"`` (the action mappings of
@@ -242,7 +242,12 @@ class SoftArmEnv(gym.Env):
     * ``segment_control``: the built-in estimator and outer loop (curvature
       mode; the estimate is in every observation). ``"default"``: the fused
       estimator and the feedforward of a static map; ``"paper"``: the paper's
-      way, Alg. 1 from the markers and a pure PI (no map needed).
+      way, Alg. 1 from the markers and a pure PI (no map needed); ``"tuned"``:
+      the default's structure with the gains of ``gains`` (the markers correct the
+      map within a second: the strongest classical stack, what ``ClassicalPolicy``
+      runs; docs/control.md).
+    * ``gains``: the ``"tuned"`` stack's :class:`~softarm_gym.control.gains.ClassicalGains`
+      or its file (default: the package's, tuned on training arms).
     * ``calibration``: the static map the ``"default"`` stack assumes:
       ``"nominal"`` (default: the design figure, 35 1/m at full stroke, not a
       measurement), ``"auto"`` (the env calibrates itself through its backend,
@@ -270,7 +275,8 @@ class SoftArmEnv(gym.Env):
       file or a fitted twin (``softarm-gym sysid``); the env copies its task
       (a ``Task`` passed in is no longer changed); trajectories unchanged. ``rig_pool`` added
       (off by default); reset options (the reach target) added. The arguments grouped (``options``,
-      ``arms``, ``stack``; every keyword kept) and ``backend`` as a factory added; trajectories unchanged.
+      ``arms``, ``stack``; every keyword kept) and ``backend`` as a factory added; ``segment_control="tuned"``
+      and ``gains`` added (the default stays ``"default"``); trajectories unchanged.
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
@@ -367,6 +373,11 @@ class SoftArmEnv(gym.Env):
     def calibration_mode(self) -> str:
         """``"auto"`` while the env calibrates itself at resets, else ``"fixed"``."""
         return "auto" if self.control.auto_calibrate else "fixed"
+
+    def set_segment_control(self, segment_control: str) -> None:
+        """Switch the built-in estimator and outer loop (``"default"``, ``"paper"``, ``"tuned"``); the
+        calibration in force stays. Takes effect now: call it between episodes."""
+        self.control.set_mode(segment_control)
 
     @property
     def segment_control_mode(self) -> str:

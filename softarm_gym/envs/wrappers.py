@@ -32,7 +32,7 @@ class ResidualWrapper(gym.Wrapper):
     def __init__(self, env: gym.Env, scale: float = 0.1, calibration: Any = None) -> None:
         super().__init__(env)
         n = env.action_space.shape[0]  # type: ignore[index]
-        self.residual = Residual(ClassicalPolicy(env, calibration), scale, n)
+        self.residual = Residual(ClassicalPolicy(env, calibration, stack="env"), scale, n)
         self.scale = self.residual.scale
         self.base_policy = self.residual.base_policy
         self.observation_space = self.residual.observation_space(env.observation_space)  # type: ignore[arg-type]

@@ -1,14 +1,16 @@
 """Compare policies on the fixed benchmark suite: the classical baseline, learned models, random.
 
-    softarm-gym compare                      # classical vs the shipped residual PPO (rig-trained) vs random
+    softarm-gym compare                      # classical, the paper's stack, the shipped residual PPO, random
     softarm-gym compare --quick              # reduced counts, about a minute
     softarm-gym compare --policies classical runs/SoftArm-Reach-v0__ppo__0__... random
     softarm-gym compare --rerun              # also one rerun recording (.rrd) per policy
 
 (``python baselines/compare.py`` runs the same.)
 
-Policies: ``classical`` (the paper's controller, curvature mode), ``classical-piston``
-(it runs the outer PI itself), ``random``, ``shipped`` (the packaged Reach policy: residual PPO
+Policies: ``classical`` (the tuned classical stack, the strongest classical controller: curvature mode),
+``classical-piston`` (it runs the outer PI itself), ``paper`` (the paper's stack as published: Alg. 1 and a
+pure PI), ``classical-default`` (the env's default stack, the classical controller before the tuned one),
+``random``, ``shipped`` (the packaged Reach policy: residual PPO
 trained on the rig-grade model), or a path to a run directory / model zip made by
 ``softarm-gym train``, ``softarm-gym bc`` or the leaderboard. A learned policy runs the parts of
 its task, whatever tier or model it was trained on (Reach: point to point on the ideal and the
@@ -48,13 +50,20 @@ def make_spec(name: str, trust_pickle: bool = False) -> PolicySpec:
         return classical_spec("curvature")
     if name == "classical-piston":
         return classical_spec("piston")
+    if name == "paper":
+        return classical_spec("curvature", segment_control="paper")
+    if name == "classical-default":
+        return classical_spec("curvature", segment_control="default")
     if name == "random":
         return random_spec("curvature")
     if name == "shipped":
         return learned_spec(SHIPPED_POLICY, "shipped-residual-ppo")
     if Path(name).exists():
         return learned_spec(name, trust_pickle=trust_pickle)
-    raise SystemExit(f"unknown policy {name!r}: use classical, classical-piston, random, shipped or a model path")
+    raise SystemExit(
+        f"unknown policy {name!r}: use classical, classical-piston, paper, classical-default, random, shipped "
+        "or a model path"
+    )
 
 
 def record(spec: PolicySpec, path: Path) -> None:
@@ -82,7 +91,7 @@ def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(
         prog="softarm-gym compare", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    p.add_argument("--policies", nargs="+", default=["classical", "shipped", "random"])
+    p.add_argument("--policies", nargs="+", default=["classical", "paper", "shipped", "random"])
     p.add_argument("--parts", nargs="+", default=list(PARTS), choices=PARTS)
     p.add_argument("--quick", action="store_true", help="reduced trial counts (about a minute)")
     p.add_argument("--out", default="results/compare")

@@ -92,7 +92,9 @@ def comparison_table(results: list[BenchmarkResult]) -> str:
 
 def steady_table_iv(columns: dict[str, dict[str, dict[str, float]]]) -> str:
     """Side-by-side steady-state Table IV: the paper, then one column pair per model and controller."""
-    head = "| target | paper pos (cm) | paper rot (deg) |" + "".join(f" {c}: pos (cm) | rot (deg) |" for c in columns)
+    head = "| target | paper pos (cm) | paper rot (deg) |" + "".join(
+        f" {c}: pos (cm) | rot true (measured), deg |" for c in columns
+    )
     lines = [head, "|---|---|---|" + "---|---|" * len(columns)]
     for name, paper in PAPER_TABLE_IV.items():
         row = (
@@ -101,13 +103,20 @@ def steady_table_iv(columns: dict[str, dict[str, dict[str, float]]]) -> str:
         )
         for table in columns.values():
             t = table[name]
-            row += f" {t['pos_cm']:.3f} ± {t['pos_sd_cm']:.3f} | {t['rot_deg']:.2f} ± {t['rot_sd_deg']:.2f} |"
+            measured = f" ({t['measured_rot_deg']:.2f})" if "measured_rot_deg" in t else ""
+            row += f" {t['pos_cm']:.3f} ± {t['pos_sd_cm']:.3f} | {t['rot_deg']:.2f} ± {t['rot_sd_deg']:.2f}{measured} |"
         lines.append(row)
     row = "| mean | 0.71 | 1.1 |"
     for table in columns.values():
         row += (
             f" {np.mean([t['pos_cm'] for t in table.values()]):.3f} |"
-            f" {np.mean([t['rot_deg'] for t in table.values()]):.2f} |"
+            f" {np.mean([t['rot_deg'] for t in table.values()]):.2f}"
+            + (
+                f" ({np.mean([t['measured_rot_deg'] for t in table.values()]):.2f})"
+                if all("measured_rot_deg" in t for t in table.values())
+                else ""
+            )
+            + " |"
         )
     lines.append(row)
     return "\n".join(lines)
@@ -117,7 +126,7 @@ def costs_table(costs: dict[str, dict[str, float]]) -> str:
     """What each non-ideality alone costs the two classical controllers (steady-state Table IV means)."""
     lines = [
         "| effect (alone, nominal magnitude) | paper's controller pos (cm) | rot (deg) | "
-        "default baseline pos (cm) | rot (deg) |",
+        "default stack pos (cm) | rot (deg) |",
         "|---|---|---|---|---|",
     ]
     for name, c in costs.items():

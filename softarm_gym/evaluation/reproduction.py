@@ -17,8 +17,10 @@ TABLE_IV_COLUMNS: tuple[tuple[str, str, str], ...] = (
     # (label, policy, realism)
     ("paper's controller, ideal", "paper", "ideal"),
     ("paper's controller, rig-grade", "paper", "rig"),
-    ("default baseline, ideal", "default", "ideal"),
-    ("default baseline, rig-grade", "default", "rig"),
+    ("classical controller, ideal", "tuned", "ideal"),
+    ("classical controller, rig-grade", "tuned", "rig"),
+    ("default stack, ideal", "default", "ideal"),
+    ("default stack, rig-grade", "default", "rig"),
     ("random, rig-grade", "random", "rig"),
 )
 
@@ -29,7 +31,7 @@ def _spec(policy: str) -> PolicySpec:
 
 def table_iv_columns(trials: int = 10) -> dict[str, dict]:
     """Steady-state Table IV for every column of :data:`TABLE_IV_COLUMNS` (rig-grade: a new rig
-    instance every trial, drawn from the trial's seed; the default baseline calibrates itself on each)."""
+    instance every trial, drawn from the trial's seed; the classical stacks calibrate themselves on each)."""
     with _progress.progress(len(TABLE_IV_COLUMNS) * 4 * trials, "Table IV columns"):
         return {
             label: steady_point_to_point(_spec(policy), trials, realism=realism)

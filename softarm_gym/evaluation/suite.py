@@ -134,15 +134,20 @@ def task_family(env_id: str) -> str:
     return EnvId.parse(env_id).task
 
 
-def classical_spec(control_mode: str = "curvature", segment_control: str = "default", **ik) -> PolicySpec:
-    """The paper's controller (:class:`~softarm_gym.control.classical.ClassicalPolicy`), self-calibrated;
-    ``segment_control="paper"`` runs it the paper's way (Alg. 1 estimate, pure PI)."""
+def classical_spec(control_mode: str = "curvature", segment_control: str = "tuned", **ik) -> PolicySpec:
+    """The classical controller (:class:`~softarm_gym.control.classical.ClassicalPolicy`), self-calibrated:
+    ``"tuned"`` (the default: the strongest classical stack, row ``classical``), ``"paper"`` (the paper's
+    stack as published: Alg. 1 estimate, pure PI; row ``classical-paper``) or ``"default"`` (the env's
+    default stack, the classical controller of releases before the tuned one; row ``classical-default``)."""
     from softarm_gym.control.classical import ClassicalPolicy, IKSettings
 
+    if segment_control not in ("tuned", "paper", "default"):
+        raise ValueError(f"segment_control must be 'tuned', 'paper' or 'default', got {segment_control!r}")
     settings = IKSettings(**ik)
-    name = "classical" + ("-paper" if segment_control == "paper" else "") + f"-{control_mode}"
-    kwargs = {} if segment_control == "default" else {"segment_control": segment_control}
-    return PolicySpec(name, control_mode, lambda env: ClassicalPolicy(env, ik=settings), env_kwargs=kwargs)
+    name = "classical" + ("" if segment_control == "tuned" else f"-{segment_control}") + f"-{control_mode}"
+    kwargs = {} if segment_control == "tuned" else {"segment_control": segment_control}
+    stack = "env" if segment_control == "default" else "tuned"
+    return PolicySpec(name, control_mode, lambda env: ClassicalPolicy(env, ik=settings, stack=stack), env_kwargs=kwargs)
 
 
 def random_spec(control_mode: str = "curvature", seed: int = 0) -> PolicySpec:
@@ -438,24 +443,27 @@ def steady_point_to_point(
     **env_kwargs,
 ) -> dict[str, dict[str, float]]:
     """Table IV at steady state: per target, mean and s.d. over ``trials`` from rest of the true
-    position (cm) and rotation (deg) error over steps 180-200."""
+    position (cm) and rotation (deg) error over steps 180-200, and the rotation error as measured
+    (the markers' tangent, as the paper's mocap measured it)."""
     first, last = TABLE_IV_STEPS
     out = {}
     for name in targets:
         env, policy = _make("SoftArm-Reach-v0", spec, target=target_pose(name), max_episode_steps=last, **env_kwargs)
-        pos, rot = [], []
+        pos, rot, measured_rot = [], [], []
         for i in range(trials):
-            ep = _episode(env, policy, seed + i, ("true_pos_error_m", "true_rot_error_rad"))
+            ep = _episode(env, policy, seed + i, ("true_pos_error_m", "true_rot_error_rad", "rot_error_rad"))
             if ep["faulted"]:
                 raise RuntimeError(f"{spec.name}: trial {i} on target {name} faulted: {ep['final_info'].get('fault')}")
             pos.append(100 * float(ep["true_pos_error_m"][first:].mean()))
             rot.append(float(np.rad2deg(ep["true_rot_error_rad"][first:].mean())))
+            measured_rot.append(float(np.rad2deg(ep["rot_error_rad"][first:].mean())))
         env.close()
         out[name] = {
             "pos_cm": float(np.mean(pos)),
             "pos_sd_cm": float(np.std(pos, ddof=1)) if trials > 1 else 0.0,
             "rot_deg": float(np.mean(rot)),
             "rot_sd_deg": float(np.std(rot, ddof=1)) if trials > 1 else 0.0,
+            "measured_rot_deg": float(np.mean(measured_rot)),
         }
     return out
 

@@ -11,7 +11,8 @@ runs use the design-nominal calibration (``ArmCalibration.nominal``), the map th
 baseline assumed before it calibrated itself, so they also prove that the
 controller machinery is unchanged; the last runs are on the ``-Rig-v0`` ids, the
 classical one calibrating itself through the backend; then every tiered id and its rig
-twin, the paper's stack (``segment_control="paper"``) on both models and a rig pool.
+twin, the paper's stack (``segment_control="paper"``) on both models, a rig pool, and the tuned
+stack (``ClassicalPolicy(env)``'s) on both models. The other classical runs keep the id's own stack.
 ``compare`` demands exact equality (bit-identical, NaN equal to NaN) and
 names the first difference. The set of runs is fixed here; changing it
 invalidates older recordings, so add runs only at the end.
@@ -61,6 +62,9 @@ RUNS: tuple[tuple[str, str, str, int, dict], ...] = (
     ("classical-paper-reach", "SoftArm-Reach-v0", "classical", 100, {"segment_control": "paper"}),
     ("classical-paper-reach-rig", "SoftArm-Reach-Rig-v0", "classical", 100, {"segment_control": "paper"}),
     ("classical-auto-reach-pool", "SoftArm-Reach-Rig-v0", "classical-auto", 60, {"rig_pool": 2}),
+    # the tuned classical stack (what ClassicalPolicy(env) runs), ideal and rig-grade
+    ("classical-tuned-reach", "SoftArm-Reach-v0", "classical-tuned", 100, {}),
+    ("classical-tuned-reach-rig", "SoftArm-Reach-Rig-v0", "classical-tuned", 100, {}),
 )
 
 
@@ -85,7 +89,8 @@ def _run(env_id: str, policy_name: str, steps: int, kwargs: dict, seed: int = 0)
     if policy_name == "random":
         policy: Any = RandomPolicy(env, seed=seed)
     else:
-        policy = ClassicalPolicy(env, nominal if policy_name == "classical" else None)
+        stack = "tuned" if policy_name == "classical-tuned" else "env"  # "env": the stack of the id
+        policy = ClassicalPolicy(env, nominal if policy_name == "classical" else None, stack=stack)
     columns: dict[str, list[np.ndarray]] = {}
     obs, info = env.reset(seed=seed)
     for step in range(steps):

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from softarm_gym._extras import require
+from softarm_gym.leaderboard.protocol import BASELINES
 from softarm_gym.leaderboard.scoring import tier_success
 from softarm_gym.tasks.tiers import TIERS
 
@@ -56,7 +57,7 @@ def rows_from_cells(cells: list[dict[str, Any]], tiers: list[str]) -> list[Row]:
     rows: dict[tuple[str, str, str], Row] = {}
     for c in sorted(cells, key=lambda c: (c["cell"]["algo"], c["cell"]["seed"])):
         algo, realism = c["cell"]["algo"], c["cell"]["realism"]
-        for t in tiers if algo in ("classical", "random") else [c["cell"]["tier"]]:
+        for t in tiers if algo in BASELINES else [c["cell"]["tier"]]:
             rows.setdefault((algo, t, realism), Row(algo, t, realism, [])).cells.append(c)
     return list(rows.values())
 

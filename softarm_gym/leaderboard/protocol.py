@@ -10,7 +10,8 @@ ppo           PPO from scratch on the tier's env (``softarm-gym train``)        
 sac           SAC from scratch on the tier's env                                 env steps
 residual_ppo  PPO learning a correction (scale 0.2) to the classical baseline    env steps
 bc            behaviour cloning of the noisy-expert Minari dataset of the tier   dataset episodes
-classical     the paper's controller, self-calibrated (no training; one run)     -
+classical     the tuned classical stack, self-calibrated (no training; one run)  -
+paper         the paper's stack as published: Alg. 1 and a pure PI (one run)    -
 random        uniform random actions (one run)                                   -
 ============  =================================================================  ==============
 
@@ -39,7 +40,9 @@ from softarm_gym.tasks.tiers import tier as check_tier
 
 __all__ = ["BASELINES", "learners", "default_budgets", "Cell", "run_cell", "env_id"]
 
-BASELINES = ("classical", "random")
+BASELINES = ("classical", "paper", "random")
+"""Rows that do not learn: the tuned classical stack (the strongest classical controller), the paper's stack
+as published, and uniform random actions."""
 
 
 def learners() -> tuple[str, ...]:
@@ -122,6 +125,8 @@ def _train(cell: Cell, folder: Path) -> Any:
 
     if cell.algo == "classical":
         return classical_spec()
+    if cell.algo == "paper":
+        return classical_spec(segment_control="paper")
     if cell.algo == "random":
         return random_spec(seed=cell.seed)
     learner(cell.algo).train(request(cell, folder))

@@ -19,7 +19,7 @@ from softarm_gym.training.learners.residual_ppo import RESIDUAL_SCALE, RIG_POOL
 
 __all__ = ["write_report", "headline"]
 
-_ORDER = ("classical", "residual_ppo", "bc", "ppo", "sac")
+_ORDER = ("classical", "paper", "residual_ppo", "bc", "ppo", "sac")
 
 
 def _rank(algo: str) -> int:
@@ -47,7 +47,7 @@ def headline(
     classical on the same cases, each case's mean over seeds) with its interval."""
     rows = [s for s in summaries if s["tier"] == tier and s["realism"] == realism]
     classical = next((s for s in rows if s["algo"] == "classical"), None)
-    learned = [s for s in rows if s["algo"] not in ("classical", "random")]
+    learned = [s for s in rows if s["algo"] not in BASELINES]
     if classical is None or not learned:
         return None
     best = min(learned, key=lambda s: s["shifted"]["mean_pos_error_cm"][0])
@@ -145,8 +145,9 @@ def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data:
         )
     lines += [
         "",
-        "Rows: `classical` is the paper's controller, self-calibrated through the backend on every arm "
-        "(it does not learn: one run, its interval is over cases); `random` uniform actions; `ppo` and `sac` from "
+        "Rows: `classical` is the tuned classical stack (the strongest classical controller: docs/control.md) and "
+        "`paper` the paper's stack as published, both self-calibrated through the backend on every arm "
+        "(they do not learn: one run, the interval is over cases); `random` uniform actions; `ppo` and `sac` from "
         f"scratch; `residual_ppo` PPO learning a correction of scale {RESIDUAL_SCALE} to the classical controller "
         f"(rig-grade runs train on a pool of {RIG_POOL} rig instances, `rig_pool`); `bc` behaviour cloning of the "
         "tier's noisy-expert Minari dataset (`softarm-gym datasets`). The classical and random rows are the same "

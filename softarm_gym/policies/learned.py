@@ -94,7 +94,11 @@ class LearnedPolicy:
 
         base: Any = env.unwrapped  # a SoftArmEnv: Box spaces
         self._rule = (
-            Residual(ClassicalPolicy(env, calibration), self.residual, base.action_space.shape[0])
+            Residual(
+                ClassicalPolicy(env, calibration, stack=config.get("classical_stack", "env")),
+                self.residual,
+                base.action_space.shape[0],
+            )
             if self.residual
             else None
         )

@@ -117,7 +117,7 @@ class VecResidual(VecEnvWrapper):
         # ClassicalPolicy(env) makes a single env do; the first share lives in this process.
         venv.venv.call("set_calibration", "auto")
         n = venv.action_space.shape[0]  # type: ignore[index]
-        self.residual = Residual(ClassicalPolicy(venv.venv.envs[0], calibration="env"), scale, n)
+        self.residual = Residual(ClassicalPolicy(venv.venv.envs[0], calibration="env", stack="env"), scale, n)
         super().__init__(venv, observation_space=self.residual.observation_space(venv.observation_space))  # type: ignore[arg-type]
         self.scale = self.residual.scale
         self.base_policy = self.residual.base_policy
