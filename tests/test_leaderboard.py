@@ -34,10 +34,10 @@ def test_leaderboard_command_end_to_end_on_a_tiny_budget(tmp_path):
     args = ["--algos", "ppo", "bc", "--tiers", "easy", "--realism", "ideal", "--seeds", "2",
             "--budget", "ppo=2048", "--budget", "bc=2"]  # fmt: skip
     out = _leaderboard(tmp_path, *args)
-    assert "6 cells" in out  # 2 learners x 2 seeds + classical + random
+    assert "7 cells" in out  # 2 learners x 2 seeds + classical + paper + random
     data = json.loads((tmp_path / "out" / "leaderboard.json").read_text())
     rows = {r["algo"]: r for r in data["rows"]}
-    assert set(rows) == {"classical", "random", "ppo", "bc"}
+    assert set(rows) == {"classical", "paper", "random", "ppo", "bc"}
     assert rows["ppo"]["seeds"] == [0, 1] and rows["classical"]["seeds"] == [0]
     for r in rows.values():
         for split, cases in (("targets", 2), ("shifted", 2)):
@@ -55,7 +55,7 @@ def test_leaderboard_command_end_to_end_on_a_tiny_budget(tmp_path):
 
     shipped = ship("ppo__easy__ideal__1", tmp_path / "work", tmp_path / "out" / "leaderboard.json", tmp_path / "card")
     card = (shipped / "README.md").read_text()
-    assert "seed 1" in card and "2,048 env steps" in card and "[" in card
+    assert "seed 1" in card and "2,048 env steps" in card and "[" in card and "paper's stack" in card
     assert {p.name for p in shipped.iterdir()} == {
         "README.md", "config.json", "learning_curve.png", "policy.json", "policy.safetensors"
     }  # fmt: skip

@@ -169,9 +169,12 @@ def reproduction_report(
 Ten trials per target from rest; the error is the mean true error over steps 180-200 (the 10th
 second, Table IV's "after a settling period"). *Rig-grade*: `realism="rig"`, a new rig instance drawn
 from each trial's seed (docs/realism.md). *The paper's controller*: run the paper's way
-(`segment_control="paper"`: Alg. 1 from the markers and a pure PI). *Default baseline*: the fused
-estimator and the feedforward of a static map it calibrated itself through the backend, per rig
-instance. The rig preset's magnitudes were fitted to the position and rotation means of A and B
+(`segment_control="paper"`: Alg. 1 from the markers and a pure PI). *The classical controller*: the tuned
+stack `ClassicalPolicy(env)` runs (`segment_control="tuned"`, docs/control.md); *the default stack*: the
+env's default, the classical controller before it. Both use the fused estimator and the feedforward of a
+static map they calibrated themselves through the backend, per rig instance. Rotations are the true ones,
+with the measured ones in brackets (the markers' tangent; the paper's were measured by its mocap). The rig
+preset's magnitudes were fitted to the position and rotation means of A and B with the paper's controller
 (`python -m softarm_gym.evaluation.fit_rig`); **C and D and every s.d. are held out**.
 
 {steady_table_iv(realism["table_iv"])}
@@ -193,9 +196,9 @@ Raw numbers: `realism.json` (the two tables below), `results.json` and per trial
 {realism_text}
 ## Point to point on the ideal model, sixth second (the benchmark suite)
 
-Policy: `{result.policy}` (the paper's cascade: Alg. 1 curvature estimate, Jacobian-transpose IK, outer
+Policy: `{result.policy}` (the classical controller: the fused curvature estimate, Jacobian-transpose IK, outer
 curvature PI with the four drive states and the feedforward of its self-calibrated map, inner piston
-PID), on the ideal model. Ten trials per target from rest; the error is the mean over the sixth second.
+PID, with the tuned gains), on the ideal model. Ten trials per target from rest; the error is the mean over the sixth second.
 
 {table_iv([result])}
 

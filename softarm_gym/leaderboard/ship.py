@@ -73,6 +73,9 @@ def ship(cell_name: str, work: Path, leaderboard: Path, out: Path, headline: Pat
     classical = next(
         r for r in board["rows"] if (r["algo"], r["tier"], r["realism"]) == ("classical", c["tier"], c["realism"])
     )
+    paper = next(
+        (r for r in board["rows"] if (r["algo"], r["tier"], r["realism"]) == ("paper", c["tier"], c["realism"])), None
+    )
     out.mkdir(parents=True, exist_ok=True)
     for suffix in (".json", ".safetensors"):
         shutil.copyfile(run / f"last_policy{suffix}", out / f"policy{suffix}")
@@ -80,7 +83,7 @@ def ship(cell_name: str, work: Path, leaderboard: Path, out: Path, headline: Pat
     monitor = run / "monitor" / "train.monitor.csv"
     curve = learning_curve(monitor, out / "learning_curve.png") if monitor.is_file() else {}
     own = {split: float(np.mean(cell["scores"][split]["pos_error_cm"])) for split in ("targets", "shifted")}
-    card = _card(cell, row, classical, curve, own, board["command"])
+    card = _card(cell, row, classical, curve, own, board["command"], paper)
     if headline is not None:
         card += _headline_section(json.loads(headline.read_text()), c)
     (out / "README.md").write_text(card)
@@ -121,7 +124,9 @@ def _ci(x: list[float], unit: str = "cm", scale: float = 1.0) -> str:
     return f"{x[0] * scale:.2f} [{x[1] * scale:.2f}, {x[2] * scale:.2f}] {unit}"
 
 
-def _card(cell: dict[str, Any], row: dict, classical: dict, curve: dict, own: dict, command: str) -> str:
+def _card(
+    cell: dict[str, Any], row: dict, classical: dict, curve: dict, own: dict, command: str, paper: dict | None = None
+) -> str:
     from softarm_gym.training.learners.residual_ppo import RIG_POOL
 
     c, env_id = cell["cell"], cell["env_id"]
@@ -155,7 +160,7 @@ picked as the best of its row's seeds.
 
 ## Scores (`docs/leaderboard.md`; true error over the sixth second from rest)
 
-{_table(row, classical, own, c["tier"])}
+{_table(row, classical, own, c["tier"], paper)}
 
 How it scores on the whole benchmark suite: `softarm-gym compare` (`docs/comparison.md`).
 """
@@ -169,11 +174,14 @@ def _train_command(c: dict, env_id: str) -> str:
     return f"; alone: `{cmd}`" if cmd else ""
 
 
-def _table(row: dict, classical: dict, own: dict, tier: str) -> str:
+def _table(row: dict, classical: dict, own: dict, tier: str, paper: dict | None = None) -> str:
+    """The card's scores: this seed, its row, the classical controller and (when the leaderboard has its row)
+    the paper's stack."""
     model = "rig-grade" if row["realism"] == "rig" else "ideal"
+    extra = " paper's stack, 95 % interval |" if paper is not None else ""
     lines = [
-        f"| | this seed | its row ({len(row['seeds'])} seeds), 95 % interval | classical, 95 % interval |",
-        "|---|---|---|---|",
+        f"| | this seed | its row ({len(row['seeds'])} seeds), 95 % interval | classical, 95 % interval |{extra}",
+        "|---|---|---|---|" + ("---|" if paper is not None else ""),
     ]
     for label, split, key, unit, scale, mine in (
         (f"random targets, {model}: mean error", "targets", "mean_pos_error_cm", "cm", 1.0, own["targets"]),
@@ -182,8 +190,10 @@ def _table(row: dict, classical: dict, own: dict, tier: str) -> str:
         ("shifted rigs: mean rotation error", "shifted", "mean_rot_error_deg", "deg", 1.0, None),
     ):
         seed = "" if mine is None else f"{mine:.2f} {unit}"
+        paper_cell = f" {_ci(paper[split][key], unit, scale)} |" if paper is not None else ""
         lines.append(
             f"| {label} | {seed} | {_ci(row[split][key], unit, scale)} | {_ci(classical[split][key], unit, scale)} |"
+            + paper_cell
         )
     return "\n".join(lines)
 
