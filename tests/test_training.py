@@ -180,3 +180,23 @@ def test_train_takes_any_registered_sb3_learner(tmp_path):
     config = json.loads((tmp_path / "r" / "config.json").read_text())
     assert (config["algo"], config["residual"]) == ("ppo", 0.2)
     assert (tmp_path / "r" / "last_policy.json").is_file()
+
+
+@pytest.mark.parametrize("algo, kwargs", [("ppo", {}), ("sac", {}), ("ppo", {"activation_fn": "ReLU"})])
+def test_the_numpy_forward_is_the_torch_forward(tmp_path, algo, kwargs):
+    """Evaluation runs a pickle-free policy's deterministic action in numpy: equal to SB3's torch forward
+    within float32 rounding on 1,000 random observations (PPO's clipped mean, SAC's squashed mean)."""
+    import stable_baselines3
+    import torch
+
+    from softarm_gym.policies.format import export_policy, load_policy
+
+    policy_kwargs = {"activation_fn": getattr(torch.nn, kwargs["activation_fn"])} if kwargs else {}
+    env = gym.make("SoftArm-Reach-v0")
+    model = getattr(stable_baselines3, algo.upper())("MlpPolicy", env, device="cpu", policy_kwargs=policy_kwargs)
+    loaded = load_policy(export_policy(model, None, tmp_path / "p"))
+    assert loaded.actor is not None
+    obs = np.random.default_rng(0).normal(0, 3, (1000, env.observation_space.shape[0])).astype(np.float32)
+    torch_actions, _ = loaded.policy.predict(obs, deterministic=True)
+    np.testing.assert_allclose(loaded.predict(obs), torch_actions, rtol=0, atol=2e-6)
+    np.testing.assert_allclose(loaded.predict(obs[0]), torch_actions[0], rtol=0, atol=2e-6)

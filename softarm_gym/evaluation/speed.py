@@ -368,6 +368,36 @@ def _against(out: dict, this: Path, other: Path, steps: int, repeats: int, cases
         }
 
 
+INFERENCE_ID = "SoftArm-Reach-Medium-Rig-v1"
+
+
+def inference(steps: int = 200, episodes: int = 3) -> dict[str, float]:
+    """CPU time of one ``predict`` per step (the env's own step not counted), the classical controller against
+    the shipped learned policy (its classical half included), interleaved episode by episode on the same arms:
+    ``ratio`` = learned / classical."""
+    import gymnasium as gym
+
+    from softarm_gym.control.classical import ClassicalPolicy
+    from softarm_gym.policies.learned import SHIPPED_POLICY, LearnedPolicy
+
+    makers: dict[str, Any] = {"classical": ClassicalPolicy, "shipped": lambda env: LearnedPolicy(env, SHIPPED_POLICY)}
+    envs = {name: gym.make(INFERENCE_ID, control_mode="curvature") for name in makers}
+    policies = {name: make(envs[name]) for name, make in makers.items()}
+    spent = dict.fromkeys(makers, 0.0)
+    for episode in range(episodes):
+        for name, env in envs.items():
+            obs, _ = env.reset(seed=episode)
+            for step in range(steps):
+                start = time.process_time()
+                action, _ = policies[name].predict(obs, episode_start=np.array([step == 0]))
+                spent[name] += time.process_time() - start
+                obs, *_ = env.step(action)
+    for env in envs.values():
+        env.close()
+    per_step = {f"{name}_ms_per_step": 1e3 * t / (steps * episodes) for name, t in spent.items()}
+    return {**per_step, "ratio": spent["shipped"] / spent["classical"]}
+
+
 def _table(result: dict) -> str:
     lines = ["| env / control mode | env steps/s (CPU) | physics-only steps/s | overhead (x) |", "|---|---|---|---|"]
     for key, r in result["envs"].items():
@@ -405,10 +435,18 @@ def main(argv: list[str] | None = None) -> None:
         metavar="CHECKOUT",
         help="time this checkout's env steps against another checkout's (a git worktree), interleaved",
     )
+    p.add_argument("--inference", action="store_true", help="the shipped learned policy's per-step cost vs classical")
     args = p.parse_args(argv)
     steps, repeats = (500, 1) if args.quick else (args.steps, args.repeats)
-    if args.against:
-        result: dict = {
+    result: dict
+    if args.inference:
+        result = inference(episodes=1 if args.quick else 3)
+        print("| policy | predict, CPU ms per step |\n|---|---|")
+        for name in ("classical", "shipped"):
+            print(f"| {name} | {result[f'{name}_ms_per_step']:.3f} |")
+        print(f"shipped / classical: {result['ratio']:.2f}")
+    elif args.against:
+        result = {
             "against": str(args.against),
             "steps": steps,
             "repeats": repeats,

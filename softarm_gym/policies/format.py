@@ -25,6 +25,7 @@ import itertools
 import json
 import math
 import warnings
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -77,16 +78,54 @@ class Normalization:
         return np.clip((obs - self.mean) / np.sqrt(self.var + self.epsilon), -self.clip, self.clip)
 
 
+_NUMPY_ACTIVATIONS: dict[str, Callable[[np.ndarray], np.ndarray]] = {
+    "Tanh": np.tanh,
+    "ReLU": lambda x: np.maximum(x, 0.0),
+    "ELU": lambda x: np.where(x > 0, x, np.expm1(np.minimum(x, 0.0))),
+    "LeakyReLU": lambda x: np.where(x > 0, x, 0.01 * x),
+    "SiLU": lambda x: x / (1.0 + np.exp(-x)),
+}
+"""The activations the numpy forward computes (GELU needs erf: that network keeps the torch forward)."""
+
+
+class NumpyActor:
+    """The deterministic action of an SB3 ``MlpPolicy`` (PPO's mean, SAC's squashed mean) in float32
+    numpy, from the same weights: what evaluation runs per step, with no torch in the loop."""
+
+    def __init__(self, algo: str, state: dict[str, np.ndarray], activation: str, action_space: spaces.Box) -> None:
+        trunk, head = ("mlp_extractor.policy_net", "action_net") if algo == "ppo" else ("actor.latent_pi", "actor.mu")
+        indices = sorted({int(k.split(".")[-2]) for k in state if k.startswith(trunk + ".")})
+        self.layers = [(state[f"{trunk}.{i}.weight"].T.copy(), state[f"{trunk}.{i}.bias"]) for i in indices]
+        self.head = (state[f"{head}.weight"].T.copy(), state[f"{head}.bias"])
+        self.activation = _NUMPY_ACTIVATIONS[activation]
+        self.squash = algo == "sac"
+        self.low = action_space.low.astype(np.float32)
+        self.high = action_space.high.astype(np.float32)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        x = np.asarray(obs, dtype=np.float32)
+        for weight, bias in self.layers:
+            x = self.activation(x @ weight + bias)
+        action = x @ self.head[0] + self.head[1]
+        if self.squash:  # SAC: tanh into [-1, 1], then onto the action space (SB3's unscale_action)
+            return self.low + 0.5 * (np.tanh(action) + 1.0) * (self.high - self.low)
+        return np.clip(action, self.low, self.high)  # PPO: SB3 clips the Gaussian's mean to the space
+
+
 @dataclass
 class LoadedPolicy:
-    """A policy network with its normalization: ``predict(obs)`` as an SB3 model's."""
+    """A policy network with its normalization: ``predict(obs)`` as an SB3 model's. Deterministic actions
+    come from :class:`NumpyActor` where the network allows (``actor``), else from the torch policy."""
 
     policy: Any
     normalization: Normalization | None
     config: dict[str, Any]
+    actor: NumpyActor | None = None
 
     def predict(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
         x = self.normalization(obs) if self.normalization is not None else obs
+        if deterministic and self.actor is not None:
+            return self.actor(x)
         action, _ = self.policy.predict(x, deterministic=deterministic)
         return np.asarray(action)
 
@@ -244,7 +283,18 @@ def load_policy(path: Path | str) -> LoadedPolicy:
         raise ValueError(f"{weights}: non-finite weights in {bad[:3]}")
     policy.set_training_mode(False)
     normalization = _normalization(meta.get("normalization"), obs_space.shape[0], meta_path)
-    return LoadedPolicy(policy, normalization, dict(meta.get("config") or {}))
+    return LoadedPolicy(policy, normalization, dict(meta.get("config") or {}), _numpy_actor(algo, policy, meta))
+
+
+def _numpy_actor(algo: str, policy: Any, meta: dict[str, Any]) -> NumpyActor | None:
+    """The numpy forward of ``policy``, or None where it would not be SB3's (state-dependent noise, a
+    squashed PPO, an activation numpy does not have, a shared features extractor of another kind)."""
+    kwargs = meta.get("policy_kwargs") or {}
+    activation = kwargs.get("activation_fn", "Tanh" if algo == "ppo" else "ReLU")
+    if kwargs.get("use_sde") or kwargs.get("squash_output") or activation not in _NUMPY_ACTIVATIONS:
+        return None
+    state = {name: tensor.detach().cpu().numpy() for name, tensor in policy.state_dict().items()}
+    return NumpyActor(algo, state, activation, policy.action_space)
 
 
 _MAX_HEADER_BYTES = 1 << 20

@@ -137,8 +137,17 @@ class VecResidual(VecEnvWrapper):
         return self.residual.augment(np.asarray(obs), dones), rewards, dones, infos
 
 
-def make_sb3_vec_env(env_id: str, num_envs: int, **kwargs: Any) -> SB3VecEnv:
-    """``gym.make_vec(env_id, num_envs, autoreset_mode=SAME_STEP, **kwargs)`` as an SB3 ``VecEnv``."""
+def make_sb3_vec_env(env_id: str, num_envs: int, torch_threads: int | None = 1, **kwargs: Any) -> SB3VecEnv:
+    """``gym.make_vec(env_id, num_envs, autoreset_mode=SAME_STEP, **kwargs)`` as an SB3 ``VecEnv``.
+
+    It also sets ``torch.set_num_threads(torch_threads)`` (1 by default; None leaves torch alone): with
+    torch's default of one thread per core, the small MLPs of these envs update up to 24x slower on two
+    cores (SAC's gradient steps: 31 s against 1.3 s for 30), because the threads fight the env workers
+    for the cores. ``softarm-gym train`` sets it too."""
+    if torch_threads is not None:
+        import torch
+
+        torch.set_num_threads(torch_threads)
     venv = gym.make_vec(env_id, num_envs=num_envs, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
     if not isinstance(venv, SoftArmVectorEnv):
         raise TypeError(f"{env_id} has no native softarm vector env (got {type(venv).__name__})")
