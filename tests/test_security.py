@@ -89,7 +89,8 @@ def test_pickle_free_files_load_and_win_over_pickles_beside_them(tmp_path):
     policy = LearnedPolicy(env, run)
     obs, _ = env.reset(seed=0)
     action, _ = policy.predict(obs)
-    np.testing.assert_array_equal(action, model.predict(obs, deterministic=True)[0])
+    # the numpy forward of the pickle-free files: SB3's torch forward within float32 rounding
+    np.testing.assert_allclose(action, model.predict(obs, deterministic=True)[0], rtol=0, atol=1e-6)
     assert not marker.exists()
 
 

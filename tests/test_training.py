@@ -111,7 +111,7 @@ def test_residual_wrapper_with_zero_correction_is_the_baseline():
 
     plain = gym.make("SoftArm-Reach-v0")
     wrapped = ResidualWrapper(gym.make("SoftArm-Reach-v0"), scale=0.1)
-    policy = ClassicalPolicy(plain)
+    policy = ClassicalPolicy(plain, stack="env")  # a residual's classical half runs the env's stack
     obs, _ = plain.reset(seed=4)
     wobs, _ = wrapped.reset(seed=4)
     for i in range(20):

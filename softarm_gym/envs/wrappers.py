@@ -26,7 +26,9 @@ class ResidualWrapper(gym.Wrapper):
 
     Results of residual policies are labelled as such in the comparison:
     they are not from-scratch learning. ``calibration`` goes to the baseline
-    (:class:`~softarm_gym.control.classical.ClassicalPolicy`: None calibrates the env itself).
+    (:class:`~softarm_gym.control.classical.ClassicalPolicy`: None calibrates the env itself). The baseline
+    runs the env's own stack (``stack="env"``, as in training): make the env with ``segment_control="tuned"``
+    to correct the tuned classical stack.
     """
 
     def __init__(self, env: gym.Env, scale: float = 0.1, calibration: Any = None) -> None:
