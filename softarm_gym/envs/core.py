@@ -307,8 +307,8 @@ class SoftArmEnv(gym.Env):
             raise ValueError(f"give the arm as arms= or as its keywords {sorted(arm_kwargs)}, not both")
         ArmSource(arm_kwargs.get("realism", "ideal"), arm_kwargs.get("randomize"))  # bad values fail first
         weights = reward_weights(kwargs)  # what is left: reward_<term>_weight, else an unexpected keyword
-        self.options = opts = replace(opts, control_mode=opts.control_mode or task.default_control_mode)
         self.control_mode: str = opts.control_mode or task.default_control_mode
+        self.options = opts = replace(opts, control_mode=self.control_mode)
         if weights:
             task.weights = apply_weights(task.weights, weights)
         if isinstance(params, (str, Path)):

@@ -31,7 +31,7 @@ import numpy as np
 
 from softarm_gym import _progress
 
-__all__ = ["STACKS", "HELDOUT_STREAM", "evaluate", "main"]
+__all__ = ["STACKS", "HELDOUT_STREAM", "episode", "evaluate", "main"]
 
 STACKS = ("classical", "paper", "default")
 HELDOUT_STREAM = 9001
@@ -49,7 +49,9 @@ def _env_kwargs(stack: str) -> dict[str, Any]:
     return {} if stack == "classical" else {"segment_control": stack}
 
 
-def _episode(env: Any, policy: Any, seed: int, target: Any = None) -> tuple[np.ndarray, np.ndarray]:
+def episode(env: Any, policy: Any, seed: int, target: Any = None) -> tuple[np.ndarray, np.ndarray]:
+    """True tip position (cm) and rotation (deg) error per step of one 200-step episode from rest (NaN after
+    a fault)."""
     obs, _ = env.reset(seed=seed, options=None if target is None else {"target": target})
     pos, rot = np.full(200, np.nan), np.full(200, np.nan)
     for step in range(200):
@@ -63,7 +65,7 @@ def _episode(env: Any, policy: Any, seed: int, target: Any = None) -> tuple[np.n
 
 def _cases(split: str, quick: bool) -> list[tuple[Any, int, Any]]:
     """(rig instance or None, seed, target or None) of every case of a split."""
-    from softarm_gym.evaluation.suite import POINT_TARGETS, shifted_rigs, target_pose
+    from softarm_gym.evaluation.suite import POINT_TARGETS, SEEDS, shifted_rigs, target_pose
     from softarm_gym.realism import draw_instance
 
     n_arms = 2 if quick else 20
@@ -75,7 +77,7 @@ def _cases(split: str, quick: bool) -> list[tuple[Any, int, Any]]:
     targets = [target_pose(name) for name in POINT_TARGETS]
     if split == "shifted":
         return [
-            (arm, 30_000 + 100 * r + t, target)
+            (arm, SEEDS["shifted"] + 100 * r + t, target)
             for r, arm in enumerate(shifted_rigs()[:n_arms])
             for t, target in enumerate(targets)
         ]
@@ -95,7 +97,7 @@ def run_split(stack: str, split: str, quick: bool = False) -> dict[str, np.ndarr
             rig = {} if arm is None else {"realism": "rig", "rig_instance": arm}
             env = gym.make("SoftArm-Reach-v0", max_episode_steps=200, **rig, **_env_kwargs(stack))
             policy, arm_of_env = _policy(env, stack), arm
-        pos, rot = _episode(env, policy, seed, target)
+        pos, rot = episode(env, policy, seed, target)
         for w, window in WINDOWS.items():
             out[f"pos_{w}"].append(float(pos[window].mean()))
             out[f"rot_{w}"].append(float(rot[window].mean()))

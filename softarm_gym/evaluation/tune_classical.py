@@ -49,16 +49,21 @@ BASE_PI = (4.0e-4, 3.0e-3)
 """The outer PI the scale multiplies (the default stack's kp, ki)."""
 
 
-def _episode_errors(env: Any, policy: Any, seed: int, steps: int = 200) -> np.ndarray:
-    obs, _ = env.reset(seed=seed)
-    errors = np.full(steps, np.nan)
-    for step in range(steps):
-        action, _ = policy.predict(obs, episode_start=np.array([step == 0]))
-        obs, _, terminated, _, info = env.step(action)
-        errors[step] = info["true_pos_error_m"]
-        if terminated:
-            break
-    return 100.0 * errors  # cm; a fault leaves NaN, which fails the point
+def _episode_errors(env: Any, policy: Any, seed: int) -> np.ndarray:
+    """True tip error per step, cm, of one 200-step episode from rest (a fault leaves NaN: the point fails)."""
+    from softarm_gym.evaluation.classical_eval import episode
+
+    return episode(env, policy, seed)[0]
+
+
+def gains_of(point: dict[str, float], provenance: dict[str, Any] | None = None) -> Any:
+    """The :class:`~softarm_gym.control.gains.ClassicalGains` of a grid point, for the paper's arm design."""
+    from softarm_gym.control.gains import ClassicalGains
+
+    return ClassicalGains(
+        6, 0.033, 0.05, point["bias_time_constant"], point["settled_band"],
+        BASE_PI[0] * point["pi_scale"], BASE_PI[1] * point["pi_scale"], provenance or {},
+    )  # fmt: skip
 
 
 def measure(point: dict[str, float], n_arms: int, targets: int, ideal_targets: int) -> dict[str, Any]:
@@ -67,13 +72,9 @@ def measure(point: dict[str, float], n_arms: int, targets: int, ideal_targets: i
 
     start = time.process_time()
     from softarm_gym.control.classical import ClassicalPolicy
-    from softarm_gym.control.gains import ClassicalGains
     from softarm_gym.realism import draw_instance
 
-    gains = ClassicalGains(
-        6, 0.033, 0.05, point["bias_time_constant"], point["settled_band"],
-        BASE_PI[0] * point["pi_scale"], BASE_PI[1] * point["pi_scale"],
-    )  # fmt: skip
+    gains = gains_of(point)
     kwargs: dict[str, Any] = {"segment_control": "tuned", "gains": gains, "max_episode_steps": 200}
     rig6, rig10 = [], []
     for r in range(n_arms):
@@ -171,18 +172,10 @@ def main(argv: list[str] | None = None) -> int:
             f"worst {r['rig_worst_10th_cm']:.2f}; ideal {r['ideal_6th_cm']:.4f} cm{mark}"
         )
     if args.write is not None:
-        from softarm_gym.control.gains import ClassicalGains
-
         point = chosen["point"]
-        ClassicalGains(
-            6,
-            0.033,
-            0.05,
-            point["bias_time_constant"],
-            point["settled_band"],
-            BASE_PI[0] * point["pi_scale"],
-            BASE_PI[1] * point["pi_scale"],
-            provenance={
+        gains_of(
+            point,
+            {
                 "command": " ".join(["python -m softarm_gym.evaluation.tune_classical", *(argv or sys.argv[1:])]),
                 "training_arms": f"draw_instance(default_rng([{TRAIN_STREAM}, i]), 1.0), i < {n_arms}",
                 "targets": f"Reach random targets, seeds {TARGET_SEEDS['rig']} + 100 i + t, t < {targets}; ideal "
