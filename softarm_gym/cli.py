@@ -166,8 +166,8 @@ def _main(argv: list[str] | None) -> None:
         ("leaderboard", "softarm_gym.leaderboard.command", "the learning benchmark with confidence intervals"),
         ("datasets", "softarm_gym.offline.datasets", "Minari datasets of the classical controller"),
         ("bc", "softarm_gym.offline.bc", "behaviour cloning from a Minari dataset"),
-        ("speed", "softarm_gym.evaluation.speed", "the speed benchmark"),
-        ("bench", "softarm_gym.evaluation.speed", "old name of speed"),
+        ("speed", "softarm_gym.cli:_speed", "the speed benchmark (--training: the learners against the env)"),
+        ("bench", "softarm_gym.cli:_speed", "old name of speed"),
         ("fit-rig", "softarm_gym.evaluation.fit_rig", "fit the rig preset to Table IV"),
         ("excite", "softarm_gym.sysid.commands:excite_main", "log the excitation program (for sysid)"),
         ("sysid", "softarm_gym.sysid.commands:sysid_main", "fit the simulator to logs"),
@@ -192,6 +192,18 @@ def main(argv: list[str] | None = None) -> None:
         _main(argv)
     except MissingExtra as error:
         sys.exit(f"softarm-gym: {error}")
+
+
+def _speed(rest: list[str]) -> None:
+    """``speed --training`` times the learners (a leaderboard-level module); plain ``speed`` the env."""
+    if "--training" in rest:
+        from softarm_gym.leaderboard.throughput import main as training_main
+
+        training_main([a for a in rest if a != "--training"])
+    else:
+        from softarm_gym.evaluation.speed import main as speed_main
+
+        speed_main(rest)
 
 
 def _forward(module: str, rest: list[str]) -> None:

@@ -18,7 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -39,6 +39,7 @@ __all__ = [
     "curvatures_from_markers",
     "IKResult",
     "solve_ik",
+    "solve_ik_batch",
     "end_effector",
 ]
 
@@ -77,9 +78,10 @@ def _moment_integrals(u: Array) -> tuple[Array, Array]:
     small = np.abs(u) < _SERIES_BELOW
     us = np.where(small, 1.0, u)
     u2 = u * u
+    cos, sin = np.cos(us), np.sin(us)
     with np.errstate(invalid="ignore"):
-        A_closed = (np.cos(us) + us * np.sin(us) - 1.0) / (us * us)
-        B_closed = (np.sin(us) - us * np.cos(us)) / (us * us)
+        A_closed = (cos + us * sin - 1.0) / (us * us)
+        B_closed = (sin - us * cos) / (us * us)
     A = np.where(small, 0.5 - u2 / 8.0 * (1.0 - u2 / 18.0 * (1.0 - u2 / 40.0)), A_closed)
     B = np.where(small, u / 3.0 * (1.0 - u2 / 10.0 * (1.0 - u2 / 28.0 * (1.0 - u2 / 54.0))), B_closed)
     return A, B
@@ -121,9 +123,12 @@ def boundary_poses(k: ArrayLike, lengths: ArrayLike, theta0: float = np.pi / 2, 
     grounded base: ``theta_i(0) = theta_{i-1}(L_{i-1})`` (Eq. 6) and Eqs. 7-8.
     """
     k = np.asarray(k, dtype=float)
+    return _boundary(k, _as_lengths(lengths, k.shape[-1]), theta0, np.asarray(base, dtype=float))
+
+
+def _boundary(k: Array, lengths: Array, theta0: float, base: Array) -> Array:
+    """:func:`boundary_poses` of checked arguments."""
     n = k.shape[-1]
-    lengths = _as_lengths(lengths, n)
-    base = np.asarray(base, dtype=float)
     theta_end = theta0 + np.cumsum(k * lengths, axis=-1)
     theta_start = np.concatenate([np.full((*k.shape[:-1], 1), theta0), theta_end[..., :-1]], axis=-1)
     dx, dy = _arc_offset(theta_start, k, lengths)
@@ -166,7 +171,12 @@ def point_poses(
     k = np.asarray(k, dtype=float)
     lengths = _as_lengths(lengths, k.shape[-1])
     seg, s = _check_points(points, lengths)
-    start = boundary_poses(k, lengths, theta0, base)[..., seg, :]
+    return _points(_boundary(k, lengths, theta0, np.asarray(base, dtype=float)), k, seg, s)
+
+
+def _points(bounds: Array, k: Array, seg: NDArray[np.intp], s: Array) -> Array:
+    """:func:`point_poses` from the arm's boundary poses ``bounds`` (:func:`_boundary`)."""
+    start = bounds[..., seg, :]
     k_seg = k[..., seg]
     dx, dy = _arc_offset(start[..., 2], k_seg, s)
     return np.stack([start[..., 0] + dx, start[..., 1] + dy, start[..., 2] + k_seg * s], axis=-1)
@@ -201,12 +211,16 @@ def jacobian(k: ArrayLike, lengths: ArrayLike, points: ArrayLike, theta0: float 
     d theta / dk_j is s on the point's own segment, L_j before it, 0 after.
     """
     k = np.asarray(k, dtype=float)
-    n = k.shape[-1]
-    lengths = _as_lengths(lengths, n)
+    lengths = _as_lengths(lengths, k.shape[-1])
     seg, s = _check_points(points, lengths)
+    bounds = _boundary(k, lengths, theta0, np.zeros(2))
+    return _jacobian(k, lengths, seg, s, bounds, _points(bounds, k, seg, s))
+
+
+def _jacobian(k: Array, lengths: Array, seg: NDArray[np.intp], s: Array, bounds: Array, pose: Array) -> Array:
+    """:func:`jacobian` of checked arguments, from the arm's boundary poses and the points' poses."""
+    n = k.shape[-1]
     P = seg.shape[0]
-    bounds = boundary_poses(k, lengths, theta0)
-    pose = point_poses(k, lengths, points, theta0)  # (..., P, 3)
 
     # Arc-weighted tangent integral over whole segments j: (..., n, 2).
     A, B = _moment_integrals(k * lengths)
@@ -422,6 +436,98 @@ def solve_ik(
         rotation_error=rot,
         converged=bool(pos <= position_tolerance and rot <= rotation_tolerance),
     )
+
+
+def solve_ik_batch(
+    targets: ArrayLike,
+    lengths: ArrayLike,
+    points: ArrayLike,
+    k_init: ArrayLike,
+    theta0: float = np.pi / 2,
+    *,
+    method: IKMethod = "transpose",
+    rotation_weight: float = 0.05,
+    k_limit: float = 35.0,
+    max_iterations: int = 100,
+    position_tolerance: float = 1e-4,
+    rotation_tolerance: float = np.deg2rad(0.1),
+    damping: float = 1e-3,
+    step_size: float | None = None,
+) -> list[IKResult]:
+    """:func:`solve_ik` for ``B`` arms at once: ``targets`` ``(B, P, 3)``, ``k_init`` ``(B, n)``, the same
+    ``points`` on every arm; one :class:`IKResult` per arm, each exactly (bit for bit) what
+    :func:`solve_ik` returns for that arm alone.
+
+    Every arm iterates until its own tolerances or ``max_iterations``; the forward kinematics and
+    Jacobians of the arms still iterating are evaluated in one broadcast call (elementwise, so each
+    row's numbers are its own), and each arm's step is the same matrix-vector arithmetic as
+    :func:`solve_ik`'s. ``method="dls"`` solves the arms one by one."""
+    targets = np.asarray(targets, dtype=float)
+    k0 = np.asarray(k_init, dtype=float)
+    if targets.ndim != 3 or k0.ndim != 2 or targets.shape[0] != k0.shape[0]:
+        raise ValueError(f"targets must be (B, P, 3) and k_init (B, n) for the same B, got {targets.shape}, {k0.shape}")
+    settings: dict[str, Any] = {
+        "method": method, "rotation_weight": rotation_weight, "k_limit": k_limit, "max_iterations": max_iterations,
+        "position_tolerance": position_tolerance, "rotation_tolerance": rotation_tolerance, "damping": damping,
+        "step_size": step_size,
+    }  # fmt: skip
+    if method != "transpose" or targets.shape[0] < 2:
+        return [solve_ik(t, lengths, points, k, theta0, **settings) for t, k in zip(targets, k0, strict=True)]
+    n = k0.shape[1]
+    lengths = _as_lengths(lengths, n)
+    seg, s = _check_points(points, lengths)
+    if targets.shape[1:] != (seg.shape[0], 3):
+        raise ValueError(f"targets must be (B, {seg.shape[0]}, 3) for {seg.shape[0]} points, got {targets.shape}")
+    if not np.all(np.isfinite(targets[..., :2])):
+        raise ValueError("target positions must be finite")
+    k = np.clip(k0.copy(), -k_limit, k_limit)
+    free_rotation = np.isnan(targets[..., 2])  # (B, P)
+    weights = np.tile([1.0, 1.0, rotation_weight], (*targets.shape[:2], 1))
+    weights[free_rotation, 2] = 0.0
+    targets = np.where(np.isnan(targets), 0.0, targets)
+    bounds = np.empty((len(k), n + 1, 3))
+    poses = np.empty(targets.shape)
+    err = np.empty(targets.shape)
+    pos, rot = np.empty(len(k)), np.empty(len(k))
+
+    def evaluate(rows: NDArray[np.intp]) -> None:  # the forward kinematics and errors of these rows' k
+        kr = k[rows]
+        bounds[rows] = b = _boundary(kr, lengths, theta0, np.zeros(2))
+        poses[rows] = pose = _points(b, kr, seg, s)
+        err[rows] = e = _pose_error(targets[rows], pose)
+        pos[rows] = np.max(np.hypot(e[..., 0], e[..., 1]), axis=-1)
+        rot[rows] = np.max(np.where(free_rotation[rows], 0.0, np.abs(e[..., 2])), axis=-1)
+
+    evaluate(np.arange(len(k)))
+    iterations = np.zeros(len(k), dtype=int)
+    stalled = np.zeros(len(k), dtype=bool)
+    while True:
+        done = (pos <= position_tolerance) & (rot <= rotation_tolerance)
+        rows = np.flatnonzero(~done & ~stalled & (iterations < max_iterations))
+        if rows.size == 0:
+            break
+        iterations[rows] += 1
+        J = _jacobian(k[rows], lengths, seg, s, bounds[rows], poses[rows]) * weights[rows][..., None]
+        J = J.reshape(len(rows), -1, n)
+        e = (err[rows] * weights[rows]).reshape(len(rows), -1)
+        # Stacked matmuls: per row the same BLAS products as solve_ik's J.T @ e, J @ g, jg @ jg, e @ jg.
+        g = (J.transpose(0, 2, 1) @ e[..., None])[..., 0]
+        jg = (J @ g[..., None])[..., 0]
+        denom = (jg[:, None, :] @ jg[..., None])[:, 0, 0]
+        stalled[rows[denom <= 0.0]] = True  # at a stationary point of the weighted error
+        go = denom > 0.0
+        rows, g = rows[go], g[go]
+        if step_size is None:
+            alpha = (e[go][:, None, :] @ jg[go][..., None])[:, 0, 0] / denom[go]
+        else:
+            alpha = np.full(len(rows), float(step_size))
+        k[rows] = np.clip(k[rows] + alpha[:, None] * g, -k_limit, k_limit)
+        evaluate(rows)
+    converged = (pos <= position_tolerance) & (rot <= rotation_tolerance)
+    return [
+        IKResult(k[b].copy(), int(iterations[b]), float(pos[b]), float(rot[b]), bool(converged[b]))
+        for b in range(len(k))
+    ]
 
 
 def __getattr__(name: str) -> object:

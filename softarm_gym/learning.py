@@ -12,7 +12,7 @@ envs, so that this module (the bottom layer) imports no learner until one is use
     # (cells in their own processes) declare it in your package's metadata instead:
     # [project.entry-points."softarm_gym.learners"]  mylab_es = "mylab.es:EvolutionStrategy"
 
-The package's own: ``ppo``, ``sac``, ``residual_ppo`` (``softarm_gym/training/learners/``) and ``bc``
+The package's own: ``ppo``, ``sac``, ``sac_jax``, ``residual_ppo`` (``softarm_gym/training/learners/``) and ``bc``
 (``softarm_gym/offline/learner.py``).
 """
 
@@ -63,6 +63,10 @@ class Learner(abc.ABC):
     def policy(self, env: Any, run_dir: Path, name: str) -> Any:
         """The trained policy of ``run_dir`` for ``env`` (``predict(obs, state, episode_start, deterministic)``)."""
 
+    def processes(self, request: TrainRequest) -> int:
+        """How many processes the run keeps busy: the CPUs a scheduler gives it (the leaderboard's cells)."""
+        return 1
+
     def command(self, request: TrainRequest) -> str | None:
         """The shell command that trains the same run alone (for a model card); None if there is none."""
         return None
@@ -71,6 +75,7 @@ class Learner(abc.ABC):
 _REGISTRY: dict[str, str | type[Learner]] = {
     "ppo": "softarm_gym.training.learners.ppo:PPOLearner",
     "sac": "softarm_gym.training.learners.sac:SACLearner",
+    "sac_jax": "softarm_gym.training.learners.sac_jax:SACJaxLearner",
     "residual_ppo": "softarm_gym.training.learners.residual_ppo:ResidualPPOLearner",
     "bc": "softarm_gym.offline.learner:BCLearner",
 }

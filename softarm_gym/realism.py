@@ -432,6 +432,9 @@ def rig_instance_from(
 
 POOL_STREAM = 7
 """A rig pool's instance ``i`` is drawn from ``default_rng([POOL_STREAM, i])``: the same pool for every seed and env."""
+POOL_CALIBRATION_STREAM = 8
+"""A pool arm calibrated once for every env (``SoftArmEnv.calibrate_pool``) measures arm ``i`` with the noise of
+``default_rng([POOL_CALIBRATION_STREAM, i])``."""
 
 
 @dataclass(frozen=True)

@@ -125,26 +125,35 @@ class ClassicalPolicy:
         batch = obs[None] if single else obs
         # Without episode_start a row's memory starts on its first call and then persists.
         starts = np.zeros(len(batch), bool) if episode_start is None else np.asarray(episode_start, bool).reshape(-1)
-        actions = np.stack([self._act(i, row, bool(starts[i])) for i, row in enumerate(batch)]).astype(np.float32)
+        actions = self._act(range(len(batch)), batch, starts).astype(np.float32)
         return (actions[0] if single else actions), state
 
     def predict_row(self, row: int, observation, episode_start: bool = False) -> np.ndarray:
         """The action for one observation of batch row ``row`` (using and updating that row's memory)."""
-        return self._act(int(row), np.asarray(observation, dtype=np.float64), bool(episode_start)).astype(np.float32)
+        obs = np.asarray(observation, dtype=np.float64)[None]
+        return self._act([int(row)], obs, np.array([bool(episode_start)]))[0].astype(np.float32)
 
     def reset(self) -> None:
         """Forget all episode memory (warm starts, integrators)."""
         self._memory.clear()
 
     # ------------------------------------------------------------ internals
-    def _act(self, index: int, obs: np.ndarray, episode_start: bool) -> np.ndarray:
-        mem = self._memory.get(index)
-        if mem is None or episode_start:
-            mem = self._memory[index] = _Memory()
-        k_measured = obs[self.layout["curvatures"]]
-        k_set = self._setpoints(obs, k_measured, mem)
+    def _act(self, indices, batch: np.ndarray, starts: np.ndarray) -> np.ndarray:
+        """Actions for the rows ``indices`` of the batch memory, one observation each (``batch``)."""
+        memories = []
+        for index, start in zip(indices, starts, strict=True):
+            mem = self._memory.get(index)
+            if mem is None or start:
+                mem = self._memory[index] = _Memory()
+            memories.append(mem)
+        k_measured = batch[:, self.layout["curvatures"]]
+        k_set = self._setpoints(batch, k_measured, memories)
         if self.level == "curvature":
             return np.clip(k_set / self.curvature_limit, -1.0, 1.0)
+        rows = zip(k_set, k_measured, memories, strict=True)
+        return np.stack([self._piston_targets(k, km, mem) for k, km, mem in rows])
+
+    def _piston_targets(self, k_set: np.ndarray, k_measured: np.ndarray, mem: _Memory) -> np.ndarray:
         if mem.controller is None:  # the env's calibration in force for this episode
             mem.controller = SegmentController(
                 self.geometry.n_segments, self.stroke, self.period, self.outer_gains, self.env.calibration.static_map
@@ -152,28 +161,40 @@ class ClassicalPolicy:
         targets = mem.controller.update(k_set, k_measured)
         return np.clip(2.0 * targets / self.stroke - 1.0, -1.0, 1.0)
 
-    def _setpoints(self, obs: np.ndarray, k_measured: np.ndarray, mem: _Memory) -> np.ndarray:
-        goal = self.task.baseline_goal(obs[self.layout["task"]])
-        if goal.curvatures is not None:
-            return goal.curvatures  # the reference: outer PI alone
-        assert goal.pose is not None and goal.point is not None, "a Goal holds curvatures or a pose and its point"
-        start = k_measured if mem.k is None else mem.k
+    def _setpoints(self, batch: np.ndarray, k_measured: np.ndarray, memories: list[_Memory]) -> np.ndarray:
+        """Every row's curvature set-points: the task's reference, or IK toward its goal pose, the arms
+        that share a controlled point solved in one batch (each row exactly as alone)."""
+        k_set = np.empty_like(k_measured)
+        poses: dict[bytes, list[tuple[int, np.ndarray, np.ndarray]]] = {}  # by controlled point
+        for i, row in enumerate(batch):
+            goal = self.task.baseline_goal(row[self.layout["task"]])
+            if goal.curvatures is not None:
+                k_set[i] = goal.curvatures  # the reference: outer PI alone
+            else:
+                assert goal.pose is not None and goal.point is not None, "a Goal holds curvatures or a pose, point"
+                point = np.asarray(goal.point, dtype=float)
+                warm = memories[i].k
+                start = k_measured[i] if warm is None else warm
+                poses.setdefault(point.tobytes(), []).append((i, goal.pose, start))
         g, ik = self.geometry, self.ik
-        result = kin.solve_ik(
-            goal.pose[None],
-            g.segment_length,
-            np.asarray(goal.point, dtype=float)[None],
-            start,
-            g.base_angle,
-            method=ik.method,
-            rotation_weight=ik.rotation_weight,
-            k_limit=ik.curvature_limit,
-            max_iterations=ik.iterations,
-            position_tolerance=2e-4,
-            rotation_tolerance=np.deg2rad(0.2),
-        )
-        mem.k = result.curvatures
-        return result.curvatures
+        for key, group in poses.items():
+            rows = [i for i, _, _ in group]
+            results = kin.solve_ik_batch(
+                np.stack([pose[None] for _, pose, _ in group]),
+                g.segment_length,
+                np.frombuffer(key)[None],
+                np.stack([start for _, _, start in group]),
+                g.base_angle,
+                method=ik.method,
+                rotation_weight=ik.rotation_weight,
+                k_limit=ik.curvature_limit,
+                max_iterations=ik.iterations,
+                position_tolerance=2e-4,
+                rotation_tolerance=np.deg2rad(0.2),
+            )
+            for i, result in zip(rows, results, strict=True):
+                memories[i].k = k_set[i] = result.curvatures
+        return k_set
 
 
 class RandomPolicy:

@@ -93,6 +93,7 @@ class ControlStack:
         self.set_mode(segment_control)
         self._calibrated_for: object = None
         self._cache: dict[int, tuple[object, ArmCalibration]] = {}
+        self._remembered: dict[int, tuple[object, ArmCalibration]] = {}
         self.auto_calibrate = False
         self.set_calibration(calibration)
 
@@ -139,6 +140,7 @@ class ControlStack:
             self.auto_calibrate = calibration == "auto"
             self._calibrated_for = None
             self._cache.clear()
+            self._remembered.clear()
             cal = ArmCalibration.nominal(b.n_segments, b.segment_length, b.stroke)
         elif isinstance(calibration, ArmCalibration):
             cal, self.auto_calibrate = calibration, False
@@ -157,7 +159,7 @@ class ControlStack:
         back, as a lab keeps one per arm (the last 32 arms are kept)."""
         if not self.auto_calibrate or self._calibrated_for == arm:
             return
-        cached = self._cache.get(id(arm))
+        cached = self._remembered.get(id(arm)) or self._cache.get(id(arm))
         if cached is not None and cached[0] is arm:
             self._install(cached[1])
         else:
@@ -166,6 +168,14 @@ class ControlStack:
                 self._cache.pop(next(iter(self._cache)))
             self._cache[id(arm)] = (arm, self.calibration)  # type: ignore[assignment]
         self._calibrated_for = arm
+
+    def remember(self, arm: object, calibration: ArmCalibration) -> None:
+        """Under ``"auto"``, install ``calibration`` whenever ``arm`` comes (instead of measuring it): the
+        calibration a lab made of that arm once. Kept until :meth:`set_calibration`; never evicted."""
+        calibration.check_fits(self.backend)
+        self._remembered[id(arm)] = (arm, calibration)
+        if self._calibrated_for is arm:
+            self._install(calibration)
 
     def _install(self, calibration: ArmCalibration) -> None:
         self.calibration = calibration

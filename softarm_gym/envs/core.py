@@ -39,7 +39,7 @@ from softarm_gym.envs.actions import mapping_for
 from softarm_gym.envs.options import CONTROL_MODES, RENDER_MODES, EnvOptions, reward_weights
 from softarm_gym.envs.view import EnvView
 from softarm_gym.params import SensorParams, SystemParams
-from softarm_gym.realism import ArmSource, RealismRanges, RigInstance
+from softarm_gym.realism import POOL_CALIBRATION_STREAM, ArmSource, RealismRanges, RigInstance
 from softarm_gym.tasks import ArmGeometry, ArmState, CurvatureTask, PathTask, ReachTask, Task
 from softarm_gym.tasks.base import apply_weights
 
@@ -363,6 +363,28 @@ class SoftArmEnv(gym.Env):
         an :class:`ArmCalibration` or a path to one (see the class docstring). Takes effect
         now (``"auto"``: at the next reset)."""
         self.control.set_calibration(calibration)
+
+    def calibrate_pool(self) -> list[ArmCalibration]:
+        """Calibrate every arm of the rig pool once, through the backend, arm ``i`` on the noise stream
+        ``[POOL_CALIBRATION_STREAM, i]`` (so any env of the same pool makes the same calibrations); for
+        :meth:`use_pool_calibrations`. The env must be reset after; [] without a pool."""
+        from softarm_gym.control.calibration import calibrate
+
+        made = []
+        for i, arm in enumerate(self.arms.pool):
+            self.backend.apply_instance(arm)
+            made.append(calibrate(self.backend, rng=np.random.default_rng([POOL_CALIBRATION_STREAM, i])))
+        if self.arms.pool:
+            self.backend.apply_instance(self.rig_instance)
+        return made
+
+    def use_pool_calibrations(self, calibrations: list[ArmCalibration]) -> None:
+        """Under ``calibration="auto"``, pool arm ``i`` gets ``calibrations[i]`` (from :meth:`calibrate_pool`)
+        instead of being measured again by this env: a lab with several arms calibrates each once."""
+        if len(calibrations) != len(self.arms.pool):
+            raise ValueError(f"need one calibration per pool arm ({len(self.arms.pool)}), got {len(calibrations)}")
+        for arm, calibration in zip(self.arms.pool, calibrations, strict=True):
+            self.control.remember(arm, calibration)
 
     @property
     def calibration(self) -> ArmCalibration | None:

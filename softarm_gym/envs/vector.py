@@ -75,6 +75,7 @@ class ArmBatch:
         num_threads: int,
         autoreset_mode: AutoresetMode,
         env_kwargs: dict[str, Any],
+        residual: float | None = None,
     ) -> None:
         self.envs: list[SoftArmEnv] = [env_class(**env_kwargs) for _ in range(num_arms)]
         self.num_arms = num_arms
@@ -93,19 +94,63 @@ class ArmBatch:
         self._truncations = np.zeros(num_arms, dtype=np.bool_)
         self._needs_reset = np.zeros(num_arms, dtype=np.bool_)
         self._elapsed = np.zeros(num_arms, dtype=np.int64)
+        self.residual = None if residual is None else self._residual(residual)
+        self.residual_seconds = 0.0
+        """Wall time this batch spent in the residual's classical half (its IK and outer loop)."""
+
+    def _residual(self, scale: float) -> Any:
+        """The residual rule over this batch's arms, each self-calibrating (as :class:`VecResidual`)."""
+        from softarm_gym.control.classical import ClassicalPolicy
+        from softarm_gym.control.residual import Residual
+
+        for env in self.envs:
+            env.set_calibration("auto")
+        base = ClassicalPolicy(self.envs[0], calibration="env", stack="env")
+        residual = Residual(base, scale, self.envs[0].action_space.shape[0])  # type: ignore[index]
+        inner = self.envs[0].observation_space
+        self._obs = np.zeros((self.num_arms, *(residual.observation_space(inner).shape or ())), dtype=inner.dtype)  # type: ignore[arg-type]
+        return residual
 
     def reset(self, seeds: list[int | None], options: dict[str, Any] | None):
         infos = []
-        for i, (env, seed) in enumerate(zip(self.envs, seeds, strict=True)):
-            self._obs[i], info = env.reset(seed=seed, options=options)
+        obs = []
+        for env, seed in zip(self.envs, seeds, strict=True):
+            o, info = env.reset(seed=seed, options=options)
+            obs.append(o)
             infos.append(info)
+        self._obs[:] = self._augment(np.stack(obs), np.ones(self.num_arms, np.bool_), fresh=True)
         self._terminations[:] = False
         self._truncations[:] = False
         self._needs_reset[:] = False
         self._elapsed[:] = 0
         return self._obs.copy(), infos
 
+    def _augment(self, obs: np.ndarray, starts: np.ndarray, fresh: bool = False) -> np.ndarray:
+        """With a residual: the observations with the baseline's actions appended (``fresh``: all memory reset)."""
+        if self.residual is None:
+            return obs
+        start = time.perf_counter()
+        if fresh:
+            self.residual.reset()
+        augmented = self.residual.augment(obs, starts)
+        self.residual_seconds += time.perf_counter() - start
+        return augmented
+
     def step(self, actions: np.ndarray):
+        if self.residual is not None:  # corrections -> the commands the arms run
+            actions = self.residual.compose(actions)
+        obs, rewards, terminations, truncations, infos = self._step(actions)
+        if self.residual is not None:
+            start = time.perf_counter()
+            for i, info in enumerate(infos):  # an ended episode's last observation, with that arm's memory
+                if "final_obs" in info:
+                    info["final_obs"] = self.residual.augment_row(i, info["final_obs"])
+            self.residual_seconds += time.perf_counter() - start
+            obs = self._obs[:] = self._augment(obs, terminations | truncations)
+            obs = obs.copy()
+        return obs, rewards, terminations, truncations, infos
+
+    def _step(self, actions: np.ndarray):
         n = self.num_arms
         stepping = ~self._needs_reset if self.autoreset_mode == AutoresetMode.NEXT_STEP else np.ones(n, np.bool_)
         clipped: list[np.ndarray] = [np.empty(0)] * n
@@ -114,6 +159,7 @@ class ArmBatch:
             self._batch.begin(i)
         self._batch.run()  # phase 2: every arm's physics in one call
         infos: list[dict[str, Any]] = []
+        raw = np.zeros((n, *self.envs[0].observation_space.shape), dtype=self._obs.dtype)  # type: ignore[misc]
         for i in range(n):  # phase 3: measurement, estimation, task
             if stepping[i]:
                 result = self._finish(i, clipped[i])
@@ -127,10 +173,12 @@ class ArmBatch:
                 obs, info = self.envs[i].reset()
                 self._elapsed[i] = 0
                 info = {**info, **final}
-            self._obs[i] = obs
+            raw[i] = obs
             infos.append(info)
         self._needs_reset = self._terminations | self._truncations
-        return self._obs.copy(), self._rewards.copy(), self._terminations.copy(), self._truncations.copy(), infos
+        if self.residual is None:
+            self._obs[:] = raw
+        return raw, self._rewards.copy(), self._terminations.copy(), self._truncations.copy(), infos
 
     def _finish(self, i: int, action: np.ndarray):
         env = self.envs[i]
@@ -235,6 +283,12 @@ class SoftArmVectorEnv(VectorEnv):
         num_threads: physics threads per process; default ``cores // workers``
             (at most the arms per process; 1 rolls out on the calling thread).
         autoreset_mode: ``AutoresetMode.NEXT_STEP`` (default) or ``SAME_STEP``.
+        residual: a residual env of that scale (:mod:`softarm_gym.control.residual`): every arm runs
+            ``clip(a_c + scale * a, -1, 1)`` and observes its baseline action ``a_c`` appended, the
+            self-calibrating classical controller of each process computing ``a_c`` for its own arms
+            in one IK batch, beside the others (what :class:`~softarm_gym.training.sb3.VecResidual`
+            does in the calling process, with the same numbers); the arms of a rig pool are calibrated
+            once. Needs ``autoreset_mode=SAME_STEP``.
         context: multiprocessing start method of the workers (None: the platform's
             default, as ``AsyncVectorEnv``; ``"spawn"`` / ``"forkserver"`` need the
             ``if __name__ == "__main__":`` guard in the calling script).
@@ -258,6 +312,7 @@ class SoftArmVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         context: str | None = None,
         worker_timeout: float = 120.0,
+        residual: float | None = None,
         **env_kwargs: Any,
     ) -> None:
         for name, value in (
@@ -286,6 +341,8 @@ class SoftArmVectorEnv(VectorEnv):
         autoreset_mode = AutoresetMode(autoreset_mode)
         if autoreset_mode == AutoresetMode.DISABLED:
             raise ValueError("autoreset_mode DISABLED is not supported; use NEXT_STEP or SAME_STEP")
+        if residual is not None and autoreset_mode != AutoresetMode.SAME_STEP:
+            raise ValueError("a residual vector env resets in the same step: pass autoreset_mode=SAME_STEP")
         if max_episode_steps is not None and int(max_episode_steps) < 1:
             raise ValueError(f"max_episode_steps must be >= 1 or None, got {max_episode_steps}")
         if num_threads is None:
@@ -306,7 +363,15 @@ class SoftArmVectorEnv(VectorEnv):
         self._shares = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
         self.num_threads = min(int(num_threads), max(s.stop - s.start for s in self._shares))
         args = [
-            (env_class, s.stop - s.start, self.max_episode_steps, self.num_threads, autoreset_mode, env_kwargs)
+            (
+                env_class,
+                s.stop - s.start,
+                self.max_episode_steps,
+                self.num_threads,
+                autoreset_mode,
+                env_kwargs,
+                residual,
+            )
             for s in self._shares
         ]
         self._conns: list[Connection] = []
@@ -319,7 +384,11 @@ class SoftArmVectorEnv(VectorEnv):
             self.close_extras()
             raise
         probe = self._local.envs[0]
+        self.residual = self._local.residual
         self.single_observation_space = probe.observation_space
+        if self.residual is not None:
+            self.single_observation_space = self.residual.observation_space(probe.observation_space)
+            self.calibrate_pool()
         self.single_action_space = probe.action_space
         self.observation_space = batch_space(self.single_observation_space, num_envs)
         self.action_space = batch_space(self.single_action_space, num_envs)
@@ -457,6 +526,20 @@ class SoftArmVectorEnv(VectorEnv):
         payload = (name, args, kwargs)
         replies = self._run_everywhere("call", lambda: self._local.call(*payload), [payload] * self.workers)
         return tuple(x for r in replies for x in r)
+
+    @property
+    def residual_seconds(self) -> float:
+        """Wall time this process spent in the residual's classical half (the workers' runs beside it)."""
+        return self._local.residual_seconds
+
+    def calibrate_pool(self) -> int:
+        """Calibrate each arm of the rig pool once (in this process) and give every arm those calibrations,
+        so that under ``calibration="auto"`` no arm measures a pool arm again (a lab with several arms
+        calibrates each once; :meth:`SoftArmEnv.calibrate_pool`). Reset before stepping; returns the pool's size."""
+        calibrations = self.envs[0].calibrate_pool()
+        if calibrations:
+            self.call("use_pool_calibrations", calibrations)
+        return len(calibrations)
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
         return self.call(name)

@@ -436,7 +436,14 @@ def main(argv: list[str] | None = None) -> None:
         help="time this checkout's env steps against another checkout's (a git worktree), interleaved",
     )
     p.add_argument("--inference", action="store_true", help="the shipped learned policy's per-step cost vs classical")
+    p.add_argument(
+        "--training",
+        action="store_true",
+        help="the learners' training steps/s against the env's own (softarm-gym speed --training --help)",
+    )
     args = p.parse_args(argv)
+    if args.training:  # the learners live above this module; the command line routes it
+        p.error("--training runs as 'softarm-gym speed --training' (softarm_gym.leaderboard.throughput)")
     steps, repeats = (500, 1) if args.quick else (args.steps, args.repeats)
     result: dict
     if args.inference:

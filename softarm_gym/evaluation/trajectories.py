@@ -11,8 +11,10 @@ runs use the design-nominal calibration (``ArmCalibration.nominal``), the map th
 baseline assumed before it calibrated itself, so they also prove that the
 controller machinery is unchanged; the last runs are on the ``-Rig-v0`` ids, the
 classical one calibrating itself through the backend; then every tiered id and its rig
-twin, the paper's stack (``segment_control="paper"``) on both models, a rig pool, and the tuned
-stack (``ClassicalPolicy(env)``'s) on both models. The other classical runs keep the id's own stack.
+twin, the paper's stack (``segment_control="paper"``) on both models, a rig pool, the tuned
+stack (``ClassicalPolicy(env)``'s) on both models, and the native vector env (4 arms in 2 processes,
+random actions and the classical controller over all arms at once). The other classical runs keep the
+id's own stack.
 ``compare`` demands exact equality (bit-identical, NaN equal to NaN) and
 names the first difference. The set of runs is fixed here; changing it
 invalidates older recordings, so add runs only at the end.
@@ -65,6 +67,12 @@ RUNS: tuple[tuple[str, str, str, int, dict], ...] = (
     # the tuned classical stack (what ClassicalPolicy(env) runs), ideal and rig-grade
     ("classical-tuned-reach", "SoftArm-Reach-v0", "classical-tuned", 100, {}),
     ("classical-tuned-reach-rig", "SoftArm-Reach-Rig-v0", "classical-tuned", 100, {}),
+    # The native vector env (4 arms, 2 processes, same-step autoreset) and the classical controller over
+    # all its arms at once (one IK batch).
+    ("vector-random-reach-rig", "SoftArm-Reach-Medium-Rig-v1", "vector-random", 150, {}),
+    ("vector-classical-reach", "SoftArm-Reach-Medium-v1", "vector-classical", 150, {}),
+    ("vector-classical-reach-rig", "SoftArm-Reach-Medium-Rig-v1", "vector-classical", 150, {}),
+    ("vector-classical-path", "SoftArm-PathTrack-Medium-v1", "vector-classical", 100, {}),
 )
 
 
@@ -106,11 +114,38 @@ def _run(env_id: str, policy_name: str, steps: int, kwargs: dict, seed: int = 0)
     return {key: np.concatenate(values) for key, values in columns.items()}
 
 
+def _run_vector(env_id: str, policy_name: str, steps: int, kwargs: dict, seed: int = 0) -> dict[str, np.ndarray]:
+    """:func:`_run` on 4 arms of the native vector env: observations, rewards, ends and final observations."""
+    from gymnasium.vector import AutoresetMode
+
+    from softarm_gym.control.classical import ClassicalPolicy, RandomPolicy
+
+    venv = gym.make_vec(env_id, num_envs=4, workers=2, autoreset_mode=AutoresetMode.SAME_STEP, **kwargs)
+    base = venv.envs[0]  # type: ignore[attr-defined]
+    policy: Any = RandomPolicy(base, seed=seed)
+    if policy_name == "vector-classical":  # every arm keeps its own (nominal) calibration
+        policy = ClassicalPolicy(base, calibration="env", stack="env")
+    columns: dict[str, list[np.ndarray]] = {}
+    obs, _ = venv.reset(seed=seed)
+    starts = np.ones(4, dtype=bool)
+    for _ in range(steps):
+        actions, _ = policy.predict(obs, episode_start=starts)
+        obs, rewards, terminated, truncated, info = venv.step(actions)
+        starts = terminated | truncated
+        ended = [np.asarray(o, dtype=np.float64) for o in info.get("final_obs", ()) if o is not None]
+        row = {"obs": obs, "reward": rewards, "terminated": terminated, "final_obs": np.concatenate(ended or [[]])}
+        for key, values in _numeric_items("", row):
+            columns.setdefault(key, []).append(values)
+    venv.close()
+    return {key: np.concatenate(values) for key, values in columns.items()}
+
+
 def record(path: Path | str) -> int:
     """Run every entry of :data:`RUNS` and save the columns to ``path`` (npz); returns the value count."""
     arrays = {}
     for name, env_id, policy, steps, kwargs in RUNS:
-        for key, values in _run(env_id, policy, steps, kwargs).items():
+        run = _run_vector if policy.startswith("vector-") else _run
+        for key, values in run(env_id, policy, steps, kwargs).items():
             arrays[f"{name}/{key}"] = values
     np.savez_compressed(path, allow_pickle=False, **arrays)
     return sum(a.size for a in arrays.values())

@@ -5,8 +5,9 @@ policy, aggregate with rliable and write the leaderboard.
     softarm-gym leaderboard --algos ppo bc --tiers medium --seeds 2 --budget ppo=2000 --out /tmp/lb
     softarm-gym leaderboard --address auto ...               # on a Ray cluster
 
-Cells run as Ray tasks (one CPU each; the same Ray machinery as ``softarm-gym sweep``), each in its
-own process; ``--num-cpus 1`` runs them one at a time. A cell's result is kept in
+Cells run as Ray tasks (as many CPUs each as their training keeps busy: the config's ``workers``;
+the same Ray machinery as ``softarm-gym sweep``), each in its own process; ``--num-cpus 1`` runs
+them one at a time. A cell's result is kept in
 ``<work>/<cell>/cell.json`` and reused by a later call with the same budget and scoring, so an
 interrupted leaderboard resumes, and a new algorithm or seed costs only its own cells; a call with
 another scoring (``--n-rigs``, ``--per-rig``, ``--n-targets``) rescores the finished runs without
@@ -33,6 +34,7 @@ from softarm_gym._extras import require
 from softarm_gym._files import read_json_object
 from softarm_gym.leaderboard.protocol import BASELINES, Cell, default_budgets, learners
 from softarm_gym.leaderboard.scoring import Scoring
+from softarm_gym.learning import TrainRequest, learner
 
 __all__ = ["plan", "main"]
 
@@ -126,6 +128,14 @@ def _prepare_datasets(cells: list[Cell]) -> None:
         print(f"dataset {data.spec.dataset_id}: {episodes} episodes", flush=True)
 
 
+def _processes(cell: Cell, work: Path) -> int:
+    """The CPUs a cell keeps busy (its training's worker processes; a baseline's evaluation: one)."""
+    if cell.algo not in learners():
+        return 1
+    request = TrainRequest(cell.env_id, cell.budget, cell.seed, work / cell.name, cell.tier, cell.realism)
+    return learner(cell.algo).processes(request)
+
+
 def _schedule(todo: list[Cell], work: Path, scoring: Scoring, address: str | None, num_cpus: int | None) -> None:
     require("ray", "sweep")
     import ray
@@ -134,8 +144,12 @@ def _schedule(todo: list[Cell], work: Path, scoring: Scoring, address: str | Non
         ray.init(address=address, log_to_driver=False)
     else:
         ray.init(num_cpus=num_cpus, include_dashboard=False, log_to_driver=False)
-    task = ray.remote(num_cpus=1)(_run_cell)
-    pending = {task.remote(asdict(c), str(work), scoring.to_dict()): c for c in todo}
+    task = ray.remote(_run_cell)
+    cpus = max(int(ray.cluster_resources().get("CPU", 1)), 1)
+    pending = {
+        task.options(num_cpus=min(_processes(c, work), cpus)).remote(asdict(c), str(work), scoring.to_dict()): c
+        for c in todo
+    }
     print(f"{len(todo)} cells on {ray.cluster_resources().get('CPU', 0):.0f} CPUs", flush=True)
     failed = []
     while pending:

@@ -26,7 +26,7 @@ import numpy as np
 
 from softarm_gym._extras import require
 
-__all__ = ["BCSettings", "load_transitions", "train_bc", "main"]
+__all__ = ["BCSettings", "load_transitions", "fit_epoch", "train_bc", "main"]
 
 from dataclasses import asdict, dataclass
 
@@ -104,16 +104,7 @@ def train_bc(dataset: Any, out_dir: str | Path, settings: BCSettings | None = No
     yv = torch.as_tensor(np.concatenate([act_eps[i] for i in val]), dtype=torch.float32) if n_val else None
     log = []
     for epoch in range(cfg.epochs):
-        perm = torch.as_tensor(rng.permutation(len(xt)))
-        total = 0.0
-        for start in range(0, len(xt), cfg.batch_size):
-            idx = perm[start : start + cfg.batch_size]
-            loss = torch.mean((_mean_action(policy, xt[idx]) - yt[idx]) ** 2)
-            optimizer.zero_grad()
-            loss.backward()
-            optimizer.step()
-            total += loss.item() * len(idx)
-        entry = {"epoch": epoch + 1, "train_mse": total / len(xt)}
+        entry = {"epoch": epoch + 1, "train_mse": fit_epoch(policy, optimizer, xt, yt, cfg.batch_size, rng)}
         if xv is not None and yv is not None:
             with torch.no_grad():
                 entry["heldout_mse"] = float(torch.mean((_mean_action(policy, xv) - yv) ** 2))
@@ -135,6 +126,22 @@ def train_bc(dataset: Any, out_dir: str | Path, settings: BCSettings | None = No
     model = SimpleNamespace(policy=policy, policy_kwargs=kwargs, observation_space=obs_space, action_space=act_space)
     export_policy(model, norm, out / "policy", config, network="ppo")
     return out
+
+
+def fit_epoch(policy: Any, optimizer: Any, x: Any, y: Any, batch_size: int, rng: np.random.Generator) -> float:
+    """One pass over the samples ``(x, y)`` (tensors) in shuffled minibatches; the mean squared error."""
+    import torch
+
+    perm = torch.as_tensor(rng.permutation(len(x)))
+    total = 0.0
+    for start in range(0, len(x), batch_size):
+        idx = perm[start : start + batch_size]
+        loss = torch.mean((_mean_action(policy, x[idx]) - y[idx]) ** 2)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+        total += loss.item() * len(idx)
+    return total / len(x)
 
 
 def _mean_action(policy: Any, x: Any) -> Any:

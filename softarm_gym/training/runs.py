@@ -226,12 +226,12 @@ def make_vec_env(
     as a Stable-Baselines3 ``VecEnv``: seeded ``seed + i``, optionally residual, monitored."""
     from stable_baselines3.common.vec_env import VecMonitor
 
-    from softarm_gym.training.sb3 import VecResidual, make_sb3_vec_env
+    from softarm_gym.training.sb3 import make_sb3_vec_env
 
-    venv: Any = make_sb3_vec_env(env_id, n_envs, workers=min(workers, n_envs), **env_kwargs)
+    # A residual's classical half runs inside the vector env, each process for its own arms (the numbers
+    # of VecResidual, which runs it here for all of them).
+    venv: Any = make_sb3_vec_env(env_id, n_envs, workers=min(workers, n_envs), residual=residual or None, **env_kwargs)
     venv.seed(seed)
-    if residual:
-        venv = VecResidual(venv, residual)
     if monitor_dir:
         os.makedirs(monitor_dir, exist_ok=True)
     info_keys = venv.get_attr("task", [0])[0].info_keys  # what the task says summarizes an episode
@@ -243,6 +243,7 @@ def _atomic_save(model, vecnormalize, folder: Path, stem: str) -> None:
     ``stem_policy.safetensors`` / ``.json`` (for loading) via temporary files and rename:
     a run killed at any moment leaves the previous complete set."""
     from softarm_gym.policies.format import export_policy
+    from softarm_gym.training.algorithms import export_view
 
     tmp_model = folder / f".{stem}.tmp.zip"
     model.save(tmp_model)
@@ -253,7 +254,8 @@ def _atomic_save(model, vecnormalize, folder: Path, stem: str) -> None:
     os.replace(tmp_model, folder / f"{stem}.zip")
     config_path = folder / "config.json"
     config = read_json_object(config_path, "run config") if config_path.is_file() else {}
-    tmp = export_policy(model, vecnormalize, folder / f".{stem}_policy.tmp", config)
+    view, network = export_view(model)
+    tmp = export_policy(view, vecnormalize, folder / f".{stem}_policy.tmp", config, network)
     os.replace(tmp.with_suffix(".safetensors"), folder / f"{stem}_policy.safetensors")
     os.replace(tmp, folder / f"{stem}_policy.json")
 

@@ -109,13 +109,17 @@ class VecResidual(VecEnvWrapper):
     classical baseline's action for that arm's observation (one
     :class:`~softarm_gym.control.classical.ClassicalPolicy` keeps each arm's memory), and
     observations carry ``a_c`` appended, exactly as the single-env wrapper does
-    (a terminal observation is augmented before its arm's memory is reset).
+    (a terminal observation is augmented before its arm's memory is reset). The baseline's IK runs
+    for all arms in one batch (:func:`~softarm_gym.kinematics.solve_ik_batch`, each arm exactly as
+    alone), and the arms of a rig pool are calibrated once before training
+    (:meth:`~softarm_gym.envs.vector.SoftArmVectorEnv.calibrate_pool`), not once per arm that meets them.
     """
 
     def __init__(self, venv: SB3VecEnv, scale: float = 0.1) -> None:
         # Every arm calibrates itself (at its first reset and on each new rig instance), as
-        # ClassicalPolicy(env) makes a single env do; the first share lives in this process.
+        # ClassicalPolicy(env) makes a single env do; the arms of a rig pool are calibrated once, for all.
         venv.venv.call("set_calibration", "auto")
+        venv.venv.calibrate_pool()
         n = venv.action_space.shape[0]  # type: ignore[index]
         self.residual = Residual(ClassicalPolicy(venv.venv.envs[0], calibration="env", stack="env"), scale, n)
         super().__init__(venv, observation_space=self.residual.observation_space(venv.observation_space))  # type: ignore[arg-type]

@@ -1,12 +1,13 @@
-"""Train PPO or SAC (Stable-Baselines3) on a softarm env: ``softarm-gym train``.
+"""Train PPO or SAC (Stable-Baselines3, or SAC on JAX) on a softarm env: ``softarm-gym train``.
 
     softarm-gym train --algo ppo --env SoftArm-Reach-v0 --timesteps 300000 --n-envs 2 --seed 0
     softarm-gym train --algo ppo --residual 0.1 ...          # learn corrections to the baseline
     softarm-gym train --algo sac --resume runs/SoftArm-Reach-v0__sac__0__20261213-101500
 
 Hyperparameters: ``softarm_gym/training/configs/<env>.toml`` (package data), table
-``[ppo]`` or ``[sac]``. A run directory holds everything needed to reproduce or resume
-it (:mod:`softarm_gym.training.runs`): config.json, the pickle-free policy, last.zip
+``[ppo]``, ``[sac]`` or ``[sac_jax]`` (:mod:`softarm_gym.training.algorithms`).
+A run directory holds everything needed to reproduce or resume it
+(:mod:`softarm_gym.training.runs`): config.json, the pickle-free policy, last.zip
 (atomic checkpoint), best.zip, their VecNormalize statistics, TensorBoard logs (tb/)
 and the evaluation history (eval/). A resumed SAC run also restores its replay buffer
 (replay_buffer.pkl, saved at the end of every run). ``train/ppo.py`` and
@@ -20,26 +21,29 @@ from pathlib import Path
 from typing import Any
 
 from softarm_gym._extras import require
+from softarm_gym.training.algorithms import ALGORITHMS, algorithm
 
-__all__ = ["ALGOS", "train", "main"]
+__all__ = ["ALGOS", "build_model", "train", "main"]
 
-ALGOS = ("ppo", "sac")
-"""The Stable-Baselines3 algorithms this trainer builds (the learners that use them: :mod:`softarm_gym.learning`)."""
+ALGOS = tuple(ALGORITHMS)
+"""The model classes this trainer builds (:mod:`softarm_gym.training.algorithms`; the learners that use them:
+:mod:`softarm_gym.learning`)."""
 
 
-def _model(algo: str, run_dir: Path, config: dict, train_env: Any, resume: bool) -> tuple[Any, Any]:
-    import stable_baselines3
+def build_model(algo: str, run_dir: Path, config: dict, train_env: Any, resume: bool) -> tuple[Any, Any]:
+    """The model of a run and its (normalized) training env, new or resumed from ``run_dir``."""
     from stable_baselines3.common.vec_env import VecNormalize
 
     from softarm_gym.policies.learned import check_model_matches
 
-    cls = getattr(stable_baselines3, algo.upper())
+    spec = algorithm(algo)
+    cls = spec.model_class()
     if resume:
         _warn_unpickling(run_dir, algo)
         train_env = VecNormalize.load(str(run_dir / "last_vecnormalize.pkl"), train_env)
         model = cls.load(run_dir / "last.zip", env=train_env, device="cpu")
         check_model_matches(model, train_env, config, config["env_kwargs"].get("control_mode"))
-        if algo == "sac" and (run_dir / "replay_buffer.pkl").is_file():
+        if spec.off_policy and (run_dir / "replay_buffer.pkl").is_file():
             model.load_replay_buffer(run_dir / "replay_buffer.pkl")
         print(f"resuming at {model.num_timesteps} of {config['total_timesteps']} steps")
         return model, train_env
@@ -47,7 +51,7 @@ def _model(algo: str, run_dir: Path, config: dict, train_env: Any, resume: bool)
     policy_kwargs = hp.pop("policy_kwargs", {})
     # Observations mix metres, 1/m and radians: normalize them (statistics saved with the model).
     # SAC's entropy tuning expects raw reward scales, so only PPO normalizes rewards.
-    train_env = VecNormalize(train_env, norm_obs=True, norm_reward=algo == "ppo", gamma=hp.get("gamma", 0.99))
+    train_env = VecNormalize(train_env, norm_obs=True, norm_reward=not spec.off_policy, gamma=hp.get("gamma", 0.99))
     model = cls(
         "MlpPolicy",
         train_env,
@@ -65,7 +69,7 @@ def _warn_unpickling(run_dir: Path, algo: str) -> None:
     """``--resume`` is the opt-in to unpickle a run's checkpoint: say so, naming each file."""
     import warnings
 
-    names = ["last.zip", "last_vecnormalize.pkl", *(["replay_buffer.pkl"] if algo == "sac" else [])]
+    names = ["last.zip", "last_vecnormalize.pkl", *(["replay_buffer.pkl"] if algorithm(algo).off_policy else [])]
     for name in names:
         if (run_dir / name).is_file():
             warnings.warn(f"unpickling {run_dir / name} (--resume): only do this for runs you made", stacklevel=3)
@@ -73,8 +77,7 @@ def _warn_unpickling(run_dir: Path, algo: str) -> None:
 
 def train(algo: str, argv: list[str] | None = None) -> Path:
     """Run (or resume) one training run from command-line arguments; returns its run directory."""
-    if algo not in ALGOS:
-        raise ValueError(f"algo must be one of {ALGOS}, got {algo!r}")
+    algorithm(algo)  # a clear error for an unknown name, before anything is made
     require("stable_baselines3", "train")
     import torch
     from stable_baselines3.common.vec_env import VecNormalize
@@ -86,7 +89,7 @@ def train(algo: str, argv: list[str] | None = None) -> Path:
     run_dir, config = prepare_run(args, algo)
     print(f"run directory: {run_dir}")
     train_env, eval_env = make_train_eval_envs(config, run_dir)
-    model, train_env = _model(algo, run_dir, config, train_env, bool(args.resume))
+    model, train_env = build_model(algo, run_dir, config, train_env, bool(args.resume))
     eval_env = VecNormalize(eval_env, norm_obs=True, norm_reward=False, training=False)
     remaining = config["total_timesteps"] - model.num_timesteps
     if remaining > 0:
@@ -97,7 +100,7 @@ def train(algo: str, argv: list[str] | None = None) -> Path:
             reset_num_timesteps=not args.resume,
             tb_log_name=algo,
         )
-    if algo == "sac":
+    if algorithm(algo).off_policy:
         model.save_replay_buffer(run_dir / "replay_buffer.pkl")
     print(f"done: {model.num_timesteps} steps; checkpoint {run_dir / 'last.zip'}")
     train_env.close()

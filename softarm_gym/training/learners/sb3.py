@@ -44,6 +44,13 @@ class SB3Learner(Learner):
 
         return LearnedPolicy(env, run_dir, name)
 
+    def processes(self, request: TrainRequest) -> int:
+        """The config's ``workers``: the processes that step the run's arms (the learner shares the first)."""
+        from softarm_gym.training.runs import load_config
+
+        assert self.config_table is not None, "an SB3 learner reads its hyperparameters from a config table"
+        return int(load_config(request.env_id, self.config_table).get("workers", 1))
+
     def command(self, request: TrainRequest) -> str:
         argv = ["softarm-gym", "train", "--algo", self.algorithm, "--env", request.env_id]
         argv += ["--timesteps", str(request.budget), "--seed", str(request.seed), *self.extra_arguments(request)]
