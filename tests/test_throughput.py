@@ -109,7 +109,7 @@ def test_pool_arms_are_calibrated_once_and_every_arm_uses_those_calibrations():
     other = gym.make("SoftArm-Reach-Rig-v0", rig_pool=2).unwrapped
     made = other.calibrate_pool()
     assert len(made) == 2  # the same pool and noise streams in any env: the same calibrations
-    assert venv.calibrate_pool() == 2
+    assert len(venv.calibrate_pool()) == 2
     for env in venv.envs:
         for _ in range(4):
             env.reset()
@@ -118,6 +118,7 @@ def test_pool_arms_are_calibrated_once_and_every_arm_uses_those_calibrations():
     with pytest.raises(ValueError, match="one calibration per pool arm"):
         venv.envs[0].use_pool_calibrations(made[:1])
     assert gym.make("SoftArm-Reach-Rig-v0").unwrapped.calibrate_pool() == []
+    assert venv.calibrate_pool(made) == made  # given: handed to every arm, nothing measured
     venv.close()
 
 

@@ -45,6 +45,7 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from softarm_gym.backend import Backend, BackendFault, BatchedBackend, PeriodBatch, SequentialBatch
+from softarm_gym.control.calibration import ArmCalibration
 from softarm_gym.envs.core import CurvatureEnv, PathTrackEnv, ReachEnv, SoftArmEnv
 
 __all__ = [
@@ -385,6 +386,8 @@ class SoftArmVectorEnv(VectorEnv):
             raise
         probe = self._local.envs[0]
         self.residual = self._local.residual
+        self.pool_calibrations: list[ArmCalibration] = []
+        """The rig pool's calibrations given to every arm (:meth:`calibrate_pool`)."""
         self.single_observation_space = probe.observation_space
         if self.residual is not None:
             self.single_observation_space = self.residual.observation_space(probe.observation_space)
@@ -532,14 +535,18 @@ class SoftArmVectorEnv(VectorEnv):
         """Wall time this process spent in the residual's classical half (the workers' runs beside it)."""
         return self._local.residual_seconds
 
-    def calibrate_pool(self) -> int:
+    def calibrate_pool(self, calibrations: list[ArmCalibration] | None = None) -> list[ArmCalibration]:
         """Calibrate each arm of the rig pool once (in this process) and give every arm those calibrations,
         so that under ``calibration="auto"`` no arm measures a pool arm again (a lab with several arms
-        calibrates each once; :meth:`SoftArmEnv.calibrate_pool`). Reset before stepping; returns the pool's size."""
-        calibrations = self.envs[0].calibrate_pool()
+        calibrates each once; :meth:`SoftArmEnv.calibrate_pool`). ``calibrations``: the pool's, made before
+        (by another env of the same pool): given to every arm, nothing measured. Reset before stepping;
+        returns the calibrations ([] without a pool)."""
+        if calibrations is None:
+            calibrations = self.envs[0].calibrate_pool()
         if calibrations:
             self.call("use_pool_calibrations", calibrations)
-        return len(calibrations)
+        self.pool_calibrations = list(calibrations)
+        return self.pool_calibrations
 
     def get_attr(self, name: str) -> tuple[Any, ...]:
         return self.call(name)

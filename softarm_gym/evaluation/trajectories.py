@@ -133,7 +133,8 @@ def _run_vector(env_id: str, policy_name: str, steps: int, kwargs: dict, seed: i
         obs, rewards, terminated, truncated, info = venv.step(actions)
         starts = terminated | truncated
         ended = [np.asarray(o, dtype=np.float64) for o in info.get("final_obs", ()) if o is not None]
-        row = {"obs": obs, "reward": rewards, "terminated": terminated, "final_obs": np.concatenate(ended or [[]])}
+        final = np.concatenate(ended) if ended else np.zeros(0)
+        row = {"obs": obs, "reward": rewards, "terminated": terminated, "final_obs": final}
         for key, values in _numeric_items("", row):
             columns.setdefault(key, []).append(values)
     venv.close()

@@ -1,19 +1,20 @@
 """Training throughput against the env's own: ``softarm-gym speed --training``.
 
-    softarm-gym speed --training                 # both reach ids, every learner; about 10 minutes
+    softarm-gym speed --training                 # both reach ids, every learner; about 6 minutes
     softarm-gym speed --training --quick         # one pair of chunks a learner; under 3 minutes
     softarm-gym speed --training --off-policy    # the off-policy candidates at one UTD (how sac_jax was chosen)
 
 For each env id and each learner, the learner's own training setup (its config table, arms, workers,
-residual, rig pool: what ``softarm-gym train`` builds) is timed in chunks of env steps, interleaved
-with chunks of random actions through a twin of the same vector env (same id, arms, workers,
-calibration), after a warm-up (the first rollout, the off-policy learner's ``learning_starts`` and its
-first updates, the pool's calibrations). ``ratio`` is training steps/s over env-only steps/s, the
-median over the interleaved pairs: these machines are shared and noisy, so compare ratios measured in
-one run. The profile splits the training chunks' wall time into the env (the vector env's steps and
-resets), the residual's classical half (it runs inside the vector env, each process for its own arms:
-this process's share, the worker's running beside it), the policy forward while collecting, the
-updates, and the rest (SB3's Python: buffers, normalization, callbacks).
+residual, rig pool: what ``softarm-gym train`` builds) is timed in chunks of env steps, interleaved with
+chunks of random actions through a twin of the same vector env (same id, arms, workers), after a warm-up
+(the first rollout, the off-policy learner's ``learning_starts`` and its first updates, a residual's
+calibration of its arms: each ideal arm at its first episode, each rig-pool arm once for all). ``ratio``
+is training steps/s over env-only steps/s, the median over the interleaved pairs: these machines are
+shared and noisy, so compare ratios measured in one run. The profile splits the training chunks' wall
+time into the env (the vector env's steps and resets), the residual's classical half (it runs inside the
+vector env, each process for its own arms: this process's share, the worker's running beside it), the
+policy forward while collecting, the updates, and the rest (SB3's Python: buffers, normalization,
+callbacks).
 
 Behaviour cloning has no env in its loop: its row is samples/s of ``fit_epoch`` on a dataset of the
 env's shapes and of 200 episodes' size (its cost does not depend on the values).
@@ -88,16 +89,14 @@ def _setup(learner_name: str, env_id: str, runs: Path) -> tuple[Any, dict[str, A
 
 def _twin(config: dict[str, Any]) -> Any:
     """The vector env the learner trains on, without the learner or a residual's classical half: same id,
-    arms, workers and calibration."""
+    arms and workers. It keeps the nominal static map: a calibrated one costs nothing per step, and a
+    residual's arms are calibrated at their first episodes only, in the warm-up."""
     from softarm_gym.training.sb3 import make_sb3_vec_env
 
     venv = make_sb3_vec_env(
         config["env_id"], config["n_envs"], workers=min(config["workers"], config["n_envs"]), **config["env_kwargs"]
     )
     venv.seed(1)
-    if config["residual"]:  # as the residual's arms calibrate themselves
-        venv.venv.call("set_calibration", "auto")
-        venv.venv.calibrate_pool()
     venv.reset()
     return venv
 
@@ -240,7 +239,7 @@ OFF_POLICY = {
 """The off-policy candidates, each at the ``sac_jax`` table's hyperparameters (CrossQ: no target network)."""
 
 
-def off_policy_comparison(env_id: str = "SoftArm-Reach-Easy-v1", chunk: int = 4096) -> list[dict[str, Any]]:
+def off_policy_comparison(env_id: str = ENV_IDS[0], chunk: int = 8192) -> list[dict[str, Any]]:
     """Training steps/s of each candidate of :data:`OFF_POLICY` at the ``sac_jax`` table's UTD, arms and
     workers, each against env-only steps/s of a twin of its vector env measured beside it."""
     import importlib
@@ -262,7 +261,7 @@ def off_policy_comparison(env_id: str = "SoftArm-Reach-Easy-v1", chunk: int = 40
         except ImportError:
             rows.append({"learner": label, "missing": module})
             continue
-        kwargs = dict(hp)
+        kwargs = {**hp, "policy_kwargs": dict(hp.get("policy_kwargs", {}))}  # a model may add its own keys
         if name == "CrossQ":
             kwargs.pop("tau")
         train_env = VecNormalize(make_vec_env(env_id, env_kwargs, n_envs, 0, None, None, workers), norm_reward=False)
@@ -311,7 +310,7 @@ def run(
 ) -> dict[str, Any]:
     """Every learner on every env id, then BC; ``report`` gets each row's line as it is measured."""
     repeats = 1 if quick else 3
-    chunk = chunk or (4096 if quick else 8192)
+    chunk = chunk or (2048 if quick else 8192)
     rows: list[dict[str, Any]] = []
     with _quiet():
         for env_id in env_ids:
@@ -348,7 +347,7 @@ def main(argv: list[str] | None = None) -> None:
         prog="softarm-gym speed --training", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     p.add_argument("--quick", action="store_true", help="one pair of chunks per learner, not three")
-    p.add_argument("--chunk", type=int, default=None, help="env steps per timed chunk (default 8192; quick 4096)")
+    p.add_argument("--chunk", type=int, default=None, help="env steps per timed chunk (default 8192; quick 2048)")
     p.add_argument("--env", nargs="+", default=list(ENV_IDS), help="env ids (default: the ideal and rig reach ids)")
     p.add_argument("--learners", nargs="+", default=list(LEARNERS), help="registered learners that train via train")
     p.add_argument("--off-policy", action="store_true", help="time the off-policy candidates instead")
@@ -357,7 +356,7 @@ def main(argv: list[str] | None = None) -> None:
     result: dict[str, Any]
     with _quiet():
         if args.off_policy:
-            rows = off_policy_comparison(args.env[0] if args.env != list(ENV_IDS) else "SoftArm-Reach-Easy-v1")
+            rows = off_policy_comparison(args.env[0])
             result = {"off_policy": rows}
             print("| learner | UTD | env-only steps/s | training steps/s | ratio |\n|---|---|---|---|---|")
             for r in rows:
