@@ -132,7 +132,7 @@ def test_command_line_hyperparameters_win_over_the_residual_overrides(tmp_path):
     )  # fmt: skip
     _, config = prepare_run(args, "ppo")
     assert config["hyperparameters"]["learning_rate"] == 3e-4  # not the override's 1e-4
-    assert config["n_envs"] == 2 and config["hyperparameters"]["n_steps"] == 512  # the overrides' own values
+    assert config["n_envs"] == 128 and config["hyperparameters"]["n_steps"] == 16  # the overrides' own values
 
 
 def test_env_ids_are_spelled_in_one_place():

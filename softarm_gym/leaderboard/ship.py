@@ -36,19 +36,27 @@ def learning_curve(monitor: Path, out: Path, window: int = 20) -> dict[str, floa
     steps = np.cumsum([int(r["l"]) for r in rows])
     error = np.array([100 * float(r["pos_error_m"]) for r in rows])
     success = np.array([r["is_success"] == "True" for r in rows], float)
-    kernel = np.ones(min(window, len(error))) / min(window, len(error))
     fig = Figure(figsize=(6.4, 3.6), layout="constrained")
     ax = fig.subplots()
-    ax.plot(steps, error, ".", alpha=0.25, label="episode")
-    smooth = np.convolve(error, kernel, mode="valid")
-    ax.plot(steps[len(steps) - len(smooth) :], smooth, label=f"mean of {len(kernel)} episodes")
+    if len(error):
+        kernel = np.ones(min(window, len(error))) / min(window, len(error))
+        ax.plot(steps, error, ".", alpha=0.25, label="episode")
+        smooth = np.convolve(error, kernel, mode="valid")
+        ax.plot(steps[len(steps) - len(smooth) :], smooth, label=f"mean of {len(kernel)} episodes")
+    else:  # a budget shorter than one episode an arm (many arms, a tiny run)
+        ax.text(0.5, 0.5, "no training episode ended within the budget", ha="center", transform=ax.transAxes)
     ax.set_xlabel("env steps")
     ax.set_ylabel("final tip error, measured (cm)")
     ax.set_title("training episodes (with exploration noise)")
     ax.grid(alpha=0.3)
-    ax.legend()
+    if len(error):
+        ax.legend()
     fig.savefig(out, dpi=110)
     n = min(window, len(error))
+    if n == 0:
+        return dict.fromkeys(("first_error_cm", "last_error_cm", "first_success", "last_success"), float("nan")) | {
+            "episodes": 0
+        }
     return {
         "first_error_cm": float(error[:n].mean()),
         "last_error_cm": float(error[-n:].mean()),
