@@ -147,8 +147,8 @@ class ArmBatch:
                 if "final_obs" in info:
                     info["final_obs"] = self.residual.augment_row(i, info["final_obs"])
             self.residual_seconds += time.perf_counter() - start
-            obs = self._obs[:] = self._augment(obs, terminations | truncations)
-            obs = obs.copy()
+            self._obs[:] = self._augment(obs, terminations | truncations)
+            obs = self._obs.copy()
         return obs, rewards, terminations, truncations, infos
 
     def _step(self, actions: np.ndarray):
