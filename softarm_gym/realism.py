@@ -449,6 +449,8 @@ class ArmSource:
       (``width`` 1 by default: the whole ranges);
     * ``ArmSource("rig", pool_size=8)``: 8 rig instances drawn once, one picked every reset
       (a lab with 8 arms; the baseline calibrates each once);
+    * ``ArmSource("rig", pool_size=8, pool_ideal=4)``: those 8 and 4 ideal arms (every factor 1, every
+      non-ideality off, on the rig-grade model), one of the 12 picked every reset: a policy for both kinds;
     * ``ArmSource(realism, instance=i)``: the instance ``i`` at every reset.
     """
 
@@ -459,6 +461,8 @@ class ArmSource:
     instance: RigInstance | None = None
     pool_size: int | None = None
     n_segments: int = 6
+    pool_ideal: int = 0
+    """Ideal arms appended to the pool (``RigInstance.ideal``); needs a pool."""
     pool: tuple[RigInstance, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -479,16 +483,22 @@ class ArmSource:
     def _draw_pool(self) -> tuple[RigInstance, ...]:
         size = self.pool_size
         if size is None:
+            if self.pool_ideal:
+                raise ValueError("rig_pool_ideal adds ideal arms to a rig pool: it needs rig_pool")
             return ()
         if isinstance(size, bool) or not isinstance(size, int) or size < 1:
             raise ValueError(f"rig_pool must be a positive number of rig instances, got {size!r}")
         if self.realism != "rig" or self.instance is not None:
             raise ValueError("rig_pool draws rig instances: it needs realism='rig' and no rig_instance")
+        ideal = self.pool_ideal
+        if isinstance(ideal, bool) or not isinstance(ideal, int) or ideal < 0:
+            raise ValueError(f"rig_pool_ideal must be a number of ideal arms >= 0, got {ideal!r}")
         width = float(self.width or 0.0)
-        return tuple(
+        drawn = tuple(
             draw_instance(np.random.default_rng([POOL_STREAM, i]), width, self.n_segments, True, self.ranges)
             for i in range(size)
         )
+        return drawn + (RigInstance.ideal(self.n_segments),) * ideal
 
     @classmethod
     def from_env_kwargs(
@@ -499,12 +509,15 @@ class ArmSource:
         rig_pool: int | None = None,
         realism_ranges: RealismRanges | None = None,
         n_segments: int = 6,
+        rig_pool_ideal: int = 0,
     ) -> ArmSource:
-        """The env's five realism arguments as one source (their documented meaning)."""
+        """The env's six realism arguments as one source (their documented meaning)."""
         if realism_ranges is not None and not isinstance(realism_ranges, RealismRanges):
             raise TypeError(f"realism_ranges must be a RealismRanges, got {type(realism_ranges).__name__}")
         instance = None if rig_instance is None else rig_instance_from(rig_instance, n_segments, realism_ranges)
-        return cls(realism, randomize, realism_ranges or RealismRanges(), instance, rig_pool, n_segments)
+        return cls(
+            realism, randomize, realism_ranges or RealismRanges(), instance, rig_pool, n_segments, rig_pool_ideal
+        )
 
     @property
     def needs_simulator(self) -> bool:

@@ -278,3 +278,35 @@ def test_grouped_options_are_the_keywords_they_stand_for():
         gym.make("SoftArm-Reach-v0", stack={"segment_control": "paper"})
     with pytest.raises(TypeError, match="unexpected keyword argument 'colour'"):
         gym.make("SoftArm-Reach-v0", colour="red")
+
+
+def test_error_integral_is_the_running_sum_of_the_task_error_times_the_period():
+    """Against the closed form: after k steps the part is sum_i period * (dx, dy, dtheta)_i, zero at reset; the
+    rest of the observation is the plain env's, step for step; the vector env observes the same."""
+    env = gym.make("SoftArm-Reach-Medium-Rig-v1", error_integral=True)
+    plain = gym.make("SoftArm-Reach-Medium-Rig-v1")
+    layout = env.unwrapped.obs_layout
+    assert env.observation_space.shape[0] == plain.observation_space.shape[0] + 3
+    obs, _ = env.reset(seed=3)
+    ref, _ = plain.reset(seed=3)
+    assert np.all(obs[layout["error_integral"]] == 0) and np.array_equal(obs[: ref.shape[0]], ref)
+    total, rng = np.zeros(3), np.random.default_rng(0)
+    for _ in range(30):
+        action = rng.uniform(-1, 1, 6).astype(np.float32)
+        obs, *_ = env.step(action)
+        ref, *_ = plain.step(action)
+        assert np.array_equal(obs[: ref.shape[0]], ref)
+        total += 0.05 * ref[layout["task"]][4:7].astype(np.float64)
+        np.testing.assert_allclose(obs[layout["error_integral"]], total, rtol=1e-5, atol=1e-7)
+    obs, _ = env.reset(seed=4)
+    assert np.all(obs[layout["error_integral"]] == 0)
+    vec = gym.make_vec("SoftArm-Reach-Medium-Rig-v1", num_envs=2, error_integral=True)
+    assert vec.single_observation_space.shape == env.observation_space.shape
+    vec.close()
+
+
+def test_error_integral_needs_a_task_with_an_error():
+    with pytest.raises(ValueError, match="error_integral needs a task with error features"):
+        gym.make("SoftArm-Curvature-v0", error_integral=True)
+    with pytest.raises(TypeError, match="error_integral must be True or False"):
+        gym.make("SoftArm-Reach-v0", error_integral=1)

@@ -93,6 +93,14 @@ def test_a_cell_result_with_impossible_scores_is_refused(tmp_path):
     bad["scores"]["shifted"]["pos_error_cm"] = [0.1]
     with pytest.raises(ValueError, match="2 errors"):
         check_result(bad, tmp_path / "cell.json")
+    curved = {**json.loads(json.dumps(good)), "curve": [{"steps": 100, "scores": good["scores"]}]}
+    check_result(curved, tmp_path / "cell.json")
+    curved["curve"][0]["scores"]["targets"]["rot_error_deg"] = ["x", 1.0]
+    with pytest.raises(ValueError, match=r"curve\[0\]\.scores\.targets\.rot_error_deg"):
+        check_result(curved, tmp_path / "cell.json")
+    curved["curve"] = [{"steps": -1, "scores": good["scores"]}]
+    with pytest.raises(ValueError, match="positive number of env steps"):
+        check_result(curved, tmp_path / "cell.json")
 
 
 # B. ------------------------------------------------------------ a Minari dataset folder

@@ -17,7 +17,7 @@ from softarm_gym.leaderboard.report import headline
 from softarm_gym.leaderboard.scoring import Scoring, tier_success
 from softarm_gym.tasks.tiers import TIERS
 
-TINY = ["--n-targets", "2", "--n-rigs", "1", "--per-rig", "2", "--num-cpus", "2"]
+TINY = ["--n-targets", "2", "--n-rigs", "1", "--per-rig", "2", "--curve-points", "2", "--num-cpus", "2"]
 
 
 def _leaderboard(tmp_path, *args):
@@ -45,6 +45,11 @@ def test_leaderboard_command_end_to_end_on_a_tiny_budget(tmp_path):
             assert r[split]["cases"] == cases and low <= point <= high
     cell = json.loads((tmp_path / "work" / "ppo__easy__ideal__1" / "cell.json").read_text())
     assert cell["cell"]["budget"] == 2048 and "train_wall_s" in cell
+    # its learning curve: 2 points of the budget, each scored on the curve's cases (2 targets, 1 shifted)
+    assert [p["steps"] for p in cell["curve"]] == [1024, 2048]
+    assert [len(p["scores"][s]["cases"]) for p in cell["curve"] for s in ("targets", "shifted")] == [2, 1, 2, 1]
+    assert (tmp_path / "out" / "img" / "leaderboard_curves_easy.png").stat().st_size > 10_000
+    assert len(rows["ppo"]["p_improvement_shifted"]) == 2  # over both classical rows
     text = (tmp_path / "out" / "leaderboard.md").read_text()
     assert "| easy | ideal | classical | 1 |" in text and "2,048 env steps" in text and "[" in text
     assert (tmp_path / "out" / "img" / "leaderboard_easy.png").stat().st_size > 10_000
@@ -110,10 +115,14 @@ def test_headline_says_which_side_wins_only_when_the_intervals_separate():
     learned = summarize(_row("residual_ppo", [[0.5, 0.6, 0.55, 0.52]] * 5))
     classical = summarize(_row("classical", [1.5, 1.6, 1.4, 1.55]))
     close = summarize(_row("bc", [[1.0, 2.0, 0.2, 1.9]] * 2))
-    h = headline([classical, learned, close], "medium", "rig")
-    assert h["learned"] == "residual_ppo" and h["learned_better_separated"] and not h["classical_better_separated"]
+    paper = summarize(_row("paper", [0.4, 0.5, 0.45, 0.5]))
+    h = headline([classical, paper, learned, close], "medium", "rig")
+    assert h["learned"] == "residual_ppo"
+    assert h["classical"]["learned_better_separated"] and not h["classical"]["base_better_separated"]
+    assert not h["paper"]["learned_better_separated"]  # both classical rows are named, each judged on its own
     h = headline([classical, close], "medium", "rig")
-    assert not h["learned_better_separated"] and not h["classical_better_separated"]
+    assert not h["classical"]["learned_better_separated"] and not h["classical"]["base_better_separated"]
+    assert "paper" not in h
 
 
 def test_tier_success_uses_both_tolerances_and_fails_faulted_episodes():

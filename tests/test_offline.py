@@ -35,6 +35,24 @@ def test_the_command_writes_datasets_that_minari_loads(datasets):
     assert not np.array_equal(first.actions, episode.actions)  # the noise
 
 
+def test_recover_environment_replays_the_first_episode_bit_identically(datasets):
+    """The dataset's env spec is the env as it was used (the tuned stack, self-calibrating): replaying the
+    recorded actions from the recorded seed gives the recorded observations exactly, ideal and rig-grade."""
+    from softarm_gym.offline.datasets import AUTHOR_EMAIL, DatasetSpec, collect
+
+    for realism in ("ideal", "rig"):
+        data = collect(DatasetSpec("reach", "medium", realism, "noisy-expert"), 2)
+        episode = next(data.iterate_episodes())
+        env = data.recover_environment()
+        assert env.spec.kwargs["segment_control"] == "tuned" and env.spec.kwargs["calibration"] == "auto"
+        obs, _ = env.reset(seed=0)  # episode 0 is seeded --seed + 0
+        replayed = [obs] + [env.step(action)[0] for action in episode.actions]
+        assert np.array_equal(np.stack(replayed), episode.observations), realism
+        meta = data.storage.metadata
+        assert meta["ref_min_score"] < meta["ref_max_score"]  # random below the classical controller
+        assert meta["requirements"][0].startswith("softarm-gym") and AUTHOR_EMAIL in meta["author_email"]
+
+
 def test_bad_dataset_requests_fail_clearly(datasets):
     from softarm_gym.offline.datasets import DatasetSpec, collect
 
@@ -54,6 +72,10 @@ def test_bc_trains_on_a_dataset_and_loads_as_a_policy(datasets, tmp_path):
 
     data = collect(DatasetSpec("reach", "medium", "ideal", "noisy-expert"), 3)
     run = train_bc(data, tmp_path / "bc", BCSettings(epochs=30), seed=0)
+    config = json.loads((run / "config.json").read_text())
+    # scored on the env its data came from: the stack the dataset was recorded under
+    assert learned_spec(run).env_kwargs == {"segment_control": "tuned", "calibration": "auto"}
+    assert config["env_kwargs"]["segment_control"] == "tuned"
     log = json.loads((run / "bc_log.json").read_text())
     assert [e["epoch"] for e in log] == list(range(1, 31))  # (how well it fits is the leaderboard's business)
     assert all(np.isfinite(e["train_mse"]) and np.isfinite(e["heldout_mse"]) for e in log)

@@ -287,3 +287,21 @@ def test_an_arm_source_is_the_env_kwargs_it_stands_for():
         ArmSource("ideal", pool_size=2)
     with pytest.raises(ValueError, match="randomize must be a width"):
         ArmSource(width=2.0)
+
+
+def test_a_rig_pool_takes_ideal_arms_beside_its_rig_instances():
+    from softarm_gym.realism import ArmSource, RigInstance
+
+    env = gym.make("SoftArm-Reach-Rig-v0", rig_pool=3, rig_pool_ideal=2)
+    pool = env.unwrapped.rig_pool
+    assert len(pool) == 5 and [arm.is_ideal() for arm in pool] == [False, False, False, True, True]
+    assert pool[:3] == ArmSource("rig", pool_size=3).pool  # the same rig instances as without them
+    seen = set()
+    for seed in range(12):
+        env.reset(seed=seed)
+        seen.add(env.unwrapped.rig_instance == RigInstance.ideal())
+    assert seen == {True, False}  # both kinds are met
+    with pytest.raises(ValueError, match="needs rig_pool"):
+        gym.make("SoftArm-Reach-Rig-v0", rig_pool_ideal=2)
+    with pytest.raises(ValueError, match="rig_pool_ideal must be a number"):
+        gym.make("SoftArm-Reach-Rig-v0", rig_pool=2, rig_pool_ideal=-1)

@@ -43,6 +43,37 @@ def test_vectorized_residual_equals_the_single_env_wrapper():
     assert data_equivalence(ours, theirs, exact=True)
 
 
+def test_a_gated_residual_is_the_same_in_every_form_and_fades_at_the_target():
+    rule = {"scale": 0.2, "gate": 0.01}
+    ours = _run(VecResidual(make_sb3_vec_env(ID, 2, max_episode_steps=4), rule), 9)
+    native = _run(make_sb3_vec_env(ID, 2, max_episode_steps=4, residual=rule), 9)
+    theirs = _run(DummyVecEnv([lambda: ResidualWrapper(gym.make(ID, max_episode_steps=4), rule) for _ in range(2)]), 9)
+    assert data_equivalence(ours, theirs, exact=True) and data_equivalence(native, theirs, exact=True)
+    # 7-10 cm from their targets these arms get the whole correction; a 1 m gate scales it down
+    ungated = _run(VecResidual(make_sb3_vec_env(ID, 2, max_episode_steps=4), 0.2), 9)
+    assert data_equivalence(ours, ungated, exact=True)
+    wide = _run(VecResidual(make_sb3_vec_env(ID, 2, max_episode_steps=4), {"scale": 0.2, "gate": 1.0}), 9)
+    assert not data_equivalence(wide, ungated, exact=True)
+
+    from softarm_gym.control.classical import ClassicalPolicy
+    from softarm_gym.control.residual import Residual
+
+    env = gym.make(ID)
+    residual = Residual(ClassicalPolicy(env), rule, 6)
+    obs, _ = env.reset(seed=0)
+    task = env.unwrapped.obs_layout["task"]
+    far, near = obs.copy(), obs.copy()
+    far[task.start + 4 : task.start + 6] = (0.03, 0.04)  # 5 cm off: the whole correction
+    near[task.start + 4 : task.start + 6] = (0.003, 0.004)  # 5 mm off: half of it
+    residual.augment(np.stack([far, near]), [True, True])
+    base = residual.base_actions.astype(np.float64)
+    composed = residual.compose(np.full((2, 6), 0.5))
+    np.testing.assert_allclose(composed - base, np.clip(base + np.array([[0.1], [0.05]]), -1, 1) - base, atol=1e-6)
+    for bad in ({"scale": 0.2, "gate": 0.0}, {"scale": 0.2, "width": 1}, {"gate": 0.01}):
+        with pytest.raises(ValueError, match="residual"):
+            Residual(ClassicalPolicy(env), bad, 6)
+
+
 def test_adapter_needs_same_step_autoreset():
     with pytest.raises(ValueError, match="SAME_STEP"):
         SB3VecEnv(gym.make_vec(ID, num_envs=2))

@@ -48,6 +48,21 @@ def test_v0_keeps_its_reward_and_tolerances():
     assert set(info["reward_terms"]) == {"pos", "rot", "action"} and "is_success" not in info
 
 
+@pytest.mark.parametrize("env_id", ["SoftArm-Reach-Medium-v1", "SoftArm-PathTrack-Medium-v1"])
+def test_the_precision_term_is_minus_the_log_of_the_error_in_millimetres(env_id):
+    env = gym.make(env_id, reward_precision_weight=2.0)
+    plain = gym.make(env_id)
+    env.reset(seed=1)
+    plain.reset(seed=1)
+    for action in np.random.default_rng(0).uniform(-1, 1, (5, 6)).astype(np.float32):
+        _, reward, _, _, info = env.step(action)
+        _, plain_reward, _, _, plain_info = plain.step(action)
+        expected = -2.0 * math.log1p(info["pos_error_m"] / 0.001)
+        assert info["reward_terms"]["precision"] == pytest.approx(expected, rel=1e-12)
+        assert reward == pytest.approx(plain_reward + expected, rel=1e-12)
+        assert "precision" not in plain_info["reward_terms"]  # off by default: the v1 reward is unchanged
+
+
 def test_the_tiered_ids_and_their_rig_twins_are_registered():
     for env_id in softarm_gym.TIERED_ENV_IDS:
         assert env_id in gym.registry and env_id.replace("-v1", "-Rig-v1") in gym.registry

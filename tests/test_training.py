@@ -182,6 +182,39 @@ def test_train_takes_any_registered_sb3_learner(tmp_path):
     assert (tmp_path / "r" / "last_policy.json").is_file()
 
 
+def test_the_memory_residual_trains_with_its_learning_curve_and_scores_on_its_own_env(tmp_path):
+    """``residual_memory_ppo`` is the residual on the tuned stack with the error integral and 200-step episodes;
+    ``--curve-points`` leaves a policy at each point of the budget, and each loads on the env the run names."""
+    import gymnasium as gym
+
+    from softarm_gym.evaluation.suite import learned_spec
+    from softarm_gym.policies.learned import LearnedPolicy
+    from softarm_gym.training.runs import curve_points
+    from softarm_gym.training.train import main
+
+    main(["--algo", "residual_memory_ppo", "--env", "SoftArm-Reach-Medium-v1", "--timesteps", "96", "--n-envs", "2",
+          "--runs", str(tmp_path), "--run-name", "m", "--no-progress", "--curve-points", "3",
+          "--eval-freq", "1000000", "--checkpoint-freq", "1000000",
+          "--hp", "n_steps=16", "--hp", "batch_size=32"])  # fmt: skip
+    run = tmp_path / "m"
+    config = json.loads((run / "config.json").read_text())
+    assert config["env_kwargs"]["error_integral"] and config["env_kwargs"]["segment_control"] == "tuned"
+    assert config["env_kwargs"]["max_episode_steps"] == 200
+    points = curve_points(run)
+    assert [steps for steps, _ in points] == [32, 64, 96]  # each the first step past k/3 of the budget
+    spec = learned_spec(run)
+    assert spec.env_kwargs == {"error_integral": True, "error_integral_leak": 0.5, "segment_control": "tuned"}
+    assert config["residual"] == {"scale": 0.2, "gate": 0.01}
+    env = gym.make("SoftArm-Reach-Medium-v1", **spec.env_kwargs)
+    for _, policy_file in points:
+        policy = LearnedPolicy(env, policy_file)
+        obs, _ = env.reset(seed=0)
+        action, _ = policy.predict(obs, episode_start=np.array([True]))
+        assert action.shape == (6,) and np.all(np.abs(action) <= 1)
+    with pytest.raises(ValueError, match="does not match the env"):
+        LearnedPolicy(gym.make("SoftArm-Reach-Medium-v1"), run)  # without the error integral: refused
+
+
 @pytest.mark.parametrize("algo, kwargs", [("ppo", {}), ("sac", {}), ("ppo", {"activation_fn": "ReLU"})])
 def test_the_numpy_forward_is_the_torch_forward(tmp_path, algo, kwargs):
     """Evaluation runs a pickle-free policy's deterministic action in numpy: equal to SB3's torch forward

@@ -2,14 +2,20 @@
 
 The rule, for every arm: the agent sees the env's observation with the baseline's action
 ``a_c`` (for that same observation) appended, and the env runs
-``a = clip(a_c + scale * clip(a_agent, -1, 1), -1, 1)``, computed in float64 and handed
-over as float32. A zero correction reproduces the baseline exactly. The single-env
+``a = clip(a_c + g * scale * clip(a_agent, -1, 1), -1, 1)``, computed in float64 and handed
+over as float32. A zero correction reproduces the baseline exactly. ``g`` is 1, or with a
+``gate`` (m) ``min(1, e / gate)`` for the position error ``e`` the observation holds (the task's
+``error_features``): the correction fades at the target, so it cannot hold the arm off it.
+The rule is given as its scale, or as ``{"scale": s, "gate": g}`` (a run's ``config.json``). The single-env
 wrapper (:class:`~softarm_gym.envs.wrappers.ResidualWrapper`), the SB3 vector wrapper
 (:class:`~softarm_gym.training.sb3.VecResidual`) and the evaluation of a trained model
 (:class:`~softarm_gym.policies.learned.LearnedPolicy`) all use :class:`Residual`.
 """
 
 from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from gymnasium import spaces
@@ -23,13 +29,28 @@ __all__ = ["Residual"]
 class Residual:
     """The residual rule over a batch of ``B`` arms that share one baseline (one memory per row)."""
 
-    def __init__(self, base_policy: ClassicalPolicy, scale: float, action_size: int) -> None:
-        if not (isinstance(scale, (int, float)) and 0 < scale <= 2):
+    def __init__(self, base_policy: ClassicalPolicy, scale: float | Mapping[str, Any], action_size: int) -> None:
+        gate = None
+        if isinstance(scale, Mapping):
+            unknown = set(scale) - {"scale", "gate"}
+            if unknown or "scale" not in scale:
+                raise ValueError(f"a residual rule is {{'scale': s, 'gate': g}}, got {dict(scale)!r}")
+            rule = dict(scale)
+            scale, gate = rule["scale"], rule.get("gate")
+        if isinstance(scale, bool) or not (isinstance(scale, (int, float)) and 0 < scale <= 2):
             raise ValueError(f"residual scale must be in (0, 2], got {scale}")
+        if gate is not None and (isinstance(gate, bool) or not (isinstance(gate, (int, float)) and 0 < gate <= 1)):
+            raise ValueError(f"residual gate must be a position error in (0, 1] m, got {gate!r}")
         self.base_policy = base_policy
         self.scale = float(scale)
+        self.gate = None if gate is None else float(gate)
         self.action_size = int(action_size)
+        if self.gate is not None and base_policy.task.error_features is None:
+            raise ValueError(
+                f"a gated residual needs a task with error features; {type(base_policy.task).__name__} has none"
+            )
         self.base_actions: NDArray[np.float32] = np.zeros((1, self.action_size), np.float32)
+        self.gains: NDArray[np.float64] = np.ones((1, 1))
 
     def observation_space(self, inner: spaces.Box) -> spaces.Box:
         """The env's observation space with the baseline's action (in [-1, 1]) appended."""
@@ -44,6 +65,10 @@ class Residual:
         """Observations ``(B, O)`` -> ``(B, O + A)``; keeps the baseline's actions for :meth:`compose`."""
         obs = np.asarray(observations)
         self.base_actions, _ = self.base_policy.predict(obs, episode_start=np.asarray(starts, np.bool_))
+        if self.gate is not None:
+            task = obs[:, self.base_policy.layout["task"]].astype(np.float64)
+            error = task[:, self.base_policy.task.error_features][:, :2]  # (dx, dy)
+            self.gains = np.minimum(1.0, np.hypot(error[:, 0], error[:, 1]) / self.gate)[:, None]
         return np.concatenate([obs, self.base_actions], axis=1).astype(np.float32)
 
     def augment_row(self, row: int, observation: ArrayLike) -> NDArray[np.float32]:
@@ -58,4 +83,7 @@ class Residual:
             raise ValueError(f"actions must have shape {self.base_actions.shape[1:]} per arm, got {a.shape}")
         if not np.isfinite(a).all():
             raise ValueError(f"action contains NaN or inf: {a}")
-        return np.clip(self.base_actions + self.scale * np.clip(a, -1, 1), -1, 1).astype(np.float32)
+        correction = self.scale * np.clip(a, -1, 1)
+        if self.gate is not None:
+            correction = self.gains * correction
+        return np.clip(self.base_actions + correction, -1, 1).astype(np.float32)

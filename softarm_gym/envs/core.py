@@ -48,6 +48,7 @@ __all__ = ["SoftArmEnv", "CurvatureEnv", "ReachEnv", "PathTrackEnv", "CONTROL_MO
 
 _MARKER_BOUND = 0.25  # m; the arm is 0.198 m long
 _CURVATURE_BOUND = 60.0  # 1/m; the actuated range is about +-35
+_INTEGRAL_BOUND = 2.0  # m s, rad s: the error_integral stops growing there (anti-windup)
 
 
 def _load_params(path: str | Path) -> tuple[SystemParams, RigInstance | None]:
@@ -81,7 +82,7 @@ def _announce_compile() -> None:
 
 _OPTION_KEYS = tuple(f.name for f in fields(EnvOptions))
 _STACK_KEYS = tuple(f.name for f in fields(StackOptions))
-_ARM_KEYS = ("realism", "randomize", "rig_instance", "rig_pool", "realism_ranges")
+_ARM_KEYS = ("realism", "randomize", "rig_instance", "rig_pool", "rig_pool_ideal", "realism_ranges")
 """The keywords of each group: ``gym.make(id, control_mode=..., realism=..., segment_control=...)``."""
 
 
@@ -173,6 +174,9 @@ class SoftArmEnv(gym.Env):
     pistons                     2n     piston position feedback, m
     task                        T      the task's part (see the task env)
     last action                 A      the previous action, in [-1, 1]
+    error integral (option)     E      the time integral of the task's error since the reset
+                                       (reach, path: dx, dy in m s, dtheta in rad s; clipped
+                                       to +-2); ``error_integral=True`` only
     privileged (option)         3n     true curvatures (1/m) and channel
                                        pressures (kPa); ``privileged_obs=True`` only
     ==========================  =====  ===========================================
@@ -199,9 +203,9 @@ class SoftArmEnv(gym.Env):
     Every argument below is a keyword of the env and of ``gym.make``. They come in three groups,
     each a validated dataclass that may be given whole instead of its keywords (one or the other):
     ``options=`` (:class:`~softarm_gym.envs.options.EnvOptions`: ``control_mode``, ``control_period``,
-    ``curvature_limit``, ``privileged_obs``, ``divergence_penalty``, ``render_mode``, ``width``,
+    ``curvature_limit``, ``privileged_obs``, ``error_integral``, ``divergence_penalty``, ``render_mode``, ``width``,
     ``height``; its fields hold the defaults), ``arms=`` (:class:`~softarm_gym.realism.ArmSource`:
-    ``realism``, ``randomize``, ``rig_instance``, ``rig_pool``, ``realism_ranges``) and ``stack=``
+    ``realism``, ``randomize``, ``rig_instance``, ``rig_pool``, ``rig_pool_ideal``, ``realism_ranges``) and ``stack=``
     (:class:`~softarm_gym.control.stack.StackOptions`: ``segment_control``, ``calibration``,
     ``integrity``, ``estimator``, ``outer_gains``, ``gains``).
 
@@ -237,7 +241,9 @@ class SoftArmEnv(gym.Env):
       and none of the shifted rigs of the benchmark); each reset picks one with the env's
       seed, and an auto-calibrating stack calibrates each arm once (a lab with that many
       arms). Default None: a new instance every reset.
-    * ``arms``: the five arguments above as one :class:`~softarm_gym.realism.ArmSource`
+    * ``rig_pool_ideal``: ideal arms added to that pool (every factor 1, every non-ideality off; default 0):
+      a policy trained on both kinds of arm.
+    * ``arms``: the six arguments above as one :class:`~softarm_gym.realism.ArmSource`
       (``ArmSource("rig", pool_size=8)``), which owns the draw; give one or the other.
     * ``segment_control``: the built-in estimator and outer loop (curvature
       mode; the estimate is in every observation). ``"default"``: the fused
@@ -260,6 +266,10 @@ class SoftArmEnv(gym.Env):
     * ``integrity``, ``estimator``, ``outer_gains``: parameters of the
       measurement check, the curvature estimator and the outer PI.
     * ``privileged_obs``: append simulator-only state to the observation.
+    * ``error_integral``: append the time integral of the task's tracking error since the reset
+      (:attr:`~softarm_gym.tasks.Task.error_features`), a memory for a stateless policy: what lets a
+      residual act on an error that persists (``residual_memory_ppo``). ``error_integral_leak`` (1/s,
+      default 0): it forgets at that rate, ``I <- (1 - leak dt) I + dt e``.
     * ``divergence_penalty``: reward magnitude on a fault (default 100).
     * ``render_mode``: ``"rgb_array"`` (top-down, headless with
       ``MUJOCO_GL=egl``) or ``"human"`` (MuJoCo viewer; needs a display);
@@ -276,7 +286,8 @@ class SoftArmEnv(gym.Env):
       (a ``Task`` passed in is no longer changed); trajectories unchanged. ``rig_pool`` added
       (off by default); reset options (the reach target) added. The arguments grouped (``options``,
       ``arms``, ``stack``; every keyword kept) and ``backend`` as a factory added; ``segment_control="tuned"``
-      and ``gains`` added (the default stays ``"default"``); trajectories unchanged.
+      and ``gains`` added (the default stays ``"default"``); trajectories unchanged. ``error_integral``,
+      ``error_integral_leak`` and ``rig_pool_ideal`` added (off by default; trajectories unchanged).
     """
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
@@ -333,6 +344,10 @@ class SoftArmEnv(gym.Env):
         self.privileged_obs = opts.privileged_obs
         if self.privileged_obs and not b.privileged_state():
             raise ValueError("privileged_obs needs a backend with ground truth (the simulator)")
+        self.error_integral = opts.error_integral
+        self._integral_decay = 1.0 - opts.error_integral_leak * opts.control_period
+        if self.error_integral and task.error_features is None:
+            raise ValueError(f"error_integral needs a task with error features; {type(task).__name__} has none")
         self.geometry = ArmGeometry(b.n_segments, b.segment_length, b.base_angle, self.curvature_limit)
         task.configure(self.geometry)
         self.control = stack.build(b)
@@ -351,6 +366,8 @@ class SoftArmEnv(gym.Env):
         self.width, self.height = opts.width, opts.height
         self._view = EnvView(opts.render_mode, opts.width, opts.height)
         self._last_action = np.zeros(n_act)
+        integral = self.obs_layout.get("error_integral", slice(0, 0))
+        self._error_integral = np.zeros(integral.stop - integral.start)
         self._last_obs: np.ndarray | None = None
         self._state: ArmState | None = None
         self.last_measurement: Measurement | None = None
@@ -450,6 +467,9 @@ class SoftArmEnv(gym.Env):
             ("task", t_low, t_high),
             ("last_action", -np.ones(n_act), np.ones(n_act)),
         ]
+        if self.error_integral:
+            size = len(range(*self.task.error_features.indices(len(t_low))))  # type: ignore[union-attr]
+            parts.append(("error_integral", np.full(size, -_INTEGRAL_BOUND), np.full(size, _INTEGRAL_BOUND)))
         if self.privileged_obs:
             parts.append(
                 (
@@ -487,6 +507,7 @@ class SoftArmEnv(gym.Env):
         self.task.reset(self.np_random, self.geometry, **options)
         clean, curvatures = self.control.reset(measurement.markers, measurement.piston_positions)
         self._last_action = np.zeros(self._action_shape[0])
+        self._error_integral[:] = 0.0
         self._steps = 0
         self.last_measurement = measurement
         self._state = self._arm_state(measurement, clean, curvatures)
@@ -529,6 +550,13 @@ class SoftArmEnv(gym.Env):
         self.last_measurement = measurement
         self._state = self._arm_state(measurement, clean, curvatures)
         task_obs, terms, info = self.task.evaluate(self._state, action - self._last_action)
+        if self.error_integral:
+            error = task_obs[self.task.error_features]
+            self._error_integral = np.clip(
+                self._integral_decay * self._error_integral + self.backend.control_period * error,
+                -_INTEGRAL_BOUND,
+                _INTEGRAL_BOUND,
+            )
         self._last_action = action
         self._steps += 1
         self._last_obs = self._observation(self._state, task_obs)
@@ -596,6 +624,8 @@ class SoftArmEnv(gym.Env):
             np.ascontiguousarray(task_obs, dtype=np.float64),
             self._last_action,
         )
+        if self.error_integral:
+            parts += (self._error_integral,)
         if self.privileged_obs:
             truth = self.backend.privileged_state()
             parts += (truth["curvatures"], truth["channel_pressures"] / 1e3)

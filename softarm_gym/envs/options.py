@@ -36,6 +36,12 @@ class EnvOptions:
     control_period: float = 0.05
     curvature_limit: float = 35.0
     privileged_obs: bool = False
+    error_integral: bool = False
+    """Append the time integral of the task's tracking error since the reset (its ``error_features``: m s and
+    rad s for a pose), a memory for policies that are otherwise stateless."""
+    error_integral_leak: float = 0.0
+    """1/s: the integral forgets at this rate (``dI/dt = e - leak I``; 0: a pure integral), so that an early
+    transient does not stay in it."""
     divergence_penalty: float = 100.0
     render_mode: str | None = None
     width: int = 256
@@ -52,6 +58,12 @@ class EnvOptions:
             raise ValueError(f"curvature_limit must be in (0, {MAX_CURVATURE}] 1/m, got {self.curvature_limit!r}")
         if not isinstance(self.privileged_obs, bool):
             raise TypeError(f"privileged_obs must be True or False, got {self.privileged_obs!r}")
+        if not isinstance(self.error_integral, bool):
+            raise TypeError(f"error_integral must be True or False, got {self.error_integral!r}")
+        if not (_number(self.error_integral_leak) and 0 <= self.error_integral_leak <= 1 / self.control_period):
+            raise ValueError(
+                f"error_integral_leak must be a rate in [0, 1/control_period] 1/s, got {self.error_integral_leak!r}"
+            )
         if not (_number(self.divergence_penalty) and self.divergence_penalty >= 0):
             raise ValueError(f"divergence_penalty must be a finite number >= 0, got {self.divergence_penalty!r}")
         if self.render_mode is not None and self.render_mode not in RENDER_MODES:

@@ -76,7 +76,7 @@ class ArmBatch:
         num_threads: int,
         autoreset_mode: AutoresetMode,
         env_kwargs: dict[str, Any],
-        residual: float | None = None,
+        residual: float | dict[str, float] | None = None,
     ) -> None:
         self.envs: list[SoftArmEnv] = [env_class(**env_kwargs) for _ in range(num_arms)]
         self.num_arms = num_arms
@@ -99,7 +99,7 @@ class ArmBatch:
         self.residual_seconds = 0.0
         """Wall time this batch spent in the residual's classical half (its IK and outer loop)."""
 
-    def _residual(self, scale: float) -> Any:
+    def _residual(self, scale: float | dict[str, float]) -> Any:
         """The residual rule over this batch's arms, each self-calibrating (as :class:`VecResidual`)."""
         from softarm_gym.control.classical import ClassicalPolicy
         from softarm_gym.control.residual import Residual
@@ -313,7 +313,7 @@ class SoftArmVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         context: str | None = None,
         worker_timeout: float = 120.0,
-        residual: float | None = None,
+        residual: float | dict[str, float] | None = None,
         **env_kwargs: Any,
     ) -> None:
         for name, value in (

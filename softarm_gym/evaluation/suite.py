@@ -160,7 +160,7 @@ def random_spec(control_mode: str = "curvature", seed: int = 0) -> PolicySpec:
 def learned_spec(path: Path | str, name: str | None = None, trust_pickle: bool = False) -> PolicySpec:
     """A :class:`PolicySpec` for a trained model (run directory,
     pickle-free policy, or an SB3 .zip with ``trust_pickle``)."""
-    from softarm_gym.policies.learned import LearnedPolicy, find_model
+    from softarm_gym.policies.learned import LearnedPolicy, find_model, policy_env_kwargs
 
     _, _, _, config = find_model(Path(path))
     if not config:
@@ -171,7 +171,7 @@ def learned_spec(path: Path | str, name: str | None = None, trust_pickle: bool =
         label,
         mode,
         lambda env: LearnedPolicy(env, path, label, trust_pickle=trust_pickle),
-        env_kwargs={},
+        env_kwargs=policy_env_kwargs(config),
         trained_on=config["env_id"],
     )
 

@@ -82,25 +82,35 @@ def _kept(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any] | None:
 def check_result(result: dict[str, Any], path: Path) -> None:
     """A kept result is data from a folder: its scores must be what scoring writes (per split, one
     case name, a non-negative or NaN error and a fault flag per case) before a table is built on them."""
-    scores = result.get("scores")
-    if not isinstance(scores, dict) or set(scores) != {"targets", "shifted"}:
-        raise ValueError(f"{path}: scores must hold the splits 'targets' and 'shifted' (delete the folder to rerun)")
-    for split, data in scores.items():
-        if not isinstance(data, dict):
-            raise ValueError(f"{path}: scores.{split} must be a mapping")
-        cases = data.get("cases")
-        if not (isinstance(cases, list) and cases and all(isinstance(c, str) for c in cases)):
-            raise ValueError(f"{path}: scores.{split}.cases must be a non-empty list of names")
-        for key in ("pos_error_cm", "rot_error_deg"):
-            values = data.get(key)
-            if not (isinstance(values, list) and len(values) == len(cases) and all(map(_error_value, values))):
-                raise ValueError(f"{path}: scores.{split}.{key} must be {len(cases)} errors >= 0 (or NaN)")
-        faulted = data.get("faulted")
-        if not (isinstance(faulted, list) and len(faulted) == len(cases) and all(type(f) is bool for f in faulted)):
-            raise ValueError(f"{path}: scores.{split}.faulted must be {len(cases)} true/false flags")
+    _check_scores(result.get("scores"), path, "scores")
+    curve = result.get("curve", [])
+    if not isinstance(curve, list):
+        raise ValueError(f"{path}: curve must be a list of points")
+    for i, point in enumerate(curve):
+        if not (isinstance(point, dict) and type(point.get("steps")) is int and point["steps"] > 0):
+            raise ValueError(f"{path}: curve[{i}] must hold a positive number of env steps")
+        _check_scores(point.get("scores"), path, f"curve[{i}].scores")
     wall = result.get("train_wall_s")
     if not _error_value(wall) or wall != wall:  # NaN is no time
         raise ValueError(f"{path}: train_wall_s must be a time >= 0, got {wall!r}")
+
+
+def _check_scores(scores: Any, path: Path, where: str) -> None:
+    if not isinstance(scores, dict) or set(scores) != {"targets", "shifted"}:
+        raise ValueError(f"{path}: {where} must hold the splits 'targets' and 'shifted' (delete the folder to rerun)")
+    for split, data in scores.items():
+        if not isinstance(data, dict):
+            raise ValueError(f"{path}: {where}.{split} must be a mapping")
+        cases = data.get("cases")
+        if not (isinstance(cases, list) and cases and all(isinstance(c, str) for c in cases)):
+            raise ValueError(f"{path}: {where}.{split}.cases must be a non-empty list of names")
+        for key in ("pos_error_cm", "rot_error_deg"):
+            values = data.get(key)
+            if not (isinstance(values, list) and len(values) == len(cases) and all(map(_error_value, values))):
+                raise ValueError(f"{path}: {where}.{split}.{key} must be {len(cases)} errors >= 0 (or NaN)")
+        faulted = data.get("faulted")
+        if not (isinstance(faulted, list) and len(faulted) == len(cases) and all(type(f) is bool for f in faulted)):
+            raise ValueError(f"{path}: {where}.{split}.faulted must be {len(cases)} true/false flags")
 
 
 def _error_value(value: Any) -> bool:
@@ -178,6 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--n-targets", type=int, default=Scoring.n_targets, help="random targets per policy")
     p.add_argument("--n-rigs", type=int, default=Scoring.n_rigs, help="shifted rigs per policy")
     p.add_argument("--per-rig", type=int, default=Scoring.per_rig, help="random targets per shifted rig")
+    p.add_argument("--curve-points", type=int, default=Scoring.curve_points, help="learning-curve points of every run")
     p.add_argument("--work", default="runs/leaderboard", help="folder of the cells' runs and results")
     p.add_argument("--out", default="docs", help="folder of leaderboard.md, leaderboard.json and img/")
     p.add_argument("--address", default=None, help="Ray cluster address (default: a local Ray)")
@@ -187,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     require("rliable", "bench")
     require("minari", "offline")
 
-    scoring = Scoring(args.n_targets, args.n_rigs, args.per_rig)
+    scoring = Scoring(args.n_targets, args.n_rigs, args.per_rig, args.curve_points)
     cells = plan(args.algos, args.tiers, args.realism, args.seeds, args.medium_seeds, _parse_budgets(args.budget))
     work = Path(args.work).resolve()
     os.environ.setdefault("MINARI_DATASETS_PATH", str(work / "datasets"))  # the BC cells' datasets, inherited

@@ -22,6 +22,11 @@ arms would). Hyperparameters are the tier config's (``softarm_gym/training/confi
 the final policy of every run is scored (no evaluation-based model selection).
 A finished cell (its ``cell.json``) is rescored from its pickle-free policy; an unfinished one
 is trained again from the start, never resumed from its pickled checkpoint.
+
+Learning curves: a learner that trains through ``softarm-gym train`` saves its policy at the scoring's
+``curve_points`` evenly spaced points of the budget (``--curve-points``, 10 by default), and each is scored on
+the fixed cases of :meth:`Scoring.curve` (a subset of the cells' cases: the same seeds), kept in ``cell.json``
+under ``curve``.
 """
 
 from __future__ import annotations
@@ -92,9 +97,10 @@ def run_cell(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any]:
     folder.mkdir(parents=True, exist_ok=True)
     trained_before = _trained(cell, folder)
     start = time.perf_counter()
-    spec = _policy(cell, folder) if trained_before is not None else _train(cell, folder)
+    spec = _policy(cell, folder) if trained_before is not None else _train(cell, folder, scoring.curve_points)
     trained = time.perf_counter()
     scores = score(spec, cell.realism, scoring)
+    curve = _curve(cell, folder, scoring)
     result = {
         "cell": asdict(cell),
         "env_id": cell.env_id,
@@ -102,9 +108,31 @@ def run_cell(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any]:
         "train_wall_s": trained_before if trained_before is not None else round(trained - start, 1),
         "score_wall_s": round(time.perf_counter() - trained, 1),
         "scores": scores,
+        "curve": curve,
     }
     (folder / "cell.json").write_text(json.dumps(result, indent=1))
     return result
+
+
+def _curve(cell: Cell, folder: Path, scoring: Scoring) -> list[dict[str, Any]]:
+    """The run's learning curve: each saved point's scores on the cases of ``scoring.curve()`` (kept from an
+    earlier result of the same cell and scoring); [] for a baseline or a learner that saves none."""
+    from softarm_gym.training.runs import curve_points
+
+    path = folder / "cell.json"
+    if path.is_file():
+        try:
+            earlier = read_json_object(path, "cell result", allow_nan=True)
+        except ValueError:
+            earlier = {}
+        if earlier.get("cell") == asdict(cell) and earlier.get("scoring") == scoring.to_dict() and earlier.get("curve"):
+            return list(earlier["curve"])
+    run = folder / "run"
+    out = []
+    for steps, policy_file in curve_points(run):
+        spec = _policy(cell, folder, policy_file)
+        out.append({"steps": steps, "scores": score(spec, cell.realism, scoring.curve())})
+    return out
 
 
 def _trained(cell: Cell, folder: Path) -> float | None:
@@ -120,7 +148,7 @@ def _trained(cell: Cell, folder: Path) -> float | None:
     return float(earlier["train_wall_s"]) if earlier.get("cell") == asdict(cell) else None
 
 
-def _train(cell: Cell, folder: Path) -> Any:
+def _train(cell: Cell, folder: Path, curve_points: int = 0) -> Any:
     from softarm_gym.evaluation.suite import classical_spec, random_spec
 
     if cell.algo == "classical":
@@ -129,20 +157,28 @@ def _train(cell: Cell, folder: Path) -> Any:
         return classical_spec(segment_control="paper")
     if cell.algo == "random":
         return random_spec(seed=cell.seed)
-    learner(cell.algo).train(request(cell, folder))
+    learner(cell.algo).train(request(cell, folder, curve_points))
     return _policy(cell, folder)
 
 
-def request(cell: Cell, folder: Path) -> TrainRequest:
-    """What a cell asks its learner for: its env, budget and seed, into ``<folder>/run``."""
-    return TrainRequest(cell.env_id, cell.budget, cell.seed, Path(folder) / "run", cell.tier, cell.realism)
+def request(cell: Cell, folder: Path, curve_points: int = 0) -> TrainRequest:
+    """What a cell asks its learner for: its env, budget and seed, into ``<folder>/run``, with its learning
+    curve's points."""
+    run, options = Path(folder) / "run", {"curve_points": curve_points}
+    return TrainRequest(cell.env_id, cell.budget, cell.seed, run, cell.tier, cell.realism, options)
 
 
-def _policy(cell: Cell, folder: Path) -> Any:
+def _policy(cell: Cell, folder: Path, policy_file: Path | None = None) -> Any:
+    """The cell's final policy (or the curve point ``policy_file``) as a suite policy, with its env options."""
     from softarm_gym.evaluation.suite import PolicySpec
+    from softarm_gym.policies.learned import policy_env_kwargs
 
     method, run = learner(cell.algo), Path(folder) / "run"
-    return PolicySpec(cell.algo, "curvature", lambda env: method.policy(env, run, cell.algo))
+    config = read_json_object(run / "config.json", "run config") if (run / "config.json").is_file() else {}
+    source = run if policy_file is None else policy_file
+    return PolicySpec(
+        cell.algo, "curvature", lambda env: method.policy(env, source, cell.algo), env_kwargs=policy_env_kwargs(config)
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

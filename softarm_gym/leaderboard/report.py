@@ -12,6 +12,7 @@ import numpy as np
 
 from softarm_gym import __version__
 from softarm_gym.leaderboard.aggregate import REPS, Row, interval, profiles, rows_from_cells, summarize
+from softarm_gym.leaderboard.curves import curve, improvement, plot_curves
 from softarm_gym.leaderboard.protocol import BASELINES
 from softarm_gym.learning import learner, learner_names
 from softarm_gym.tasks.tiers import TIERS
@@ -42,33 +43,31 @@ def _ci(x: tuple[float, float, float], digits: int = 2, percent: bool = False) -
 def headline(
     summaries: list[dict[str, Any]], tier: str, realism: str, data: list[Row] | None = None
 ) -> dict[str, Any] | None:
-    """The learned row with the lowest mean position error on the shifted rigs against the classical row:
-    the intervals and whether they separate; with the rows' ``data``, also the paired difference (learned minus
-    classical on the same cases, each case's mean over seeds) with its interval."""
+    """The learned row with the lowest mean position error on the shifted rigs against both classical rows (the
+    tuned stack and the paper's): the intervals and whether they separate; with the rows' ``data``, also the
+    paired differences (learned minus classical on the same cases, each case's mean over seeds) with intervals."""
     rows = [s for s in summaries if s["tier"] == tier and s["realism"] == realism]
-    classical = next((s for s in rows if s["algo"] == "classical"), None)
+    bases = {b: s for b in ("classical", "paper") for s in rows if s["algo"] == b}
     learned = [s for s in rows if s["algo"] not in BASELINES]
-    if classical is None or not learned:
+    if "classical" not in bases or not learned:
         return None
     best = min(learned, key=lambda s: s["shifted"]["mean_pos_error_cm"][0])
-    c, b = classical["shifted"]["mean_pos_error_cm"], best["shifted"]["mean_pos_error_cm"]
-    out = {
-        "tier": tier,
-        "realism": realism,
-        "learned": best["algo"],
-        "seeds": len(best["seeds"]),
-        "learned_cm": b,
-        "classical_cm": c,
-        "learned_better_separated": bool(b[2] < c[1]),
-        "classical_better_separated": bool(c[2] < b[1]),
-    }
+    b = best["shifted"]["mean_pos_error_cm"]
+    out: dict[str, Any] = {"tier": tier, "realism": realism, "learned": best["algo"], "seeds": len(best["seeds"])}
+    out["learned_cm"] = b
     by_key = {(r.algo, r.tier, r.realism): r for r in data or []}
-    if (best["algo"], tier, realism) in by_key and ("classical", tier, realism) in by_key:
-        learned_m = by_key[(best["algo"], tier, realism)].matrix("shifted")
-        classical_m = by_key[("classical", tier, realism)].matrix("shifted")
-        diff = learned_m - classical_m.mean(axis=0)
-        out["paired_difference_cm"] = interval(diff, "mean")
-        out["learned_better_on_cases"] = float(np.mean(diff.mean(axis=0) < 0))
+    for base, summary in bases.items():
+        c = summary["shifted"]["mean_pos_error_cm"]
+        entry: dict[str, Any] = {
+            "cm": c,
+            "learned_better_separated": bool(b[2] < c[1]),
+            "base_better_separated": bool(c[2] < b[1]),
+        }
+        if (best["algo"], tier, realism) in by_key and (base, tier, realism) in by_key:
+            learned_m = by_key[(best["algo"], tier, realism)].matrix("shifted")
+            base_m = by_key[(base, tier, realism)].matrix("shifted")
+            entry["paired_difference_cm"] = interval(learned_m - base_m.mean(axis=0), "mean")
+        out[base] = entry
     return out
 
 
@@ -77,8 +76,9 @@ def write_report(cells: list[dict[str, Any]], tiers: list[str], out: Path, comma
     rows = rows_from_cells(cells, tiers)
     rows.sort(key=lambda r: (tiers.index(r.tier), r.realism, _rank(r.algo)))
     summaries = [summarize(r) for r in rows]
+    _add_improvements(summaries, rows)
     heads = [h for t in tiers for m in ("ideal", "rig") if (h := headline(summaries, t, m, rows)) is not None]
-    images = _plots(rows, tiers, out)
+    images = _plots(rows, tiers, out) + plot_curves(rows, tiers, out)
     data = {
         "version": __version__,
         "machine": f"{platform.node()} {platform.machine()}",
@@ -91,6 +91,38 @@ def write_report(cells: list[dict[str, Any]], tiers: list[str], out: Path, comma
     }
     (out / "leaderboard.json").write_text(json.dumps(data, indent=1))
     (out / "leaderboard.md").write_text(_markdown(summaries, heads, images, data, wall_s))
+
+
+def _add_improvements(summaries: list[dict[str, Any]], rows: list[Row]) -> None:
+    """Each learned row's probability of improvement over both classical rows on the shifted rigs, and its
+    learning curve (the shifted cases), into its summary."""
+    by_key = {(r.algo, r.tier, r.realism): r for r in rows}
+    for s, row in zip(summaries, rows, strict=True):
+        if row.algo in BASELINES:
+            continue
+        s["p_improvement_shifted"] = {
+            base: improvement(row, by_key[(base, row.tier, row.realism)])
+            for base in ("classical", "paper")
+            if (base, row.tier, row.realism) in by_key
+        }
+        s["curve_shifted"] = curve(row, "shifted")
+
+
+def _improvement_cell(s: dict[str, Any]) -> str:
+    p = s.get("p_improvement_shifted") or {}
+    return " / ".join(_ci(p[b]) for b in ("classical", "paper") if b in p) or "-"
+
+
+def _against(base: str, entry: dict[str, Any]) -> str:
+    verdict = (
+        "**learned better, intervals apart**"
+        if entry["learned_better_separated"]
+        else f"{base} better, intervals apart"
+        if entry["base_better_separated"]
+        else "intervals overlap"
+    )
+    paired = f", paired {_ci(entry['paired_difference_cm'])} cm" if "paired_difference_cm" in entry else ""
+    return f"{base} {_ci(entry['cm'])} cm ({verdict}{paired})"
 
 
 def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data: dict, wall_s: float) -> str:
@@ -110,38 +142,27 @@ def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data:
         "",
     ]
     for h in heads:
-        verdict = (
-            "**the learned policy is better, intervals apart**"
-            if h["learned_better_separated"]
-            else "the classical controller is better, intervals apart"
-            if h["classical_better_separated"]
-            else "the intervals overlap: no separation"
-        )
-        paired = (
-            f" Paired on the same cases: {_ci(h['paired_difference_cm'])} cm, better on "
-            f"{100 * h['learned_better_on_cases']:.0f} % of them."
-            if "paired_difference_cm" in h
-            else ""
-        )
         lines.append(
             f"* {h['tier']}, {h['realism']}: best learned ({h['learned']}, {h['seeds']} seeds) "
-            f"{_ci(h['learned_cm'])} cm against classical {_ci(h['classical_cm'])} cm mean error on the shifted "
-            f"rigs: {verdict}.{paired}"
+            f"{_ci(h['learned_cm'])} cm mean error on the shifted rigs; "
+            + "; ".join(_against(base, h[base]) for base in ("classical", "paper") if base in h)
+            + "."
         )
     header = (
-        "| tier | model | policy | seeds | budget | train wall (s, mean) | success, targets | IQM error, targets (cm) "
-        "| success, shifted | mean error, shifted (cm) | mean rotation error, shifted (deg) |"
+        "| tier | model | policy | seeds | budget | train wall (s, mean / max) | success, targets "
+        "| IQM error, targets (cm) | success, shifted | mean error, shifted (cm) | mean rotation error, shifted (deg) "
+        "| P(better than classical / paper), shifted |"
     )
-    lines += ["", header, "|" + "---|" * 11]
+    lines += ["", header, "|" + "---|" * 12]
     for s in summaries:
         unit = _unit(s["algo"])
         budget = f"{s['budget']:,} {unit}" if unit else "-"
-        train = f"{s['train_wall_s']['mean']:.0f}" if unit else "-"
+        train = f"{s['train_wall_s']['mean']:.0f} / {s['train_wall_s']['max']:.0f}" if unit else "-"
         t, sh = s["targets"], s["shifted"]
         lines.append(
             f"| {s['tier']} | {s['realism']} | {s['algo']} | {len(s['seeds'])} | {budget} | {train} "
             f"| {_ci(t['success'], 0, True)} | {_ci(t['iqm_pos_error_cm'])} | {_ci(sh['success'], 0, True)} "
-            f"| {_ci(sh['mean_pos_error_cm'])} | {_ci(sh['mean_rot_error_deg'], 1)} |"
+            f"| {_ci(sh['mean_pos_error_cm'])} | {_ci(sh['mean_rot_error_deg'], 1)} | {_improvement_cell(s)} |"
         )
     lines += [
         "",
@@ -159,7 +180,15 @@ def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data:
         + ".",
         "",
     ]
-    lines += [f"![performance profiles]({img})" for img in images]
+    lines += [
+        "P(better): rliable's probability of improvement, the chance that the row's error on a shifted case is "
+        "below the classical row's (over every pair of runs), with its 95 % interval. Learning curves: every "
+        f"run's policy at {sc.get('curve_points', 10)} evenly spaced points of its budget, scored on "
+        f"{min(sc.get('n_targets', 12), 12)} targets and {min(sc.get('n_rigs', 10), 10)} shifted cases (subsets of "
+        "the cells' cases); IQM with 95 % stratified-bootstrap bands, the classical rows as levels.",
+        "",
+    ]
+    lines += [f"![{'learning curves' if 'curves' in img else 'performance profiles'}]({img})" for img in images]
     lines += [
         "",
         "Rerun any budget anywhere: `softarm-gym leaderboard --budget ppo=100000 --seeds 5 ...` "

@@ -35,9 +35,12 @@ class Scoring:
     n_targets: int = 12
     n_rigs: int = 10
     per_rig: int = 4
+    curve_points: int = 10
+    """Points of a run's learning curve, evenly spaced over its budget (the last is the final policy), each
+    scored on :meth:`curve`'s cases."""
 
     def __post_init__(self) -> None:
-        for name in ("n_targets", "n_rigs", "per_rig"):
+        for name in ("n_targets", "n_rigs", "per_rig", "curve_points"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} must be a positive int, got {value!r}")
@@ -46,6 +49,11 @@ class Scoring:
 
     def to_dict(self) -> dict[str, int]:
         return asdict(self)
+
+    def curve(self) -> Scoring:
+        """The cases of every curve point: the first 12 targets and the first target of each of the first 10
+        shifted rigs (a subset of these cases, seeded alike: the baselines' errors on them are in their scores)."""
+        return Scoring(min(self.n_targets, 12), min(self.n_rigs, 10), 1, self.curve_points)
 
     @property
     def episodes(self) -> int:

@@ -117,14 +117,15 @@ def _headline_section(board: dict, c: dict) -> str:
     for h in board.get("headline", []):
         if (h["tier"], h["realism"], h["learned"]) != (c["tier"], c["realism"], c["algo"]):
             continue
-        if "paired_difference_cm" in h:
-            verdict = "separate." if h["learned_better_separated"] else "overlap: the issue's criterion is not met."
-            lines += [
-                "",
-                "Paired on the same shifted cases (this row minus classical, each case's mean over the seeds): "
-                f"{_ci(h['paired_difference_cm'])}; the row is better on {100 * h['learned_better_on_cases']:.0f} % "
-                f"of the cases. The unpaired intervals above {verdict}",
-            ]
+        for base in ("classical", "paper"):
+            entry = h.get(base, {})
+            if "paired_difference_cm" in entry:
+                verdict = "separate" if entry["learned_better_separated"] else "overlap"
+                lines += [
+                    "",
+                    f"Paired on the same shifted cases (this row minus {base}, each case's mean over the seeds): "
+                    f"{_ci(entry['paired_difference_cm'])}; the unpaired intervals {verdict}.",
+                ]
     return "\n".join(lines) + "\n"
 
 

@@ -114,7 +114,7 @@ def train_bc(dataset: Any, out_dir: str | Path, settings: BCSettings | None = No
     config = {
         "algo": "bc",
         "env_id": env_spec.id if env_spec is not None else None,
-        "env_kwargs": {"control_mode": "curvature"},
+        "env_kwargs": {"control_mode": "curvature", **_recorded_kwargs(env_spec)},
         "seed": seed,
         "residual": None,
         "dataset": dataset.spec.dataset_id,
@@ -126,6 +126,14 @@ def train_bc(dataset: Any, out_dir: str | Path, settings: BCSettings | None = No
     model = SimpleNamespace(policy=policy, policy_kwargs=kwargs, observation_space=obs_space, action_space=act_space)
     export_policy(model, norm, out / "policy", config, network="ppo")
     return out
+
+
+def _recorded_kwargs(env_spec: Any) -> dict[str, Any]:
+    """The env options the dataset was recorded under that its policy runs with (the stack beneath it)."""
+    from softarm_gym.policies.learned import POLICY_ENV_KWARGS
+
+    kwargs = dict(env_spec.kwargs) if env_spec is not None else {}
+    return {key: kwargs[key] for key in POLICY_ENV_KWARGS if key in kwargs}
 
 
 def fit_epoch(policy: Any, optimizer: Any, x: Any, y: Any, batch_size: int, rng: np.random.Generator) -> float:

@@ -8,7 +8,9 @@ One dataset per task, tier, model and behaviour, with the id
 
 * ``expert``: the self-calibrated classical controller (:class:`~softarm_gym.control.classical.ClassicalPolicy`)
   on the tier's env, ``SoftArm-Reach-Medium-v1`` or its ``-Rig-v1`` twin (a new rig
-  instance, and a new calibration, every episode);
+  instance, and a new calibration, every episode), made with the options the controller runs it under
+  (:data:`RECORDED_KWARGS`: the tuned stack, self-calibrating), so that the dataset's env spec is the env
+  as it was used: ``dataset.recover_environment()`` replays an episode's actions to its observations;
 * ``noisy-expert``: the same with Gaussian noise of s.d. ``--noise`` (default 0.1, in
   action units: 3.5 1/m of curvature) added to every action and clipped, which visits
   the states near the expert's path that behaviour cloning needs to recover from.
@@ -40,6 +42,10 @@ __all__ = ["DatasetSpec", "dataset_id", "collect", "open_dataset", "main"]
 
 TASKS = {"reach": "Reach", "path": "PathTrack"}
 BEHAVIOURS = ("expert", "noisy-expert")
+RECORDED_KWARGS: dict[str, Any] = {"segment_control": "tuned", "calibration": "auto"}
+"""The env options the classical controller sets on an env (``ClassicalPolicy(env)``), given at make time so
+the dataset's env spec records them."""
+AUTHOR_EMAIL = "softarm-gym@users.noreply.github.com"
 
 
 @dataclass(frozen=True)
@@ -156,21 +162,26 @@ def collect(
         if not overwrite:
             return open_dataset(spec.id)
         minari.delete_dataset(spec.id)
-    env = gym.make(spec.env_id)
-    policy = ClassicalPolicy(env)
+    env = gym.make(spec.env_id, **RECORDED_KWARGS)
+    policy = ClassicalPolicy(env, calibration="env")
     rng = np.random.default_rng([seed, 1])
     sd = noise if spec.behaviour == "noisy-expert" else 0.0
     with _progress.progress(episodes, spec.id):
         buffers = [_rollout(env, policy, i, seed + i, rng, sd) for i in range(episodes)]
     behaviour = f", action noise s.d. {sd}" if sd else ""
+    random_score, expert_score = reference_scores(spec)
     dataset = minari.create_dataset_from_buffers(
         dataset_id=spec.id,
         buffer=buffers,
         env=env,
-        eval_env=spec.env_id,
+        eval_env=env.spec,
         algorithm_name=f"classical (paper Sec. IV-D, self-calibrated){behaviour}",
         author="softarm-gym",
+        author_email=AUTHOR_EMAIL,
         code_permalink="softarm_gym/offline/datasets.py",
+        ref_min_score=random_score,
+        ref_max_score=expert_score,
+        requirements=_requirements(),
         description=(
             f"{spec.behaviour} episodes of the classical controller on {spec.env_id}; "
             f"episode i seeded {seed} + i; made with `softarm-gym datasets`."
@@ -179,6 +190,49 @@ def collect(
     )
     env.close()
     return dataset
+
+
+REFERENCE_EPISODES = 10
+REFERENCE_SEED = 1_000_000
+"""Reference scores run their own episodes (seeds from here), apart from the dataset's."""
+
+
+def reference_scores(spec: DatasetSpec) -> tuple[float, float]:
+    """Mean return of uniform random actions and of the classical controller over the same
+    :data:`REFERENCE_EPISODES` episodes of the dataset's env (Minari's ``ref_min_score`` / ``ref_max_score``)."""
+    from softarm_gym.control.classical import ClassicalPolicy, RandomPolicy
+
+    scores = []
+    for make_policy in (lambda env: RandomPolicy(env, seed=0), lambda env: ClassicalPolicy(env, calibration="env")):
+        env = gym.make(spec.env_id, **RECORDED_KWARGS)
+        policy, total = make_policy(env), 0.0
+        for i in range(REFERENCE_EPISODES):
+            total += _episode_return(env, policy, REFERENCE_SEED + i)
+        env.close()
+        scores.append(total / REFERENCE_EPISODES)
+    return scores[0], scores[1]
+
+
+def _episode_return(env: gym.Env, policy: Any, seed: int) -> float:
+    obs, _ = env.reset(seed=seed)
+    policy.reset()
+    total, done, start = 0.0, False, True
+    while not done:
+        action, _ = policy.predict(obs, episode_start=np.array([start]))
+        start = False
+        obs, reward, terminated, truncated, _ = env.step(action)
+        total, done = total + float(reward), terminated or truncated
+    return total
+
+
+def _requirements() -> list[str]:
+    """What recovering the env needs: this package at the version that wrote the dataset."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return [f"softarm-gym=={version('softarm-gym')}"]
+    except PackageNotFoundError:
+        return ["softarm-gym"]
 
 
 def _rollout(env: gym.Env, policy: Any, index: int, seed: int, rng: np.random.Generator, sd: float) -> Any:

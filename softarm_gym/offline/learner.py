@@ -23,7 +23,7 @@ class BCLearner(Learner):
     name = "bc"
     summary = "Behaviour cloning of the classical controller's noisy-expert Minari dataset (`softarm-gym bc`)"
     budget_unit = "dataset episodes"
-    default_budget = 40
+    default_budget = 200
 
     def train(self, request: TrainRequest) -> Path:
         from softarm_gym.offline.bc import train_bc

@@ -11,11 +11,30 @@ import numpy as np
 
 from softarm_gym._files import read_json_object
 
-__all__ = ["SHIPPED_POLICY", "LearnedPolicy", "ModelMismatch", "check_model_matches", "find_model"]
+__all__ = [
+    "SHIPPED_POLICY",
+    "POLICY_ENV_KWARGS",
+    "LearnedPolicy",
+    "ModelMismatch",
+    "check_model_matches",
+    "find_model",
+    "policy_env_kwargs",
+]
 
 SHIPPED_POLICY = Path(__file__).resolve().parent / "reach_residual_rig"
 """The residual PPO policy trained on SoftArm-Reach-Medium-Rig-v1 that ships with the package (its README is
 the model card: how it was made and how it scores)."""
+
+
+POLICY_ENV_KWARGS = ("error_integral", "error_integral_leak", "privileged_obs", "segment_control", "calibration")
+"""Env options a policy was trained (or its data recorded) under, which it is scored with: the observation's
+options and the control stack beneath the policy."""
+
+
+def policy_env_kwargs(config: dict) -> dict:
+    """The env options of a run's config that its policy runs with (:data:`POLICY_ENV_KWARGS`)."""
+    env_kwargs = config.get("env_kwargs", {})
+    return {key: env_kwargs[key] for key in POLICY_ENV_KWARGS if key in env_kwargs}
 
 
 class ModelMismatch(ValueError):

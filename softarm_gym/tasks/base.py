@@ -107,6 +107,17 @@ def _pose_feature_floats(pose: Array | Sequence[float]) -> tuple[float, float, f
     return float(x), float(y), math.cos(theta), math.sin(theta)
 
 
+PRECISION_SCALE = 0.001
+"""m: the position error at which the precision term is -log 2."""
+
+
+def precision_term(weights: PoseWeights, position_error: float) -> dict[str, float]:
+    """The precision reward term, ``{}`` at weight 0 (the reward's sum is then the same, bit for bit)."""
+    if not weights.precision:
+        return {}
+    return {"precision": -weights.precision * math.log1p(position_error / PRECISION_SCALE)}
+
+
 def apply_weights(weights: Any, overrides: dict[str, float]) -> Any:
     """Replace fields of a weights dataclass from ``{"pos": 2.0, ...}``, with a clear error for unknown terms."""
     names = {f.name for f in dataclasses.fields(weights)}
@@ -144,6 +155,9 @@ class PoseWeights:
     success: float = 1.0
     """Times 1 while within the success tolerances (reach), or while on track within them (tiered paths only:
     a v0 path has no such term)."""
+    precision: float = 0.0
+    """Times -log(1 + position error / 1 mm): a term that still pays near the target, where the linear one is
+    flat (0 by default: no such term)."""
 
 
 class Task(abc.ABC):
@@ -165,6 +179,9 @@ class Task(abc.ABC):
     """Scalar info entries that summarize an episode (logged per episode by training)."""
     reset_options: tuple[str, ...] = ()
     """The ``env.reset(options=...)`` keys the task takes; they reach :meth:`reset` as keyword arguments."""
+    error_features: slice | None = None
+    """Where the task's observation holds the error a controller drives to zero (the env's ``error_integral``
+    integrates it); None: the task has none."""
 
     def configure(self, geometry: ArmGeometry) -> None:
         """Bind the task to an arm (called once by the env, before the spaces are built)."""

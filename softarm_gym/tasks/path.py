@@ -9,7 +9,16 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from softarm_gym import kinematics as kin
-from softarm_gym.tasks.base import ArmGeometry, ArmState, Goal, PoseWeights, Task, _pose_delta, _pose_feature_floats
+from softarm_gym.tasks.base import (
+    ArmGeometry,
+    ArmState,
+    Goal,
+    PoseWeights,
+    Task,
+    _pose_delta,
+    _pose_feature_floats,
+    precision_term,
+)
 from softarm_gym.tasks.tiers import POSITION_SCALE, ROTATION_SCALE, Tier, tier
 
 __all__ = ["PosePath", "l_path", "random_path", "PathWeights", "PathTask"]
@@ -109,6 +118,7 @@ class PathTask(Task):
     default_control_mode = "curvature"
     max_episode_steps = 600
     info_keys: tuple[str, ...] = ("pos_error_m", "rot_error_rad")
+    error_features = slice(4, 7)  # (dx, dy, dtheta) to the path's pose now
 
     def __init__(
         self,
@@ -163,6 +173,7 @@ class PathTask(Task):
             "pos": -w.pos * pos / POSITION_SCALE,
             "rot": -w.rot * rot / ROTATION_SCALE,
             "action": -w.action * float(action_change @ action_change),
+            **precision_term(w, pos),
         }
         info = {"pos_error_m": pos, "rot_error_rad": rot, "target": np.array(target)}
         if self.tier is not None:

@@ -7,7 +7,16 @@ import math
 import numpy as np
 
 from softarm_gym.params import MAX_CURVATURE
-from softarm_gym.tasks.base import ArmGeometry, ArmState, Goal, PoseWeights, Task, _pose_delta, _pose_feature_floats
+from softarm_gym.tasks.base import (
+    ArmGeometry,
+    ArmState,
+    Goal,
+    PoseWeights,
+    Task,
+    _pose_delta,
+    _pose_feature_floats,
+    precision_term,
+)
 from softarm_gym.tasks.tiers import POSITION_SCALE, ROTATION_SCALE, Tier, tier
 
 __all__ = ["ReachWeights", "ReachTask", "POSITION_SCALE", "ROTATION_SCALE"]
@@ -33,6 +42,7 @@ class ReachTask(Task):
     max_episode_steps = 120
     info_keys = ("is_success", "pos_error_m", "rot_error_rad")
     reset_options = ("target",)
+    error_features = slice(4, 7)  # (dx, dy, dtheta) to the target
 
     def __init__(
         self,
@@ -146,6 +156,7 @@ class ReachTask(Task):
             "rot": -w.rot * rot / ROTATION_SCALE,
             "action": -w.action * float(action_change.dot(action_change)),
             "success": w.success * float(success),
+            **precision_term(w, pos),
         }
         info = {"pos_error_m": pos, "rot_error_rad": rot, "is_success": bool(success), "target": self.target.copy()}
         if state.has_truth:

@@ -11,6 +11,8 @@ Run directory layout (``runs/<env>__<algo>__<seed>__<timestamp>/``):
 ``last_vecnormalize.pkl``   its observation-normalization statistics (a pickle)
 ``best_policy.json``        the best model by evaluation (and ``best.zip``, ``best_vecnormalize.pkl``)
 ``eval/evaluations.npz``    EvalCallback's history; ``tb/`` TensorBoard logs
+``curve/<steps>_policy.json``  the pickle-free policy at each of ``--curve-points`` evenly spaced points of
+                            the budget (learning curves: :mod:`softarm_gym.leaderboard.protocol` scores them)
 ``monitor/``                per-episode monitor files
 ==========================  =====================================================
 """
@@ -37,6 +39,8 @@ __all__ = [
     "make_vec_env",
     "AtomicCheckpoint",
     "TaskMetrics",
+    "CurvePoints",
+    "curve_points",
 ]
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
@@ -92,6 +96,12 @@ def train_parser(doc: str, prog: str | None = None) -> argparse.ArgumentParser:
     p.add_argument("--eval-freq", type=int, default=10_000, help="env steps between evaluations")
     p.add_argument("--eval-episodes", type=int, default=10)
     p.add_argument("--checkpoint-freq", type=int, default=10_000, help="env steps between checkpoints")
+    p.add_argument(
+        "--curve-points",
+        type=int,
+        default=0,
+        help="also save the pickle-free policy at this many evenly spaced points of the budget, into <run>/curve/",
+    )
     p.add_argument("--no-progress", action="store_true")
     p.add_argument(
         "--hp",
@@ -138,6 +148,9 @@ def prepare_run(args, algo: str) -> tuple[Path, dict]:
     if residual:
         hp.update(hp.get("residual_overrides", {}))
     hp.update(command_line)  # --hp wins over the config and its residual overrides
+    gate = hp.pop("residual_gate", None)
+    if residual and gate is not None:
+        residual = {"scale": residual, "gate": gate}  # the rule's file form (softarm_gym.control.residual)
     hp.pop("residual", None)
     hp.pop("residual_overrides", None)
     env_kwargs = dict(hp.pop("env_kwargs", {}))
@@ -178,8 +191,11 @@ def make_train_eval_envs(config: dict, run_dir: Path):
     return train_env, eval_env
 
 
-def standard_callbacks(args, run_dir: Path, eval_env, n_envs: int, eval_seed: int = 10_000):
-    """Atomic checkpoints, task metrics, and evaluation that saves the best model atomically.
+def standard_callbacks(
+    args, run_dir: Path, eval_env, n_envs: int, eval_seed: int = 10_000, total_timesteps: int | None = None
+):
+    """Atomic checkpoints, task metrics, evaluation that saves the best model atomically, and the learning
+    curve's policies (``--curve-points`` of ``total_timesteps``).
 
     Every evaluation replays the same ``eval_episodes`` seeded episodes (the same
     targets), so successive evaluations and "best" are comparable.
@@ -192,8 +208,11 @@ def standard_callbacks(args, run_dir: Path, eval_env, n_envs: int, eval_seed: in
                 self.eval_env.seed(eval_seed)
             return super()._on_step()
 
+    points = int(getattr(args, "curve_points", 0) or 0)
+    curve = [CurvePoints(run_dir, total_timesteps, points)] if points and total_timesteps else []
     return CallbackList(
         [
+            *curve,
             AtomicCheckpoint(run_dir, every=args.checkpoint_freq),
             TaskMetrics(),
             FixedSeedEval(
@@ -218,7 +237,7 @@ def make_vec_env(
     env_kwargs: dict,
     n_envs: int,
     seed: int,
-    residual: float | None = None,
+    residual: float | dict[str, float] | None = None,
     monitor_dir: str | None = None,
     workers: int = 1,
 ):
@@ -238,13 +257,32 @@ def make_vec_env(
     return VecMonitor(venv, monitor_dir and os.path.join(monitor_dir, "train"), info_keywords=info_keys)
 
 
+def curve_points(run_dir: Path) -> list[tuple[int, Path]]:
+    """A run's learning-curve policies, ``(env steps, policy file)`` in order of steps."""
+    folder = Path(run_dir) / "curve"
+    found = [(int(p.name.split("_")[0]), p) for p in folder.glob("*_policy.json") if p.name.split("_")[0].isdigit()]
+    return sorted(found)
+
+
+def _export(model, vecnormalize, folder: Path, stem: str) -> None:
+    """The pickle-free ``stem_policy.json`` / ``.safetensors`` in ``folder``, written via temporary files."""
+    from softarm_gym.policies.format import export_policy
+    from softarm_gym.training.algorithms import export_view
+
+    config_path = folder / "config.json"
+    if not config_path.is_file():
+        config_path = folder.parent / "config.json"
+    config = read_json_object(config_path, "run config") if config_path.is_file() else {}
+    view, network = export_view(model)
+    tmp = export_policy(view, vecnormalize, folder / f".{stem}_policy.tmp", config, network)
+    os.replace(tmp.with_suffix(".safetensors"), folder / f"{stem}_policy.safetensors")
+    os.replace(tmp, folder / f"{stem}_policy.json")
+
+
 def _atomic_save(model, vecnormalize, folder: Path, stem: str) -> None:
     """Write ``stem.zip`` and ``stem_vecnormalize.pkl`` (for resuming) and the pickle-free
     ``stem_policy.safetensors`` / ``.json`` (for loading) via temporary files and rename:
     a run killed at any moment leaves the previous complete set."""
-    from softarm_gym.policies.format import export_policy
-    from softarm_gym.training.algorithms import export_view
-
     tmp_model = folder / f".{stem}.tmp.zip"
     model.save(tmp_model)
     if vecnormalize is not None:
@@ -252,12 +290,7 @@ def _atomic_save(model, vecnormalize, folder: Path, stem: str) -> None:
         vecnormalize.save(tmp_norm)
         os.replace(tmp_norm, folder / f"{stem}_vecnormalize.pkl")
     os.replace(tmp_model, folder / f"{stem}.zip")
-    config_path = folder / "config.json"
-    config = read_json_object(config_path, "run config") if config_path.is_file() else {}
-    view, network = export_view(model)
-    tmp = export_policy(view, vecnormalize, folder / f".{stem}_policy.tmp", config, network)
-    os.replace(tmp.with_suffix(".safetensors"), folder / f"{stem}_policy.safetensors")
-    os.replace(tmp, folder / f"{stem}_policy.json")
+    _export(model, vecnormalize, folder, stem)
 
 
 def _callbacks():
@@ -300,7 +333,32 @@ def _callbacks():
                 if values:
                     self.logger.record(f"rollout/{key}", float(np.mean(values)))
 
-    return AtomicCheckpoint, TaskMetrics
+    class CurvePoints(BaseCallback):
+        """Export the pickle-free policy to ``curve/<steps>_policy.json`` at ``points`` evenly spaced points of
+        ``total`` env steps (the first step past each; the last at the end of training)."""
+
+        def __init__(self, run_dir: Path, total: int, points: int) -> None:
+            super().__init__()
+            if points < 1:
+                raise ValueError(f"curve points must be >= 1, got {points}")
+            self.folder = Path(run_dir) / "curve"
+            self.marks = [round(total * k / points) for k in range(1, points + 1)]
+
+        def _save(self) -> None:
+            self.folder.mkdir(exist_ok=True)
+            _export(self.model, self.model.get_vec_normalize_env(), self.folder, f"{self.num_timesteps:09d}")
+
+        def _on_step(self) -> bool:
+            if len(self.marks) > 1 and self.num_timesteps >= self.marks[0]:
+                while len(self.marks) > 1 and self.num_timesteps >= self.marks[0]:
+                    self.marks.pop(0)
+                self._save()
+            return True
+
+        def _on_training_end(self) -> None:
+            self._save()
+
+    return AtomicCheckpoint, TaskMetrics, CurvePoints
 
 
-AtomicCheckpoint, TaskMetrics = _callbacks()
+AtomicCheckpoint, TaskMetrics, CurvePoints = _callbacks()

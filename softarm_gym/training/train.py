@@ -95,7 +95,7 @@ def train(algo: str, argv: list[str] | None = None) -> Path:
     if remaining > 0:
         model.learn(
             remaining,
-            callback=standard_callbacks(args, run_dir, eval_env, config["n_envs"]),
+            callback=standard_callbacks(args, run_dir, eval_env, config["n_envs"], total_timesteps=remaining),
             progress_bar=not args.no_progress,
             reset_num_timesteps=not args.resume,
             tb_log_name=algo,

@@ -8,4 +8,4 @@ class PPOLearner(SB3Learner):
     algorithm = "ppo"
     config_table = "ppo"
     summary = "PPO from scratch (curvature set-points)"
-    default_budget = 15_000
+    default_budget = 1_000_000

@@ -20,7 +20,7 @@ class ResidualPPOLearner(SB3Learner):
         f"A **residual** policy: PPO learned corrections (at most {RESIDUAL_SCALE} of the action range) on top of "
         "the self-calibrated classical controller's curvature set-points (`softarm_gym.control.residual.Residual`)"
     )
-    default_budget = 30_000
+    default_budget = 300_000
 
     def arguments(self) -> list[str]:
         return ["--residual", str(RESIDUAL_SCALE)]

@@ -8,4 +8,4 @@ class SACLearner(SB3Learner):
     algorithm = "sac"
     config_table = "sac"
     summary = "SAC from scratch (curvature set-points)"
-    default_budget = 5_000
+    default_budget = 300_000

@@ -8,4 +8,4 @@ class SACJaxLearner(SB3Learner):
     algorithm = "sac_jax"
     config_table = "sac_jax"
     summary = "SAC from scratch (curvature set-points), its update compiled by JAX (sbx-rl), UTD 0.25"
-    default_budget = 100_000
+    default_budget = 300_000

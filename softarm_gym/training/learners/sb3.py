@@ -36,6 +36,7 @@ class SB3Learner(Learner):
             "--env", request.env_id, "--seed", str(request.seed), "--timesteps", str(request.budget),
             "--runs", str(run.parent), "--run-name", run.name, "--no-progress",
             "--eval-freq", str(10**12), "--checkpoint-freq", str(10**12),
+            "--curve-points", str(int(request.options.get("curve_points", 0))),
         ]  # fmt: skip
         return train(self.algorithm, argv + self.extra_arguments(request))
 

@@ -1,0 +1,216 @@
+"""Does a learned policy beat the strongest classical controller? Both classical rows against it, paired.
+
+    python -m softarm_gym.evaluation.headline --out results/headline                     # the shipped policy
+    python -m softarm_gym.evaluation.headline --policies classical paper runs/my_run --out results/headline
+    python -m softarm_gym.evaluation.headline --quick --out /tmp/headline                # a smoke test
+
+Every policy runs the same cases, each one episode of 200 steps from rest, scored by the simulator's true tip
+error averaged over the 6th and over the 10th second:
+
+* ``shifted``: the suite's 20 shifted rigs (rig-grade, never trained or tuned on), 12 random reachable targets
+  each (seeded ``SEEDS["shifted"] + 100 * rig + k``);
+* ``heldout``: 20 rig-grade arms of a stream of their own (``draw_instance(default_rng([9002, i]), 1)``:
+  disjoint from the training pools, the tuning arms and the shifted rigs), 4 random targets each;
+* ``ideal``: the ideal arm with sensor noise, 24 random targets.
+
+Two more splits are for choosing among learned variants without looking at those three (``--splits tuning
+tuning_ideal``): ``tuning``, the classical tuning's own training arms (``draw_instance(default_rng([22, i]),
+1)``, 10 arms x 4 random targets), and ``tuning_ideal``, 8 ideal targets of their own.
+
+One env per arm: a self-calibrating policy calibrates once per arm, as on a rig. Reported per split and window:
+each policy's mean with its 95 % bootstrap interval, and the paired mean difference of every other policy
+against ``classical`` and ``paper`` with its 95 % interval (percentile bootstrap over cases). The verdict names
+the first learned policy: it wins a rig-grade split when both paired intervals lie below 0 and its interval of
+the mean does not overlap either classical row's, in both windows; on the ideal arm it must be within 0.05 cm of
+``classical`` at the 6th second.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from softarm_gym.evaluation.classical_eval import WINDOWS, episode, paired_interval
+
+__all__ = ["SPLITS", "HEADLINE_STREAM", "cases", "run_split", "evaluate", "verdict", "table", "main"]
+
+SPLITS = ("shifted", "heldout", "ideal")
+TUNING_SPLITS = ("tuning", "tuning_ideal")
+"""Splits on training arms, for choosing variants (run only when asked; the verdict ignores them)."""
+HEADLINE_STREAM = 9002
+"""The held-out arms' stream (classical_eval's 9001 reported the classical stacks)."""
+HEADLINE_SEEDS = 90_000
+IDEAL_MARGIN_CM = 0.05
+CLASSICAL_ROWS = ("classical", "paper")
+
+
+def cases(split: str, quick: bool = False) -> list[tuple[Any, int]]:
+    """(rig instance or None for the ideal arm, episode seed) of every case of ``split``."""
+    from softarm_gym.evaluation.suite import SEEDS, shifted_rigs
+    from softarm_gym.realism import draw_instance
+
+    if split == "shifted":
+        rigs, per_arm = shifted_rigs()[: 2 if quick else 20], 2 if quick else 12
+        return [(arm, SEEDS["shifted"] + 100 * r + k) for r, arm in enumerate(rigs) for k in range(per_arm)]
+    if split == "heldout":
+        arms = [draw_instance(np.random.default_rng([HEADLINE_STREAM, i]), 1.0) for i in range(2 if quick else 20)]
+        return [(arm, HEADLINE_SEEDS + 100 * r + k) for r, arm in enumerate(arms) for k in range(2 if quick else 4)]
+    if split == "ideal":
+        return [(None, HEADLINE_SEEDS + 50_000 + i) for i in range(4 if quick else 24)]
+    if split == "tuning":
+        from softarm_gym.evaluation.tune_classical import TRAIN_STREAM
+
+        arms = [draw_instance(np.random.default_rng([TRAIN_STREAM, i]), 1.0) for i in range(2 if quick else 10)]
+        return [(arm, HEADLINE_SEEDS + 60_000 + 100 * r + k) for r, arm in enumerate(arms) for k in range(4)]
+    if split == "tuning_ideal":
+        return [(None, HEADLINE_SEEDS + 70_000 + i) for i in range(8)]
+    raise ValueError(f"split must be one of {SPLITS + TUNING_SPLITS}, got {split!r}")
+
+
+def run_split(policy: str, split: str, quick: bool = False) -> dict[str, list[float]]:
+    """Per case and window, the true position error (cm) of ``policy`` (a name of ``compare``, or a run)."""
+    import gymnasium as gym
+
+    from softarm_gym.evaluation.compare import make_spec
+
+    spec = make_spec(policy)
+    out: dict[str, list[float]] = {w: [] for w in WINDOWS}
+    env: Any = None
+    agent: Any = None
+    arm_of_env: Any = object()
+    for arm, seed in cases(split, quick):
+        if env is None or arm is not arm_of_env:  # one env per arm: a policy calibrates once per arm
+            if env is not None:
+                env.close()
+            rig = {} if arm is None else {"realism": "rig", "rig_instance": arm}
+            kwargs = {"control_mode": spec.control_mode, **spec.env_kwargs, **rig}
+            env = gym.make("SoftArm-Reach-v0", max_episode_steps=200, **kwargs)
+            agent, arm_of_env = spec.factory(env), arm
+        if hasattr(agent, "reset"):
+            agent.reset()
+        pos, _ = episode(env, agent, seed)
+        for w, window in WINDOWS.items():
+            out[w].append(float(np.nan_to_num(pos[window], nan=100.0).mean()))  # a fault scores 1 m
+    if env is not None:
+        env.close()
+    return out
+
+
+def _job(args: tuple[str, str, bool]) -> tuple[str, str, dict[str, list[float]]]:
+    policy, split, quick = args
+    return policy, split, run_split(policy, split, quick)
+
+
+def mean_interval(values: list[float], seed: int = 0, resamples: int = 10_000) -> list[float]:
+    """Mean and its percentile-bootstrap 95 % interval."""
+    x = np.asarray(values, float)
+    means = x[np.random.default_rng(seed).integers(0, len(x), (resamples, len(x)))].mean(axis=1)
+    return [float(x.mean()), float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
+
+
+def evaluate(
+    policies: list[str], quick: bool = False, workers: int = 2, splits: tuple[str, ...] = SPLITS
+) -> dict[str, Any]:
+    """Every policy on every split (``workers`` processes); the raw errors, the intervals and the verdict."""
+    jobs = [(p, s, quick) for p in policies for s in splits]
+    raw: dict[str, dict[str, dict[str, list[float]]]] = {p: {} for p in policies}
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        for policy, split, errors in pool.map(_job, jobs):
+            raw[policy][split] = errors
+    summary: dict[str, Any] = {}
+    for split in splits:
+        rows: dict[str, Any] = {}
+        for policy in policies:
+            rows[policy] = {w: mean_interval(raw[policy][split][w]) for w in WINDOWS}
+            for base in CLASSICAL_ROWS:
+                if base in policies and policy != base:
+                    rows[policy][f"vs {base}"] = {
+                        w: paired_interval(np.asarray(raw[policy][split][w]), np.asarray(raw[base][split][w]))
+                        for w in WINDOWS
+                    }
+        summary[split] = {"cases": len(cases(split, quick)), "policies": rows}
+    return {"policies": policies, "quick": quick, "summary": summary, "raw": raw, "verdict": verdict(summary)}
+
+
+def verdict(summary: dict[str, Any]) -> dict[str, Any]:
+    """Whether the first learned policy (neither classical row) meets the headline's bars, split by split."""
+    learned = [p for p in next(iter(summary.values()))["policies"] if p not in (*CLASSICAL_ROWS, "random")]
+    if not learned or not all(b in next(iter(summary.values()))["policies"] for b in CLASSICAL_ROWS):
+        return {"policy": None, "met": False, "why": "needs classical, paper and a learned policy"}
+    policy, checks = learned[0], {}
+    for split, rows in summary.items():
+        row = rows["policies"][policy]
+        if split in TUNING_SPLITS:
+            continue
+        if split == "ideal":
+            gap = row["6th"][0] - rows["policies"]["classical"]["6th"][0]
+            checks[split] = {"6th_gap_cm": gap, "met": bool(gap <= IDEAL_MARGIN_CM)}
+            continue
+        ok = {}
+        for w in WINDOWS:
+            for base in CLASSICAL_ROWS:
+                paired_below = row[f"vs {base}"][w][2] < 0
+                apart = row[w][2] < rows["policies"][base][w][1]
+                ok[f"{w} vs {base}"] = bool(paired_below and apart)
+        checks[split] = {**ok, "met": all(ok.values())}
+    return {"policy": policy, "met": all(c["met"] for c in checks.values()), "checks": checks}
+
+
+def table(result: dict[str, Any]) -> str:
+    lines = []
+    for split, rows in result["summary"].items():
+        lines += [
+            f"\n{split} ({rows['cases']} cases): true tip error, cm: mean [95 % CI]; paired difference [95 % CI]\n",
+            "| policy | 6th s | 10th s | - classical, 6th | - classical, 10th | - paper, 6th | - paper, 10th |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for policy, row in rows["policies"].items():
+            cells = [f"{m:.3f} [{lo:.3f}, {hi:.3f}]" for m, lo, hi in (row["6th"], row["10th"])]
+            for base in CLASSICAL_ROWS:
+                for w in WINDOWS:
+                    pair = row.get(f"vs {base}", {}).get(w)
+                    cells.append("-" if pair is None else f"{pair[0]:+.3f} [{pair[1]:+.3f}, {pair[2]:+.3f}]")
+            lines.append(f"| {Path(policy).name or policy} | {' | '.join(cells)} |")
+    v = result["verdict"]
+    lines.append(f"\nverdict: {v.get('policy')}: {'met' if v['met'] else 'not met'}")
+    for split, check in v.get("checks", {}).items():
+        lines.append(f"  {split}: " + ", ".join(f"{k} {_word(value)}" for k, value in check.items()))
+    return "\n".join(lines)
+
+
+def _word(value: Any) -> str:
+    return ("yes" if value else "no") if isinstance(value, bool) else f"{value:+.3f}"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(
+        prog="python -m softarm_gym.evaluation.headline",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    p.add_argument("--policies", nargs="+", default=["classical", "paper", "shipped"])
+    p.add_argument("--out", type=Path, required=True)
+    p.add_argument("--workers", type=int, default=2, help="processes (default 2)")
+    p.add_argument("--quick", action="store_true", help="2 arms, 2 targets each, 4 ideal targets (a smoke test)")
+    p.add_argument("--splits", nargs="+", default=list(SPLITS), choices=SPLITS + TUNING_SPLITS)
+    args = p.parse_args(argv)
+    start = time.perf_counter()
+    result = evaluate(args.policies, args.quick, args.workers, tuple(args.splits))
+    result["wall_s"] = round(time.perf_counter() - start, 1)
+    args.out.mkdir(parents=True, exist_ok=True)
+    (args.out / "headline.json").write_text(json.dumps(result, indent=1))
+    text = table(result)
+    (args.out / "headline.md").write_text(text + "\n")
+    print(text)
+    print(f"\nwall time {result['wall_s']:.0f} s; wrote {args.out / 'headline.json'}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,68 @@
+"""How `residual_memory_ppo` was chosen: residual variants on SoftArm-Reach-Medium-Rig-v1 (seed 0, 300k env
+steps each), scored on the classical tuning's training arms only (``headline --splits tuning tuning_ideal``:
+never the shifted rigs or the held-out arms of the headline).
+
+    python train/residual_variants.py --runs runs/residual_variants           # about 7 minutes a variant on 2 cores
+    python train/residual_variants.py --runs runs/residual_variants --only leak gate10
+    python train/residual_variants.py --runs runs/residual_variants --table   # score the finished runs only
+
+Each variant adds one choice to the one before it (the last is the learner's configuration). Prints the mean
+true tip error (cm) at the 6th and the 10th second on the 40 rig-grade and 8 ideal tuning cases, and the paired
+difference against the classical controller; docs/leaderboard.md (issue 24 note) has the figures.
+"""
+
+import argparse
+import os
+from pathlib import Path
+
+import numpy as np
+
+from softarm_gym.evaluation import headline
+from softarm_gym.training.train import train
+
+ENV = "SoftArm-Reach-Medium-Rig-v1"
+BASE = 'control_mode = "curvature", segment_control = "tuned", error_integral = true, max_episode_steps = 200'
+POOL = "rig_pool = 8, rig_pool_ideal = 4"
+PRECISE = f"env_kwargs={{{BASE}, error_integral_leak = 0.5, reward_precision_weight = 1.0, {POOL}}}"
+VARIANTS = {
+    "integral": [f"env_kwargs={{{BASE}, {POOL}}}"],
+    "leak": [f"env_kwargs={{{BASE}, error_integral_leak = 0.5, {POOL}}}"],
+    "leak_scale005": [f"env_kwargs={{{BASE}, error_integral_leak = 0.5, {POOL}}}"],
+    "precision1": [PRECISE],
+    "precision3": [f"env_kwargs={{{BASE}, error_integral_leak = 0.5, reward_precision_weight = 3.0, {POOL}}}"],
+    "gate5": ["residual_gate=0.005", PRECISE],
+    "gate10": ["residual_gate=0.01", PRECISE],
+}  # fmt: skip
+SCALES = {"leak_scale005": 0.05}
+
+
+def run_variant(name: str, runs: str, timesteps: int) -> None:
+    hp = [a for item in VARIANTS[name] for a in ("--hp", item)]
+    train("ppo", ["--env", ENV, "--seed", "0", "--timesteps", str(timesteps), "--residual", str(SCALES.get(name, 0.2)),
+                  "--runs", runs, "--run-name", name, "--no-progress", "--eval-freq", str(10**12),
+                  "--checkpoint-freq", str(10**12), *hp])  # fmt: skip
+
+
+if __name__ == "__main__":
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--runs", default="runs/residual_variants")
+    p.add_argument("--only", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
+    p.add_argument("--timesteps", type=int, default=300_000)
+    p.add_argument("--table", action="store_true", help="only score the runs already there")
+    args = p.parse_args()
+    for name in args.only:
+        if not args.table and not (Path(args.runs) / name / "last_policy.json").is_file():
+            run_variant(name, args.runs, args.timesteps)
+    done = [str(Path(args.runs) / n) for n in args.only if (Path(args.runs) / n / "last_policy.json").is_file()]
+    result = headline.evaluate(["classical", "paper", *done], splits=headline.TUNING_SPLITS)
+    print("| variant | rig 6th | rig 10th | rig 10th - classical [95 %] | ideal 6th | ideal 10th |")
+    print("|---|---|---|---|---|---|")
+    raw = result["raw"]
+    for policy in result["policies"]:
+        rig, ideal = raw[policy]["tuning"], raw[policy]["tuning_ideal"]
+        paired = headline.paired_interval(np.asarray(rig["10th"]), np.asarray(raw["classical"]["tuning"]["10th"]))
+        cells = [np.mean(rig["6th"]), np.mean(rig["10th"])]
+        diff = "-" if policy == "classical" else f"{paired[0]:+.3f} [{paired[1]:+.3f}, {paired[2]:+.3f}]"
+        print(f"| {Path(policy).name} | {cells[0]:.3f} | {cells[1]:.3f} | {diff} | "
+              f"{np.mean(ideal['6th']):.3f} | {np.mean(ideal['10th']):.3f} |")  # fmt: skip
