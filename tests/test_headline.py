@@ -69,3 +69,16 @@ def test_a_split_runs_the_classical_controller_from_rest():
     errors = headline.run_split("classical", "ideal", quick=True)
     assert set(errors) == {"6th", "10th"} and len(errors["6th"]) == 4
     assert max(errors["10th"]) < 0.2  # the tuned stack settles on the ideal arm (docs/control.md: 0.03 cm)
+
+
+def test_the_command_writes_its_table_and_result(tmp_path, capsys):
+    import json
+
+    assert headline.main(["--policies", "classical", "paper", "--splits", "tuning_ideal", "--quick",
+                          "--workers", "1", "--out", str(tmp_path)]) == 0  # fmt: skip
+    result = json.loads((tmp_path / "headline.json").read_text())
+    assert set(result["raw"]["paper"]["tuning_ideal"]) == {"6th", "10th"}
+    assert result["verdict"]["policy"] is None  # no learned policy: nothing to judge
+    table = (tmp_path / "headline.md").read_text()
+    assert "| paper |" in table and "tuning_ideal (8 cases)" in table
+    assert "wall time" in capsys.readouterr().out

@@ -44,22 +44,17 @@ def test_vectorized_residual_equals_the_single_env_wrapper():
 
 
 def test_a_gated_residual_is_the_same_in_every_form_and_fades_at_the_target():
-    rule = {"scale": 0.2, "gate": 0.01}
+    rule = {"scale": 0.2, "gate": 1.0}  # 1 m: the gate scales every correction here (the arms are 7-10 cm off)
     ours = _run(VecResidual(make_sb3_vec_env(ID, 2, max_episode_steps=4), rule), 9)
     native = _run(make_sb3_vec_env(ID, 2, max_episode_steps=4, residual=rule), 9)
     theirs = _run(DummyVecEnv([lambda: ResidualWrapper(gym.make(ID, max_episode_steps=4), rule) for _ in range(2)]), 9)
     assert data_equivalence(ours, theirs, exact=True) and data_equivalence(native, theirs, exact=True)
-    # 7-10 cm from their targets these arms get the whole correction; a 1 m gate scales it down
-    ungated = _run(VecResidual(make_sb3_vec_env(ID, 2, max_episode_steps=4), 0.2), 9)
-    assert data_equivalence(ours, ungated, exact=True)
-    wide = _run(VecResidual(make_sb3_vec_env(ID, 2, max_episode_steps=4), {"scale": 0.2, "gate": 1.0}), 9)
-    assert not data_equivalence(wide, ungated, exact=True)
 
     from softarm_gym.control.classical import ClassicalPolicy
     from softarm_gym.control.residual import Residual
 
     env = gym.make(ID)
-    residual = Residual(ClassicalPolicy(env), rule, 6)
+    residual = Residual(ClassicalPolicy(env), {"scale": 0.2, "gate": 0.01}, 6)
     obs, _ = env.reset(seed=0)
     task = env.unwrapped.obs_layout["task"]
     far, near = obs.copy(), obs.copy()

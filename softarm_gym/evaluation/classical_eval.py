@@ -22,7 +22,6 @@ Then curvature tracking (Fig. 10/11 RMS) and the L path for each stack on both m
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from pathlib import Path
 from typing import Any
@@ -30,6 +29,7 @@ from typing import Any
 import numpy as np
 
 from softarm_gym import _progress
+from softarm_gym.evaluation.report import write_result
 
 __all__ = ["STACKS", "HELDOUT_STREAM", "episode", "evaluate", "main"]
 
@@ -203,12 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     result = evaluate(args.quick)
     result["wall_s"] = round(time.perf_counter() - start, 1)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "classical_eval.json").write_text(json.dumps(result, indent=1))
-    text = table(result)
-    (args.out / "classical_eval.md").write_text(text + "\n")
-    print(text)
-    print(f"\nwall time {result['wall_s']:.0f} s; wrote {args.out / 'classical_eval.json'}")
+    write_result(args.out, "classical_eval", result, table(result))
     return 0
 
 

@@ -28,7 +28,6 @@ the mean does not overlap either classical row's, in both windows; on the ideal 
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -37,6 +36,7 @@ from typing import Any
 import numpy as np
 
 from softarm_gym.evaluation.classical_eval import WINDOWS, episode, paired_interval
+from softarm_gym.evaluation.report import write_result
 
 __all__ = ["SPLITS", "HEADLINE_STREAM", "cases", "run_split", "evaluate", "verdict", "table", "main"]
 
@@ -203,12 +203,7 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     result = evaluate(args.policies, args.quick, args.workers, tuple(args.splits))
     result["wall_s"] = round(time.perf_counter() - start, 1)
-    args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "headline.json").write_text(json.dumps(result, indent=1))
-    text = table(result)
-    (args.out / "headline.md").write_text(text + "\n")
-    print(text)
-    print(f"\nwall time {result['wall_s']:.0f} s; wrote {args.out / 'headline.json'}")
+    write_result(args.out, "headline", result, table(result))
     return 0
 
 

@@ -8,7 +8,15 @@ import numpy as np
 
 from softarm_gym.evaluation.suite import PAPER_TABLE_IV, BenchmarkResult
 
-__all__ = ["table_iv", "steady_table_iv", "costs_table", "comparison_table", "reproduction_report", "output_folder"]
+__all__ = [
+    "table_iv",
+    "steady_table_iv",
+    "costs_table",
+    "comparison_table",
+    "reproduction_report",
+    "output_folder",
+    "write_result",
+]
 
 
 def output_folder(path: Path | str) -> Path:
@@ -17,6 +25,17 @@ def output_folder(path: Path | str) -> Path:
     from softarm_gym._files import check_writable
 
     return check_writable(path, "results", folder=True)
+
+
+def write_result(out: Path, stem: str, result: dict, text: str) -> None:
+    """``<out>/<stem>.json`` (the result) and ``<out>/<stem>.md`` (its table); prints the table and the wall time."""
+    import json
+
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{stem}.json").write_text(json.dumps(result, indent=1))
+    (out / f"{stem}.md").write_text(text + "\n")
+    print(text)
+    print(f"\nwall time {result['wall_s']:.0f} s; wrote {out / (stem + '.json')}")
 
 
 def _pm(d: dict, scale: float = 1.0, digits: int = 2) -> str:

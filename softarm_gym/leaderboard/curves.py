@@ -69,6 +69,7 @@ def plot_curves(rows: list[Row], tiers: list[str], out: Path) -> list[str]:
     """One figure per tier with curves: IQM error against env steps, each learned row with its band, the
     classical rows as levels; ``img/leaderboard_curves_<tier>.png``."""
     from matplotlib.figure import Figure
+    from matplotlib.ticker import NullFormatter
 
     images = []
     for tier in tiers:
@@ -95,6 +96,7 @@ def plot_curves(rows: list[Row], tiers: list[str], out: Path) -> list[str]:
                         ax.axhline(value, ls="--" if r.algo == "classical" else ":", color="k", lw=1, label=r.algo)
                 ax.set_xscale("log")
                 ax.set_yscale("log")
+                ax.xaxis.set_minor_formatter(NullFormatter())  # decades only: the minor labels overlap
                 ax.set_title(f"{tier}, trained {realism}: {split}")
                 ax.set_xlabel("env steps")
                 ax.set_ylabel("IQM position error (cm)")

@@ -169,7 +169,7 @@ def collect(
     with _progress.progress(episodes, spec.id):
         buffers = [_rollout(env, policy, i, seed + i, rng, sd) for i in range(episodes)]
     behaviour = f", action noise s.d. {sd}" if sd else ""
-    random_score, expert_score = reference_scores(spec)
+    random_score, expert_score = reference_scores(spec, min(episodes, REFERENCE_EPISODES))
     dataset = minari.create_dataset_from_buffers(
         dataset_id=spec.id,
         buffer=buffers,
@@ -193,23 +193,24 @@ def collect(
 
 
 REFERENCE_EPISODES = 10
+"""Episodes of each reference score (fewer for a smaller dataset: as many as it has)."""
 REFERENCE_SEED = 1_000_000
 """Reference scores run their own episodes (seeds from here), apart from the dataset's."""
 
 
-def reference_scores(spec: DatasetSpec) -> tuple[float, float]:
-    """Mean return of uniform random actions and of the classical controller over the same
-    :data:`REFERENCE_EPISODES` episodes of the dataset's env (Minari's ``ref_min_score`` / ``ref_max_score``)."""
+def reference_scores(spec: DatasetSpec, episodes: int = REFERENCE_EPISODES) -> tuple[float, float]:
+    """Mean return of uniform random actions and of the classical controller over the same ``episodes``
+    episodes of the dataset's env (Minari's ``ref_min_score`` / ``ref_max_score``)."""
     from softarm_gym.control.classical import ClassicalPolicy, RandomPolicy
 
     scores = []
     for make_policy in (lambda env: RandomPolicy(env, seed=0), lambda env: ClassicalPolicy(env, calibration="env")):
         env = gym.make(spec.env_id, **RECORDED_KWARGS)
         policy, total = make_policy(env), 0.0
-        for i in range(REFERENCE_EPISODES):
+        for i in range(episodes):
             total += _episode_return(env, policy, REFERENCE_SEED + i)
         env.close()
-        scores.append(total / REFERENCE_EPISODES)
+        scores.append(total / episodes)
     return scores[0], scores[1]
 
 
