@@ -49,6 +49,7 @@ def test_shifted_part_reports_mean_worst_and_spread():
     assert {t["rig"] for t in result["trials"]} == {0, 1}
 
 
+@pytest.mark.slow  # 110 s: the reproduction command end to end (test_table_iv_is_reproduced runs by default)
 def test_reproduce_quick_writes_the_side_by_side_report(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "softarm_gym", "reproduce", "--quick", "--out", str(tmp_path)],

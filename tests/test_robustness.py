@@ -114,7 +114,12 @@ def test_a_restarted_marker_bridge_is_followed_and_the_rig_resets(rig):
 
 
 # 4. ------------------------------------------------------------- bus framing
-@pytest.mark.parametrize("fault", ["delay", "drop", "duplicate"])
+# delay and drop run 38-50 s each (the bus waits out its timeouts): slow, to keep the default suite in budget;
+# test_hardening's doubled-and-late test covers a late reply by default
+_SLOW = pytest.mark.slow
+
+
+@pytest.mark.parametrize("fault", [pytest.param("delay", marks=_SLOW), pytest.param("drop", marks=_SLOW), "duplicate"])
 def test_a_late_lost_or_doubled_reply_is_never_read_as_another_jrks(rig, fault):
     emulator, _ = rig
     if fault == "delay":
