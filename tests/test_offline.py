@@ -88,3 +88,15 @@ def test_bc_trains_on_a_dataset_and_loads_as_a_policy(datasets, tmp_path):
     assert not list(run.glob("*.pkl")) and not list(run.glob("*.zip"))  # pickle-free
     with pytest.raises(FileExistsError):
         train_bc(data, run)  # never overwrites a run
+
+
+def test_a_dataset_spec_cannot_hand_bc_a_file_or_an_unknown_stack():
+    from types import SimpleNamespace
+
+    from softarm_gym.offline.bc import _recorded_kwargs
+
+    ours = SimpleNamespace(kwargs={"segment_control": "tuned", "calibration": "auto", "noise": "default"})
+    assert _recorded_kwargs(ours) == {"segment_control": "tuned", "calibration": "auto"}
+    for bad in ({"calibration": "/elsewhere/cal.json"}, {"segment_control": "mine"}):
+        with pytest.raises(ValueError, match="dataset env spec"):
+            _recorded_kwargs(SimpleNamespace(kwargs=bad))

@@ -133,7 +133,13 @@ def _recorded_kwargs(env_spec: Any) -> dict[str, Any]:
     from softarm_gym.policies.learned import POLICY_ENV_KWARGS
 
     kwargs = dict(env_spec.kwargs) if env_spec is not None else {}
-    return {key: kwargs[key] for key in POLICY_ENV_KWARGS if key in kwargs}
+    recorded = {key: kwargs[key] for key in POLICY_ENV_KWARGS if key in kwargs}
+    # a dataset is from elsewhere: only the stack names a dataset can carry, never a file path or an object
+    allowed = {"segment_control": ("default", "paper", "tuned"), "calibration": ("nominal", "auto")}
+    for key, value in recorded.items():
+        if key in allowed and value not in allowed[key]:
+            raise ValueError(f"dataset env spec: {key}={value!r} is not one of {allowed[key]}")
+    return recorded
 
 
 def fit_epoch(policy: Any, optimizer: Any, x: Any, y: Any, batch_size: int, rng: np.random.Generator) -> float:
