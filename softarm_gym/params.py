@@ -28,12 +28,13 @@ __all__ = [
     "FITTED_FORMAT",
     "PARAMS_FILE_FORMATS",
     "MAX_CURVATURE",
+    "read_parameter_file",
 ]
 
 PARAMS_FORMAT = "softarm-gym-params/1"
 FITTED_FORMAT = "softarm-gym-fitted/1"
 PARAMS_FILE_FORMATS = (PARAMS_FORMAT, FITTED_FORMAT)
-"""What :meth:`SystemParams.load` reads: a parameter file, or a fitted twin (``softarm-gym sysid``)."""
+"""What :func:`read_parameter_file` reads: a parameter file, or a fitted twin (``softarm-gym sysid``)."""
 MAX_CURVATURE = 100.0
 """1/m: a bound on any curvature argument (3.3 rad over one 33 mm segment; the arm reaches about 35)."""
 
@@ -413,21 +414,35 @@ class SystemParams:
 
     @classmethod
     def load(cls, path: str | Path) -> SystemParams:
-        """A parameter file written by :meth:`save` or a fitted twin written by ``softarm-gym sysid``
-        (its ``params``); the error names the file and what is wrong with it."""
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"parameter file not found: {path}")
-        from softarm_gym._files import read_json_object
+        """A parameter file written by :meth:`save`; the error names the file and what is wrong with it.
+        A fitted twin (``softarm-gym sysid``) is refused: it is more than a SystemParams, and
+        :func:`softarm_gym.realism.load_twin` loads all of it."""
+        params, data = read_parameter_file(path)
+        if data.get("rig_instance") is not None:
+            raise ValueError(
+                f"{path} is a fitted twin (softarm-gym sysid), and SystemParams.load would drop its fitted rig "
+                f"instance: load both with softarm_gym.realism.load_twin({str(path)!r}), or make the env "
+                "with gym.make(<a -Rig id>, params=...)"
+            )
+        return params
 
-        data = read_json_object(path, "parameter file")
-        try:
-            if data.get("format") not in PARAMS_FILE_FORMATS:
-                raise ValueError(f"format {data.get('format')!r} is not one of {list(PARAMS_FILE_FORMATS)}")
-            if "params" not in data:
-                raise ValueError("no 'params' mapping (not a softarm-gym parameter or fitted file)")
-            if not isinstance(data["params"], dict):
-                raise ValueError("'params' must be a mapping")
-            return cls.from_dict(data["params"])
-        except (TypeError, ValueError) as err:
-            raise ValueError(f"{path} is not a valid parameter file: {err}") from err
+
+def read_parameter_file(path: str | Path) -> tuple[SystemParams, dict[str, Any]]:
+    """The SystemParams of a parameter or fitted-twin file, and the file's whole JSON object; every
+    error names the file and what is wrong with it."""
+    path = Path(path)
+    if not path.is_file():
+        raise FileNotFoundError(f"parameter file not found: {path}")
+    from softarm_gym._files import read_json_object
+
+    data = read_json_object(path, "parameter file")
+    try:
+        if data.get("format") not in PARAMS_FILE_FORMATS:
+            raise ValueError(f"format {data.get('format')!r} is not one of {list(PARAMS_FILE_FORMATS)}")
+        if "params" not in data:
+            raise ValueError("no 'params' mapping (not a softarm-gym parameter or fitted file)")
+        if not isinstance(data["params"], dict):
+            raise ValueError("'params' must be a mapping")
+        return SystemParams.from_dict(data["params"]), data
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{path} is not a valid parameter file: {err}") from err

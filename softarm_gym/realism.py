@@ -34,9 +34,12 @@ import json
 import math
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from softarm_gym.params import SystemParams
 
 __all__ = [
     "ArmSource",
@@ -47,6 +50,7 @@ __all__ = [
     "RigInstance",
     "RealismRanges",
     "draw_instance",
+    "load_twin",
     "rig_instance_from",
 ]
 
@@ -196,9 +200,16 @@ class RigInstance:
 
     @classmethod
     def load(cls, path: str | Path) -> RigInstance:
+        """A file written by :meth:`save`, checked against the physical limits (:data:`LIMITS`); every
+        error names the file."""
         from softarm_gym._files import load_json
 
-        return load_json(path, "rig instance file", cls.from_dict, valid="rig instance")
+        def build(data: dict[str, Any]) -> RigInstance:
+            instance = cls.from_dict(data)
+            RealismRanges().check(instance)
+            return instance
+
+        return load_json(path, "rig instance file", build, valid="rig instance")
 
 
 FITTED = {"transfer_friction": 0.0066, "hysteresis": 0.25, "marker_offset": 0.00046, "mocap_angle": 0.01289}
@@ -410,6 +421,24 @@ def draw_instance(
         mocap_offset=(float(shift[0]), float(shift[1])),
         latency=latency,
     )
+
+
+def load_twin(path: str | Path) -> tuple[SystemParams, RigInstance | None]:
+    """The SystemParams and the fitted rig instance of a twin file (``softarm-gym sysid --out``;
+    ``None`` for a plain parameter file), the instance checked against the physical limits; every
+    error names the file."""
+    from softarm_gym.params import read_parameter_file
+
+    params, data = read_parameter_file(path)
+    raw = data.get("rig_instance")
+    if raw is None:
+        return params, None
+    try:
+        instance = RigInstance.from_dict(raw)
+        RealismRanges().check(instance)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{path}: its rig_instance is not valid: {err}") from err
+    return params, instance
 
 
 def rig_instance_from(

@@ -103,6 +103,40 @@ def test_a_damaged_log_is_refused_naming_the_file(tmp_path, short_log, damage, m
         read_log(tmp_path / "nothing.mcap")
 
 
+_LOG_AND_WAIT = """
+import sys
+import gymnasium as gym
+import numpy as np
+import softarm_gym
+from softarm_gym.envs.runlog import RunLogger
+
+env = RunLogger(gym.make("SoftArm-Reach-v0").unwrapped, sys.argv[1])
+env.reset(seed=0)
+rng = np.random.default_rng(0)
+for _ in range(600):
+    env.step(rng.uniform(-1, 1, 6).astype(np.float32))
+print("600", flush=True)
+sys.stdin.read()  # wait, the log still open, for the kill
+"""
+
+
+def test_a_logging_process_killed_mid_run_leaves_a_log_that_reads(tmp_path):
+    path = tmp_path / "killed.mcap"
+    child = subprocess.Popen(
+        [sys.executable, "-c", _LOG_AND_WAIT, str(path)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert child.stdout.readline().strip() == "600"
+    finally:
+        child.kill()  # SIGKILL: no close, no footer, no atexit
+        child.wait()
+    with pytest.warns(UserWarning, match="ends early"):
+        log = read_log(path)
+    steps = len(log.episodes[0].piston_targets)
+    assert 560 <= steps <= 600  # everything up to the last flush (every 2 s of a 20 Hz run)
+    assert np.all(np.diff(log.episodes[0].times) > 0)
+
+
 def test_a_log_of_another_arm_is_refused_naming_the_file(tmp_path, short_log):
     other = tmp_path / "five.mcap"
     _rewrite(
@@ -164,6 +198,32 @@ def test_fitted_parameters_load_everywhere(tmp_path):
         SystemParams.from_dict({"arm": {"segment_mas": 0.1}})
 
 
+def test_a_fitted_twin_is_never_half_loaded(tmp_path):
+    from softarm_gym.realism import load_twin
+
+    twin = hidden_instance(2)
+    path = tmp_path / "fitted.json"
+    path.write_text(json.dumps({"format": "softarm-gym-fitted/1", "params": {}, "rig_instance": twin.to_dict()}))
+    with pytest.raises(ValueError, match=r"fitted\.json is a fitted twin.*load_twin"):
+        SystemParams.load(path)  # it would have dropped the fitted arm
+    assert load_twin(path) == (SystemParams(), twin)
+    # the quick path: an ideal id takes a rig-grade twin, switching realism on and saying so
+    with pytest.warns(UserWarning, match="realism='rig' is switched on"):
+        env = gym.make("SoftArm-Reach-v0", params=str(path))
+    env.reset(seed=0)
+    assert env.unwrapped.rig_instance == twin and env.unwrapped.arms.realism == "rig"
+    with pytest.raises(ValueError, match=r"rig-grade twin.*needs realism='rig'"):
+        gym.make("SoftArm-Reach-v0", params=str(path), realism="ideal")
+    # a fitted arm outside the physical limits names the file and the value
+    bad = replace(twin, stiffness=(-0.5, *twin.stiffness[1:]))
+    path.write_text(json.dumps({"format": "softarm-gym-fitted/1", "params": {}, "rig_instance": bad.to_dict()}))
+    with pytest.raises(ValueError, match=r"fitted\.json: its rig_instance.*stiffness\[0\]=-0\.5"):
+        load_twin(path)
+    bad.save(tmp_path / "prior.json")
+    with pytest.raises(ValueError, match=r"prior\.json is not a valid rig instance.*stiffness\[0\]"):
+        RigInstance.load(tmp_path / "prior.json")
+
+
 def test_excite_and_sysid_commands_write_a_twin_and_a_report(tmp_path):
     env = {**os.environ, "MUJOCO_GL": "egl"}
     instance = tmp_path / "arm.json"
@@ -199,7 +259,13 @@ def test_excite_and_sysid_commands_write_a_twin_and_a_report(tmp_path):
         "report",
     )
     assert "held-out tip RMS" in out
+    assert "warning: the logs hold 4 s; the excitation program takes 60 s" in out  # a short log is told why
     fitted = json.loads((tmp_path / "fitted.json").read_text())
+    counts = (len(fitted["identifiable"]), len(fitted["fitted_not_claimed"]), len(fitted["held_at_prior"]))
+    assert sum(counts) == 2 and f"{counts[0]} parameters identified, {counts[1]} fitted but not claimed" in out
+    report = (tmp_path / "report" / "report.md").read_text()
+    held = report.split("## Held at the prior")[1]
+    assert all(f"| {name} |" not in held for name in fitted["identifiable"] + fitted["fitted_not_claimed"])
     assert fitted["format"] == "softarm-gym-fitted/1" and set(fitted["values"]) == {
         "hysteresis",
         "static_gain_agonist_0",

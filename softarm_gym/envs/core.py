@@ -21,6 +21,7 @@ and reach as a goal-conditioned env (``SoftArm-ReachGoal-Medium-v1``,
 from __future__ import annotations
 
 import copy
+import warnings
 from collections.abc import Callable
 from dataclasses import fields, replace
 from pathlib import Path
@@ -39,7 +40,7 @@ from softarm_gym.envs.actions import mapping_for
 from softarm_gym.envs.options import CONTROL_MODES, RENDER_MODES, EnvOptions, reward_weights
 from softarm_gym.envs.view import EnvView
 from softarm_gym.params import SensorParams, SystemParams
-from softarm_gym.realism import POOL_CALIBRATION_STREAM, ArmSource, RealismRanges, RigInstance
+from softarm_gym.realism import POOL_CALIBRATION_STREAM, ArmSource, RealismRanges, RigInstance, load_twin
 from softarm_gym.tasks import ArmGeometry, ArmState, CurvatureTask, PathTask, ReachTask, Task
 from softarm_gym.tasks.base import apply_weights
 
@@ -51,17 +52,18 @@ _CURVATURE_BOUND = 60.0  # 1/m; the actuated range is about +-35
 _INTEGRAL_BOUND = 2.0  # m s, rad s: the error_integral stops growing there (anti-windup)
 
 
-def _load_params(path: str | Path) -> tuple[SystemParams, RigInstance | None]:
-    """A parameter file's SystemParams and, for a fitted twin, its rig instance."""
-    from softarm_gym._files import read_json_object
-
-    params = SystemParams.load(path)  # checks the file and names it in every error
-    data = read_json_object(path, "parameter file")
-    instance = data.get("rig_instance")
-    try:
-        return params, None if instance is None else RigInstance.from_dict(instance)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{path}: its rig_instance is not valid: {err}") from err
+def _use_twin(arm_kwargs: dict[str, Any], twin: RigInstance, path: str | Path) -> None:
+    """A fitted twin's arm at every reset; a rig-grade twin on an ideal id switches realism on, saying so."""
+    arm_kwargs.setdefault("rig_instance", twin)
+    if twin.has_friction and "realism" not in arm_kwargs:
+        warnings.warn(
+            f"params={str(path)!r} is a rig-grade twin (it has friction): realism='rig' is switched on. "
+            "The -Rig ids (SoftArm-Reach-Rig-v0, ...) do this without a warning.",
+            stacklevel=2,
+        )
+        arm_kwargs["realism"] = "rig"
+    elif twin.has_friction and arm_kwargs["realism"] != "rig":
+        raise ValueError(f"params={str(path)!r} is a rig-grade twin (it has friction): it needs realism='rig'")
 
 
 def _announce_compile() -> None:
@@ -218,7 +220,8 @@ class SoftArmEnv(gym.Env):
     * ``params``: :class:`~softarm_gym.params.SystemParams` for the simulator, or the path of a
       parameter file (``SystemParams.save``) or of a fitted twin (``softarm-gym sysid``); a twin
       also brings its fitted rig instance, used at every reset (as ``rig_instance``) unless one
-      is given.
+      is given. A rig-grade twin (with friction) on an ideal id switches ``realism="rig"`` on,
+      with a warning.
     * ``noise``: ``"default"`` (0.2 mm, 1% dropouts), ``"noise_free"`` or a
       :class:`~softarm_gym.params.SensorParams`.
     * ``realism``: ``"ideal"`` (default: the paper's equations, nothing else) or
@@ -323,9 +326,9 @@ class SoftArmEnv(gym.Env):
         if weights:
             task.weights = apply_weights(task.weights, weights)
         if isinstance(params, (str, Path)):
-            params, twin = _load_params(params)
-            if arms is None:
-                arm_kwargs.setdefault("rig_instance", twin)
+            path, (params, twin) = params, load_twin(params)
+            if arms is None and twin is not None:
+                _use_twin(arm_kwargs, twin, path)
         if params is not None and not isinstance(params, SystemParams):
             raise TypeError(f"params must be a SystemParams, a parameter file or None, got {type(params).__name__}")
         realism = arms.realism if arms is not None else arm_kwargs.get("realism", "ideal")

@@ -30,6 +30,11 @@ topic                     when    fields
 
 The log time of every message is the wall clock (ns) when it was written; ``time`` is the
 backend's clock, which identification replays.
+
+**A run that dies.** :class:`RunLogger` closes a chunk and flushes it to the operating system every
+:data:`FLUSH_SECONDS` of the backend's clock, so a process that is killed loses at most that much.
+:func:`read_log` reads such a log (no footer, a torn last chunk) up to its last whole chunk, with a
+warning that says how much it read.
 """
 
 from __future__ import annotations
@@ -37,6 +42,7 @@ from __future__ import annotations
 import json
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO
@@ -46,10 +52,23 @@ import numpy as np
 
 from softarm_gym import __version__
 
-__all__ = ["FORMAT", "TOPICS", "LogError", "Episode", "RunLog", "LogWriter", "RunLogger", "read_log"]
+__all__ = [
+    "FLUSH_SECONDS",
+    "FORMAT",
+    "TOPICS",
+    "LogError",
+    "Episode",
+    "RunLog",
+    "LogWriter",
+    "RunLogger",
+    "read_log",
+]
 
 FORMAT = "softarm-gym-log/1"
 TOPICS = ("/softarm/meta", "/softarm/reset", "/softarm/step")
+FLUSH_SECONDS = 2.0
+"""Backend time between two flushes of a :class:`RunLogger`'s file: what a killed run may lose (a
+chunk a flush costs a few hundred bytes of compression)."""
 
 _NUMBERS = {"type": "array", "items": {"type": ["number", "null"]}}
 _MARKERS = {"type": "array", "items": _NUMBERS}
@@ -131,7 +150,8 @@ def _scalars(info: dict[str, Any]) -> dict[str, Any]:
 
 
 class LogWriter:
-    """Writes the three channels of a log to ``path`` (MCAP, JSON messages); a context manager."""
+    """Writes the three channels of a log to ``path`` (MCAP, JSON messages); a context manager.
+    :meth:`flush` ends the chunk in progress and hands it to the operating system."""
 
     def __init__(self, path: str | Path) -> None:
         from mcap.writer import Writer
@@ -155,6 +175,9 @@ class LogWriter:
         self._writer.add_message(
             self._channels[topic], log_time=now, data=data, publish_time=now, sequence=self._sequence
         )
+
+    def flush(self) -> None:
+        self._writer.flush()
 
     def close(self) -> None:
         if not self.closed:
@@ -197,15 +220,19 @@ class RunLogger(gym.Wrapper):
     """Log every reset and step of a softarm env to an MCAP file (schema: this module's docstring).
 
     Works on any backend: the simulator, the emulator and the rig (``make_rig_env(..., log=path)``).
-    The file is complete after :meth:`close`; a run that dies keeps every message written.
+    The file is complete after :meth:`close`; a run that dies keeps everything up to the last
+    flush, at most :data:`FLUSH_SECONDS` of backend time before it.
     """
 
     def __init__(self, env: gym.Env, path: str | Path) -> None:
         super().__init__(env)
         self.log = LogWriter(path)
-        self.log.write("/softarm/meta", backend_meta(env))
+        meta = backend_meta(env)
+        self.log.write("/softarm/meta", meta)
+        self._flush_every = max(1, round(FLUSH_SECONDS / float(meta["control_period"])))
         self._episode = -1
         self._step = 0
+        self._unflushed = 0
 
     def reset(self, **kwargs: Any) -> tuple[Any, dict]:
         obs, info = self.env.reset(**kwargs)
@@ -249,6 +276,10 @@ class RunLogger(gym.Wrapper):
                 "info": _scalars(info),
             },
         )
+        self._unflushed += 1
+        if self._unflushed >= self._flush_every:
+            self.log.flush()
+            self._unflushed = 0
         return obs, reward, terminated, truncated, info
 
     def close(self) -> None:
@@ -312,12 +343,18 @@ def _check_chunks(path: Path) -> None:
     """Refuse a decompression bomb before anything is inflated: every chunk's stated size is
     bounded, and a zstd frame must state the same size (so it cannot inflate past it)."""
     import zstandard
+    from mcap.exceptions import EndOfFile
     from mcap.records import Chunk
     from mcap.stream_reader import StreamReader
 
     total = 0
     with open(path, "rb") as f:
-        for record in StreamReader(f, emit_chunks=True, record_size_limit=MAX_CHUNK_BYTES).records:
+        records = StreamReader(f, emit_chunks=True, record_size_limit=MAX_CHUNK_BYTES).records
+        while True:
+            try:
+                record = next(records)
+            except (StopIteration, EndOfFile):  # the end, or a torn last record: read_log says which
+                return
             if not isinstance(record, Chunk):
                 continue
             total += record.uncompressed_size
@@ -332,10 +369,39 @@ def _check_chunks(path: Path) -> None:
                 raise LogError(f"{path}: chunk compression {record.compression!r} (the logs use zstd)")
 
 
+def _messages(path: Path) -> tuple[list[tuple[str, dict[str, Any]]], bool]:
+    """Every message as ``(topic, body)`` in file order, and whether the file ends early (no footer:
+    the writer was killed). A stream read, so a log without its summary still reads."""
+    from mcap.exceptions import EndOfFile
+    from mcap.records import Channel, Footer, Message
+    from mcap.stream_reader import StreamReader
+
+    topics: dict[int, str] = {}
+    out: list[tuple[str, dict[str, Any]]] = []
+    with open(path, "rb") as f:
+        records = StreamReader(f, validate_crcs=True, record_size_limit=MAX_CHUNK_BYTES).records
+        while True:
+            try:
+                record = next(records)
+            except StopIteration:
+                return out, True
+            except EndOfFile:
+                return out, True
+            if isinstance(record, Footer):
+                return out, False
+            if isinstance(record, Channel):
+                topics[record.id] = record.topic
+            elif isinstance(record, Message):
+                body = json.loads(record.data)
+                if not isinstance(body, dict):
+                    raise LogError(f"{path}: a {topics.get(record.channel_id)} message is not a JSON object")
+                out.append((topics[record.channel_id], body))
+
+
 def read_log(path: str | Path) -> RunLog:
-    """Read and check a log; every problem is a :class:`LogError` naming the file."""
+    """Read and check a log; every problem is a :class:`LogError` naming the file. A log whose writer
+    died is read up to its last whole chunk, with a warning."""
     from mcap.exceptions import McapError
-    from mcap.reader import make_reader
 
     path = Path(path)
     if not path.is_file():
@@ -345,26 +411,25 @@ def read_log(path: str | Path) -> RunLog:
     order: list[int] = []
     try:
         _check_chunks(path)
-        with open(path, "rb") as f:
-            for _, channel, message in make_reader(f, validate_crcs=True).iter_messages(log_time_order=False):
-                body = json.loads(message.data)
-                if not isinstance(body, dict):
-                    raise LogError(f"{path}: a {channel.topic} message is not a JSON object")
-                if channel.topic == "/softarm/meta":
-                    meta = body
-                elif channel.topic == "/softarm/reset":
-                    raw[body["episode"]] = {"reset": body, "steps": []}
-                    order.append(body["episode"])
-                elif channel.topic == "/softarm/step":
-                    if body["episode"] not in raw:
-                        raise LogError(f"{path}: a step of episode {body['episode']} before its reset")
-                    raw[body["episode"]]["steps"].append(body)
+        messages, torn = _messages(path)
+        for topic, body in messages:
+            if topic == "/softarm/meta":
+                meta = body
+            elif topic == "/softarm/reset":
+                raw[body["episode"]] = {"reset": body, "steps": []}
+                order.append(body["episode"])
+            elif topic == "/softarm/step":
+                if body["episode"] not in raw:
+                    raise LogError(f"{path}: a step of episode {body['episode']} before its reset")
+                raw[body["episode"]]["steps"].append(body)
     except LogError:
         raise
     except (McapError, KeyError, TypeError, EOFError, ValueError, OSError, RecursionError, OverflowError) as err:
         raise LogError(f"{path}: truncated or not a softarm-gym MCAP log ({type(err).__name__}: {err})") from None
     except Exception as err:  # the compression libraries' own errors (zstd) are not ValueErrors
         raise LogError(f"{path}: damaged MCAP log ({type(err).__name__}: {err})") from None
+    if meta is None and torn:
+        raise LogError(f"{path}: truncated or not a softarm-gym MCAP log (it ends before its first whole chunk)")
     if meta is None or meta.get("format") != FORMAT:
         raise LogError(f"{path}: no {FORMAT} meta message (not a softarm-gym log, or its start is missing)")
     n, period = int(meta["n_segments"]), float(meta["control_period"])
@@ -400,4 +465,11 @@ def read_log(path: str | Path) -> RunLog:
         log.episodes.append(Episode(times, markers, pistons, targets, voltages, reset.get("rig_instance")))
     if not log.episodes:
         raise LogError(f"{path}: no complete episode (a log needs a reset and at least one step)")
+    if torn:
+        steps = sum(len(e.piston_targets) for e in log.episodes)
+        warnings.warn(
+            f"{path} ends early (its writer did not finish: killed?); read its {steps} steps up to the last "
+            "whole chunk",
+            stacklevel=2,
+        )
     return log

@@ -95,11 +95,15 @@ def sysid_main(argv: list[str] | None = None) -> None:
     from softarm_gym.envs.runlog import read_log
     from softarm_gym.params import SystemParams
     from softarm_gym.realism import RigInstance
+    from softarm_gym.sysid.excite import excitation_gaps
     from softarm_gym.sysid.fit import FitSettings, Replay, fit
 
     logs = [read_log(path) for path in args.logs]
     params = SystemParams.load(args.params) if args.params else SystemParams()
     prior = RigInstance.load(args.prior) if args.prior else None
+    gaps = excitation_gaps(logs)
+    for gap in gaps:
+        print(f"warning: {gap}")
     # verbose=2: mujoco.minimize prints one line an iteration (a fit of a 60 s log takes minutes)
     result = fit(logs, prior, params, FitSettings(max_iterations=args.iterations, verbose=2), names=args.only)
     holdout = None
@@ -115,10 +119,13 @@ def sysid_main(argv: list[str] | None = None) -> None:
             f"{holdout['tip_rms_m_fitted'] * 1e3:.2f} mm"
         )
     save_fitted(args.out, result, params, list(args.logs), holdout)
-    print(
-        f"wrote {args.out}: {len(result.identifiable)} parameters identified, {len(result.not_identifiable)} "
-        "held at the prior"
-    )
+    print(f"wrote {args.out}: {result.summary()}")
+    if not result.identifiable:
+        print(
+            "no parameter passed the identifiability test (standard error below "
+            f"{FitSettings().identifiable_below:.0%} of its prior scale): "
+            + ("see the warnings above" if gaps else "log more of the excitation program, or fit fewer (--only)")
+        )
     if args.report:
         require("matplotlib", "viz")
         from softarm_gym.sysid.report import write_report

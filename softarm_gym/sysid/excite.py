@@ -10,13 +10,14 @@ run (the env, the rig backend's limits and faults).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-__all__ = ["ExcitationSettings", "program", "run_excitation"]
+__all__ = ["ExcitationSettings", "excitation_gaps", "program", "run_excitation"]
 
 
 @dataclass(frozen=True)
@@ -91,6 +92,30 @@ def _slew_limited(raw: np.ndarray, max_step: float) -> np.ndarray:
     for i, row in enumerate(raw):
         previous = np.clip(row, previous - max_step, previous + max_step)
         out[i] = previous
+    return out
+
+
+def excitation_gaps(logs: Sequence[Any], min_share: float = 0.5, min_travel: float = 0.25) -> list[str]:
+    """What ``logs`` lack for a fit, one sentence each (empty: nothing obvious): less than
+    ``min_share`` of the default program's duration, or a cylinder whose commanded piston travel
+    spans less than ``min_travel`` of the stroke (its gain and stiffness cannot show)."""
+    out = []
+    default = ExcitationSettings().duration
+    total = sum(float(log.duration) for log in logs)
+    if total < min_share * default:
+        out.append(
+            f"the logs hold {total:.0f} s; the excitation program takes {default:.0f} s to move each cylinder "
+            "alone through its holds and chirp (`softarm-gym excite --duration 60`)"
+        )
+    stroke = float(logs[0].meta["stroke"])
+    targets = np.concatenate([e.piston_targets for log in logs for e in log.episodes])
+    travel = np.ptp(targets, axis=0) / stroke
+    still = [int(c) for c in np.flatnonzero(travel < min_travel)]
+    if still:
+        out.append(
+            f"cylinder(s) {still} moved less than {min_travel:.0%} of the stroke (least: {travel.min():.0%}): "
+            "their static gains and stiffness have nothing to show in"
+        )
     return out
 
 

@@ -255,6 +255,24 @@ class FitResult:
     wall_time_s: float
     trace: list[float] = field(default_factory=list)
 
+    @property
+    def unclaimed(self) -> list[str]:
+        """Fitted (the twin carries their fitted values) but not claimed: the held parameters' prior
+        uncertainty biases them past ``confounding_below``."""
+        return [name for name in self.standard_errors if name not in self.identifiable]
+
+    @property
+    def held(self) -> list[str]:
+        """Not fitted: the twin carries their prior values."""
+        return [name for name in self.not_identifiable if name not in self.standard_errors]
+
+    def summary(self) -> str:
+        """The counts, in the words of the report's sections."""
+        return (
+            f"{len(self.identifiable)} parameters identified, {len(self.unclaimed)} fitted but not claimed, "
+            f"{len(self.held)} held at the prior"
+        )
+
     def to_dict(self) -> dict[str, Any]:
         return {
             "rig_instance": self.instance.to_dict(),
@@ -262,6 +280,8 @@ class FitResult:
             "values": self.values,
             "standard_errors": self.standard_errors,
             "identifiable": self.identifiable,
+            "fitted_not_claimed": self.unclaimed,
+            "held_at_prior": self.held,
             "not_identifiable": self.not_identifiable,
             "latency": self.latency,
             "cost_before": self.cost_before,

@@ -79,8 +79,19 @@ def write_report(
         lines.append(
             f"| {name} | {by_name[name].prior:.5g} | {result.values[name]:.5g} | {result.standard_errors[name]:.2g} |"
         )
-    lines += ["", "## Held at the prior (not identifiable from these logs)", "", "| parameter | why |", "|---|---|"]
-    lines += [f"| {name} | {why} |" for name, why in result.not_identifiable.items()]
+    lines += [
+        "",
+        "## Fitted, not claimed (the twin carries the fitted value)",
+        "",
+        "| parameter | prior | fitted | why not claimed |",
+        "|---|---|---|---|",
+    ]
+    lines += [
+        f"| {name} | {by_name[name].prior:.5g} | {result.values[name]:.5g} | {result.not_identifiable[name]} |"
+        for name in result.unclaimed
+    ]
+    lines += ["", "## Held at the prior (the twin carries the prior value)", "", "| parameter | why |", "|---|---|"]
+    lines += [f"| {name} | {result.not_identifiable[name]} |" for name in result.held]
     lines += ["", f"![tip: logged, prior and fitted]({figure.name})", ""]
     path = folder / "report.md"
     path.write_text("\n".join(lines))
