@@ -12,23 +12,28 @@ Subcommands:
 * ``bc``         - behaviour cloning from a Minari dataset.
 * ``calibrate``  - measure the controller's static map through the backend, write it to a file.
 * ``demo``       - a short simulation: the classical baseline reaches target B.
-* ``speed``      - the speed benchmark (``bench`` is its old name).
+* ``speed``      - the speed benchmark (``bench``: its old name, still accepted).
 * ``fit-rig``    - fit the rig preset's free parameters to the paper's Table IV.
 * ``excite``     - run the excitation program on the simulator, emulator or rig and log it (MCAP).
 * ``sysid``      - fit the simulator to logs: the fitted twin, its uncertainties, a report.
 * ``rig-emulator`` - start the jrk/mocap rig emulator on a pseudo-terminal.
 
 Each runs from the installed wheel; the scripts in ``baselines/`` and ``train/`` call the
-same functions.
+same functions. A mistake in the arguments (an unknown id, a missing or invalid file, a bad value) ends
+with one line naming it and exit code 2; ``--debug`` (anywhere on the line) shows the traceback instead.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from typing import Any
+
+from softarm_gym._cli import command_parser, plain, run_command
 
 
 def _demo(args) -> None:
+    """The classical baseline reaches target B from rest on the simulated arm, printing its error."""
     import gymnasium as gym
     import numpy as np
 
@@ -51,15 +56,25 @@ def _demo(args) -> None:
 
 
 def _benchmark(args) -> None:
+    """Run one policy on the benchmark suite; write its JSON and CSV."""
+    from softarm_gym.evaluation.compare import make_spec
     from softarm_gym.evaluation.report import output_folder
-    from softarm_gym.evaluation.suite import classical_spec, random_spec, run_suite
+    from softarm_gym.evaluation.suite import PARTS, classical_spec, random_spec, run_suite
 
+    unknown = sorted(set(args.parts) - set(PARTS))
+    if unknown:
+        raise ValueError(f"--parts: unknown part(s) {unknown}; the suite's parts are {list(PARTS)}")
     if args.policy == "random":
         spec = random_spec(args.control_mode)
-    else:  # "classical": the tuned stack; "paper": the paper's stack as published
+    elif args.policy in ("classical", "paper"):  # the tuned stack; the paper's stack as published
         spec = classical_spec(args.control_mode, segment_control="paper" if args.policy == "paper" else "tuned")
+    else:  # shipped, a run directory or model, or another of compare's names: its own control mode
+        spec = make_spec(args.policy, args.trust_pickle)
+    parts = tuple(part for part in args.parts if spec.supports(part))
+    if not parts:
+        raise ValueError(f"--policy {args.policy}: trained on {spec.trained_on}, it runs none of {args.parts}")
     out = output_folder(args.out)
-    result = run_suite(spec, parts=tuple(args.parts), quick=args.quick)
+    result = run_suite(spec, parts=parts, quick=args.quick)
     result.to_json(out / f"{spec.name}.json")
     result.to_csv(out / f"{spec.name}.csv")
     for key, value in result.summary().items():
@@ -68,6 +83,8 @@ def _benchmark(args) -> None:
 
 
 def _reproduce(args) -> None:
+    """The paper reproduction report: the classical baseline on the whole suite, Table IV side by side
+    with the paper, the realism columns and the plots, into one folder."""
     import json
     import time
 
@@ -97,6 +114,8 @@ def _reproduce(args) -> None:
 
 
 def _calibrate(args) -> None:
+    """Measure the classical controller's static map (curvature per piston travel, lag) through the
+    backend: the simulator, the emulator or the rig; write it to a calibration file."""
     import gymnasium as gym
 
     from softarm_gym._files import check_writable
@@ -128,22 +147,62 @@ def _calibrate(args) -> None:
     print(f"wrote {args.out}")
 
 
-def _main(argv: list[str] | None) -> None:
-    parser = argparse.ArgumentParser(
-        prog="softarm-gym", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+_FORWARDED = (
+    ("compare", "softarm_gym.evaluation.compare", "policies compared on the suite (the main job)"),
+    ("train", "softarm_gym.training.train", "train a learner (ppo, sac, sac_jax, residual_ppo, ...)"),
+    ("sweep", "softarm_gym.training.sweep", "seeds x hyperparameters on Ray"),
+    ("leaderboard", "softarm_gym.leaderboard.command", "the learning benchmark with confidence intervals"),
+    ("datasets", "softarm_gym.offline.datasets", "Minari datasets of the classical controller"),
+    ("bc", "softarm_gym.offline.bc", "behaviour cloning from a Minari dataset"),
+    ("speed", "softarm_gym.cli:_speed", "the speed benchmark (--training: the learners against the env)"),
+    ("bench", "softarm_gym.cli:_speed", "old name of speed"),
+    ("fit-rig", "softarm_gym.evaluation.fit_rig", "fit the rig preset to Table IV"),
+    ("excite", "softarm_gym.sysid.commands:excite_main", "log the excitation program (for sysid)"),
+    ("sysid", "softarm_gym.sysid.commands:sysid_main", "fit the simulator to logs"),
+    ("rig-emulator", "softarm_gym.emulation.emulator", "the jrk/mocap rig emulator"),
+)
+"""Subcommands whose module parses its own arguments: (name, ``module[:function]``, one-line help)."""
+
+
+def _subcommand(sub: Any, name: str, run: Any, help: str) -> argparse.ArgumentParser:
+    return sub.add_parser(
+        name,
+        help=help,
+        description=plain(run.__doc__),
+        prog=f"softarm-gym {name}",
+        formatter_class=argparse.RawDescriptionHelpFormatter,
     )
-    sub = parser.add_subparsers(dest="command", required=True)
-    p = sub.add_parser("demo", help="classical baseline reaching a target")
+
+
+def _parser() -> argparse.ArgumentParser:
+    from softarm_gym import __version__
+
+    parser = command_parser("softarm-gym", __doc__)
+    parser.add_argument("--version", action="version", version=f"softarm-gym {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    p = _subcommand(sub, "demo", _demo, "classical baseline reaching a target")
     p.add_argument("--seed", type=int, default=0)
     p.set_defaults(run=_demo)
-    p = sub.add_parser("benchmark", help="one policy on the benchmark suite")
-    p.add_argument("--policy", choices=["classical", "paper", "random"], default="classical")
-    p.add_argument("--control-mode", choices=["curvature", "piston"], default="curvature")
+    p = _subcommand(sub, "benchmark", _benchmark, "one policy on the benchmark suite")
+    p.add_argument(
+        "--policy",
+        default="classical",
+        help="classical (the tuned stack), paper (the paper's stack), random, shipped (the packaged policy), "
+        "or a run directory / model path (default: classical)",
+    )
+    p.add_argument(
+        "--control-mode",
+        choices=["curvature", "piston"],
+        default="curvature",
+        help="of classical, paper and random (a learned policy has its own)",
+    )
     p.add_argument("--parts", nargs="+", default=["p2p", "lpath", "curvature", "random_reach", "random_path"])
     p.add_argument("--quick", action="store_true", help="cut the trial counts (about a minute)")
     p.add_argument("--out", default="results")
+    p.add_argument("--trust-pickle", action="store_true", help="allow SB3 zips (they run code when loaded)")
     p.set_defaults(run=_benchmark)
-    p = sub.add_parser("calibrate", help="calibrate the controller's static map (simulator, emulator or rig)")
+    p = _subcommand(sub, "calibrate", _calibrate, "calibrate the controller's static map (simulator, emulator or rig)")
     p.add_argument("--env", default="SoftArm-Reach-v0", help="env id to calibrate in simulation (e.g. a -Rig-v0 id)")
     p.add_argument("--seed", type=int, default=0, help="reset seed (under realism='rig' it picks the rig instance)")
     p.add_argument("--rig-instance", default=None, help="a rig instance JSON file to calibrate instead")
@@ -155,28 +214,22 @@ def _main(argv: list[str] | None) -> None:
     p.add_argument("--average", type=float, default=None, help="seconds of averaging at each level")
     p.add_argument("--out", default="arm_calibration.json")
     p.set_defaults(run=_calibrate)
-    p = sub.add_parser("reproduce", help="paper reproduction report")
+    p = _subcommand(sub, "reproduce", _reproduce, "paper reproduction report")
     p.add_argument("--out", default="docs/reproduction")
     p.add_argument("--quick", action="store_true")
     p.set_defaults(run=_reproduce)
-    for name, module, what in (
-        ("compare", "softarm_gym.evaluation.compare", "policies compared on the suite (the main job)"),
-        ("train", "softarm_gym.training.train", "train a Stable-Baselines3 learner (ppo, sac, residual_ppo)"),
-        ("sweep", "softarm_gym.training.sweep", "seeds x hyperparameters on Ray"),
-        ("leaderboard", "softarm_gym.leaderboard.command", "the learning benchmark with confidence intervals"),
-        ("datasets", "softarm_gym.offline.datasets", "Minari datasets of the classical controller"),
-        ("bc", "softarm_gym.offline.bc", "behaviour cloning from a Minari dataset"),
-        ("speed", "softarm_gym.cli:_speed", "the speed benchmark (--training: the learners against the env)"),
-        ("bench", "softarm_gym.cli:_speed", "old name of speed"),
-        ("fit-rig", "softarm_gym.evaluation.fit_rig", "fit the rig preset to Table IV"),
-        ("excite", "softarm_gym.sysid.commands:excite_main", "log the excitation program (for sysid)"),
-        ("sysid", "softarm_gym.sysid.commands:sysid_main", "fit the simulator to logs"),
-        ("rig-emulator", "softarm_gym.emulation.emulator", "the jrk/mocap rig emulator"),
-    ):
+    for name, module, what in _FORWARDED:
         p = sub.add_parser(name, help=f"{what} (softarm-gym {name} --help)", add_help=False)
         p.set_defaults(run=None, module=module)
+    return parser
+
+
+def _main(argv: list[str]) -> None:
+    parser = _parser()
     args, rest = parser.parse_known_args(argv)
     if args.run is None:
+        if args.command == "bench":
+            print("softarm-gym bench is the old name of softarm-gym speed", file=sys.stderr)
         _forward(args.module, rest)
         return
     if rest:
@@ -185,13 +238,13 @@ def _main(argv: list[str] | None) -> None:
 
 
 def main(argv: list[str] | None = None) -> None:
-    """The console entry point: a missing optional dependency ends with the extra to install."""
-    from softarm_gym._extras import MissingExtra
-
-    try:
-        _main(argv)
-    except MissingExtra as error:
-        sys.exit(f"softarm-gym: {error}")
+    """The console entry point: a user's mistake ends in one line and exit code 2 (``--debug``: the
+    traceback); a missing optional dependency names the extra to install."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    argv = [a for a in argv if a != "--debug"]
+    command = next((a for a in argv if not a.startswith("-")), None)
+    run_command(f"softarm-gym {command}" if command else "softarm-gym", lambda: _main(argv), debug)
 
 
 def _speed(rest: list[str]) -> None:

@@ -27,7 +27,6 @@ jrk raises No Power and stops). Every byte in and out is logged with its time
 
 from __future__ import annotations
 
-import argparse
 import heapq
 import itertools
 import math
@@ -42,11 +41,11 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from softarm_gym._cli import command_parser
 from softarm_gym.hardware import jrk
 from softarm_gym.hardware.calibration import Calibration
 from softarm_gym.hardware.markers import pack_frame
 from softarm_gym.params import SensorParams, SystemParams
-from softarm_gym.physics.sim import SimBackend
 from softarm_gym.realism import RigInstance, draw_instance
 
 __all__ = ["Faults", "RigEmulator", "main"]
@@ -105,6 +104,8 @@ class RigEmulator:
         self.mocap_angle = float(rng.uniform(-0.5, 0.5))
         self.mocap_offset = rng.uniform(-0.3, 0.3, 2)
         self._rng = rng
+        from softarm_gym.physics.sim import SimBackend  # here: `rig-emulator --help` needs no MuJoCo
+
         self.backend = SimBackend(
             params or SystemParams(sensor=SensorParams()), control_period=0.01, rig_model=rig_instance is not None
         )
@@ -339,7 +340,7 @@ class RigEmulator:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = command_parser("softarm-gym rig-emulator", __doc__)
     p.add_argument("--markers", default="127.0.0.1:9870", help="host:port the marker frames are sent to")
     p.add_argument("--crc", action="store_true", help="require CRC-7 on commands")
     p.add_argument("--latency", type=float, default=3e-4, help="reply latency, s")

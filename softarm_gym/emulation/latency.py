@@ -15,12 +15,12 @@ step reads, in sweeps of 12 feedbacks and 3 error flags, at 2 % doubled and 2 % 
 
 from __future__ import annotations
 
-import argparse
 import json
 import time
 
 import numpy as np
 
+from softarm_gym._cli import command_parser
 from softarm_gym.emulation.emulator import RigEmulator
 from softarm_gym.envs.rig import make_rig_env
 from softarm_gym.hardware.markers import UdpMarkerSource
@@ -123,7 +123,7 @@ def bus_faults(reads: int, verify: bool = True, seed: int = 0, sweeps: bool = Fa
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = command_parser("python -m softarm_gym.emulation.latency", __doc__)
     p.add_argument("--steps", type=int, default=200)
     p.add_argument("--bus-faults", type=int, default=0, metavar="N", help="N reads on a doubling, delaying bus")
     p.add_argument("--sweeps", action="store_true", help="--bus-faults reads in control-step sweeps")

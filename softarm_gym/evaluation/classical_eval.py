@@ -21,7 +21,6 @@ Then curvature tracking (Fig. 10/11 RMS) and the L path for each stack on both m
 
 from __future__ import annotations
 
-import argparse
 import time
 from pathlib import Path
 from typing import Any
@@ -29,6 +28,7 @@ from typing import Any
 import numpy as np
 
 from softarm_gym import _progress
+from softarm_gym._cli import command_parser
 from softarm_gym.evaluation.report import write_result
 
 __all__ = ["STACKS", "HELDOUT_STREAM", "episode", "evaluate", "main"]
@@ -192,11 +192,7 @@ def table(result: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="python -m softarm_gym.evaluation.classical_eval",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    p = command_parser("python -m softarm_gym.evaluation.classical_eval", __doc__)
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--quick", action="store_true", help="2 arms and fewer trials (a smoke test)")
     args = p.parse_args(argv)

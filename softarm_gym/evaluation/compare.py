@@ -20,7 +20,6 @@ rig-grade model, the random targets and the shifted rigs). Writes ``<out>/<polic
 
 from __future__ import annotations
 
-import argparse
 import csv
 import os
 import time
@@ -28,6 +27,7 @@ from pathlib import Path
 
 import gymnasium as gym
 
+from softarm_gym._cli import command_parser
 from softarm_gym.evaluation.report import comparison_table, output_folder, table_iv
 from softarm_gym.evaluation.suite import (
     PARTS,
@@ -60,9 +60,9 @@ def make_spec(name: str, trust_pickle: bool = False) -> PolicySpec:
         return learned_spec(SHIPPED_POLICY, "shipped-residual-ppo")
     if Path(name).exists():
         return learned_spec(name, trust_pickle=trust_pickle)
-    raise SystemExit(
+    raise ValueError(
         f"unknown policy {name!r}: use classical, classical-piston, paper, classical-default, random, shipped "
-        "or a model path"
+        "or the path of a run directory or model"
     )
 
 
@@ -88,9 +88,7 @@ def record(spec: PolicySpec, path: Path) -> None:
 
 def main(argv: list[str] | None = None) -> None:
     os.environ.setdefault("MUJOCO_GL", "egl")
-    p = argparse.ArgumentParser(
-        prog="softarm-gym compare", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    p = command_parser("softarm-gym compare", __doc__)
     p.add_argument("--policies", nargs="+", default=["classical", "paper", "shipped", "random"])
     p.add_argument("--parts", nargs="+", default=list(PARTS), choices=PARTS)
     p.add_argument("--quick", action="store_true", help="reduced trial counts (about a minute)")

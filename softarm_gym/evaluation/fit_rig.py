@@ -29,7 +29,6 @@ Held out: everything of C and D and every s.d. The result, with the held-out com
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import time
@@ -38,6 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
+from softarm_gym._cli import command_parser
 from softarm_gym.evaluation.suite import PAPER_TABLE_IV, classical_spec, steady_point_to_point
 from softarm_gym.realism import RealismRanges
 
@@ -122,11 +122,7 @@ def fit(trials: int = 10, max_evaluations: int = 40, verbose: bool = True) -> di
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(
-        prog="python -m softarm_gym.evaluation.fit_rig",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    p = command_parser("softarm-gym fit-rig", __doc__)
     p.add_argument("--out", default="docs/realism_fit.json")
     p.add_argument("--trials", type=int, default=10)
     p.add_argument("--max-evaluations", type=int, default=40)

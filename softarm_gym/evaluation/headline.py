@@ -27,7 +27,6 @@ the mean does not overlap either classical row's, in both windows; on the ideal 
 
 from __future__ import annotations
 
-import argparse
 import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
@@ -35,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from softarm_gym._cli import command_parser
 from softarm_gym.evaluation.classical_eval import WINDOWS, episode, paired_interval
 from softarm_gym.evaluation.report import write_result
 
@@ -189,11 +189,7 @@ def _word(value: Any) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="python -m softarm_gym.evaluation.headline",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    p = command_parser("python -m softarm_gym.evaluation.headline", __doc__)
     p.add_argument("--policies", nargs="+", default=["classical", "paper", "shipped"])
     p.add_argument("--out", type=Path, required=True)
     p.add_argument("--workers", type=int, default=2, help="processes (default 2)")

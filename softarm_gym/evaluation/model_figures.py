@@ -7,7 +7,6 @@ two), or one of ``fidelity``, ``convergence``, ``settling``, ``ik``,
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
 import time
@@ -17,6 +16,7 @@ import mujoco
 import numpy as np
 
 from softarm_gym import kinematics as kin
+from softarm_gym._cli import command_parser
 from softarm_gym.params import ArmParams, ModelParams, SystemParams
 from softarm_gym.physics.model import build_model
 
@@ -269,7 +269,7 @@ def _report(which: str) -> dict:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = command_parser("python -m softarm_gym.evaluation.model_figures", __doc__)
     parser.add_argument(
         "which",
         nargs="?",

@@ -29,7 +29,6 @@ resident memory one env adds.
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import platform
@@ -47,6 +46,7 @@ import numpy as np
 
 import softarm_gym
 from softarm_gym import _progress
+from softarm_gym._cli import command_parser
 
 T = TypeVar("T")
 
@@ -420,9 +420,7 @@ def _table(result: dict) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(
-        prog="softarm-gym speed", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    p = command_parser("softarm-gym speed", __doc__)
     p.add_argument("--steps", type=int, default=2000)
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--workers", type=int, nargs="+", default=[1, 2, 4], help="processes of the vector env")

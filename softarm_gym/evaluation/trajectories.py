@@ -22,7 +22,6 @@ invalidates older recordings, so add runs only at the end.
 
 from __future__ import annotations
 
-import argparse
 import sys
 from collections.abc import Iterator
 from pathlib import Path
@@ -32,6 +31,7 @@ import gymnasium as gym
 import numpy as np
 
 import softarm_gym  # registers the ids
+from softarm_gym._cli import command_parser
 
 __all__ = ["RUNS", "record", "compare", "main"]
 
@@ -168,11 +168,7 @@ def compare(before: Path | str, after: Path | str) -> list[str]:
 
 
 def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(
-        prog="python -m softarm_gym.evaluation.trajectories",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    parser = command_parser("python -m softarm_gym.evaluation.trajectories", __doc__)
     sub = parser.add_subparsers(dest="command", required=True)
     sub.add_parser("record").add_argument("out")
     p = sub.add_parser("compare")

@@ -20,7 +20,6 @@ within ``--ideal-budget`` (the ideal arm must not pay for the rig). Each point's
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
 import platform
@@ -33,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from softarm_gym import __version__, _progress
+from softarm_gym._cli import command_parser
 
 __all__ = ["TRAIN_STREAM", "GRID", "measure", "tune", "main"]
 
@@ -142,11 +142,7 @@ def best(results: list[dict[str, Any]], ideal_budget: float) -> dict[str, Any]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="python -m softarm_gym.evaluation.tune_classical",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    p = command_parser("python -m softarm_gym.evaluation.tune_classical", __doc__)
     p.add_argument("--out", type=Path, required=True, help="folder of the per-point results (resumable)")
     p.add_argument("--arms", type=int, default=10, help="training arms")
     p.add_argument("--targets", type=int, default=4, help="random targets per training arm")

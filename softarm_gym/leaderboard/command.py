@@ -19,7 +19,6 @@ Needs the ``bench`` extra (``pip install "softarm-gym[bench]"``).
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import os
@@ -30,6 +29,7 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
+from softarm_gym._cli import command_parser
 from softarm_gym._extras import require
 from softarm_gym._files import read_json_object
 from softarm_gym.leaderboard.protocol import BASELINES, Cell, default_budgets, learners
@@ -176,9 +176,7 @@ def _schedule(todo: list[Cell], work: Path, scoring: Scoring, address: str | Non
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="softarm-gym leaderboard", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    p = command_parser("softarm-gym leaderboard", __doc__)
     p.add_argument("--algos", nargs="+", default=list(learners()), choices=learners())
     p.add_argument("--tiers", nargs="+", default=["easy", "medium", "hard"], choices=["easy", "medium", "hard"])
     p.add_argument("--realism", nargs="+", default=["ideal", "rig"], choices=["ideal", "rig"])

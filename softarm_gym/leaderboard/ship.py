@@ -12,7 +12,6 @@ the best of its row.
 
 from __future__ import annotations
 
-import argparse
 import csv
 import json
 import shutil
@@ -21,6 +20,7 @@ from typing import Any
 
 import numpy as np
 
+from softarm_gym._cli import command_parser
 from softarm_gym.learning import learner
 
 __all__ = ["ship", "learning_curve"]
@@ -208,7 +208,7 @@ def _table(row: dict, classical: dict, own: dict, tier: str, paper: dict | None 
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = command_parser("python -m softarm_gym.leaderboard.ship", __doc__)
     p.add_argument("cell", help="the cell's name, e.g. residual_ppo__medium__rig__0")
     p.add_argument("--work", default="runs/leaderboard")
     p.add_argument("--leaderboard", default="docs/leaderboard.json")

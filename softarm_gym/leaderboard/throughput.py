@@ -22,7 +22,6 @@ env's shapes and of 200 episodes' size (its cost does not depend on the values).
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import statistics
@@ -34,6 +33,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from softarm_gym._cli import command_parser
 
 __all__ = ["learner_throughput", "bc_throughput", "off_policy_comparison", "run", "main"]
 
@@ -343,9 +344,7 @@ def _row(r: dict[str, Any]) -> str:
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(
-        prog="softarm-gym speed --training", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    p = command_parser("softarm-gym speed --training", __doc__)
     p.add_argument("--quick", action="store_true", help="one pair of chunks per learner, not three")
     p.add_argument("--chunk", type=int, default=None, help="env steps per timed chunk (default 8192; quick 2048)")
     p.add_argument("--env", nargs="+", default=list(ENV_IDS), help="env ids (default: the ideal and rig reach ids)")

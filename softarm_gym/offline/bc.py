@@ -14,7 +14,6 @@ one) is held out; the run directory gets ``policy.json`` / ``policy.safetensors`
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import time
@@ -24,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from softarm_gym._cli import command_parser
 from softarm_gym._extras import require
 
 __all__ = ["BCSettings", "load_transitions", "fit_epoch", "train_bc", "main"]
@@ -164,9 +164,7 @@ def _mean_action(policy: Any, x: Any) -> Any:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="softarm-gym bc", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    p = command_parser("softarm-gym bc", __doc__)
     p.add_argument("--dataset", required=True, help="a Minari dataset id (softarm-gym datasets writes them)")
     p.add_argument("--root", default=None, help="datasets folder (default: Minari's)")
     p.add_argument("--seed", type=int, default=0)

@@ -22,7 +22,6 @@ behaviours). Datasets go to ``--root`` (default: Minari's, ``$MINARI_DATASETS_PA
 
 from __future__ import annotations
 
-import argparse
 import json
 import os
 import re
@@ -35,6 +34,7 @@ import gymnasium as gym
 import numpy as np
 
 from softarm_gym import _progress
+from softarm_gym._cli import command_parser
 from softarm_gym._extras import require
 from softarm_gym._files import read_json_object
 
@@ -270,11 +270,9 @@ def _rollout(env: gym.Env, policy: Any, index: int, seed: int, rng: np.random.Ge
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="softarm-gym datasets", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    p = command_parser("softarm-gym datasets", __doc__)
     p.add_argument("--tasks", nargs="+", default=["reach"], choices=sorted(TASKS))
-    p.add_argument("--tiers", nargs="+", default=["easy", "medium", "hard"])
+    p.add_argument("--tiers", nargs="+", default=["easy", "medium", "hard"], choices=["easy", "medium", "hard"])
     p.add_argument("--realism", nargs="+", default=["ideal", "rig"], choices=["ideal", "rig"])
     p.add_argument("--behaviours", nargs="+", default=list(BEHAVIOURS), choices=BEHAVIOURS)
     p.add_argument("--episodes", type=int, default=50, help="episodes per reach dataset")

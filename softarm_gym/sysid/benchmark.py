@@ -15,7 +15,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 import tempfile
 import time
@@ -24,6 +23,7 @@ from typing import Any
 
 import gymnasium as gym
 
+from softarm_gym._cli import command_parser
 from softarm_gym.params import SystemParams
 from softarm_gym.realism import RealismRanges, RigInstance
 
@@ -115,11 +115,7 @@ def run(seed: int = 1, duration: float = 60.0, holdout: float = 10.0, trials: in
 
 
 def main(argv: list[str] | None = None) -> None:
-    p = argparse.ArgumentParser(
-        prog="python -m softarm_gym.sysid.benchmark",
-        description=__doc__,
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    p = command_parser("python -m softarm_gym.sysid.benchmark", __doc__)
     p.add_argument("--seed", type=int, default=1, help="which hidden arm")
     p.add_argument("--duration", type=float, default=60.0)
     p.add_argument("--trials", type=int, default=5, help="steady Table IV trials a target")

@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 from typing import Any
 
+from softarm_gym._cli import command_parser
 from softarm_gym._files import check_writable
 from softarm_gym.params import FITTED_FORMAT
 
@@ -39,7 +40,7 @@ def excite_main(argv: list[str] | None = None) -> None:
     from softarm_gym.sysid.excite import ExcitationSettings, run_excitation
 
     os.environ.setdefault("MUJOCO_GL", "egl")
-    p = argparse.ArgumentParser(prog="softarm-gym excite", description=excite_main.__doc__)
+    p = command_parser("softarm-gym excite", excite_main.__doc__)
     p.add_argument("--out", required=True, help="the log to write (.mcap)")
     p.add_argument("--duration", type=float, default=60.0, help="s (default 60)")
     p.add_argument("--env", default="SoftArm-Reach-Rig-v0", help="simulated arm (a -Rig-v0 id draws an instance)")
@@ -78,7 +79,7 @@ def sysid_main(argv: list[str] | None = None) -> None:
     """Fit the simulator to logs; write the fitted twin, its uncertainties and a report."""
     from softarm_gym._extras import require
 
-    p = argparse.ArgumentParser(prog="softarm-gym sysid", description=sysid_main.__doc__)
+    p = command_parser("softarm-gym sysid", sysid_main.__doc__)
     p.add_argument("logs", nargs="+", help="logs to fit (.mcap)")
     p.add_argument("--out", required=True, help="the fitted twin (.json): gym.make(id, params=...)")
     p.add_argument("--holdout", default=None, help="a log kept out of the fit, to score the prediction")
@@ -98,9 +99,9 @@ def sysid_main(argv: list[str] | None = None) -> None:
     from softarm_gym.sysid.excite import excitation_gaps
     from softarm_gym.sysid.fit import FitSettings, Replay, fit
 
-    logs = [read_log(path) for path in args.logs]
     params = SystemParams.load(args.params) if args.params else SystemParams()
-    prior = RigInstance.load(args.prior) if args.prior else None
+    prior = RigInstance.load(args.prior) if args.prior else None  # the small files first: seconds, not minutes
+    logs = [read_log(path) for path in args.logs]
     gaps = excitation_gaps(logs)
     for gap in gaps:
         print(f"warning: {gap}")

@@ -20,6 +20,7 @@ Run directory layout (``runs/<env>__<algo>__<seed>__<timestamp>/``):
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import time
@@ -37,9 +38,9 @@ __all__ = [
     "load_config",
     "run_name",
     "make_vec_env",
-    "AtomicCheckpoint",
-    "TaskMetrics",
-    "CurvePoints",
+    "AtomicCheckpoint",  # noqa: F822 (the three callbacks are made on first use: __getattr__ below)
+    "TaskMetrics",  # noqa: F822
+    "CurvePoints",  # noqa: F822
     "curve_points",
 ]
 
@@ -71,9 +72,14 @@ def load_config(env_id: str, algo: str, folder: Path | str | None = None) -> dic
     return table[algo]
 
 
-def train_parser(doc: str, prog: str | None = None) -> argparse.ArgumentParser:
-    """The command line of ``softarm-gym train`` (and ``train/ppo.py``, ``train/sac.py``)."""
-    p = argparse.ArgumentParser(prog=prog, description=doc, formatter_class=argparse.RawDescriptionHelpFormatter)
+def train_parser(doc: str, prog: str | None = None, algos: list[str] | None = None) -> argparse.ArgumentParser:
+    """The command line of ``softarm-gym train`` (and ``train/ppo.py``, ``train/sac.py``); ``algos``: list
+    ``--algo`` and its choices in the help (``softarm-gym train`` reads it before this parser)."""
+    from softarm_gym._cli import command_parser
+
+    p = command_parser(prog, doc)
+    if algos:
+        p.add_argument("--algo", choices=algos, default="ppo", help="the learner (default: ppo)")
     p.add_argument("--env", default="SoftArm-Reach-v0")
     p.add_argument("--timesteps", type=int, default=None, help="total env steps (default: the config's)")
     p.add_argument("--seed", type=int, default=0)
@@ -209,6 +215,7 @@ def standard_callbacks(
             return super()._on_step()
 
     points = int(getattr(args, "curve_points", 0) or 0)
+    AtomicCheckpoint, TaskMetrics, CurvePoints = _callback_classes()
     curve = [CurvePoints(run_dir, total_timesteps, points)] if points and total_timesteps else []
     return CallbackList(
         [
@@ -293,7 +300,9 @@ def _atomic_save(model, vecnormalize, folder: Path, stem: str) -> None:
     _export(model, vecnormalize, folder, stem)
 
 
-def _callbacks():
+@functools.cache
+def _callback_classes() -> tuple[Any, Any, Any]:
+    """The SB3 callbacks, made on first use: importing this module (``train --help``) imports no SB3."""
     from stable_baselines3.common.callbacks import BaseCallback
 
     class AtomicCheckpoint(BaseCallback):
@@ -361,4 +370,10 @@ def _callbacks():
     return AtomicCheckpoint, TaskMetrics, CurvePoints
 
 
-AtomicCheckpoint, TaskMetrics, CurvePoints = _callbacks()
+_CALLBACKS = ("AtomicCheckpoint", "TaskMetrics", "CurvePoints")
+
+
+def __getattr__(name: str) -> Any:
+    if name in _CALLBACKS:
+        return _callback_classes()[_CALLBACKS.index(name)]
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -36,6 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from softarm_gym._cli import command_parser
+
 __all__ = ["parse_grid", "trial_command", "run_trial", "write_table", "main"]
 
 
@@ -132,9 +134,7 @@ def write_table(rows: list[dict], out: Path) -> None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(
-        prog="softarm-gym sweep", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+    p = command_parser("softarm-gym sweep", __doc__)
     from softarm_gym.training.learners.sb3 import sb3_learners
 
     p.add_argument("--algo", choices=sorted(sb3_learners()), default="ppo", help="a registered SB3 learner")

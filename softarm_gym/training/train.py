@@ -16,6 +16,7 @@ and the evaluation history (eval/). A resumed SAC run also restores its replay b
 
 from __future__ import annotations
 
+import difflib
 import os
 from pathlib import Path
 from typing import Any
@@ -75,16 +76,18 @@ def _warn_unpickling(run_dir: Path, algo: str) -> None:
             warnings.warn(f"unpickling {run_dir / name} (--resume): only do this for runs you made", stacklevel=3)
 
 
-def train(algo: str, argv: list[str] | None = None) -> Path:
-    """Run (or resume) one training run from command-line arguments; returns its run directory."""
+def train(algo: str, argv: list[str] | None = None, prog: str | None = None, algos: list[str] | None = None) -> Path:
+    """Run (or resume) one training run from command-line arguments; returns its run directory.
+    ``prog`` and ``algos`` (the ``--algo`` choices) are for the help of ``softarm-gym train``."""
     algorithm(algo)  # a clear error for an unknown name, before anything is made
-    require("stable_baselines3", "train")
+    from softarm_gym.training.runs import make_train_eval_envs, prepare_run, standard_callbacks, train_parser
+
+    args = train_parser(__doc__, prog=prog or f"softarm-gym train --algo {algo}", algos=algos).parse_args(argv)
+    _check_env_id(args.env)
+    require("stable_baselines3", "train")  # after --help and bad arguments: they need no SB3
     import torch
     from stable_baselines3.common.vec_env import VecNormalize
 
-    from softarm_gym.training.runs import make_train_eval_envs, prepare_run, standard_callbacks, train_parser
-
-    args = train_parser(__doc__, prog=f"softarm-gym train --algo {algo}").parse_args(argv)
     torch.set_num_threads(1)  # the env workers use the cores; a small MLP gains nothing from threads
     run_dir, config = prepare_run(args, algo)
     print(f"run directory: {run_dir}")
@@ -108,6 +111,27 @@ def train(algo: str, argv: list[str] | None = None) -> Path:
     return run_dir
 
 
+def _check_env_id(env_id: str) -> None:
+    """An unknown id, or one without a training config, named as the option before anything is made."""
+    import gymnasium as gym
+
+    import softarm_gym  # noqa: F401 (registers the ids)
+    from softarm_gym.training.runs import CONFIG_DIR, config_path
+
+    if env_id not in gym.registry:
+        close = difflib.get_close_matches(env_id, [k for k in gym.registry if k.startswith("SoftArm-")], 3)
+        hint = f"did you mean {' or '.join(close)}?" if close else "see gymnasium.registry"
+        raise ValueError(f"--env {env_id!r} is not a registered env id; {hint}")
+    try:
+        config_path(env_id)
+    except FileNotFoundError:
+        have = sorted(p.stem for p in CONFIG_DIR.glob("*.toml"))
+        raise ValueError(
+            f"--env {env_id}: no training config for it (configs: {', '.join(have)}; their tiers and -Rig twins "
+            "share them); give another env, or train it from Python with your own config folder"
+        ) from None
+
+
 def main(argv: list[str] | None = None) -> None:
     """``softarm-gym train --algo NAME [training options]``: NAME is a registered Stable-Baselines3 learner
     (:mod:`softarm_gym.learning`: ``ppo``, ``sac``, ``residual_ppo`` = ``ppo --residual 0.2``, or one of yours)."""
@@ -117,11 +141,11 @@ def main(argv: list[str] | None = None) -> None:
 
     os.environ.setdefault("MUJOCO_GL", "egl")
     methods = sb3_learners()
-    p = argparse.ArgumentParser(add_help=False)
+    p = argparse.ArgumentParser(prog="softarm-gym train", add_help=False)
     p.add_argument("--algo", choices=sorted(methods), default="ppo")
     known, rest = p.parse_known_args(argv)
     method = methods[known.algo]
-    train(method.algorithm, method.arguments() + rest)
+    train(method.algorithm, method.arguments() + rest, prog="softarm-gym train", algos=sorted(methods))
 
 
 if __name__ == "__main__":
