@@ -17,6 +17,7 @@ Subcommands:
 * ``excite``     - run the excitation program on the simulator, emulator or rig and log it (MCAP).
 * ``sysid``      - fit the simulator to logs: the fitted twin, its uncertainties, a report.
 * ``rig-emulator`` - start the jrk/mocap rig emulator on a pseudo-terminal.
+* ``mocap-bridge`` - a lab's motion-capture system (motioncapture: Vicon, OptiTrack, ...) to the marker stream.
 
 Each runs from the installed wheel; the scripts in ``baselines/`` and ``train/`` call the
 same functions. A mistake in the arguments (an unknown id, a missing or invalid file, a bad value) ends
@@ -160,6 +161,7 @@ _FORWARDED = (
     ("excite", "softarm_gym.sysid.commands:excite_main", "log the excitation program (for sysid)"),
     ("sysid", "softarm_gym.sysid.commands:sysid_main", "fit the simulator to logs"),
     ("rig-emulator", "softarm_gym.emulation.emulator", "the jrk/mocap rig emulator"),
+    ("mocap-bridge", "softarm_gym.hardware.mocap_bridge", "Vicon, OptiTrack, Qualisys, VRPN, ... to the marker stream"),
 )
 """Subcommands whose module parses its own arguments: (name, ``module[:function]``, one-line help)."""
 

@@ -3,6 +3,7 @@
 import os
 import subprocess
 import sys
+import tarfile
 import venv
 import zipfile
 from pathlib import Path
@@ -94,3 +95,65 @@ def test_the_commands_run_from_the_installed_wheel_outside_the_repo(wheel, tmp_p
     )
     assert "Benchmark comparison" in out and "shipped-residual-ppo" in out
     assert (work / "results" / "comparison.md").is_file()
+
+
+SDIST_NEEDS = (
+    "pyproject.toml", "README.md", "CHANGELOG.md", "CITATION.cff", "LICENSE", "mkdocs.yml", ".ci/run",
+    "baselines/compare.py", "train/ppo.py", "train/sac.py", "assets/softarm.xml", "docs/architecture.md",
+    "tests/conftest.py", "softarm_gym/policies/reach_residual_rig/policy.safetensors",
+)  # fmt: skip
+"""What the suite and the docs site read from the source tree."""
+
+
+@pytest.fixture(scope="module")
+def sdist_tree(tmp_path_factory):
+    out = tmp_path_factory.mktemp("sdist")
+    subprocess.run(
+        [sys.executable, "-m", "build", "--sdist", "--no-isolation", "--outdir", str(out), str(REPO)],
+        check=True,
+        capture_output=True,
+    )
+    (path,) = out.glob("*.tar.gz")
+    with tarfile.open(path) as archive:
+        archive.extractall(out, filter="data")
+        names = {n.split("/", 1)[1] for n in archive.getnames() if "/" in n}
+    return out / path.name.removesuffix(".tar.gz"), names
+
+
+def _pytest_in(tree, *args):
+    env = {**os.environ, "MUJOCO_GL": "egl", "SOFTARM_GYM_PROGRESS": "0"}
+    env.pop("PYTHONPATH", None)
+    return subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *args],
+        cwd=tree,
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=5400,
+    )
+
+
+def test_the_sdist_holds_the_source_tree_and_its_metadata(sdist_tree):
+    tree, names = sdist_tree
+    missing = [name for name in SDIST_NEEDS if name not in names]
+    assert not missing, missing
+    assert not any("__pycache__" in n or n.endswith(".nbc") for n in names)
+    meta = (tree / "PKG-INFO").read_text()
+    for label in ("Documentation", "Source", "Issues", "Changelog"):
+        assert f"Project-URL: {label}, https://" in meta, label
+    assert "Author-email: " in meta and meta.count("Classifier: ") >= 8
+    where = subprocess.run(
+        [sys.executable, "-c", "import softarm_gym; print(softarm_gym.__file__)"], cwd=tree, capture_output=True,
+        text=True, check=True,
+    ).stdout  # fmt: skip
+    assert where.startswith(str(tree)), where  # tests run there import the sdist's own package
+    proc = _pytest_in(tree, "tests/test_architecture.py", "tests/test_kinematics.py")
+    assert proc.returncode == 0, proc.stdout[-3000:]
+
+
+@pytest.mark.slow
+def test_the_default_suite_passes_from_the_extracted_sdist(sdist_tree):
+    """The whole default suite (about 16 minutes on 2 cores) from the extracted sdist."""
+    tree, _ = sdist_tree
+    proc = _pytest_in(tree, "-x", "--deselect", "tests/test_wheel.py")
+    assert proc.returncode == 0, proc.stdout[-3000:]

@@ -37,6 +37,7 @@ COMMANDS = (
     "excite",
     "sysid",
     "rig-emulator",
+    "mocap-bridge",
 )
 
 
