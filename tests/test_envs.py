@@ -193,35 +193,38 @@ def test_domain_randomization_changes_dynamics_and_is_seeded():
     np.testing.assert_array_equal(a, final_curvature(1, 0.2))
 
 
-def camera_pixel(xy, width, height, cam_pos=(0.0, 0.05, 0.5), fovy=45.0):
-    """Pinhole projection for the scene's top-down camera (looking along -z, image up = +y)."""
+def camera_pixel(xy, width, height, cam_pos=(0.0, 0.09, 0.29), fovy=45.0, z=0.0105):
+    """Pinhole projection for the scene's top-down camera (looking along -z, image up = +y) of a point at
+    height ``z`` (default: the top of a marker sphere, what the camera sees)."""
     f = (height / 2) / np.tan(np.deg2rad(fovy) / 2)
-    depth = cam_pos[2]
+    depth = cam_pos[2] - z
     col = width / 2 + f * (xy[0] - cam_pos[0]) / depth
     row = height / 2 - f * (xy[1] - cam_pos[1]) / depth
     return round(row), round(col)
 
 
 def test_rendered_frame_shows_the_arm_where_fk_says():
-    env = gym.make(
-        "SoftArm-Reach-v0", render_mode="rgb_array", control_mode="curvature", noise="noise_free", width=320, height=320
-    )
+    env = gym.make("SoftArm-Reach-v0", render_mode="rgb_array", control_mode="curvature", noise="noise_free")
     env.reset(seed=0)
     k = np.array([20.0, 20.0, -10.0, -10.0, 15.0, 15.0])
     for _ in range(80):
         env.step((k / 35).astype(np.float32))
     frame = env.render()
-    assert frame.shape == (320, 320, 3) and frame.dtype == np.uint8
+    assert frame.shape == (256, 512, 3) and frame.dtype == np.uint8
     assert frame.std() > 10  # not blank
     markers = kin.marker_positions(env.unwrapped.arm_state.true_curvatures, 0.033)
     background = np.array([235, 235, 230])
     for xy in markers[1:]:
-        r, c = camera_pixel(xy, 320, 320)
+        r, c = camera_pixel(xy, 512, 256)
         pixel = frame[r, c].astype(float)
         assert np.linalg.norm(pixel - background) > 60, (xy, pixel)  # arm or marker there
         assert pixel[2] > pixel[0]  # the blue marker disc
-    far = camera_pixel(-markers[-1] * [1, 0] + [0.0, -0.05], 320, 320)  # below the base: empty table
+    far = camera_pixel(-markers[-1] * [1, 0] + [0.0, -0.02], 512, 256)  # below the base: empty table
     assert np.linalg.norm(frame[far].astype(float) - background) < 40
+    # the workspace fills the frame: the arm's reach (0.198 m up, +-0.198 m across) is inside it, with little table
+    top, left = camera_pixel((-0.198, 0.198), 512, 256, z=0.0)
+    bottom, right = camera_pixel((0.198, 0.0), 512, 256, z=0.0)
+    assert 0 <= top < 20 and 0 <= left < 50 and 256 - 40 < bottom < 256 and 512 - 50 < right < 512
 
 
 def test_rerun_recording_reads_back(tmp_path):

@@ -77,6 +77,17 @@ def test_a_missing_extra_is_named(tmp_path, command, extra):
     assert f"softarm-gym[{extra}]" in out.stderr.splitlines()[-1], out.stderr[-2000:]
 
 
+def test_the_rerun_recorder_names_its_extra(tmp_path):
+    code = (
+        "import sys; sys.modules['rerun'] = None\n"
+        "import gymnasium as gym, softarm_gym\n"
+        "from softarm_gym.envs.recording import RerunRecorder\n"
+        f"RerunRecorder(gym.make('SoftArm-Reach-v0'), path={str(tmp_path / 'x.rrd')!r})\n"
+    )
+    out = _python(code)
+    assert out.returncode != 0 and "softarm-gym[viz]" in out.stderr.splitlines()[-1], out.stderr[-2000:]
+
+
 def test_only_the_first_process_compiles_and_it_says_so(tmp_path):
     code = (
         "import gymnasium as gym, softarm_gym\n"

@@ -276,7 +276,8 @@ class SoftArmEnv(gym.Env):
     * ``divergence_penalty``: reward magnitude on a fault (default 100).
     * ``render_mode``: ``"rgb_array"`` (top-down, headless with
       ``MUJOCO_GL=egl``) or ``"human"`` (MuJoCo viewer; needs a display);
-      ``width``, ``height``: frame size in pixels.
+      ``width``, ``height``: frame size in pixels (default 512 x 256: the camera frames the arm's
+      half-plane workspace, y from -3 to 21 cm; a square frame shows table above and below).
     * ``reward_<term>_weight``: task reward weights.
 
     ## Version history

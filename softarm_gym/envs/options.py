@@ -44,7 +44,7 @@ class EnvOptions:
     transient does not stay in it."""
     divergence_penalty: float = 100.0
     render_mode: str | None = None
-    width: int = 256
+    width: int = 512
     height: int = 256
 
     def __post_init__(self) -> None:

@@ -43,6 +43,9 @@ class RerunRecorder(gym.Wrapper):
         self, env: gym.Env, path: str | None = None, spawn: bool = False, application_id: str = "softarm_gym"
     ) -> None:
         super().__init__(env)
+        from softarm_gym._extras import require
+
+        require("rerun", "viz")
         import rerun as rr
 
         if (path is None) == (not spawn):

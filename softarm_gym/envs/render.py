@@ -52,7 +52,7 @@ class ArmRenderer:
     """Renders ``rgb_array`` frames from the scene's top camera, with targets and a path overlaid."""
 
     def __init__(
-        self, model: mujoco.MjModel, data: mujoco.MjData, width: int = 480, height: int = 480, camera: str = "top"
+        self, model: mujoco.MjModel, data: mujoco.MjData, width: int = 512, height: int = 256, camera: str = "top"
     ) -> None:
         self.model, self.data, self.camera = model, data, camera
         self._target = int(model.body("target").mocapid[0])

@@ -56,7 +56,7 @@ def plot_point_to_point(results: list[BenchmarkResult], path: Path) -> Path:
     """Fig. 12: final arm shapes of every trial with the four target poses."""
     # The reachable half-plane is about twice as wide as it is tall: size the panels to it.
     fig = Figure(figsize=(5.6 * len(results), 3.4), layout="constrained")
-    axes = fig.subplots(1, len(results), squeeze=False)
+    axes = fig.subplots(1, len(results), squeeze=False, sharex=True, sharey=True)  # one scale: shapes compare
     for ax, res in zip(axes[0], results, strict=True):
         targets = res.parts["p2p"]["targets"]
         offsets = _label_offsets({name: np.asarray(t["pose"]) for name, t in targets.items()})

@@ -126,6 +126,12 @@ def _headline_section(board: dict, c: dict) -> str:
                     f"Paired on the same shifted cases (this row minus {base}, each case's mean over the seeds): "
                     f"{_ci(entry['paired_difference_cm'])}; the unpaired intervals {verdict}.",
                 ]
+            p = row.get("p_improvement_shifted", {}).get(base)
+            if p is not None:
+                lines.append(
+                    f"rliable's probability of improvement over {base} on a shifted case: {p[0]:.2f} "
+                    f"[{p[1]:.2f}, {p[2]:.2f}]."
+                )
     return "\n".join(lines) + "\n"
 
 

@@ -229,7 +229,7 @@ _SCENE_TEMPLATE = """<mujoco model="softarm_scene">
   <worldbody>
     <light name="top_light" pos="0 0.08 1.0" dir="0 0 -1" directional="true" castshadow="false"/>
     <geom name="floor" type="plane" size="0.4 0.4 0.01" pos="0 0.05 -0.0125" material="table" contype="0" conaffinity="0"/>
-    <camera name="top" pos="0 0.05 0.5" quat="1 0 0 0" fovy="45"/>
+    <camera name="top" pos="0 0.09 0.29" quat="1 0 0 0" fovy="45"/>
     <body name="target" mocap="true" pos="0 0.198 0">
       <site name="target_site" type="sphere" size="0.004" rgba="0.85 0.1 0.7 0.9"/>
       <geom name="target_heading" type="box" size="0.012 0.0015 0.001" pos="0.012 0 0.011" rgba="0.85 0.1 0.7 0.9" contype="0" conaffinity="0"/>

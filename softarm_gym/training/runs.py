@@ -215,11 +215,13 @@ def standard_callbacks(
             return super()._on_step()
 
     points = int(getattr(args, "curve_points", 0) or 0)
-    AtomicCheckpoint, TaskMetrics, CurvePoints = _callback_classes()
+    AtomicCheckpoint, TaskMetrics, CurvePoints, ProgressTicks = _callback_classes()
     curve = [CurvePoints(run_dir, total_timesteps, points)] if points and total_timesteps else []
+    ticks = [] if getattr(args, "no_progress", True) else [ProgressTicks()]
     return CallbackList(
         [
             *curve,
+            *ticks,
             AtomicCheckpoint(run_dir, every=args.checkpoint_freq),
             TaskMetrics(),
             FixedSeedEval(
@@ -301,7 +303,7 @@ def _atomic_save(model, vecnormalize, folder: Path, stem: str) -> None:
 
 
 @functools.cache
-def _callback_classes() -> tuple[Any, Any, Any]:
+def _callback_classes() -> tuple[Any, Any, Any, Any]:
     """The SB3 callbacks, made on first use: importing this module (``train --help``) imports no SB3."""
     from stable_baselines3.common.callbacks import BaseCallback
 
@@ -342,6 +344,16 @@ def _callback_classes() -> tuple[Any, Any, Any]:
                 if values:
                     self.logger.record(f"rollout/{key}", float(np.mean(values)))
 
+    class ProgressTicks(BaseCallback):
+        """Advance the package's progress bar (:mod:`softarm_gym._progress`) by the env steps of each call:
+        one progress style for training and for the suite."""
+
+        def _on_step(self) -> bool:
+            from softarm_gym import _progress
+
+            _progress.tick(self.training_env.num_envs)
+            return True
+
     class CurvePoints(BaseCallback):
         """Export the pickle-free policy to ``curve/<steps>_policy.json`` at ``points`` evenly spaced points of
         ``total`` env steps (the first step past each; the last at the end of training)."""
@@ -367,10 +379,10 @@ def _callback_classes() -> tuple[Any, Any, Any]:
         def _on_training_end(self) -> None:
             self._save()
 
-    return AtomicCheckpoint, TaskMetrics, CurvePoints
+    return AtomicCheckpoint, TaskMetrics, CurvePoints, ProgressTicks
 
 
-_CALLBACKS = ("AtomicCheckpoint", "TaskMetrics", "CurvePoints")
+_CALLBACKS = ("AtomicCheckpoint", "TaskMetrics", "CurvePoints", "ProgressTicks")
 
 
 def __getattr__(name: str) -> Any:

@@ -16,11 +16,13 @@ and the evaluation history (eval/). A resumed SAC run also restores its replay b
 
 from __future__ import annotations
 
+import contextlib
 import difflib
 import os
 from pathlib import Path
 from typing import Any
 
+from softarm_gym import _progress
 from softarm_gym._extras import require
 from softarm_gym.training.algorithms import ALGORITHMS, algorithm
 
@@ -96,13 +98,15 @@ def train(algo: str, argv: list[str] | None = None, prog: str | None = None, alg
     eval_env = VecNormalize(eval_env, norm_obs=True, norm_reward=False, training=False)
     remaining = config["total_timesteps"] - model.num_timesteps
     if remaining > 0:
-        model.learn(
-            remaining,
-            callback=standard_callbacks(args, run_dir, eval_env, config["n_envs"], total_timesteps=remaining),
-            progress_bar=not args.no_progress,
-            reset_num_timesteps=not args.resume,
-            tb_log_name=algo,
-        )
+        bar = contextlib.nullcontext() if args.no_progress else _progress.progress(remaining, f"train {algo}", "step")
+        with bar:  # the package's one progress style (tqdm), as the suite's, not SB3's rich bar
+            model.learn(
+                remaining,
+                callback=standard_callbacks(args, run_dir, eval_env, config["n_envs"], total_timesteps=remaining),
+                progress_bar=False,
+                reset_num_timesteps=not args.resume,
+                tb_log_name=algo,
+            )
     if algorithm(algo).off_policy:
         model.save_replay_buffer(run_dir / "replay_buffer.pkl")
     print(f"done: {model.num_timesteps} steps; checkpoint {run_dir / 'last.zip'}")
