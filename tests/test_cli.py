@@ -26,6 +26,7 @@ def _bad_prior(tmp_path):
     [
         (lambda _: ["train", "--env", "SoftArm-Nope-v0"], "--env 'SoftArm-Nope-v0' is not a registered env id"),
         (lambda _: ["train", "--env", "SoftArm-Reach-v2"], "did you mean SoftArm-Reach-v0"),
+        (lambda _: ["train", "--algo", "sac", "--env", "SoftArm-ReachGoal-Medium-v1"], "python -m rl_zoo3.train"),
         (lambda _: ["benchmark", "--policy", "nope"], "unknown policy 'nope'"),
         (lambda _: ["benchmark", "--parts", "p2p", "nope"], "--parts: unknown part(s) ['nope']"),
         (lambda _: ["compare", "--policies", "classical", "nope"], "unknown policy 'nope'"),

@@ -28,6 +28,11 @@ def compare(tmp_path, *args):
 def test_classical_rows_equal_the_baselines_own_benchmark(tmp_path):
     stdout = compare(tmp_path, "--policies", "classical", "--parts", "p2p", "random_reach")
     assert "point to point: mean position error (cm)" in stdout
+    # the output says what was counted and what each part cost
+    assert "Counts (`quick`; --full: the whole benchmark): point to point 2 trials a target" in stdout
+    cost = next(line for line in stdout.splitlines() if line.startswith("| classical-curvature |"))
+    walls = [c.strip() for c in cost.strip("|").split("|")[1:]]
+    assert walls[0] and walls[4] and not walls[1]  # p2p and random_reach ran; p2p_rig did not
     reported = json.loads((tmp_path / "classical-curvature.json").read_text())
     own = run_suite(classical_spec(), parts=("p2p", "random_reach"), quick=True)
     from softarm_gym.evaluation.suite import BenchmarkResult

@@ -161,3 +161,18 @@ def test_rl_zoo_trains_with_the_shipped_hyperparameters(tmp_path):
     run = Path(tmp_path) / "ppo" / "SoftArm-Reach-Medium-v1_1"
     assert (run / "SoftArm-Reach-Medium-v1.zip").is_file()
     assert "batch_size" in (run / "SoftArm-Reach-Medium-v1" / "config.yml").read_text()
+
+
+def test_the_goal_env_trains_with_hindsight_replay_through_the_zoo(tmp_path):
+    from softarm_gym.training.zoo import hyperparams_for
+
+    sac = hyperparams_for("sac")["SoftArm-ReachGoal-Easy-v1"]
+    assert sac["policy"] == "MultiInputPolicy" and sac["replay_buffer_class"] == "HerReplayBuffer"
+    cmd = [sys.executable, "-m", "rl_zoo3.train", "--algo", "sac", "--env", "SoftArm-ReachGoal-Easy-v1",
+           "--gym-packages", "softarm_gym", "--conf-file", "softarm_gym.training.zoo.sac", "-n", "300",
+           "--hyperparams", "learning_starts:150", "-f", str(tmp_path), "--eval-freq", "-1", "--seed", "0"]  # fmt: skip
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    run = Path(tmp_path) / "sac" / "SoftArm-ReachGoal-Easy-v1_1"
+    assert (run / "SoftArm-ReachGoal-Easy-v1.zip").is_file()
+    assert "HerReplayBuffer" in (run / "SoftArm-ReachGoal-Easy-v1" / "config.yml").read_text()

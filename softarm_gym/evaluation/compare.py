@@ -31,6 +31,7 @@ from softarm_gym._cli import command_parser
 from softarm_gym.evaluation.report import comparison_table, output_folder, table_iv
 from softarm_gym.evaluation.suite import (
     PARTS,
+    SIZES,
     BenchmarkResult,
     PolicySpec,
     classical_spec,
@@ -66,6 +67,23 @@ def make_spec(name: str, trust_pickle: bool = False) -> PolicySpec:
     )
 
 
+def _costs(results: list[BenchmarkResult], size: str) -> str:
+    """What the run counted and what each part cost, per policy (wall seconds)."""
+    n = SIZES[size]
+    counts = (
+        f"Counts (`{size}`{'' if size == 'full' else '; --full: the whole benchmark'}): point to point "
+        f"{n['trials']} trials a target, rig-grade {n['rig_trials']}; L path {n['lpath']}; curvature {n['curv']} "
+        f"a reference; {n['targets']} random targets; {n['paths']} random paths; {n['rigs']} shifted rigs x "
+        f"(A-D + {n['rig_targets']} random)."
+    )
+    lines = [counts, "", "| wall time (s) | " + " | ".join(PARTS) + " | all |", "|---|" + "---|" * (len(PARTS) + 1)]
+    for r in results:
+        walls = r.settings.get("part_wall_s", {})
+        cells = " | ".join(f"{walls[p]:.0f}" if p in walls else "" for p in PARTS)
+        lines.append(f"| {r.policy} | {cells} | {r.wall_time_s:.0f} |")
+    return "\n".join(lines)
+
+
 def record(spec: PolicySpec, path: Path) -> None:
     """One point-to-point episode (target B) with the rerun recorder (the ``viz`` extra)."""
     from softarm_gym.envs.recording import RerunRecorder
@@ -91,7 +109,10 @@ def main(argv: list[str] | None = None) -> None:
     p = command_parser("softarm-gym compare", __doc__)
     p.add_argument("--policies", nargs="+", default=["classical", "paper", "shipped", "random"])
     p.add_argument("--parts", nargs="+", default=list(PARTS), choices=PARTS)
-    p.add_argument("--quick", action="store_true", help="reduced trial counts (about a minute)")
+    p.add_argument("--quick", action="store_true", help="a smoke run: the smallest counts (about a minute)")
+    p.add_argument(
+        "--full", action="store_true", help="the benchmark's full counts (twice the default's work: about 5 minutes)"
+    )
     p.add_argument("--out", default="results/compare")
     p.add_argument("--rerun", action="store_true", help="write one rerun recording per policy")
     p.add_argument(
@@ -100,7 +121,10 @@ def main(argv: list[str] | None = None) -> None:
         help="allow loading SB3 zips / VecNormalize pickles (they run code when loaded: only your own)",
     )
     args = p.parse_args(argv)
-    compare(args.policies, args.parts, Path(args.out), args.quick, args.rerun, args.trust_pickle)
+    if args.quick and args.full:
+        raise ValueError("--quick and --full: give one")
+    size = "quick" if args.quick else "full" if args.full else "main"
+    compare(args.policies, args.parts, Path(args.out), size=size, rerun=args.rerun, trust_pickle=args.trust_pickle)
 
 
 def compare(
@@ -110,8 +134,11 @@ def compare(
     quick: bool = False,
     rerun: bool = False,
     trust_pickle: bool = False,
+    size: str | None = None,
 ) -> list[BenchmarkResult]:
-    """Run every policy on the parts it supports; write and print the comparison."""
+    """Run every policy on the parts it supports at ``size`` (``SIZES``: default ``"quick"`` if ``quick``, else
+    ``"main"``); write and print the comparison, with the counts and what each part cost."""
+    size = size or ("quick" if quick else "main")
     from softarm_gym._extras import require
 
     require("matplotlib", "viz")
@@ -126,7 +153,7 @@ def compare(
     for spec in specs:
         supported = tuple(part for part in parts if spec.supports(part))
         print(f"running {spec.name} on {', '.join(supported)} ...", flush=True)
-        result = run_suite(spec, parts=supported, quick=quick)
+        result = run_suite(spec, parts=supported, size=size)
         result.to_json(out / f"{spec.name}.json")
         results.append(result)
         if rerun:
@@ -140,7 +167,7 @@ def compare(
         writer.writerows(rows)
     table = comparison_table(results)
     with_p2p = [r for r in results if "p2p" in r.parts]
-    text = "## Benchmark comparison\n\n" + table + "\n"
+    text = "## Benchmark comparison\n\n" + table + "\n\n" + _costs(results, size) + "\n"
     if with_p2p:
         text += "\n## Point to point (Table IV, simulation ground truth)\n\n" + table_iv(with_p2p) + "\n"
     (out / "comparison.md").write_text(text)

@@ -60,6 +60,7 @@ __all__ = [
     "learned_spec",
     "target_pose",
     "PARTS",
+    "SIZES",
 ]
 
 PARTS = ("p2p", "p2p_rig", "lpath", "curvature", "random_reach", "random_path", "shifted")
@@ -601,25 +602,32 @@ def _jsonable(x):
     return str(x)
 
 
-def run_suite(spec: PolicySpec, parts: tuple[str, ...] = PARTS, quick: bool = False, **env_kwargs) -> BenchmarkResult:
-    """Run ``spec`` on the chosen parts. ``quick`` cuts every count (about a minute for all parts)."""
+SIZES: dict[str, dict[str, int]] = {
+    "full": {"trials": 10, "rig_trials": 5, "lpath": 10, "curv": 3, "targets": 100, "paths": 20, "rigs": 20,
+             "rig_targets": 5},
+    "main": {"trials": 5, "rig_trials": 5, "lpath": 5, "curv": 2, "targets": 50, "paths": 10, "rigs": 20,
+             "rig_targets": 1},
+    "quick": {"trials": 2, "rig_trials": 1, "lpath": 1, "curv": 1, "targets": 10, "paths": 2, "rigs": 4,
+              "rig_targets": 1},
+}  # fmt: skip
+"""Case counts of the suite. ``full``: the benchmark's own (``benchmark``, ``reproduce``, ``compare --full``).
+``main``: the main job's (``compare``), about 55 % of the full work: every part and all 20 shifted rigs (with
+targets A-D and one random target each) stay, the repeated trials and random cases are halved. ``quick``: a
+smoke run of about a minute."""
+
+
+def run_suite(
+    spec: PolicySpec, parts: tuple[str, ...] = PARTS, quick: bool = False, size: str | None = None, **env_kwargs
+) -> BenchmarkResult:
+    """Run ``spec`` on the chosen parts at ``size`` (:data:`SIZES`; default ``"quick"`` if ``quick``, else
+    ``"full"``). The result's ``settings`` hold the counts and each part's wall time."""
     unknown = set(parts) - set(PARTS)
     if unknown:
         raise ValueError(f"unknown benchmark part(s) {sorted(unknown)}; choose from {PARTS}")
-    n = (
-        {"trials": 2, "rig_trials": 1, "lpath": 1, "curv": 1, "targets": 10, "paths": 2, "rigs": 4, "rig_targets": 1}
-        if quick
-        else {
-            "trials": 10,
-            "rig_trials": 5,
-            "lpath": 10,
-            "curv": 3,
-            "targets": 100,
-            "paths": 20,
-            "rigs": 20,
-            "rig_targets": 5,
-        }
-    )
+    size = size or ("quick" if quick else "full")
+    if size not in SIZES:
+        raise ValueError(f"size must be one of {list(SIZES)}, got {size!r}")
+    n = SIZES[size]
     start = time.perf_counter()
     runs: dict[str, tuple[int, Callable[[], dict]]] = {  # part: (episodes, run)
         "p2p": (len(POINT_TARGETS) * n["trials"], lambda: run_point_to_point(spec, n["trials"], **env_kwargs)),
@@ -637,16 +645,19 @@ def run_suite(spec: PolicySpec, parts: tuple[str, ...] = PARTS, quick: bool = Fa
         ),
     }
     results: dict[str, dict] = {}
+    walls: dict[str, float] = {}
     for part in PARTS:  # in the suite's order, whatever the order asked
         if part in parts:
             episodes, run = runs[part]
+            began = time.perf_counter()
             with _progress.progress(episodes, f"{spec.name} {part}"):
                 results[part] = run()
+            walls[part] = round(time.perf_counter() - began, 2)
     return BenchmarkResult(
         policy=spec.name,
         control_mode=spec.control_mode,
         env_kwargs={**spec.env_kwargs, **env_kwargs},
         parts=results,
-        settings={"quick": quick, **n},
+        settings={"quick": size == "quick", "size": size, **n, "part_wall_s": walls},
         wall_time_s=time.perf_counter() - start,
     )

@@ -126,6 +126,15 @@ def _check_env_id(env_id: str) -> None:
         close = difflib.get_close_matches(env_id, [k for k in gym.registry if k.startswith("SoftArm-")], 3)
         hint = f"did you mean {' or '.join(close)}?" if close else "see gymnasium.registry"
         raise ValueError(f"--env {env_id!r} is not a registered env id; {hint}")
+    env = gym.make(env_id)
+    goal = isinstance(env.observation_space, gym.spaces.Dict)
+    env.close()
+    if goal:  # the pickle-free policy format and the package's envs are Box observations
+        raise ValueError(
+            f"--env {env_id} has a goal (Dict) observation: train it with hindsight replay through rl-zoo3, "
+            f"python -m rl_zoo3.train --algo sac --env {env_id} --gym-packages softarm_gym "
+            "--conf-file softarm_gym.training.zoo.sac (docs/training.md)"
+        )
     try:
         config_path(env_id)
     except FileNotFoundError:

@@ -10,7 +10,13 @@ Python module whose ``hyperparams`` dict has an entry per registered softarm id 
 "python package" form). Each entry is the ``[ppo]`` or ``[sac]`` table of the id's config
 (``softarm_gym/training/configs``) in the zoo's words: ``n_timesteps``, ``policy``,
 ``normalize`` (observations always; rewards for PPO only, as ``softarm-gym train`` does),
-``env_kwargs``. Residual training has no zoo form (it needs the package's residual wrapper):
+``env_kwargs``; the goal ids (``SoftArm-ReachGoal-*``) get ``MultiInputPolicy`` and their config's
+hindsight replay (``HerReplayBuffer``)::
+
+    python -m rl_zoo3.train --algo sac --env SoftArm-ReachGoal-Easy-v1 --gym-packages softarm_gym \\
+        --conf-file softarm_gym.training.zoo.sac
+
+Residual training has no zoo form (it needs the package's residual wrapper):
 use ``softarm-gym train --residual``.
 """
 
@@ -36,8 +42,9 @@ def hyperparams_for(algo: str) -> dict[str, dict[str, Any]]:
             table = load_config(env_id, algo)
         except (FileNotFoundError, KeyError):
             continue
+        her = table.get("replay_buffer_class") == "HerReplayBuffer"  # a goal env: Dict observations
         entry: dict[str, Any] = {
-            "policy": "MlpPolicy",
+            "policy": "MultiInputPolicy" if her else "MlpPolicy",
             "n_timesteps": int(table["total_timesteps"]),
             "normalize": str({"norm_obs": True, "norm_reward": algo == "ppo"}),
             "env_kwargs": dict(table.get("env_kwargs", {})),
