@@ -46,6 +46,7 @@ __all__ = [
     "MarkerFormatError",
     "MAX_MARKERS",
     "MAX_COORDINATE",
+    "ip_literal",
 ]
 
 MAGIC = b"SAMK"
@@ -120,7 +121,7 @@ Sender = tuple[str, int | None]
 """An allowed sender: an IP address and a port, or None for any port of that address."""
 
 
-def _ip(host: str, what: str) -> ipaddress.IPv4Address | ipaddress.IPv6Address:
+def ip_literal(host: str, what: str) -> ipaddress.IPv4Address | ipaddress.IPv6Address:
     """An IP address literal ("localhost" means 127.0.0.1); host names are refused, not resolved
     (a name is whatever the resolver says it is)."""
     if not isinstance(host, str):
@@ -142,14 +143,14 @@ def parse_senders(allowed: object) -> frozenset[Sender]:
     out: set[Sender] = set()
     for entry in allowed:
         if isinstance(entry, str):
-            out.add((str(_ip(entry, "allowed_senders entry")), None))
+            out.add((str(ip_literal(entry, "allowed_senders entry")), None))
             continue
         if not (isinstance(entry, tuple) and len(entry) == 2):
             raise TypeError(f"allowed_senders entry must be an IP address or (ip, port), got {entry!r}")
         host, port = entry
         if isinstance(port, bool) or not isinstance(port, int) or not 0 < port < 65536:
             raise ValueError(f"allowed_senders entry {entry!r}: port must be an int in 1..65535")
-        out.add((str(_ip(host, "allowed_senders entry")), port))
+        out.add((str(ip_literal(host, "allowed_senders entry")), port))
     if not out:
         raise ValueError("allowed_senders is empty: every datagram would be dropped")
     return frozenset(out)
@@ -194,7 +195,7 @@ class UdpMarkerSource(MarkerSource):
     ) -> None:
         if not (isinstance(address, tuple) and len(address) == 2):
             raise TypeError(f"address must be (host, port), got {address!r}")
-        ip = _ip(address[0], "the marker address")
+        ip = ip_literal(address[0], "the marker address")
         port = address[1]
         if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port < 65536:
             raise ValueError(f"the marker port must be an int in 0..65535, got {port!r}")

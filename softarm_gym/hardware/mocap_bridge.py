@@ -22,7 +22,6 @@ loopback must also be named with ``--allow-host``, and the marker stream goes to
 
 from __future__ import annotations
 
-import ipaddress
 import socket
 import time
 from collections.abc import Callable, Sequence
@@ -32,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from softarm_gym._cli import command_parser
-from softarm_gym.hardware.markers import MAX_MARKERS, pack_frame
+from softarm_gym.hardware.markers import MAX_MARKERS, ip_literal, pack_frame
 
 __all__ = ["SYSTEMS", "PLANES", "BridgeSettings", "MocapBridge", "main"]
 
@@ -41,13 +40,6 @@ SYSTEMS = ("vicon", "optitrack", "optitrack_closed_source", "qualisys", "vrpn", 
 """libmotioncapture's system names; ``mock`` is its own test backend (fixed rigid bodies, no network)."""
 PLANES = {"xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}
 """The two mocap axes that span the arm's plane."""
-
-
-def _ip(text: str, what: str) -> ipaddress.IPv4Address | ipaddress.IPv6Address:
-    try:
-        return ipaddress.ip_address("127.0.0.1" if text == "localhost" else text)
-    except ValueError:
-        raise ValueError(f"{what} must be an IP address, got {text!r} (host names are not resolved)") from None
 
 
 @dataclass(frozen=True)
@@ -78,12 +70,12 @@ class BridgeSettings:
         if self.host is None and self.system != "mock":
             raise ValueError(f"--host: the {self.system} system's address is needed")
         if self.host is not None:
-            host = _ip(self.host.rsplit(":", 1)[0] if self.host.count(":") == 1 else self.host, "--host")
-            allowed = {_ip(h, "--allow-host") for h in self.allowed_hosts}
+            host = ip_literal(self.host.rsplit(":", 1)[0] if self.host.count(":") == 1 else self.host, "--host")
+            allowed = {ip_literal(h, "--allow-host") for h in self.allowed_hosts}
             if not host.is_loopback and host not in allowed:
                 raise ValueError(f"--host {self.host} is beyond this machine: name it with --allow-host too")
-        target = _ip(self.send_to[0], "--to")
-        if not target.is_loopback and target not in {_ip(h, "--allow-send") for h in self.allowed_send}:
+        target = ip_literal(self.send_to[0], "--to")
+        if not target.is_loopback and target not in {ip_literal(h, "--allow-send") for h in self.allowed_send}:
             raise ValueError(f"--to {self.send_to[0]} is beyond this machine: name it with --allow-send too")
 
 
@@ -107,7 +99,7 @@ class MocapBridge:
             raise ValueError(f"--system {settings.system}: cannot connect ({err})") from None
         self._axes = PLANES[settings.plane]
         self._clock = clock
-        family = socket.AF_INET6 if _ip(settings.send_to[0], "--to").version == 6 else socket.AF_INET
+        family = socket.AF_INET6 if ip_literal(settings.send_to[0], "--to").version == 6 else socket.AF_INET
         self._sock = socket.socket(family, socket.SOCK_DGRAM)
         self.frames = 0
 
