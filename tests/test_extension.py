@@ -142,7 +142,7 @@ def test_the_env_runs_on_a_backend_defined_outside_the_package(env_id):
     # a backend without a scene is drawn from the estimate; without instances, realism is refused
     drawn = gym.make(env_id, backend=PlanarChainBackend(), render_mode="rgb_array")
     drawn.reset(seed=0)
-    assert drawn.render().shape == (256, 256, 3)
+    assert drawn.render().shape == (256, 512, 3)
     with pytest.raises(ValueError, match="simulation backend"):
         gym.make(env_id, backend=PlanarChainBackend(), realism="rig")
 
