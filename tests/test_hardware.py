@@ -2,6 +2,7 @@
 backend over a real pseudo-terminal against the emulator (no mocks of pyserial)."""
 
 import os
+import re
 import signal
 import threading
 import time
@@ -234,7 +235,7 @@ def test_the_same_calibration_procedure_runs_on_the_rig_backend(rig):
     assert_all_off(emulator)
 
 
-def test_the_calibrate_command_runs_on_the_emulated_rig_with_its_settings_file(rig, tmp_path):
+def test_the_calibrate_command_runs_on_the_emulated_rig_with_its_settings_file(rig, tmp_path, capsys):
     import json
 
     from softarm_gym.cli import main
@@ -247,8 +248,10 @@ def test_the_calibrate_command_runs_on_the_emulated_rig_with_its_settings_file(r
     args = ["calibrate", "--port", emulator.port, "--markers", f"{host}:{port}"]
     args += ["--rig-calibration", str(tmp_path / "rig.json"), "--settle", "2.0", "--average", "0.5"]  # as above
     (tmp_path / "bad.json").write_text('{"serial_timout": 0.2}')
-    with pytest.raises(ValueError, match=r"bad\.json: unknown settings \['serial_timout'\]"):
+    with pytest.raises(SystemExit) as stopped:  # a user's mistake: one line naming the file, exit code 2
         main([*args, "--rig-config", str(tmp_path / "bad.json"), "--out", str(tmp_path / "never.json")])
+    assert stopped.value.code == 2
+    assert re.search(r"bad\.json: unknown settings \['serial_timout'\]", capsys.readouterr().err)
     assert not (tmp_path / "never.json").exists()
     (tmp_path / "slow.json").write_text(json.dumps({**RIG_TEST_SETTINGS, "watchdog": 2.0}))
     main([*args, "--rig-config", str(tmp_path / "slow.json"), "--out", str(tmp_path / "arm.json")])
