@@ -67,6 +67,46 @@ def make_spec(name: str, trust_pickle: bool = False) -> PolicySpec:
     )
 
 
+def _run_part(name: str, part: str, size: str, trust_pickle: bool) -> BenchmarkResult:
+    """One policy on one part, in a worker process (the spec is rebuilt there: factories do not pickle)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    return run_suite(make_spec(name, trust_pickle), parts=(part,), size=size)
+
+
+def _run_parts(
+    tasks: list[tuple[str, str]], size: str, trust_pickle: bool, workers: int
+) -> dict[tuple[str, str], BenchmarkResult]:
+    """Every (policy, part), longest first over ``workers`` processes (in this process when 1)."""
+    cost = {"shifted": 6, "p2p_rig": 4, "random_path": 4, "p2p": 3, "random_reach": 2, "lpath": 2, "curvature": 1}
+    order = sorted(tasks, key=lambda t: -cost.get(t[1], 1))
+    if workers <= 1 or len(tasks) == 1:
+        return {t: _run_part(*t, size, trust_pickle) for t in order}
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    print(f"running {len(tasks)} (policy, part) runs on {min(workers, len(tasks))} processes ...", flush=True)
+    context = multiprocessing.get_context("spawn")  # no forked MuJoCo, numba or rendering state
+    with ProcessPoolExecutor(min(workers, len(tasks)), mp_context=context) as pool:
+        futures = {t: pool.submit(_run_part, *t, size, trust_pickle) for t in order}
+        return {t: f.result() for t, f in futures.items()}
+
+
+def _merge(spec: PolicySpec, parts: list[BenchmarkResult], size: str) -> BenchmarkResult:
+    """One policy's result from its per-part runs, in the suite's part order; its wall time is their sum."""
+    by_part = {next(iter(r.parts)): r for r in parts}
+    ordered = [by_part[p] for p in PARTS if p in by_part]
+    walls = {p: w for r in ordered for p, w in r.settings["part_wall_s"].items()}
+    first = ordered[0]
+    return BenchmarkResult(
+        policy=spec.name,
+        control_mode=spec.control_mode,
+        env_kwargs=first.env_kwargs,
+        parts={p: r.parts[p] for r in ordered for p in r.parts},
+        settings={**first.settings, "part_wall_s": walls},
+        wall_time_s=sum(r.wall_time_s for r in ordered),
+    )
+
+
 def _costs(results: list[BenchmarkResult], size: str) -> str:
     """What the run counted and what each part cost, per policy (wall seconds)."""
     n = SIZES[size]
@@ -115,6 +155,7 @@ def main(argv: list[str] | None = None) -> None:
     )
     p.add_argument("--out", default="results/compare")
     p.add_argument("--rerun", action="store_true", help="write one rerun recording per policy")
+    p.add_argument("--workers", type=int, default=None, help="processes for the (policy, part) runs (default: cores)")
     p.add_argument(
         "--trust-pickle",
         action="store_true",
@@ -124,7 +165,10 @@ def main(argv: list[str] | None = None) -> None:
     if args.quick and args.full:
         raise ValueError("--quick and --full: give one")
     size = "quick" if args.quick else "full" if args.full else "main"
-    compare(args.policies, args.parts, Path(args.out), size=size, rerun=args.rerun, trust_pickle=args.trust_pickle)
+    compare(
+        args.policies, args.parts, Path(args.out), size=size, rerun=args.rerun, trust_pickle=args.trust_pickle,
+        workers=args.workers,
+    )  # fmt: skip
 
 
 def compare(
@@ -135,9 +179,12 @@ def compare(
     rerun: bool = False,
     trust_pickle: bool = False,
     size: str | None = None,
+    workers: int | None = None,
 ) -> list[BenchmarkResult]:
     """Run every policy on the parts it supports at ``size`` (``SIZES``: default ``"quick"`` if ``quick``, else
-    ``"main"``); write and print the comparison, with the counts and what each part cost."""
+    ``"main"``); write and print the comparison, with the counts and what each part cost. The (policy, part)
+    runs are spread over ``workers`` processes (default: one a core); every part is seeded on its own, so the
+    figures are those of one process (``tests/test_compare.py`` checks them against an in-process run)."""
     size = size or ("quick" if quick else "main")
     from softarm_gym._extras import require
 
@@ -149,11 +196,11 @@ def compare(
     out = output_folder(out)
     start = time.perf_counter()
     specs = [make_spec(name, trust_pickle) for name in policies]  # every name checked before hours of work
+    tasks = [(name, part) for name, spec in zip(policies, specs, strict=True) for part in parts if spec.supports(part)]
+    done = _run_parts(tasks, size, trust_pickle, workers or os.cpu_count() or 1)
     results = []
-    for spec in specs:
-        supported = tuple(part for part in parts if spec.supports(part))
-        print(f"running {spec.name} on {', '.join(supported)} ...", flush=True)
-        result = run_suite(spec, parts=supported, size=size)
+    for name, spec in zip(policies, specs, strict=True):
+        result = _merge(spec, [done[(n, part)] for n, part in tasks if n == name], size)
         result.to_json(out / f"{spec.name}.json")
         results.append(result)
         if rerun:
