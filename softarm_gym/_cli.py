@@ -7,7 +7,7 @@ import argparse
 import re
 import sys
 from collections.abc import Callable
-from typing import Any
+from typing import Any, NoReturn
 
 __all__ = ["USER_ERRORS", "command_parser", "plain", "run_command"]
 
@@ -52,6 +52,11 @@ USER_ERRORS = _user_errors()
 loaders and checks raise these with a message that names the argument or file."""
 
 
+def _user_error(name: str, message: str) -> NoReturn:
+    print(f"{name}: error: {' '.join(message.split())} (--debug shows the traceback)", file=sys.stderr)
+    sys.exit(2)
+
+
 def run_command(name: str, function: Callable[[], object], debug: bool) -> None:
     """``function()``; a user error ends with one line on stderr naming the command, and exit code 2
     (``debug``: the traceback instead). A missing extra says what to install."""
@@ -66,14 +71,11 @@ def run_command(name: str, function: Callable[[], object], debug: bool) -> None:
     except USER_ERRORS as error:
         if debug:
             raise
-        message = " ".join(str(error).split()) or type(error).__name__
-        print(f"{name}: error: {message} (--debug shows the traceback)", file=sys.stderr)
-        sys.exit(2)
+        _user_error(name, str(error) or type(error).__name__)
     except SystemExit as error:  # a check's sys.exit("reason"): the same one line
         if debug or not isinstance(error.code, str):
             raise
-        print(f"{name}: error: {' '.join(error.code.split())} (--debug shows the traceback)", file=sys.stderr)
-        sys.exit(2)
+        _user_error(name, error.code)
     except KeyboardInterrupt:
         if debug:
             raise
