@@ -77,6 +77,19 @@ def test_a_missing_extra_is_named(tmp_path, command, extra):
     assert f"softarm-gym[{extra}]" in out.stderr.splitlines()[-1], out.stderr[-2000:]
 
 
+def test_mujoco_sysid_without_its_extra_is_named(tmp_path):
+    # without the mujoco[sysid] extra, mujoco.sysid imports and is empty
+    code = (
+        "import mujoco.sysid; del mujoco.sysid.optimize\n"
+        "from softarm_gym.cli import main\n"
+        f"main(['sysid', 'run.mcap', '--out', {str(tmp_path / 'fitted.json')!r}])\n"
+    )
+    out = _python(code)
+    assert out.returncode != 0 and "mujoco.sysid.optimize" in out.stderr and "softarm-gym[sysid]" in out.stderr, (
+        out.stderr
+    )
+
+
 def test_the_rerun_recorder_names_its_extra(tmp_path):
     code = (
         "import sys; sys.modules['rerun'] = None\n"

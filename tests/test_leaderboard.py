@@ -163,6 +163,7 @@ def test_rl_zoo_trains_with_the_shipped_hyperparameters(tmp_path):
     assert "batch_size" in (run / "SoftArm-Reach-Medium-v1" / "config.yml").read_text()
 
 
+@pytest.mark.slow  # 15-40 s of rl-zoo3 training; the HER curve (train/her_curve.py) measures the same path
 def test_the_goal_env_trains_with_hindsight_replay_through_the_zoo(tmp_path):
     from softarm_gym.training.zoo import hyperparams_for
 

@@ -6,6 +6,7 @@ import re
 import subprocess
 import sys
 from dataclasses import replace
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -152,11 +153,31 @@ def test_the_excitation_program_keeps_the_stroke_and_the_rate_limit_and_drives_e
     assert targets.shape == (1200, 12)
     assert targets.min() >= 0 and targets.max() <= s.max_level * 0.05 + 1e-12
     assert np.abs(np.diff(targets, axis=0)).max() <= s.max_speed * 0.05 + 1e-12
-    window = int(0.7 * 1200) // 12
-    for c in range(12):  # each cylinder alone in its window, then all of them together
-        alone = targets[c * window : (c + 1) * window]
-        assert alone[:, c].max() > 0.7 * 0.04 and np.delete(alone, c, axis=1).max() < 0.04 * 0.05 + 1e-9
-    assert (targets[int(0.7 * 1200) + 40 :] > 0.005).sum(axis=0).min() > 50
+    window = int(s.single_share * 1200) // 2
+    top = s.max_level * 0.05
+    for segment in range(6):  # every segment at once: one channel's staircase, then the other's
+        first = 2 * segment + segment % 2
+        for k, (moving, still) in enumerate(((first, first ^ 1), (first ^ 1, first))):
+            part = targets[k * window : (k + 1) * window]
+            assert part[10:, still].max() < 1e-9 < part[:, moving].max()  # (after the last slew back to rest)
+            # holds of at least 1 s at each of the levels, reached from below and (but the top) from above
+            stairs = part[: int((1 - s.chirp_share) * window), moving]
+            for level in np.arange(1, s.levels + 1) / s.levels * top:
+                held = np.abs(stairs - level) < 1e-9
+                assert held.sum() * 0.05 >= (1.0 if level < top else 0.5), (segment, k, level)
+            rising = np.flatnonzero(np.diff(stairs) > 0)
+            falling = np.flatnonzero(np.diff(stairs) < 0)
+            assert rising.size and falling.size and rising.max() < falling.min()  # up, one reversal, down
+    assert (targets[int(s.single_share * 1200) + 40 :] > 0.005).sum(axis=0).min() > 50  # then all together
+
+
+def test_the_default_program_is_the_design_criterions_choice():
+    from softarm_gym.sysid.design import FAMILY
+
+    assert ExcitationSettings() in FAMILY.values()
+    assert json.loads((Path(__file__).parents[1] / "docs" / "sysid_design.json").read_text())["best"] == next(
+        label for label, settings in FAMILY.items() if settings == ExcitationSettings()
+    )
 
 
 def test_two_parameters_are_fitted_from_a_small_log(tmp_path):
@@ -262,7 +283,8 @@ def test_excite_and_sysid_commands_write_a_twin_and_a_report(tmp_path):
     assert "warning: the logs hold 4 s; the excitation program takes 60 s" in out  # a short log is told why
     fitted = json.loads((tmp_path / "fitted.json").read_text())
     counts = (len(fitted["identifiable"]), len(fitted["fitted_not_claimed"]), len(fitted["held_at_prior"]))
-    assert sum(counts) == 2 and f"{counts[0]} parameters identified, {counts[1]} fitted but not claimed" in out
+    assert sum(counts) == 2 and f"{counts[0]} parameters identified and the latency" in out
+    assert f"{counts[1]} fitted but not claimed, {counts[2]} held at the prior" in out
     report = (tmp_path / "report" / "report.md").read_text()
     held = report.split("## Held at the prior")[1]
     assert all(f"| {name} |" not in held for name in fitted["identifiable"] + fitted["fitted_not_claimed"])
@@ -276,27 +298,43 @@ def test_excite_and_sysid_commands_write_a_twin_and_a_report(tmp_path):
     assert twin.unwrapped.rig_instance == RigInstance.from_dict(fitted["rig_instance"])
 
 
-def test_the_replay_reproduces_a_noise_free_log_exactly(tmp_path):
-    instance = hidden_instance(4)
+@pytest.mark.parametrize("latency", [0, 1, 3])
+def test_the_replay_reproduces_a_noise_free_log_exactly(tmp_path, latency):
+    # the replay rolls out without the latency and delays the markers itself
+    instance = replace(hidden_instance(4), latency=latency)
     path = excitation_log(tmp_path / "clean.mcap", instance, duration=2.0, noise="noise_free")
     replay = Replay([read_log(path)], SystemParams(), 1)
-    assert replay.tip_rms(instance) == 0.0
+    assert replay.tip_rms(instance) < 1e-15  # m: the placement's round-off, its own arithmetic
     assert replay.tip_rms(RealismRanges().nominal) > 1e-5
 
 
 @pytest.mark.slow
-def test_a_hidden_arm_is_identified_from_a_60_s_log():
-    """The acceptance experiment (about 7 minutes): ``python -m softarm_gym.sysid.benchmark`` is the same."""
-    from softarm_gym.sysid.benchmark import run
+def test_a_hidden_arm_is_identified_from_a_60_s_log_and_its_twin_predicts_the_controller():
+    """The acceptance experiment on one arm (about 8 minutes): ``python -m softarm_gym.sysid.benchmark``."""
+    from softarm_gym.sysid.benchmark import arm, run
 
-    out = run(seed=1, duration=60.0, trials=2)
+    out = run({"edge-23": arm("edge-23")}, program_seed=4, trials=2)["arms"]["edge-23"]
     claimed = {name: row for name, row in out["parameters"].items() if row["identifiable"]}
-    assert len(claimed) >= 8
+    assert len(out["fit"]["claimed"]) >= 14 and "latency" in out["fit"]["claimed"]
+    assert {f"static_gain_{side}_{i}" for side in ("agonist", "antagonist") for i in range(6)} <= set(claimed)
+    assert "transfer_friction" in claimed and {"channel_compliance", "pressure_lag"} & set(claimed)
     for name, row in claimed.items():
         assert abs(row["error_pct"]) <= 5, (name, row)
     for name, row in out["parameters"].items():
         assert row["identifiable"] or row["why_not"], name  # every other parameter is named, with its reason
-    assert out["holdout"]["fitted_tip_rms_mm"] < 2.0 < out["holdout"]["prior_tip_rms_mm"]
+    assert out["holdout"]["fitted_tip_rms_mm"] < 1.0 < out["holdout"]["prior_tip_rms_mm"]
+    for target, row in out["controller"].items():
+        assert abs(row["difference_cm"]) <= 0.1, (target, row)
+
+
+@pytest.mark.slow
+def test_the_claims_hold_across_programs_and_arms_and_the_intervals_cover_the_truth():
+    """The survey (about an hour): ``python -m softarm_gym.sysid.survey``."""
+    from softarm_gym.sysid.survey import survey
+
+    out = survey(log=lambda _: None)
+    assert out["same_claimed_set"] and out["fewest_claimed"] >= 14
+    assert out["within_5pct"] == 1.0 and out["coverage"] >= 0.85
 
 
 def test_the_excitation_runs_on_the_emulated_rig_and_its_log_names_the_rig(tmp_path, rig):
@@ -327,3 +365,56 @@ def test_the_excitation_runs_on_the_emulated_rig_and_its_log_names_the_rig(tmp_p
     assert log.meta["backend"] == "RigBackend" and log.meta["params"] is None  # no true parameters on a rig
     assert log.meta["backend_detail"]["devices"] == list(emulator.true_calibration.devices)
     assert len(log.episodes[0].piston_targets) == 30 and np.isfinite(log.episodes[0].piston_positions).all()
+
+
+def test_the_fitted_parametrization_round_trips_and_the_force_scale_barely_shows(tmp_path):
+    from softarm_gym.sysid.fit import instance_from, parameters
+
+    prior, arm = RealismRanges().nominal, hidden_instance(5)
+    chosen = parameters(prior)
+    back = instance_from(values_of(arm, chosen), chosen, prior)
+    assert back.stiffness == pytest.approx(arm.stiffness) and back.agonist_gain == pytest.approx(arm.agonist_gain)
+    assert (back.mass, back.drag, back.transfer_friction) == pytest.approx((arm.mass, arm.drag, arm.transfer_friction))
+    # Every stiffness, moment per pascal, mass, drag and friction 15 % up: positions change only through the
+    # pressure saturation (its limit is a moment), so the fit takes these over the first segment's stiffness.
+    path = excitation_log(tmp_path / "clean.mcap", arm, duration=6.0, noise="noise_free")
+    replay = Replay([read_log(path)], SystemParams(), 1)
+
+    def up(values):
+        return tuple(1.15 * v for v in values)
+
+    forces = replace(
+        arm,
+        stiffness=up(arm.stiffness),
+        agonist_gain=up(arm.agonist_gain),
+        antagonist_gain=up(arm.antagonist_gain),
+        mass=1.15 * arm.mass,
+        drag=1.15 * arm.drag,
+        transfer_friction=1.15 * arm.transfer_friction,
+    )
+    stiffness = replace(arm, stiffness=up(arm.stiffness))
+    assert replay.tip_rms(forces) < 0.2 * replay.tip_rms(stiffness)
+
+
+def test_the_robust_errors_match_the_spread_of_the_estimate_under_correlated_noise():
+    # A linear model y = J theta + e, least squares, noise in blocks of 20 frames that move together (as
+    # stick-slip's misfit does): the Gauss-Newton error misses it, the block sandwich finds it.
+    from softarm_gym.sysid.fit import _standard_errors, robust_standard_errors
+
+    rng = np.random.default_rng(0)
+    n = 4000
+    t = np.arange(n) * 0.01
+    jacobian = np.stack([np.sin(0.7 * t), np.cos(0.3 * t), np.ones(n)], axis=1)
+    blocks = np.arange(n) // 20
+
+    def noise():
+        return rng.normal(0, 1, n) + 2.0 * rng.normal(0, 1, n // 20)[blocks]
+
+    estimates = [np.linalg.lstsq(jacobian, noise(), rcond=None)[0] for _ in range(400)]
+    spread = np.std(estimates, axis=0)
+    draw = noise()
+    residual = draw - jacobian @ np.linalg.lstsq(jacobian, draw, rcond=None)[0]  # what one fit leaves
+    robust = robust_standard_errors(jacobian, residual, blocks)
+    white, _ = _standard_errors(jacobian / np.sqrt(5.0))  # Gauss-Newton, white noise of the same variance (1 + 4)
+    np.testing.assert_allclose(robust, spread, rtol=0.3)
+    assert (white < 0.5 * spread).all()

@@ -1,16 +1,20 @@
-"""The identification benchmark: a hidden simulated arm, identified from its logs alone.
+"""The identification benchmark: hidden simulated arms, identified from their logs alone.
 
-    python -m softarm_gym.sysid.benchmark --out docs/sysid_benchmark.json     # about 5 minutes on 2 cores
+    python -m softarm_gym.sysid.benchmark --out docs/sysid_benchmark.json     # about 15 minutes on 2 cores
 
-1. A hidden rig instance (:func:`~softarm_gym.sysid.fit.hidden_instance`: every factor and
-   magnitude of the preset perturbed by up to 20 %, marker offsets and the mocap frame drawn
-   within their ranges), rig-grade realism and mocap noise on.
-2. A 60 s excitation log of it, and a 10 s held-out log with other inputs.
-3. The fit (timed), the recovered-versus-true table, the held-out tip prediction error of the
-   prior and of the fitted model.
-4. The classical baseline on the hidden arm, steady point-to-point (Table IV, A-D), with the
-   calibration it would get from the fitted twin, from the prior model, and from calibrating
-   on the hidden arm itself (the reference: what a lab gets by calibrating on the rig).
+For each of two hidden arms, rig-grade realism and mocap noise on (:func:`~softarm_gym.sysid.fit.hidden_instance`:
+seed 21, every factor and magnitude of the preset off by up to 20 %; and seed 22 at the edge, every one
+17-20 % off; marker offsets and the mocap frame drawn within their ranges; latency 1 frame):
+
+1. a 60 s excitation log (program seed 5) and a 10 s held-out log with other inputs (program seed 9);
+2. the fit (timed), the recovered-versus-true table with the robust 95 % intervals, the held-out tip
+   prediction error of the prior, the fitted and the true model;
+3. the classical controller (self-calibrating, Table IV's steady point-to-point, targets A-D) run on
+   the fitted twin and on the hidden arm: its steady error on each, and their difference, which is
+   what a twin is for.
+
+The claims across program seeds and arms, and the intervals' coverage, are
+:mod:`softarm_gym.sysid.survey`'s.
 """
 
 from __future__ import annotations
@@ -27,115 +31,158 @@ from softarm_gym._cli import command_parser
 from softarm_gym.params import SystemParams
 from softarm_gym.realism import RealismRanges, RigInstance
 
-__all__ = ["run", "main"]
+__all__ = ["ARMS", "arm", "identify", "controller_on", "run", "main"]
+
+ARMS = ("hidden-21", "edge-22")
+"""The benchmark's hidden arms (see :func:`arm`)."""
 
 
-def _log(path: Path, instance: RigInstance, duration: float, seed: int, program_seed: int) -> Path:
+def arm(label: str) -> RigInstance:
+    """``hidden-N``: :func:`~softarm_gym.sysid.fit.hidden_instance` of seed N; ``edge-N``: the same at
+    the edge of the range (every factor and magnitude 17-20 % off)."""
+    from softarm_gym.sysid.fit import hidden_instance
+
+    kind, _, seed = label.partition("-")
+    if kind not in ("hidden", "edge") or not seed.isdigit():
+        raise ValueError(f"an arm is 'hidden-N' or 'edge-N' (N a seed), got {label!r}")
+    return hidden_instance(int(seed), edge=0.85 if kind == "edge" else None)
+
+
+def excitation_log(path: Path, instance: RigInstance, duration: float, program_seed: int, seed: int = 0) -> Path:
     from softarm_gym.sysid.excite import ExcitationSettings, run_excitation
 
     env = gym.make("SoftArm-Reach-Rig-v0", rig_instance=instance, control_mode="piston")
-    return run_excitation(env, path, ExcitationSettings(duration=duration), seed=seed, program_seed=program_seed)
+    try:
+        return run_excitation(env, path, ExcitationSettings(duration=duration), seed=seed, program_seed=program_seed)
+    finally:
+        env.close()
 
 
-def _baseline_error(arm: RigInstance, calibration: Any, trials: int) -> dict[str, float]:
-    from softarm_gym.evaluation.reproduction import mean_row
+def identify(
+    hidden: RigInstance, program_seed: int, duration: float = 60.0, holdout: float = 10.0, holdout_seed: int = 9
+) -> dict[str, Any]:
+    """Excite ``hidden``, fit it, and score the fit against the truth and a held-out log."""
+    from softarm_gym.envs.runlog import read_log
+    from softarm_gym.sysid.fit import Replay, fit, values_of
+
+    with tempfile.TemporaryDirectory() as folder:
+        fit_log = read_log(excitation_log(Path(folder) / "fit.mcap", hidden, duration, program_seed))
+        held_log = read_log(excitation_log(Path(folder) / "held.mcap", hidden, holdout, holdout_seed, seed=1))
+    result = fit([fit_log], RealismRanges().nominal, log=lambda _: None)
+    truth = dict(zip((p.name for p in result.params), values_of(hidden, result.params).tolist(), strict=True))
+    table = {}
+    for p in result.params:
+        value, true, error = result.values[p.name], truth[p.name], result.standard_errors.get(p.name)
+        table[p.name] = {
+            "prior": p.prior,
+            "true": true,
+            "fitted": value,
+            "error_pct": 100 * (value - true) / abs(true) if true else None,
+            "standard_error": error,
+            "covered": None if error is None else bool(abs(value - true) <= 1.96 * error),
+            "white_noise_standard_error": result.white_noise_errors.get(p.name),
+            "identifiable": p.name in result.identifiable,
+            "why_not": result.not_identifiable.get(p.name),
+        }
+    held = Replay([held_log], SystemParams(), 1)
+    return {
+        "program_seed": program_seed,
+        "result": result,
+        "fit": {
+            key: result.to_dict()[key]
+            for key in (
+                "iterations",
+                "rollouts",
+                "cost_before",
+                "cost_after",
+                "noise_floor",
+                "termination",
+                "latency",
+                "latency_costs",
+                "latency_ambiguous",
+                "wall_time_s",
+                "cpu_time_s",
+            )
+        }
+        | {"true_latency": hidden.latency, "claimed": result.claimed},
+        "parameters": table,
+        "holdout": {
+            "prior_tip_rms_mm": 1e3 * held.tip_rms(RealismRanges().nominal),
+            "fitted_tip_rms_mm": 1e3 * held.tip_rms(result.instance),
+            "true_model_tip_rms_mm": 1e3 * held.tip_rms(hidden),
+        },
+    }
+
+
+def controller_on(instance: RigInstance, trials: int) -> dict[str, dict[str, float]]:
+    """The self-calibrating classical controller's steady Table IV (A-D) on a rig-grade ``instance``."""
     from softarm_gym.evaluation.suite import PolicySpec, steady_point_to_point
 
     def factory(env: gym.Env) -> Any:
         from softarm_gym.control.classical import ClassicalPolicy
 
-        return ClassicalPolicy(env, calibration)
+        return ClassicalPolicy(env)
 
     spec = PolicySpec("classical", "curvature", factory)
-    return mean_row(steady_point_to_point(spec, trials, realism="rig", rig_instance=arm))
+    return steady_point_to_point(spec, trials, realism="rig", rig_instance=instance)
 
 
-def run(seed: int = 1, duration: float = 60.0, holdout: float = 10.0, trials: int = 5) -> dict[str, Any]:
-    from softarm_gym.control.calibration import calibrate
-    from softarm_gym.envs.runlog import read_log
-    from softarm_gym.sysid.fit import Replay, fit, hidden_instance, values_of
-
-    hidden = hidden_instance(seed)
-    prior = RealismRanges().nominal
-    with tempfile.TemporaryDirectory() as folder:
-        fit_log = read_log(_log(Path(folder) / "fit.mcap", hidden, duration, seed=0, program_seed=0))
-        held_log = read_log(_log(Path(folder) / "held.mcap", hidden, holdout, seed=1, program_seed=7))
-    start = time.perf_counter()
-    result = fit([fit_log], prior)
-    fit_time = time.perf_counter() - start
-    truth = dict(zip((p.name for p in result.params), values_of(hidden, result.params).tolist(), strict=True))
-    table = {
-        name: {
-            "prior": p.prior,
-            "true": truth[name],
-            "fitted": result.values[name],
-            "error_pct": 100 * (result.values[name] - truth[name]) / abs(truth[name]) if truth[name] else None,
-            "standard_error": result.standard_errors.get(name),
-            "identifiable": name in result.identifiable,
-            "why_not": result.not_identifiable.get(name),
+def run(arms: dict[str, RigInstance], program_seed: int = 5, trials: int = 5) -> dict[str, Any]:
+    out: dict[str, Any] = {"program_seed": program_seed, "trials": trials, "arms": {}}
+    for label, hidden in arms.items():
+        start = time.perf_counter()
+        case = identify(hidden, program_seed)
+        twin = case.pop("result").instance
+        on_twin, on_arm = controller_on(twin, trials), controller_on(hidden, trials)
+        case["controller"] = {
+            name: {
+                "twin_cm": on_twin[name]["pos_cm"],
+                "arm_cm": on_arm[name]["pos_cm"],
+                "difference_cm": on_twin[name]["pos_cm"] - on_arm[name]["pos_cm"],
+            }
+            for name in on_arm
         }
-        for name, p in ((p.name, p) for p in result.params)
-    }
-    held = Replay([held_log], SystemParams(), 1)
-    prediction = {
-        "prior_tip_rms_mm": 1e3 * held.tip_rms(prior),
-        "fitted_tip_rms_mm": 1e3 * held.tip_rms(result.instance),
-        "true_model_tip_rms_mm": 1e3 * held.tip_rms(hidden),
-    }
+        case["wall_s"] = time.perf_counter() - start
+        out["arms"][label] = case
+    return out
 
-    def calibration_on(arm: RigInstance) -> Any:
-        env = gym.make("SoftArm-Reach-Rig-v0", rig_instance=arm)
-        env.reset(seed=0)
-        return calibrate(env)
 
-    baseline = {
-        "fitted twin's calibration": _baseline_error(hidden, calibration_on(result.instance), trials),
-        "prior model's calibration": _baseline_error(hidden, calibration_on(prior), trials),
-        "calibrated on the hidden arm": _baseline_error(hidden, calibration_on(hidden), trials),
-    }
-    return {
-        "seed": seed,
-        "log_s": duration,
-        "holdout_s": holdout,
-        "fit_time_s": fit_time,
-        "fit": {
-            "iterations": result.iterations,
-            "replays": result.rollouts,
-            "cost_before": result.cost_before,
-            "cost_after": result.cost_after,
-            "latency": result.latency,
-        },
-        "parameters": table,
-        "holdout": prediction,
-        "baseline_table_iv": baseline,
-        "identifiable_within_5pct": all(
-            abs(row["error_pct"]) <= 5 for row in table.values() if row["identifiable"] and row["error_pct"] is not None
-        ),
-    }
+def _print(out: dict[str, Any]) -> None:
+    for label, case in out["arms"].items():
+        f, h = case["fit"], case["holdout"]
+        print(
+            f"\n## {label}: {len(f['claimed'])} claimed; fit {f['wall_time_s']:.0f} s wall, "
+            f"{f['cpu_time_s']:.0f} s CPU; "
+            f"cost {f['cost_after']:.4g} (floor {f['noise_floor']:.4g}); latency {f['latency']} (true "
+            f"{f['true_latency']}{', ambiguous' if f['latency_ambiguous'] else ''}); {f['termination']}"
+        )
+        print(
+            f"held-out tip RMS: prior {h['prior_tip_rms_mm']:.2f} mm, fitted {h['fitted_tip_rms_mm']:.2f} mm, "
+            f"true model {h['true_model_tip_rms_mm']:.2f} mm"
+        )
+        print("| parameter | true | fitted | error % | 95 % interval % | claimed |\n|---|---|---|---|---|---|")
+        for name, row in case["parameters"].items():
+            error = "" if row["error_pct"] is None else f"{row['error_pct']:+.2f}"
+            se = row["standard_error"]
+            width = "" if se is None or not row["true"] else f"+-{100 * 1.96 * se / abs(row['true']):.2f}"
+            print(
+                f"| {name} | {row['true']:.4g} | {row['fitted']:.4g} | {error} | {width} | "
+                f"{'yes' if row['identifiable'] else 'no'} |"
+            )
+        print("| target | twin cm | arm cm | difference cm |\n|---|---|---|---|")
+        for name, row in case["controller"].items():
+            print(f"| {name} | {row['twin_cm']:.3f} | {row['arm_cm']:.3f} | {row['difference_cm']:+.3f} |")
 
 
 def main(argv: list[str] | None = None) -> None:
     p = command_parser("python -m softarm_gym.sysid.benchmark", __doc__)
-    p.add_argument("--seed", type=int, default=1, help="which hidden arm")
-    p.add_argument("--duration", type=float, default=60.0)
+    p.add_argument("--arms", nargs="+", default=list(ARMS), help="hidden-N or edge-N (default: %(default)s)")
+    p.add_argument("--program-seed", type=int, default=5)
     p.add_argument("--trials", type=int, default=5, help="steady Table IV trials a target")
     p.add_argument("--out", default=None)
     args = p.parse_args(argv)
-    out = run(args.seed, args.duration, trials=args.trials)
-    print(
-        f"fit: {out['fit_time_s']:.0f} s; held-out tip RMS: prior {out['holdout']['prior_tip_rms_mm']:.2f} mm, "
-        f"fitted {out['holdout']['fitted_tip_rms_mm']:.2f} mm (the true model: "
-        f"{out['holdout']['true_model_tip_rms_mm']:.2f} mm, the noise)"
-    )
-    print("| parameter | prior | true | fitted | error % | identifiable |\n|---|---|---|---|---|---|")
-    for name, row in out["parameters"].items():
-        error = "" if row["error_pct"] is None else f"{row['error_pct']:+.2f}"
-        print(
-            f"| {name} | {row['prior']:.4g} | {row['true']:.4g} | {row['fitted']:.4g} | {error} | "
-            f"{'yes' if row['identifiable'] else 'no'} |"
-        )
-    for label, row in out["baseline_table_iv"].items():
-        print(f"baseline with the {label}: {row['pos_cm']:.3f} cm, {row['rot_deg']:.2f} deg")
+    out = run({label: arm(label) for label in args.arms}, args.program_seed, args.trials)
+    _print(out)
     if args.out:
         Path(args.out).write_text(json.dumps(out, indent=1))
         print(f"wrote {args.out}")

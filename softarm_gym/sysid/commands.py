@@ -46,7 +46,12 @@ def excite_main(argv: list[str] | None = None) -> None:
     p.add_argument("--env", default="SoftArm-Reach-Rig-v0", help="simulated arm (a -Rig-v0 id draws an instance)")
     p.add_argument("--seed", type=int, default=0, help="reset seed (under realism='rig' it picks the instance)")
     p.add_argument("--rig-instance", default=None, help="a rig instance JSON file to excite instead")
-    p.add_argument("--program-seed", type=int, default=0, help="phases and frequencies of the all-together part")
+    p.add_argument(
+        "--program-seed",
+        type=int,
+        default=0,
+        help="frequencies and phases of the all-together part",
+    )
     p.add_argument("--max-speed", type=float, default=0.04, help="m/s: the rate limit the program keeps")
     p.add_argument("--port", default=None, help="serial port of a rig or emulator: excite that instead")
     p.add_argument("--markers", default="127.0.0.1:9870", help="host:port of the marker stream (with --port)")
@@ -87,9 +92,12 @@ def sysid_main(argv: list[str] | None = None) -> None:
     p.add_argument("--params", default=None, help="a SystemParams file of the model (default: the package's)")
     p.add_argument("--prior", default=None, help="a rig instance JSON file to start from (default: the preset)")
     p.add_argument("--only", nargs="+", default=None, help="fit only these parameters (the rest at the prior)")
-    p.add_argument("--iterations", type=int, default=5, help="Levenberg-Marquardt iterations at most")
+    p.add_argument(
+        "--iterations", type=int, default=None, help="Levenberg-Marquardt iterations at most (default: FitSettings')"
+    )
     args = p.parse_args(argv)
     require("mcap", "sysid")
+    require("mujoco.sysid", "sysid", "optimize")
     check_writable(args.out, "--out")
     if args.report:
         check_writable(args.report, "--report", folder=True)
@@ -106,7 +114,8 @@ def sysid_main(argv: list[str] | None = None) -> None:
     for gap in gaps:
         print(f"warning: {gap}")
     # verbose=2: mujoco.minimize prints one line an iteration (a fit of a 60 s log takes minutes)
-    result = fit(logs, prior, params, FitSettings(max_iterations=args.iterations, verbose=2), names=args.only)
+    settings = FitSettings(verbose=2) if args.iterations is None else FitSettings(args.iterations, verbose=2)
+    result = fit(logs, prior, params, settings, names=args.only)
     holdout = None
     if args.holdout:
         held = Replay([read_log(args.holdout)], params, 1)
@@ -123,8 +132,8 @@ def sysid_main(argv: list[str] | None = None) -> None:
     print(f"wrote {args.out}: {result.summary()}")
     if not result.identifiable:
         print(
-            "no parameter passed the identifiability test (standard error below "
-            f"{FitSettings().identifiable_below:.0%} of its prior scale): "
+            "no parameter passed the identifiability test (a robust 95 % interval within "
+            f"{FitSettings().claim_within:.0%} of its value): "
             + ("see the warnings above" if gaps else "log more of the excitation program, or fit fewer (--only)")
         )
     if args.report:

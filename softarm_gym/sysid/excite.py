@@ -1,11 +1,18 @@
 """The excitation program: known piston inputs that make the arm's parameters show in its logs.
 
-Each cylinder alone, in turn (two steps of different height with holds, then a chirp), and
-then all of them together (each segment's pair driven antagonistically by its own chirp, with
-its own frequencies and phase). Every target stays within ``max_level`` of the stroke and moves
-no faster than ``max_speed`` (the rig's rate limit, :class:`~softarm_gym.hardware.RigConfig`),
-so the rig runs the program as commanded; on the rig it goes through the same safety path as any
-run (the env, the rig backend's limits and faults).
+Each cylinder alone, in turn: a staircase of holds up to the top level and back down through the
+same levels (``levels`` of them), then a chirp about mid-stroke. Then all of them together: each
+segment's pair driven antagonistically by its own chirp, with its own frequencies and phase (the
+program seed's only part). The holds at several levels separate a channel's gain from its
+segment's stiffness (the pressure saturation bends the moment's curve, not the stiffness'); the
+same level reached from below and from above shows hysteresis and friction (each reversal is a
+stick); the chirps show damping, mass and the pressure lag. Which shape is the default was chosen
+by a D-optimal criterion on the fit's Jacobian at the prior (:mod:`softarm_gym.sysid.design`).
+
+Every target stays within ``max_level`` of the stroke and moves no faster than ``max_speed`` (the
+rig's rate limit, :class:`~softarm_gym.hardware.RigConfig`), so the rig runs the program as
+commanded; on the rig it goes through the same safety path as any run (the env, the rig backend's
+limits and faults).
 """
 
 from __future__ import annotations
@@ -26,7 +33,7 @@ class ExcitationSettings:
 
     duration: float = 60.0
     """s"""
-    single_share: float = 0.7
+    single_share: float = 0.5
     """Part of the duration spent on one cylinder at a time (the rest: all together)."""
     max_level: float = 0.8
     """Highest target, fraction of the stroke."""
@@ -34,10 +41,19 @@ class ExcitationSettings:
     """m/s: the rig's default rate limit."""
     chirp_band: tuple[float, float] = (0.1, 0.5)
     """Hz: low enough that the chirps stay under the rate limit."""
+    levels: int = 3
+    """Holds on the way up to the top level (and as many on the way down, the last at rest)."""
+    chirp_share: float = 0.2
+    """Part of each channel's window spent on its chirp (the rest: the staircase)."""
+    parallel: bool = True
+    """Every segment's staircases at once (each segment's bend is its own in the markers), rather
+    than one cylinder at a time: holds as long as the part allows, not a twelfth of it."""
 
     def __post_init__(self) -> None:
         if not (self.duration > 0 and 0 < self.single_share < 1 and 0 < self.max_level <= 1 and self.max_speed > 0):
             raise ValueError(f"invalid excitation settings: {self}")
+        if not (self.levels >= 1 and 0 <= self.chirp_share < 1):
+            raise ValueError(f"levels must be >= 1 and chirp_share in [0, 1), got {self.levels}, {self.chirp_share}")
         if not 0 < self.chirp_band[0] < self.chirp_band[1]:
             raise ValueError(f"chirp_band must be increasing positive frequencies, got {self.chirp_band}")
 
@@ -62,17 +78,19 @@ def program(
     t = np.arange(steps) * period
     raw = np.zeros((steps, n_cylinders))
     single_end = round(s.single_share * steps)
-    window = single_end // n_cylinders
     top = s.max_level * stroke
-    for c in range(n_cylinders):
-        rows = slice(c * window, (c + 1) * window)
-        tw = t[rows]
-        u = (tw - tw[0]) / (window * period)  # 0..1 across the window
-        # a half step and its release, a full step and its release, then a chirp about mid-stroke
-        level = np.where(u < 0.2, 0.5 * top, np.where(u < 0.3, 0.0, np.where(u < 0.5, top, 0.0)))
-        chirp = (u >= 0.55) & (u < 0.97)
-        level = np.where(chirp, 0.5 * top * (1 - 0.8 * np.cos(2 * np.pi * _phase(tw, *s.chirp_band))), level)
-        raw[rows, c] = level
+    if s.parallel:  # every segment at once: its first channel's window, then its other's
+        window = single_end // 2
+        for segment in range(n_cylinders // 2):
+            first = 2 * segment + segment % 2  # neighbours bend opposite ways: the arm zig-zags, not curls
+            for k, cylinder in enumerate((first, first ^ 1)):
+                rows = slice(k * window, (k + 1) * window)
+                raw[rows, cylinder] = _staircase_and_chirp(t[rows], top, s)
+    else:  # each cylinder alone, in turn
+        window = single_end // n_cylinders
+        for c in range(n_cylinders):
+            rows = slice(c * window, (c + 1) * window)
+            raw[rows, c] = _staircase_and_chirp(t[rows], top, s)
     rng = np.random.default_rng(seed)
     together = np.arange(single_end, steps)
     if len(together) > 1:
@@ -84,6 +102,21 @@ def program(
             raw[together, 2 * segment] = top * np.clip(-wave, 0, None) * envelope
             raw[together, 2 * segment + 1] = top * np.clip(wave, 0, None) * envelope
     return _slew_limited(raw, s.max_speed * period)
+
+
+def _staircase_and_chirp(t: np.ndarray, top: float, s: ExcitationSettings) -> np.ndarray:
+    """One channel's window: holds at ``top * k / levels`` up to the top and back down to rest,
+    then a chirp about mid-stroke (its first and last 5 % at rest, for the slew)."""
+    out = np.zeros(len(t))
+    n_stairs = round((1.0 - s.chirp_share) * len(t))
+    ups = np.arange(1, s.levels + 1) / s.levels
+    holds = np.concatenate([ups, ups[::-1][1:], [0.0]])
+    out[:n_stairs] = top * holds[np.arange(n_stairs) * len(holds) // max(n_stairs, 1)]
+    margin = max(1, round(0.05 * (len(t) - n_stairs)))
+    chirp = slice(n_stairs + margin, len(t) - margin)
+    if chirp.stop - chirp.start > 1:
+        out[chirp] = 0.5 * top * (1 - 0.8 * np.cos(2 * np.pi * _phase(t[chirp], *s.chirp_band)))
+    return out
 
 
 def _slew_limited(raw: np.ndarray, max_step: float) -> np.ndarray:
@@ -104,8 +137,8 @@ def excitation_gaps(logs: Sequence[Any], min_share: float = 0.5, min_travel: flo
     total = sum(float(log.duration) for log in logs)
     if total < min_share * default:
         out.append(
-            f"the logs hold {total:.0f} s; the excitation program takes {default:.0f} s to move each cylinder "
-            "alone through its holds and chirp (`softarm-gym excite --duration 60`)"
+            f"the logs hold {total:.0f} s; the excitation program takes {default:.0f} s to take every channel "
+            "through its staircase of holds and its chirp (`softarm-gym excite --duration 60`)"
         )
     stroke = float(logs[0].meta["stroke"])
     targets = np.concatenate([e.piston_targets for log in logs for e in log.episodes])

@@ -3,27 +3,36 @@
 The unknowns are the fields of a :class:`~softarm_gym.realism.RigInstance` (the
 non-idealities and the physical spread of one arm) around a prior (default: the rig preset's
 nominal instance). They are fitted in the parametrization the data can see: each channel's
-**static gain** (moment per pascal over the segment's bending stiffness, the only combination a
-steady bend shows) apart from the segment's stiffness itself, so that "identifiable" means one
-number. Every parameter is a dimensionless ``z = (value - prior) / scale`` with the scale of its
-prior uncertainty (20 % of a factor, the documented range of an offset).
+**static gain** (moment per pascal over the segment's bending stiffness and the channel
+compliance, the combination a small steady bend shows) apart from the segment's stiffness itself.
+Every parameter is a dimensionless ``z = (value - prior) / scale`` with the scale of its prior
+uncertainty (20 % of a factor, the documented range of an offset).
 
-The fit is Levenberg-Marquardt (:func:`mujoco.minimize.least_squares`) on the residuals
-``(simulated - logged) / sigma`` of every marker coordinate and piston feedback of every logged
-frame, with finite-difference Jacobians whose columns are rolled out together, one
-``mujoco.rollout`` call a control period for all of them (:class:`~softarm_gym.backend.BatchedBackend`).
-The mocap latency is an integer: each candidate is tried at the prior and the best kept.
+The optimizer is ``mujoco.sysid.optimize`` (its ``"mujoco"`` backend, Levenberg-Marquardt of
+:func:`mujoco.minimize.least_squares`) on the residuals ``(simulated - logged) / sigma`` of every
+marker coordinate and piston feedback of every logged frame. The residual is the project's own
+replay (the arm's pneumatics, friction and mocap model live in the simulation backend, not in an
+``MjModel`` that ``mujoco.sysid``'s model modifiers could edit), with finite-difference Jacobians
+whose columns are rolled out together, one ``mujoco.rollout`` call a control period for all of them
+(:class:`~softarm_gym.backend.BatchedBackend`).
 
-Identifiability comes from the Jacobian at the prior and again at the optimum: a parameter is
-identifiable when its standard error (Gauss-Newton covariance, residual variance from the fit) is
-below ``identifiable_below`` (default 1 %) of its scale; the others are held at the prior and named,
-with the reason: no effect on the log (a zero Jacobian column), or an effect the others can make
-too (a column inside their span).
+The mocap latency is an integer: chosen at the prior, then re-judged at the end of each
+Levenberg-Marquardt phase (one replay a candidate); a fit that moved it, or stopped well above
+the noise floor, goes on with a fresh regularizer. The latency is claimed unless another
+candidate's cost at the optimum is within ``latency_margin`` of the best.
+
+A parameter is fitted when the log can tell it at all (noise-only standard error at the prior below
+``fit_below`` of its scale). It is claimed, judged at the optimum, when its robust 95 % interval
+(:func:`robust_standard_errors`: a block sandwich, because stick-slip leaves correlated residuals
+of no known variance) is within ``claim_within`` of its value and the parameters held at the prior
+cannot bias it past ``confounding_below``. ``mujoco.sysid.calculate_intervals``' white-noise
+intervals are reported beside them.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import io
 import math
 import time
 from collections.abc import Callable, Sequence
@@ -65,18 +74,21 @@ def parameters(prior: RigInstance, ranges: RealismRanges | None = None) -> list[
         for side in ("agonist", "antagonist"):
             gain = getattr(prior, f"{side}_gain")[i] / (prior.stiffness[i] * c)
             out.append(Parameter(f"static_gain_{side}_{i}", gain, 0.2 * gain, 0.05 * gain))
-    for i in range(n):
-        out.append(Parameter(f"stiffness_{i}", prior.stiffness[i], 0.2 * prior.stiffness[i], 0.05))
+    s0 = prior.stiffness[0]
+    out.append(Parameter("stiffness_0", s0, 0.2 * s0, 0.05))
+    for i in range(1, n):
+        ratio = prior.stiffness[i] / s0
+        out.append(Parameter(f"stiffness_ratio_{i}", ratio, 0.2 * ratio, 0.05 * ratio))
     lag = prior.tube_resistance * c
     out.append(Parameter("pressure_lag", lag, 0.2 * lag, 0.05 * lag))
     for name in fields_of(prior, "factor"):
         if name == "tube_resistance":  # fitted as the pressure lag above
             continue
-        value = float(getattr(prior, name))
-        out.append(Parameter(name, value, 0.2 * value, 0.05 * value))
+        value = float(getattr(prior, name)) / (s0 if name in _FORCES else 1.0)
+        out.append(Parameter(_name(name), value, 0.2 * value, 0.05 * value))
     for name in _MAGNITUDES:
-        value = float(getattr(prior, name))
-        out.append(Parameter(name, value, 0.2 * value if value > 0 else 1e-3, 0.0))
+        value = float(getattr(prior, name)) / (s0 if name in _FORCES else 1.0)
+        out.append(Parameter(_name(name), value, 0.2 * value if value > 0 else 1e-3, 0.0))
     out.append(Parameter("stiction_ratio", prior.stiction_ratio, 0.2 * max(prior.stiction_ratio - 1.0, 0.05), 1.0))
     offset = r.marker_offset if r.marker_offset > 0 else 5e-4
     for m, (tangent, _) in enumerate(prior.marker_offsets):
@@ -87,6 +99,17 @@ def parameters(prior: RigInstance, ranges: RealismRanges | None = None) -> list[
     out.append(Parameter("mocap_offset_x", prior.mocap_offset[0], shift, -math.inf))
     out.append(Parameter("mocap_offset_y", prior.mocap_offset[1], shift, -math.inf))
     return out
+
+
+_FORCES = ("mass", "drag", "transfer_friction")
+"""Fitted over the first segment's stiffness: scaling every stiffness, moment per pascal, mass,
+drag and friction by one factor leaves the motion as it was (the logs hold positions, no force), so
+only their ratios show; the scale itself shows only through the pressure saturation, weakly."""
+
+
+def _name(field_name: str) -> str:
+    """The fitted parameter's name for a rig instance field."""
+    return f"{field_name}_over_stiffness" if field_name in _FORCES else field_name
 
 
 def _index(name: str) -> int:
@@ -105,8 +128,12 @@ def values_of(instance: RigInstance, params: Sequence[Parameter]) -> np.ndarray:
             out.append(instance.antagonist_gain[_index(name)] / (instance.stiffness[_index(name)] * c))
         elif name == "pressure_lag":
             out.append(instance.tube_resistance * c)
-        elif name.startswith("stiffness_"):
-            out.append(instance.stiffness[_index(name)])
+        elif name == "stiffness_0":
+            out.append(instance.stiffness[0])
+        elif name.startswith("stiffness_ratio_"):
+            out.append(instance.stiffness[_index(name)] / instance.stiffness[0])
+        elif name.endswith("_over_stiffness"):
+            out.append(float(getattr(instance, name.removesuffix("_over_stiffness"))) / instance.stiffness[0])
         elif name.startswith("marker_offset_"):
             out.append(instance.marker_offsets[_index(name)][0])
         elif name in ("mocap_offset_x", "mocap_offset_y"):
@@ -123,13 +150,18 @@ def instance_from(values: np.ndarray, params: Sequence[Parameter], base: RigInst
     old = dict(zip((p.name for p in parameters(base)), values_of(base, parameters(base)).tolist(), strict=True))
     get = {**old, **v}.__getitem__
     n = len(base.stiffness)
-    stiffness = tuple(get(f"stiffness_{i}") for i in range(n))
+    s0 = get("stiffness_0")
+    stiffness = (s0, *(s0 * get(f"stiffness_ratio_{i}") for i in range(1, n)))
     c = get("channel_compliance")
     ago = tuple(get(f"static_gain_agonist_{i}") * stiffness[i] * c for i in range(n))
     ant = tuple(get(f"static_gain_antagonist_{i}") * stiffness[i] * c for i in range(n))
     offsets = tuple((get(f"marker_offset_{m}"), across) for m, (_, across) in enumerate(base.marker_offsets))
     fitted = {p.name for p in parameters(base)}
-    scalars = {name: get(name) for name in fields_of(base, "factor", "magnitude", "angle") if name in fitted}
+    scalars = {
+        name: get(_name(name)) * (s0 if name in _FORCES else 1.0)
+        for name in fields_of(base, "factor", "magnitude", "angle")
+        if _name(name) in fitted
+    }
     return replace(
         base,
         stiffness=stiffness,
@@ -142,9 +174,28 @@ def instance_from(values: np.ndarray, params: Sequence[Parameter], base: RigInst
     )
 
 
+_Rollout = tuple[tuple[np.ndarray, np.ndarray], np.ndarray]
+"""One episode of one arm: the true ``(markers, curvatures)`` and the piston feedback."""
+
+
+def _unregistered(instance: RigInstance) -> RigInstance:
+    """``instance`` without what only the mocap sees: the registration and the latency."""
+    n = len(instance.marker_offsets)
+    return replace(instance, marker_offsets=((0.0, 0.0),) * n, mocap_angle=0.0, mocap_offset=(0.0, 0.0), latency=0)
+
+
+def _delayed(markers: np.ndarray, frames: int) -> np.ndarray:
+    """``markers`` as seen ``frames`` control periods late (the first ones repeat the first)."""
+    if frames == 0:
+        return markers
+    out = np.empty_like(markers)
+    out[frames:], out[:frames] = markers[:-frames], markers[0]
+    return out
+
+
 class Replay:
-    """The logged commands replayed on ``size`` simulated arms at once (noise-free mocap), for
-    any candidate instances; returns residuals against the log."""
+    """The logged commands replayed on up to ``size`` simulated arms at once (noise-free mocap),
+    for any candidate instances; returns residuals against the log."""
 
     def __init__(
         self,
@@ -157,39 +208,89 @@ class Replay:
     ) -> None:
         self.episodes = [e for log in logs for e in log.episodes]
         self.params = replace(params, sensor=SensorParams.noise_free())
-        period = float(logs[0].meta["control_period"])
-        self.backends = [SimBackend(self.params, period, rig_model=True) for _ in range(size)]
-        self.batch = SimBackend.batch(self.backends, num_threads)
+        self.period = float(logs[0].meta["control_period"])
+        self.size, self.num_threads = size, num_threads
+        self._arms: dict[int, tuple[list[SimBackend], Any]] = {}
+        self._kept: dict[RigInstance, list[_Rollout]] = {}
+        self._keep = 2 * size + 8  # a Jacobian's arms, the point it was taken at, the latency's probes
         self.marker_sigma, self.piston_sigma = marker_sigma, piston_sigma
         self.rollouts = 0
 
+    def _batch(self, k: int) -> tuple[list[SimBackend], Any]:
+        """``k`` arms in a batch of exactly ``k``: a batch rolls out all of its arms every period,
+        so one candidate on a Jacobian's batch would cost the whole Jacobian."""
+        if k not in self._arms:
+            backends = [SimBackend(self.params, self.period, rig_model=True) for _ in range(k)]
+            self._arms[k] = (backends, SimBackend.batch(backends, self.num_threads))
+        return self._arms[k]
+
     def simulate(self, instances: Sequence[RigInstance]) -> list[list[tuple[np.ndarray, np.ndarray]]]:
-        """Per instance, per episode: simulated ``(markers (T+1, n+1, 2), pistons (T+1, 2n))``."""
-        if len(instances) > len(self.backends):
-            raise ValueError(f"{len(instances)} candidates for {len(self.backends)} arms")
+        """Per instance, per episode: simulated ``(markers (T+1, n+1, 2), pistons (T+1, 2n))``.
+
+        The registration (marker offsets, the mocap frame) and the latency only change where and when
+        the mocap sees the true markers, not how the arm moves: the arms are rolled out without them,
+        the rollouts kept (the last few), and the markers placed and delayed here. So the same arm
+        with another registration or latency costs no simulation (a Jacobian's registration columns,
+        the latency's candidates).
+        """
+        if len(instances) > self.size:
+            raise ValueError(f"{len(instances)} candidates for {self.size} arms")
+        keys = [_unregistered(instance) for instance in instances]
+        missing = list(dict.fromkeys(key for key in keys if key not in self._kept))
+        if missing:
+            for key, rollout in zip(missing, self._rollout(missing), strict=True):
+                self._kept[key] = rollout
+            while len(self._kept) > self._keep:
+                del self._kept[next(iter(self._kept))]
+        return [
+            [(_delayed(self._seen(truth, instance), instance.latency), pistons) for truth, pistons in self._kept[key]]
+            for instance, key in zip(instances, keys, strict=True)
+        ]
+
+    def _seen(self, truth: tuple[np.ndarray, np.ndarray], instance: RigInstance) -> np.ndarray:
+        """Where a noise-free mocap with ``instance``'s registration sees the true markers: each one off its
+        segment end by its offset (tangent, normal) in the arm's local frame, the frame rotated and shifted."""
+        markers, curvatures = truth
+        bends = np.cumsum(curvatures * self.params.arm.segment_length, axis=1)
+        theta = self.params.arm.base_angle + np.concatenate([np.zeros((len(bends), 1)), bends], axis=1)
+        offsets = np.asarray(instance.marker_offsets, dtype=float)
+        c, s = np.cos(theta), np.sin(theta)
+        x = markers[..., 0] + c * offsets[:, 0] - s * offsets[:, 1]
+        y = markers[..., 1] + s * offsets[:, 0] + c * offsets[:, 1]
+        ca, sa = math.cos(instance.mocap_angle), math.sin(instance.mocap_angle)
+        return np.stack([ca * x - sa * y + instance.mocap_offset[0], sa * x + ca * y + instance.mocap_offset[1]], -1)
+
+    def _rollout(
+        self, instances: Sequence[RigInstance]
+    ) -> list[list[tuple[tuple[np.ndarray, np.ndarray], np.ndarray]]]:
+        """Per instance, per episode: the true ``(markers, curvatures)`` and the piston feedback."""
         k = len(instances)
-        out: list[list[tuple[np.ndarray, np.ndarray]]] = [[] for _ in range(k)]
+        backends, batch = self._batch(k)
+        out: list[list[_Rollout]] = [[] for _ in range(k)]
         for episode in self.episodes:
             T = len(episode.piston_targets)
-            markers = [np.empty((T + 1, *episode.markers.shape[1:])) for _ in range(k)]
+            frames = (T + 1, *episode.markers.shape[1:])
+            markers = [np.empty(frames) for _ in range(k)]
+            curvatures = [np.empty((T + 1, frames[1] - 1)) for _ in range(k)]
             pistons = [np.empty((T + 1, episode.piston_positions.shape[1])) for _ in range(k)]
-            for j, (backend, instance) in enumerate(zip(self.backends, instances, strict=False)):
+            for j, (backend, instance) in enumerate(zip(backends, instances, strict=True)):
                 backend.apply_instance(instance)
                 m = backend.reset(np.random.default_rng(0))
-                markers[j][0], pistons[j][0] = m.markers, m.piston_positions
+                curvatures[j][0], markers[j][0] = backend.ground_truth()
+                pistons[j][0] = m.piston_positions
             for t in range(T):
                 for j in range(k):
                     if episode.voltages is not None:
-                        self.backends[j].set_voltages(episode.voltages[t])
+                        backends[j].set_voltages(episode.voltages[t])
                     else:
-                        self.backends[j].set_piston_targets(episode.piston_targets[t])
-                    self.batch.begin(j)
-                self.batch.run()
+                        backends[j].set_piston_targets(episode.piston_targets[t])
+                    batch.begin(j)
+                batch.run()
                 for j in range(k):
-                    m = self.batch.end(j)
-                    markers[j][t + 1], pistons[j][t + 1] = m.markers, m.piston_positions
+                    pistons[j][t + 1] = batch.end(j).piston_positions
+                    curvatures[j][t + 1], markers[j][t + 1] = backends[j].ground_truth()
             for j in range(k):
-                out[j].append((markers[j], pistons[j]))
+                out[j].append(((markers[j], curvatures[j]), pistons[j]))
         self.rollouts += k
         return out
 
@@ -205,6 +306,19 @@ class Replay:
             columns.append(np.concatenate(parts))
         return np.stack(columns, axis=1)
 
+    def layout(self) -> tuple[np.ndarray, np.ndarray]:
+        """Per residual of :meth:`residuals`: the time of its frame (s, episodes one after another)
+        and whether it was observed (a lost marker's residual is 0 and counts for nothing)."""
+        times, seen, offset = [], [], 0.0
+        for episode in self.episodes:
+            frames = len(episode.piston_targets) + 1
+            t = offset + self.period * np.arange(frames)
+            markers = episode.markers[:, 1:]
+            times += [np.repeat(t, markers[0].size), np.repeat(t, episode.piston_positions.shape[1])]
+            seen += [np.isfinite(markers).ravel(), np.ones(episode.piston_positions.size, dtype=bool)]
+            offset = float(t[-1]) + self.period
+        return np.concatenate(times), np.concatenate(seen)
+
     def tip_rms(self, instance: RigInstance) -> float:
         """RMS distance of the simulated tip marker from the logged one, m (lost frames skipped)."""
         errors = []
@@ -216,16 +330,38 @@ class Replay:
 
 @dataclass(frozen=True)
 class FitSettings:
-    max_iterations: int = 5
+    max_iterations: int = 10
+    """Levenberg-Marquardt iterations at most, over all its phases (each costs one Jacobian)."""
+    first_phase: int = 3
+    """Iterations before the latency is first re-judged (at the prior it is often wrong: the
+    prior's misfit outweighs a frame of delay)."""
     fd_step: float = 0.02
     """Finite-difference step in z (2 % of each parameter's scale): larger than round-off, smaller
     than the curvature of the residual; stick-slip makes smaller steps noisy."""
-    identifiable_below: float = 0.01
-    """Standard error, in units of the parameter's scale, below which a parameter is identifiable."""
+    fit_below: float = 3.0
+    """Noise-only standard error at the prior, in units of the parameter's scale, above which a
+    parameter is held at the prior (the log tells it no better than three times its prior spread)."""
+    claim_within: float = 0.04
+    """A fitted parameter is claimed when its 95 % interval (robust, at the optimum) is within this
+    fraction of its value, and the held parameters bias it by less than ``confounding_below``.
+    Registration offsets (marker offsets, the mocap frame: prior 0) are fitted with their intervals
+    but never claimed: a relative figure of a value near zero says nothing."""
     confounding_below: float = 0.02
     """Bias, as a fraction of its value, that the held parameters' prior uncertainty may cause in a
-    fitted one (linearized, one standard deviation): above it the parameter is fitted but not claimed."""
+    fitted one (linearized at the optimum, one standard deviation)."""
+    block_seconds: float = 0.5
+    """Length of the blocks of residuals the robust covariance treats as independent: stick-slip
+    makes neighbouring frames' residuals move together."""
     latencies: tuple[int, ...] = (0, 1, 2)
+    latency_margin: float = 0.01
+    """The latency is ambiguous (flagged, not claimed) when the runner-up's cost at the optimum is
+    within this fraction of the best one's."""
+    reduction_below: float = 1e-4
+    stall_iterations: int = 2
+    """A phase ends when this many iterations in a row each reduce the cost by less than
+    ``reduction_below`` of itself (at the noise floor that is a fraction of one residual's worth)."""
+    converged_above: float = 1.5
+    """Cost over the noise floor (the observed residual count) above which a stopped fit restarts."""
     marker_sigma: float = 2e-4
     piston_sigma: float = 1e-4
     num_threads: int = 2
@@ -245,6 +381,8 @@ class FitResult:
     params: list[Parameter]
     values: dict[str, float]
     standard_errors: dict[str, float]
+    """Robust (block sandwich) standard errors of the fitted parameters, physical units, with the spread
+    the held parameters' prior uncertainty leaves in them added in quadrature."""
     identifiable: list[str]
     not_identifiable: dict[str, str]
     latency: int
@@ -254,23 +392,38 @@ class FitResult:
     rollouts: int
     wall_time_s: float
     trace: list[float] = field(default_factory=list)
+    termination: str = ""
+    """mujoco.minimize's reason for stopping, for each phase of the fit."""
+    noise_floor: float = 0.0
+    """The cost a perfect model would have: the number of observed residuals (unit variance)."""
+    latency_costs: dict[int, float] = field(default_factory=dict)
+    """The cost at the optimum for each candidate latency."""
+    latency_ambiguous: bool = False
+    white_noise_errors: dict[str, float] = field(default_factory=dict)
+    """``mujoco.sysid.calculate_intervals``' standard errors (white noise, variance from the residuals)."""
+    cpu_time_s: float = 0.0
 
     @property
     def unclaimed(self) -> list[str]:
-        """Fitted (the twin carries their fitted values) but not claimed: the held parameters' prior
-        uncertainty biases them past ``confounding_below``."""
+        """Fitted (the twin carries their fitted values) but not claimed."""
         return [name for name in self.standard_errors if name not in self.identifiable]
 
     @property
     def held(self) -> list[str]:
         """Not fitted: the twin carries their prior values."""
-        return [name for name in self.not_identifiable if name not in self.standard_errors]
+        return [name for name in self.not_identifiable if name not in self.standard_errors and name != "latency"]
+
+    @property
+    def claimed(self) -> list[str]:
+        """Every claim: the identified parameters and, when not ambiguous, the latency."""
+        return [*self.identifiable, *([] if self.latency_ambiguous else ["latency"])]
 
     def summary(self) -> str:
         """The counts, in the words of the report's sections."""
+        latency = "ambiguous" if self.latency_ambiguous else "identified"
         return (
-            f"{len(self.identifiable)} parameters identified, {len(self.unclaimed)} fitted but not claimed, "
-            f"{len(self.held)} held at the prior"
+            f"{len(self.identifiable)} parameters identified and the latency {latency} ({self.latency} frame(s)), "
+            f"{len(self.unclaimed)} fitted but not claimed, {len(self.held)} held at the prior"
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -279,16 +432,22 @@ class FitResult:
             "prior": self.prior.to_dict(),
             "values": self.values,
             "standard_errors": self.standard_errors,
+            "white_noise_standard_errors": self.white_noise_errors,
             "identifiable": self.identifiable,
             "fitted_not_claimed": self.unclaimed,
             "held_at_prior": self.held,
             "not_identifiable": self.not_identifiable,
             "latency": self.latency,
+            "latency_costs": {str(k): v for k, v in self.latency_costs.items()},
+            "latency_ambiguous": self.latency_ambiguous,
             "cost_before": self.cost_before,
             "cost_after": self.cost_after,
+            "noise_floor": self.noise_floor,
+            "termination": self.termination,
             "iterations": self.iterations,
             "rollouts": self.rollouts,
             "wall_time_s": self.wall_time_s,
+            "cpu_time_s": self.cpu_time_s,
             "trace": self.trace,
         }
 
@@ -306,32 +465,58 @@ def _check_geometry(logs: Sequence[RunLog], params: SystemParams) -> None:
             raise LogError(f"{log.path}: control period {meta['control_period']} s differs from the other logs'")
 
 
-def _standard_errors(jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss-Newton standard errors of z, with the residuals in units of the measurement noise
-    (so the noise variance is 1: what the data could tell at best, not the misfit of a prior)."""
-    variance = 1.0
+def _inverse(jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(J^T J)^-1`` by a column-scaled SVD (pseudo-inverse below 1e-12), and the column norms."""
     norms = np.linalg.norm(jacobian, axis=0)
     safe = np.where(norms > 0, norms, 1.0)
-    scaled = jacobian / safe
-    u, s, vt = np.linalg.svd(scaled, full_matrices=False)
+    _, s, vt = np.linalg.svd(jacobian / safe, full_matrices=False)
     inverse = (vt.T / np.maximum(s, 1e-12) ** 2) @ vt
-    se = np.sqrt(variance * np.diag(inverse)) / safe
-    return np.where(norms > 0, se, np.inf), norms
+    return inverse / np.outer(safe, safe), norms
 
 
-def _confounded(jacobian: np.ndarray, active: list[int], chosen: Sequence[Parameter], limit: float) -> dict[str, str]:
-    """The fitted parameters that the held ones would bias by more than ``limit`` of their value.
+def _standard_errors(jacobian: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Newton standard errors of z, with the residuals in units of the measurement noise
+    (so the noise variance is 1: what the data could tell at best, not the misfit of a model)."""
+    inverse, norms = _inverse(jacobian)
+    return np.where(norms > 0, np.sqrt(np.diag(inverse)), np.inf), norms
+
+
+def robust_standard_errors(jacobian: np.ndarray, residual: np.ndarray, blocks: np.ndarray) -> np.ndarray:
+    """Block sandwich standard errors of z: ``H^-1 (sum_b g_b g_b^T) H^-1 B / (B - p)`` with
+    ``H = J^T J`` and ``g_b = J_b^T r_b`` the gradient of block ``b``.
+
+    Residuals within a block may be correlated and of any variance (the misfit stick-slip leaves,
+    a marker's outlier); blocks are taken as independent. With white unit-variance residuals it
+    tends to the Gauss-Newton figure.
+    """
+    inverse, norms = _inverse(jacobian)
+    labels, index = np.unique(blocks, return_inverse=True)
+    gradients = np.zeros((len(labels), jacobian.shape[1]))
+    np.add.at(gradients, index, jacobian * residual[:, None])
+    dof = len(labels) / max(len(labels) - jacobian.shape[1], 1)
+    covariance = inverse @ (gradients.T @ gradients) @ inverse * dof
+    return np.where(norms > 0, np.sqrt(np.maximum(np.diag(covariance), 0.0)), np.inf)
+
+
+def held_spread(jacobian: np.ndarray, active: Sequence[int], held: Sequence[int]) -> tuple[np.ndarray, np.ndarray]:
+    """What the held parameters' prior uncertainty does to the fitted ones (a consider covariance).
 
     The linearized bias of the fitted ``z`` for held ``z_h`` is ``pinv(J_a) J_h z_h``; with every
     held parameter uniform within its prior scale (standard deviation ``1/sqrt(3)``) its standard
-    deviation is the row norm over ``sqrt(3)``. Not cascaded: a parameter named here is still fitted
-    (it explains the data) but not claimed.
+    deviation is the row norm over ``sqrt(3)``. Returns that (z units, one per fitted parameter)
+    and the bias matrix.
     """
-    held = [i for i in range(len(chosen)) if i not in active]
-    if not active or not held:
-        return {}
-    bias = np.linalg.lstsq(jacobian[:, active], jacobian[:, held], rcond=None)[0]
-    spread = np.sqrt((bias**2).sum(axis=1)) / math.sqrt(3.0)
+    if not len(active) or not len(held):
+        return np.zeros(len(active)), np.zeros((len(active), len(held)))
+    bias = np.linalg.lstsq(jacobian[:, list(active)], jacobian[:, list(held)], rcond=None)[0]
+    return np.sqrt((bias**2).sum(axis=1)) / math.sqrt(3.0), bias
+
+
+def _confounded(
+    spread: np.ndarray, bias: np.ndarray, active: list[int], held: list[int], chosen: Sequence[Parameter], limit: float
+) -> dict[str, str]:
+    """The fitted parameters that the held ones would bias by more than ``limit`` of their value.
+    Not cascaded: a parameter named here is still fitted (it explains the data) but not claimed."""
     out = {}
     for row, i in enumerate(active):
         p = chosen[i]
@@ -345,6 +530,225 @@ def _confounded(jacobian: np.ndarray, active: list[int], chosen: Sequence[Parame
     return out
 
 
+class _Lines(io.TextIOBase):
+    """mujoco.minimize's ``output``: each line to ``log`` (when verbose), the last one kept."""
+
+    def __init__(self, log: Callable[[str], None], echo: bool) -> None:
+        self.log, self.echo = log, echo
+        self.lines: list[str] = []
+
+    def write(self, text: str) -> int:
+        for line in text.splitlines():
+            if line.strip():
+                self.lines.append(line)
+                if self.echo:
+                    self.log(line)
+        return len(text)
+
+
+BOUND = 3.0
+"""The fit's box, in prior spreads either side of the prior (60 % of a factor): an arm further off is
+not of this family, and a parameter the log barely shows (the last segment's stiffness) cannot
+wander to a nonphysical value."""
+
+
+class _Problem:
+    """The fit's residual in ``z`` (columns are candidates), on a shared replay."""
+
+    def __init__(self, replay: Replay, chosen: Sequence[Parameter], base: RigInstance, step: float) -> None:
+        self.replay, self.chosen, self.base, self.step = replay, list(chosen), base, step
+        self.values = np.array([p.prior for p in chosen])
+        self.scales = np.array([p.scale for p in chosen])
+        self._last: tuple[tuple[bytes, int], list[int], np.ndarray] | None = None
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """The box in z: within ``BOUND`` prior spreads, and above each parameter's physical bound."""
+        lows = [max((p.low - p.prior) / p.scale, -BOUND) if math.isfinite(p.low) else -BOUND for p in self.chosen]
+        return np.array(lows), np.full(len(self.chosen), BOUND)
+
+    def instance(self, z: np.ndarray) -> RigInstance:
+        return instance_from(self.values + self.scales * z, self.chosen, self.base)
+
+    def residual(self, z: np.ndarray) -> np.ndarray:
+        z2 = z.reshape(len(self.chosen), -1)
+        return self.replay.residuals([self.instance(col) for col in z2.T])
+
+    def jacobian(self, z: np.ndarray, r: np.ndarray, columns: Sequence[int]) -> np.ndarray:
+        columns = list(columns)
+        key = (z.tobytes(), self.base.latency)
+        if self._last is not None and self._last[0] == key and set(columns) <= set(self._last[1]):
+            # LM's first Jacobian is (part of) the one taken at the prior
+            return self._last[2][:, [self._last[1].index(c) for c in columns]]
+        points = z[:, None] + self.step * np.eye(len(self.chosen))[:, columns]
+        out = (self.residual(points) - r[:, None]) / self.step
+        self._last = (key, columns, out)
+        return out
+
+    def cost(self, z: np.ndarray) -> float:
+        r = self.residual(z)[:, 0]
+        return float(r @ r)
+
+
+def _judge_latency(
+    problem: _Problem, z: np.ndarray, latencies: Sequence[int], active: Sequence[int] = ()
+) -> tuple[int, dict[int, float], np.ndarray]:
+    """The best latency near ``z``, each candidate's cost, and the point it was found at.
+
+    Each candidate is scored at ``z`` and, with ``active`` parameters, after one damped Gauss-Newton
+    step of them under that latency: parameters fitted at a wrong latency make up for part of it
+    (a pressure lag, a mass), so the right one may only win once they move back. Its Jacobian comes
+    from the rollouts already made at ``z`` (the latency only delays the markers): one replay a candidate.
+    """
+    base = problem.base
+    lows, highs = problem.bounds()
+    costs, points = {}, {}
+    for latency in latencies:
+        problem.base = replace(base, latency=latency)
+        r = problem.residual(z)[:, 0]
+        costs[latency], points[latency] = float(r @ r), z
+        if active:
+            j = problem.jacobian(z, r, active)
+            h = j.T @ j
+            step = np.linalg.solve(h + 1e-3 * np.diag(np.diag(h)) + 1e-12 * np.eye(len(h)), -j.T @ r)
+            trial = z.copy()
+            trial[list(active)] = np.clip(z[list(active)] + step, lows[list(active)], highs[list(active)])
+            cost = problem.cost(trial)
+            if cost < costs[latency]:
+                costs[latency], points[latency] = cost, trial
+    problem.base = base
+    best = min(costs, key=costs.__getitem__)
+    return best, costs, points[best]
+
+
+def _levenberg_marquardt(
+    problem: _Problem, z: np.ndarray, active: list[int], iterations: int, s: FitSettings, log: Callable[[str], None]
+) -> tuple[np.ndarray, int, str, list[float]]:
+    """``mujoco.sysid.optimize`` on the ``active`` parameters from ``z``: the new z, the iterations,
+    the termination message and the objective trace."""
+    from mujoco import sysid
+
+    sub = np.array(active)
+    lows, highs = problem.bounds()
+    start = z.copy()
+
+    def full(x: np.ndarray) -> np.ndarray:
+        x2 = x.reshape(len(sub), -1)
+        out = np.repeat(start[:, None], x2.shape[1], axis=1)
+        out[sub] = x2
+        return out
+
+    def residual_fn(x: np.ndarray, _params: Any) -> tuple[list[np.ndarray], None, None]:
+        out = problem.residual(full(x))
+        return [out[:, 0] if np.ndim(x) == 1 else out], None, None
+
+    def jacobian(x: np.ndarray, r: np.ndarray) -> np.ndarray:
+        return problem.jacobian(full(x)[:, 0], r.reshape(-1), active)
+
+    initial = sysid.ParameterDict()
+    for i in active:
+        initial.add(sysid.Parameter(problem.chosen[i].name, float(z[i]), float(lows[i]), float(highs[i])))
+    output = _Lines(log, s.verbose > 0)
+
+    def stalled(trace: list[Any]) -> None:
+        # mujoco.minimize has no tolerance on the objective: a run of iterations that each reduce it by
+        # less than reduction_below of itself ends the phase here (the accepted step is the log's)
+        last = trace[-s.stall_iterations :]
+        if len(trace) > s.stall_iterations and all(
+            t.step is not None and t.reduction < s.reduction_below * t.objective for t in last
+        ):
+            raise _Stalled(trace)
+
+    try:
+        _, result = sysid.optimize(
+            initial,
+            residual_fn,
+            optimizer="mujoco",
+            verbose=True,  # the full trace: objectives and steps, and the end point's Jacobian (rollouts kept)
+            jacobian=jacobian,
+            max_iters=iterations,
+            mu_factor=s.mu_factor,
+            x_scale="jac",
+            output=output,
+            iter_callback=stalled,
+        )
+    except _Stalled as stop:
+        last = stop.trace[-1]
+        end = full(np.asarray(last.candidate + last.step))[:, 0]
+        trace = [2.0 * float(t.objective) for t in stop.trace]
+        reason = (
+            f"stalled after {len(stop.trace)} iterations: {s.stall_iterations} in a row reduced the cost by "
+            f"less than {s.reduction_below:.0e} of itself"
+        )
+        log(reason)
+        return end, len(stop.trace), reason, [*trace, math.nan]
+    end = full(np.asarray(result.x))[:, 0]
+    trace = [2.0 * float(y) for y in result.extras.get("objective", [])]
+    reason = next((line for line in reversed(output.lines) if line.startswith("Terminated")), "no termination line")
+    done = max(len(trace) - 1, 0)  # one objective an iteration, and the end point's
+    return end, done, reason, trace
+
+
+class _Stalled(Exception):
+    def __init__(self, trace: list[Any]) -> None:
+        super().__init__("stalled")
+        self.trace = list(trace)
+
+
+def _phases(
+    problem: _Problem, z: np.ndarray, active: list[int], s: FitSettings, floor: float, log: Callable[[str], None]
+) -> tuple[np.ndarray, int, list[float], list[str], dict[int, float]]:
+    """Levenberg-Marquardt phases from ``z``: the first ``first_phase`` iterations, then the rest of
+    the budget; after each, the latency re-judged (a change restarts at it). A phase that stops by
+    itself near the noise floor ends the fit; one stopped above it restarts with a fresh regularizer.
+    Returns z, the iterations, the objective trace, each phase's termination and the latencies' costs."""
+    used, trace = 0, []
+    terminations: list[str] = []
+    costs: dict[int, float] = {}
+    while active and used < s.max_iterations:
+        budget = s.max_iterations - used if terminations else min(s.first_phase, s.max_iterations)
+        z, done, reason, phase_trace = _levenberg_marquardt(problem, z, active, budget, s, log)
+        used += max(done, 1)
+        trace += phase_trace[1:]
+        terminations.append(reason)
+        best, costs, point = _judge_latency(problem, z, s.latencies, active)
+        if best != problem.base.latency:
+            log(f"latency re-judged at the fit: {best} frame(s), not {problem.base.latency}; fitting on")
+            problem.base = replace(problem.base, latency=best)
+        elif "maximum iterations" not in reason and costs[best] < s.converged_above * floor:
+            z = point
+            break
+        z = point  # the probe's step, where it helped
+    return z, used, trace, terminations, costs
+
+
+def _claims(
+    chosen: Sequence[Parameter],
+    active: list[int],
+    errors: np.ndarray,
+    values: np.ndarray,
+    confounded: dict[str, str],
+    within: float,
+    reasons: dict[str, str],
+) -> list[str]:
+    """The claimed parameters; every other fitted one gets its reason in ``reasons``."""
+    identifiable = []
+    for row, i in enumerate(active):
+        p = chosen[i]
+        half = 1.96 * errors[row] * p.scale
+        if p.prior == 0.0 and p.name.startswith(("marker_offset_", "mocap_")):
+            reasons[p.name] = (
+                f"a registration offset: fitted, with its 95 % interval (+-{half:.2g}), but not claimed as a "
+                "relative figure (its value is near zero)"
+            )
+        elif p.name in confounded:
+            reasons[p.name] = confounded[p.name]
+        elif half > within * abs(values[i]):
+            reasons[p.name] = f"fitted, but its 95 % interval (+-{half:.2g}) is wider than {within:.0%} of its value"
+        else:
+            identifiable.append(p.name)
+    return identifiable
+
+
 def fit(
     logs: Sequence[RunLog],
     prior: RigInstance | None = None,
@@ -354,9 +758,12 @@ def fit(
     log: Callable[[str], None] = print,
 ) -> FitResult:
     """Fit the parameters (all, or ``names``) to ``logs``; see the module docstring."""
-    from mujoco import minimize
+    from softarm_gym._extras import require
 
-    start = time.perf_counter()
+    require("mujoco.sysid", "sysid", "optimize")
+    from mujoco import sysid
+
+    start, cpu = time.perf_counter(), time.process_time()
     s = settings or FitSettings()
     system = params or SystemParams()
     _check_geometry(logs, system)
@@ -367,124 +774,105 @@ def fit(
         unknown = sorted(set(names) - {p.name for p in every})
         raise ValueError(f"unknown parameter(s) {unknown}; known: {[p.name for p in every]}")
     replay = Replay(logs, system, len(chosen) + 1, s.marker_sigma, s.piston_sigma, s.num_threads)
-
-    # the latency first: an integer, tried at the prior
-    costs = {}
-    for latency in s.latencies:
-        r = replay.residuals([replace(prior, latency=latency)])[:, 0]
-        costs[latency] = float(r @ r)
-    latency = min(costs, key=costs.__getitem__)
-    base = replace(prior, latency=latency)
-    log(f"latency: {latency} frame(s) (cost {', '.join(f'{k}: {v:.4g}' for k, v in costs.items())})")
-
-    prior_values = np.array([p.prior for p in chosen])
-    scales = np.array([p.scale for p in chosen])
-    lows = np.array([(p.low - p.prior) / p.scale if math.isfinite(p.low) else -10.0 for p in chosen])
-
-    def residual(z: np.ndarray) -> np.ndarray:
-        z2 = z.reshape(len(chosen), -1)
-        instances = [instance_from(prior_values + scales * col, chosen, base) for col in z2.T]
-        return replay.residuals(instances)
-
-    def data_jacobian(z: np.ndarray, r: np.ndarray, columns: Sequence[int]) -> np.ndarray:
-        points = z[:, None] + s.fd_step * np.eye(len(chosen))[:, list(columns)]
-        return (residual(points) - r[:, None]) / s.fd_step
-
-    def classify(jacobian: np.ndarray, names: Sequence[Parameter]) -> tuple[np.ndarray, dict[str, str]]:
-        se, norms = _standard_errors(jacobian)
-        reasons = {}
-        for p, error, norm in zip(names, se, norms, strict=True):
-            if norm == 0:
-                reasons[p.name] = "no effect on these logs (its Jacobian column is zero)"
-            elif error > s.identifiable_below:
-                reasons[p.name] = (
-                    f"standard error {error:.2g} of its prior scale: other parameters change the markers and "
-                    "pistons the same way, or its effect is below the noise; held at the prior"
-                )
-        return se, reasons
-
-    # 1. which parameters these logs can tell, at the prior
+    times, seen = replay.layout()
+    floor = float(seen.sum())
+    problem = _Problem(replay, chosen, prior, s.fd_step)
     z = np.zeros(len(chosen))
-    r0 = residual(z)[:, 0]
+
+    # 1. the latency at the prior, and what these logs can tell there (noise-only errors)
+    latency, costs, _ = _judge_latency(problem, z, s.latencies)
+    problem.base = replace(prior, latency=latency)
+    log(f"latency at the prior: {latency} frame(s) (cost {', '.join(f'{k}: {v:.4g}' for k, v in costs.items())})")
+    r0 = problem.residual(z)[:, 0]
     cost_before = float(r0 @ r0)
-    j0 = data_jacobian(z, r0, range(len(chosen)))
-    _, reasons = classify(j0, chosen)
+    j0 = problem.jacobian(z, r0, range(len(chosen)))
+    se0, norms0 = _standard_errors(j0)
+    reasons: dict[str, str] = {}
+    for p, error, norm in zip(chosen, se0, norms0, strict=True):
+        if norm == 0:
+            reasons[p.name] = "no effect on these logs (its Jacobian column is zero); held at the prior"
+        elif error > s.fit_below:
+            reasons[p.name] = (
+                f"standard error {error:.2g} of its prior scale even with noise alone: the log cannot tell it "
+                "from the others; held at the prior"
+            )
     active = [i for i, p in enumerate(chosen) if p.name not in reasons]
-    confounded = _confounded(j0, active, chosen, s.confounding_below)
-    log(f"fitted: {len(active)} of {len(chosen)}, {len(active) - len(confounded)} of them separable")
-    trace: list[float] = [cost_before]
-    iterations = 0
-    if active:
-        sub = np.array(active)
+    log(f"fitting {len(active)} of {len(chosen)} parameters (noise floor {floor:.4g})")
 
-        # 2. Levenberg-Marquardt on those; mujoco.minimize passes points as columns (n, k)
-        def sub_residual(x: np.ndarray) -> np.ndarray:
-            x2 = x.reshape(len(sub), -1)
-            full = np.zeros((len(chosen), x2.shape[1]))
-            full[sub] = x2
-            out = residual(full)
-            return out[:, 0] if x.ndim == 1 else out
+    # 2. Levenberg-Marquardt, the latency re-judged at each phase's end
+    z, used, trace, terminations, costs = _phases(problem, z, active, s, floor, log)
+    trace = [cost_before, *trace]
+    latency = problem.base.latency
+    if not active:
+        _, costs, _ = _judge_latency(problem, z, s.latencies)
 
-        def sub_jacobian(x: np.ndarray, r: np.ndarray) -> np.ndarray:
-            columns = x.reshape(-1)[:, None] + s.fd_step * np.eye(len(sub))
-            return (sub_residual(columns) - r.reshape(-1, 1)) / s.fd_step
-
-        def record(trace_log: list) -> None:
-            trace.append(float(2 * trace_log[-1].objective) if hasattr(trace_log[-1], "objective") else math.nan)
-
-        x, iterations_log = minimize.least_squares(
-            np.zeros(len(sub)),
-            sub_residual,
-            bounds=[lows[sub], np.full(len(sub), 5.0)],
-            jacobian=sub_jacobian,
-            max_iter=s.max_iterations,
-            verbose=s.verbose,
-            iter_callback=record,
-            mu_factor=s.mu_factor,
-            x_scale="jac",
+    # 3. at the optimum: robust intervals, what the held ones bias, the claims
+    r1 = problem.residual(z)[:, 0]
+    held = [i for i in range(len(chosen)) if i not in active]
+    j1 = np.zeros((len(r1), len(chosen)))
+    if active:  # (the last phase's rollouts at z, kept: no simulation)
+        j1[:, active] = problem.jacobian(z, r1, active)
+    if seen_held := [i for i in held if norms0[i] > 0]:
+        j1[:, seen_held] = problem.jacobian(z, r1, seen_held)
+    blocks = np.floor(times / s.block_seconds).astype(int)
+    spread, bias = held_spread(j1, active, held)
+    # the robust error of the data and the spread the held parameters' prior leaves, together
+    robust = np.hypot(robust_standard_errors(j1[:, active], r1, blocks), spread) if active else np.array([])
+    white = np.sqrt(np.diag(sysid.calculate_intervals([r1], j1[:, active])[0])) if active else np.array([])
+    values = problem.values + problem.scales * z
+    confounded = _confounded(spread, bias, active, held, chosen, s.confounding_below)
+    identifiable = _claims(chosen, active, robust, values, confounded, s.claim_within, reasons)
+    ranked = sorted(costs.values())
+    ambiguous = len(ranked) > 1 and ranked[1] - ranked[0] < s.latency_margin * ranked[0]
+    if ambiguous:
+        reasons["latency"] = (
+            f"ambiguous: {latency} frame(s) is best, but another candidate's cost is within "
+            f"{s.latency_margin:.0%} ({', '.join(f'{k}: {v:.4g}' for k, v in costs.items())})"
         )
-        iterations = len(iterations_log)
-        z[sub] = np.asarray(x).reshape(-1)
-    # 3. the standard errors at the optimum
-    r1 = residual(z)[:, 0]
-    se, _ = classify(data_jacobian(z, r1, active), [chosen[i] for i in active]) if active else (np.array([]), {})
-    values = prior_values + scales * z
-    instance = instance_from(values, chosen, base)
     wall = time.perf_counter() - start
-    identifiable = [chosen[i].name for i in active if chosen[i].name not in confounded]
-    reasons.update(confounded)
-    standard_errors = {chosen[i].name: float(e * chosen[i].scale) for i, e in zip(active, se, strict=True)}
     log(
-        f"cost {cost_before:.4g} -> {float(r1 @ r1):.4g} in {iterations} iterations, {replay.rollouts} replays, "
-        f"{wall:.0f} s"
+        f"cost {cost_before:.4g} -> {float(r1 @ r1):.4g} (noise floor {floor:.4g}) in {used} iterations, "
+        f"{replay.rollouts} replays, {wall:.0f} s; {'; '.join(terminations) or 'nothing fitted'}"
     )
     return FitResult(
-        instance,
-        prior,
-        chosen,
-        {p.name: float(v) for p, v in zip(chosen, values, strict=True)},
-        standard_errors,
-        identifiable,
-        reasons,
-        latency,
-        cost_before,
-        float(r1 @ r1),
-        iterations,
-        replay.rollouts,
-        wall,
-        trace,
+        instance=problem.instance(z),
+        prior=prior,
+        params=chosen,
+        values={p.name: float(v) for p, v in zip(chosen, values, strict=True)},
+        standard_errors={chosen[i].name: float(e * chosen[i].scale) for i, e in zip(active, robust, strict=True)},
+        identifiable=identifiable,
+        not_identifiable=reasons,
+        latency=latency,
+        cost_before=cost_before,
+        cost_after=float(r1 @ r1),
+        iterations=used,
+        rollouts=replay.rollouts,
+        wall_time_s=wall,
+        trace=trace,
+        termination="; ".join(terminations),
+        noise_floor=floor,
+        latency_costs=costs,
+        latency_ambiguous=ambiguous,
+        white_noise_errors={chosen[i].name: float(e * chosen[i].scale) for i, e in zip(active, white, strict=True)},
+        cpu_time_s=time.process_time() - cpu,
     )
 
 
-def hidden_instance(seed: int, spread: float = 0.2, ranges: RealismRanges | None = None) -> RigInstance:
+def hidden_instance(
+    seed: int, spread: float = 0.2, ranges: RealismRanges | None = None, edge: float | None = None
+) -> RigInstance:
     """A test arm: every factor and magnitude of the prior perturbed by up to ``spread`` (uniform),
-    the offsets and the frame drawn within their documented ranges; the nominal latency."""
+    the offsets and the frame drawn within their documented ranges; the nominal latency. With
+    ``edge`` (a fraction, such as 0.85), every perturbation is between ``edge * spread`` and
+    ``spread`` in size, of either sign: an arm at the edge of the prior's range."""
     r = ranges or RealismRanges()
     prior = r.nominal
     rng = np.random.default_rng(seed)
 
     def f(value: float) -> float:
-        return float(value * rng.uniform(1 - spread, 1 + spread))
+        if edge is None:
+            return float(value * rng.uniform(1 - spread, 1 + spread))
+        return float(value * (1 + rng.choice((-1.0, 1.0)) * rng.uniform(edge * spread, spread)))
 
     n = len(prior.stiffness)
     values: dict[str, Any] = {

@@ -59,10 +59,15 @@ def write_report(
         f"Logs: {', '.join(str(log.path) for log in logs)} ({sum(log.duration for log in logs):.0f} s); "
         f"backend {logs[0].meta['backend']}.",
         "",
-        f"Fit: {result.iterations} Levenberg-Marquardt iterations, {result.rollouts} replays, "
-        f"{result.wall_time_s:.0f} s; cost (sum of squared residuals in units of the noise) "
-        f"{result.cost_before:.4g} at the prior, {result.cost_after:.4g} fitted; "
-        f"mocap latency {result.latency} frame(s).",
+        f"Fit: {result.iterations} Levenberg-Marquardt iterations (mujoco.sysid.optimize), {result.rollouts} "
+        f"replays, {result.wall_time_s:.0f} s ({result.cpu_time_s:.0f} s CPU); cost (sum of squared residuals in "
+        f"units of the noise) {result.cost_before:.4g} at the prior, {result.cost_after:.4g} fitted, against a "
+        f"noise floor of {result.noise_floor:.4g}. Stopped: {result.termination or 'nothing to fit'}.",
+        "",
+        f"Mocap latency: {result.latency} frame(s), "
+        + (result.not_identifiable["latency"] if result.latency_ambiguous else "identified")
+        + f" (cost at the fit for each candidate: "
+        f"{', '.join(f'{k}: {v:.4g}' for k, v in result.latency_costs.items())}).",
         "",
         "| tip RMS error | prior model | fitted model |",
         "|---|---|---|",
@@ -73,11 +78,22 @@ def write_report(
             f"| held-out log ({holdout['log']}) | {holdout['tip_rms_m_prior'] * 1e3:.2f} mm | "
             f"{holdout['tip_rms_m_fitted'] * 1e3:.2f} mm |"
         )
-    lines += ["", "## Identified", "", "| parameter | prior | fitted | standard error |", "|---|---|---|---|"]
+    lines += [
+        "",
+        "## Identified",
+        "",
+        "95 % intervals from the block sandwich (robust to the correlated residuals stick-slip leaves); beside "
+        "them, mujoco.sysid.calculate_intervals' white-noise figure.",
+        "",
+        "| parameter | prior | fitted | 95 % interval | white-noise 95 % |",
+        "|---|---|---|---|---|",
+    ]
     by_name = {p.name: p for p in result.params}
     for name in result.identifiable:
+        white = result.white_noise_errors.get(name)
         lines.append(
-            f"| {name} | {by_name[name].prior:.5g} | {result.values[name]:.5g} | {result.standard_errors[name]:.2g} |"
+            f"| {name} | {by_name[name].prior:.5g} | {result.values[name]:.5g} | "
+            f"+-{1.96 * result.standard_errors[name]:.2g} | {'' if white is None else f'+-{1.96 * white:.2g}'} |"
         )
     lines += [
         "",
