@@ -330,10 +330,11 @@ class Replay:
 
 @dataclass(frozen=True)
 class FitSettings:
-    max_iterations: int = 10
-    """Levenberg-Marquardt iterations at most, over all its phases (each costs one Jacobian)."""
-    first_phase: int = 3
-    """Iterations before the latency is first re-judged (at the prior it is often wrong: the
+    max_iterations: int = 20
+    """Levenberg-Marquardt iterations at most, over all its phases (each costs one Jacobian); a fit
+    that stalls near the noise floor ends sooner (an arm near the prior: 8-10)."""
+    phase: int = 3
+    """Iterations between two judgements of the latency (at the prior it is often wrong: the
     prior's misfit outweighs a frame of delay)."""
     fd_step: float = 0.02
     """Finite-difference step in z (2 % of each parameter's scale): larger than round-off, smaller
@@ -697,15 +698,15 @@ class _Stalled(Exception):
 def _phases(
     problem: _Problem, z: np.ndarray, active: list[int], s: FitSettings, floor: float, log: Callable[[str], None]
 ) -> tuple[np.ndarray, int, list[float], list[str], dict[int, float]]:
-    """Levenberg-Marquardt phases from ``z``: the first ``first_phase`` iterations, then the rest of
-    the budget; after each, the latency re-judged (a change restarts at it). A phase that stops by
-    itself near the noise floor ends the fit; one stopped above it restarts with a fresh regularizer.
+    """Levenberg-Marquardt phases of ``phase`` iterations from ``z``, within the budget; after each,
+    the latency re-judged (a change restarts at it). A phase that stops by itself near the noise
+    floor ends the fit; one stopped above it restarts with a fresh regularizer.
     Returns z, the iterations, the objective trace, each phase's termination and the latencies' costs."""
     used, trace = 0, []
     terminations: list[str] = []
     costs: dict[int, float] = {}
     while active and used < s.max_iterations:
-        budget = s.max_iterations - used if terminations else min(s.first_phase, s.max_iterations)
+        budget = min(s.phase, s.max_iterations - used)
         z, done, reason, phase_trace = _levenberg_marquardt(problem, z, active, budget, s, log)
         used += max(done, 1)
         trace += phase_trace[1:]
