@@ -41,6 +41,7 @@ def test_the_wheel_holds_the_package_data(wheel):
     assert not any(n.startswith(("tests/", "baselines/", "train/")) for n in names)
 
 
+@pytest.mark.slow  # 45-50 s (a venv, the wheel, four commands): the default suite's 15 minutes are full
 def test_the_commands_run_from_the_installed_wheel_outside_the_repo(wheel, tmp_path):
     # A venv that sees this interpreter's dependencies, with the wheel installed into it:
     # the venv's copy of the package comes first on its path.

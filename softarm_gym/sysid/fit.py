@@ -362,7 +362,8 @@ class FitSettings:
     """A phase ends when this many iterations in a row each reduce the cost by less than
     ``reduction_below`` of itself (at the noise floor that is a fraction of one residual's worth)."""
     converged_above: float = 1.5
-    """Cost over the noise floor (the observed residual count) above which a stopped fit restarts."""
+    """Cost over the noise floor (the observed residual count) above which a stopped fit restarts,
+    and at the end of which nothing is claimed (the fit is in a local minimum)."""
     marker_sigma: float = 2e-4
     piston_sigma: float = 1e-4
     num_threads: int = 2
@@ -823,6 +824,13 @@ def fit(
     values = problem.values + problem.scales * z
     confounded = _confounded(spread, bias, active, held, chosen, s.confounding_below)
     identifiable = _claims(chosen, active, robust, values, confounded, s.claim_within, reasons)
+    if float(r1 @ r1) > s.converged_above * floor:  # a local minimum: the intervals assume the model explains the log
+        for name in identifiable:
+            reasons[name] = (
+                f"not claimed: the fit ended at {float(r1 @ r1) / floor:.1f} times the noise floor (a local minimum, "
+                "or a model that does not explain the log), where no interval can be trusted"
+            )
+        identifiable = []
     ranked = sorted(costs.values())
     ambiguous = len(ranked) > 1 and ranked[1] - ranked[0] < s.latency_margin * ranked[0]
     if ambiguous:
@@ -830,6 +838,9 @@ def fit(
             f"ambiguous: {latency} frame(s) is best, but another candidate's cost is within "
             f"{s.latency_margin:.0%} ({', '.join(f'{k}: {v:.4g}' for k, v in costs.items())})"
         )
+    elif float(r1 @ r1) > s.converged_above * floor:
+        ambiguous = True
+        reasons["latency"] = f"not claimed: {latency} frame(s) is best where the fit ended, a local minimum"
     wall = time.perf_counter() - start
     log(
         f"cost {cost_before:.4g} -> {float(r1 @ r1):.4g} (noise floor {floor:.4g}) in {used} iterations, "
