@@ -418,3 +418,25 @@ def test_the_robust_errors_match_the_spread_of_the_estimate_under_correlated_noi
     white, _ = _standard_errors(jacobian / np.sqrt(5.0))  # Gauss-Newton, white noise of the same variance (1 + 4)
     np.testing.assert_allclose(robust, spread, rtol=0.3)
     assert (white < 0.5 * spread).all()
+
+
+def test_a_survey_run_in_parts_merges_with_the_later_pair_kept(tmp_path):
+    from softarm_gym.sysid.survey import main
+
+    def row(arm, seed, claimed, covered):
+        names = [f"p{i}" for i in range(claimed)]
+        return {
+            "arm": arm,
+            "program_seed": seed,
+            "claimed": [*names, "latency"],
+            "within_5pct": dict.fromkeys(names, True),
+            "covered": {n: i < covered for i, n in enumerate(names)},
+            "covered_white_noise": dict.fromkeys(names, False),
+            "fit": {"wall_time_s": 100.0, "cpu_time_s": 150.0},
+        }
+
+    (tmp_path / "a.json").write_text(json.dumps({"pairs": [row("hidden-1", 1, 4, 4), row("edge-2", 2, 0, 0)]}))
+    (tmp_path / "b.json").write_text(json.dumps({"pairs": [row("edge-2", 2, 4, 3)]}))
+    main(["--merge", str(tmp_path / "a.json"), str(tmp_path / "b.json"), "--out", str(tmp_path / "c.json")])
+    out = json.loads((tmp_path / "c.json").read_text())
+    assert len(out["pairs"]) == 2 and out["same_claimed_set"] and out["coverage"] == 7 / 8

@@ -1,6 +1,6 @@
 """The identification benchmark: hidden simulated arms, identified from their logs alone.
 
-    python -m softarm_gym.sysid.benchmark --out docs/sysid_benchmark.json     # about 15 minutes on 2 cores
+    python -m softarm_gym.sysid.benchmark --out docs/sysid_benchmark.json     # about 10 minutes on 2 cores
 
 For each of two hidden arms, rig-grade realism and mocap noise on (:func:`~softarm_gym.sysid.fit.hidden_instance`:
 seed 21, every factor and magnitude of the preset off by up to 20 %; and seed 22 at the edge, every one

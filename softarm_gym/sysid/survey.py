@@ -1,6 +1,8 @@
 """The claims across excitation programs and arms, and the coverage of the fit's intervals.
 
     python -m softarm_gym.sysid.survey --out docs/sysid_survey.json     # about 45 minutes on 2 cores
+    python -m softarm_gym.sysid.survey --pairs edge-33:10 --out part.json   # a part of it; then
+    python -m softarm_gym.sysid.survey --merge docs/sysid_survey.json part.json --out docs/sysid_survey.json
 
 Every pair of a hidden arm and a program seed (default: arm ``hidden-31`` with program seeds 1-8,
 ``hidden-32`` with 9 and ``edge-33`` with 10; none of them the benchmark's or the tests'):
@@ -62,6 +64,11 @@ def survey(pairs: tuple[tuple[str, int], ...] = PAIRS, log: Any = print) -> dict
             f"fit {row['fit']['wall_time_s']:.0f} s"
         )
         out.append(row)
+    return summarize(out)
+
+
+def summarize(out: list[dict[str, Any]]) -> dict[str, Any]:
+    """The survey's figures over its pairs' rows."""
     sets = {tuple(sorted(row["claimed"])) for row in out}
     covered = [c for row in out for c in row["covered"].values()]
     white = [c for row in out for c in row["covered_white_noise"].values()]
@@ -82,12 +89,21 @@ def survey(pairs: tuple[tuple[str, int], ...] = PAIRS, log: Any = print) -> dict
 def main(argv: list[str] | None = None) -> None:
     p = command_parser("python -m softarm_gym.sysid.survey", __doc__)
     p.add_argument("--pairs", nargs="+", default=None, help="ARM:SEED pairs, e.g. hidden-40:3 (default: the survey's)")
+    p.add_argument(
+        "--merge", nargs="+", default=None, help="survey files to join (a later file's pair replaces an earlier's)"
+    )
     p.add_argument("--out", default=None)
     args = p.parse_args(argv)
     pairs = PAIRS
     if args.pairs:
         pairs = tuple((label, int(seed)) for label, _, seed in (text.rpartition(":") for text in args.pairs))
-    out = survey(pairs)
+    if args.merge:  # a survey run in parts
+        rows = {
+            (r["arm"], r["program_seed"]): r for path in args.merge for r in json.loads(Path(path).read_text())["pairs"]
+        }
+        out = summarize(list(rows.values()))
+    else:
+        out = survey(pairs)
     print(
         f"same claimed set: {out['same_claimed_set']} (fewest {out['fewest_claimed']}); within 5 %: "
         f"{out['within_5pct']:.0%}; coverage {out['coverage']:.0%} (white-noise intervals "
