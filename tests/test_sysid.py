@@ -298,6 +298,31 @@ def test_excite_and_sysid_commands_write_a_twin_and_a_report(tmp_path):
     assert twin.unwrapped.rig_instance == RigInstance.from_dict(fitted["rig_instance"])
 
 
+def test_the_holds_are_the_frames_after_a_command_still_long_enough():
+    from softarm_gym.sysid.start import hold_frames
+
+    targets = np.zeros((10, 2))
+    targets[3:, 0] = 0.01  # a step at command 3; still from command 4 on
+    # marker frame t + 1 follows command t; still for 0.3 s (three periods) from command 6 on
+    assert hold_frames(targets, 0.1, 0.3).tolist() == [7, 8, 9, 10]
+
+
+def test_the_static_gains_are_read_off_the_holds_against_the_priors_replay(tmp_path):
+    from softarm_gym.sysid.start import gain_ratios
+
+    prior = RealismRanges().nominal
+    truth = replace(prior, agonist_gain=(1, 1, 1.3, 1, 1, 1), antagonist_gain=(1, 1, 1, 0.8, 1, 1))
+    log = read_log(excitation_log(tmp_path / "holds.mcap", truth, duration=30.0, noise="noise_free"))
+    replay = Replay([log], SystemParams(), 1)
+    replayed = [markers for markers, _ in replay.simulate([prior])[0]]
+    ratios = gain_ratios(replay.episodes, replayed, replay.period, replay.params.arm.base_angle, settle=0.5)
+    assert len(ratios) == 12  # every channel holds its segment bent, alone, in the staircases
+    expected = {(2, "agonist"): 1.3, (3, "antagonist"): 0.8}
+    for key, ratio in ratios.items():
+        # the gain scales the steady moment; friction and the hysteresis band keep it from exact
+        assert ratio == pytest.approx(expected.get(key, 1.0), rel=0.02), (key, ratio)
+
+
 @pytest.mark.parametrize("latency", [0, 1, 3])
 def test_the_replay_reproduces_a_noise_free_log_exactly(tmp_path, latency):
     # the replay rolls out without the latency and delays the markers itself
@@ -317,7 +342,7 @@ def test_a_hidden_arm_is_identified_from_a_60_s_log_and_its_twin_predicts_the_co
     claimed = {name: row for name, row in out["parameters"].items() if row["identifiable"]}
     assert len(out["fit"]["claimed"]) >= 14 and "latency" in out["fit"]["claimed"]
     assert {f"static_gain_{side}_{i}" for side in ("agonist", "antagonist") for i in range(6)} <= set(claimed)
-    assert "transfer_friction" in claimed and {"channel_compliance", "pressure_lag"} & set(claimed)
+    assert "transfer_friction_over_stiffness" in claimed and {"channel_compliance", "pressure_lag"} & set(claimed)
     for name, row in claimed.items():
         assert abs(row["error_pct"]) <= 5, (name, row)
     for name, row in out["parameters"].items():
@@ -440,3 +465,54 @@ def test_a_survey_run_in_parts_merges_with_the_later_pair_kept(tmp_path):
     main(["--merge", str(tmp_path / "a.json"), str(tmp_path / "b.json"), "--out", str(tmp_path / "c.json")])
     out = json.loads((tmp_path / "c.json").read_text())
     assert len(out["pairs"]) == 2 and out["same_claimed_set"] and out["coverage"] == 7 / 8
+
+
+def test_the_fits_box_holds_every_arm_of_the_family():
+    # a static gain is a ratio of three factors, each up to 20 % off: the edge arms need more than 3 spreads
+    from softarm_gym.sysid.fit import _Problem, parameters
+
+    prior = RealismRanges().nominal
+    params = parameters(prior)
+    lows, highs = _Problem(None, params, prior, 0.02).bounds()
+    for seed in range(40):
+        for arm in (hidden_instance(seed), hidden_instance(seed, edge=0.85)):
+            z = np.array([(v - p.prior) / p.scale for v, p in zip(values_of(arm, params), params, strict=True)])
+            inside = (z > lows) & (z < highs)
+            assert inside.all(), (seed, [p.name for p, ok in zip(params, inside, strict=True) if not ok])
+
+
+def test_the_gauss_newton_decrement_is_what_a_full_step_takes_off():
+    from softarm_gym.sysid.fit import _decrement
+
+    rng = np.random.default_rng(1)
+    jacobian = rng.normal(size=(50, 3))
+    step = np.array([0.5, -1.0, 2.0])
+    orthogonal = rng.normal(size=50)
+    orthogonal -= jacobian @ np.linalg.lstsq(jacobian, orthogonal, rcond=None)[0]
+    residual = jacobian @ step + orthogonal
+    # the cost r.r at the Gauss-Newton point is what is orthogonal to the columns
+    full = residual @ residual
+    assert _decrement(jacobian, residual[:, None]) == pytest.approx(full - orthogonal @ orthogonal, rel=1e-10)
+    assert _decrement(jacobian, orthogonal) == pytest.approx(0.0, abs=1e-18)
+
+
+def test_a_claim_needs_the_programs_design_and_a_tight_interval_at_the_optimum():
+    from softarm_gym.sysid.fit import Parameter, _claims
+
+    chosen = [
+        Parameter("damping", 1.0, 0.2, 0.05),  # designed within 1 %, 0.5 % at the optimum: claimed
+        Parameter("stiction_ratio", 1.3, 0.06, 1.0),  # designed within 3.5 %: never, however tight at the optimum
+        Parameter("hysteresis", 0.25, 0.05, 0.0),  # designed within 2 %, 6 % at the optimum: not claimed
+        Parameter("stiffness_0", 1.0, 0.2, 0.05),  # the force scale: fitted, never claimed
+        Parameter("mocap_angle", 0.0, 0.01, -np.inf),  # a registration offset: never
+    ]
+    half = np.array([0.005, 0.001, 0.06, 0.001, 0.01])  # 95 % half-widths at the optimum, fractions of the value
+    values = np.array([p.prior for p in chosen])
+    errors = half * np.where(values != 0, np.abs(values), 1.0) / (1.96 * np.array([p.scale for p in chosen]))
+    design = {p.name: d * abs(p.prior) / 1.96 for p, d in zip(chosen, [0.01, 0.035, 0.02, 0.01, 0.01], strict=True)}
+    reasons: dict[str, str] = {}
+    claimed = _claims(chosen, list(range(5)), errors, values, {}, design, FitSettings(), reasons)
+    assert claimed == ["damping"]
+    assert "program tells it only within 3.5%" in reasons["stiction_ratio"]
+    assert "at the optimum" in reasons["hysteresis"] and "force scale" in reasons["stiffness_0"]
+    assert "registration offset" in reasons["mocap_angle"]

@@ -132,8 +132,9 @@ def sysid_main(argv: list[str] | None = None) -> None:
     print(f"wrote {args.out}: {result.summary()}")
     if not result.identifiable:
         print(
-            "no parameter passed the identifiability test (a robust 95 % interval within "
-            f"{FitSettings().claim_within:.0%} of its value): "
+            "no parameter passed the identifiability test (told within "
+            f"{FitSettings().design_within:.0%} by the program's design at the prior, and a robust 95 % interval "
+            f"within {FitSettings().claim_within:.0%} of its value at the optimum): "
             + ("see the warnings above" if gaps else "log more of the excitation program, or fit fewer (--only)")
         )
     if args.report:

@@ -16,17 +16,19 @@ replay (the arm's pneumatics, friction and mocap model live in the simulation ba
 whose columns are rolled out together, one ``mujoco.rollout`` call a control period for all of them
 (:class:`~softarm_gym.backend.BatchedBackend`).
 
-The mocap latency is an integer: chosen at the prior, then re-judged at the end of each
+The fit starts at the prior with the static gains the log's holds show (:mod:`softarm_gym.sysid.start`:
+one replay). The mocap latency is an integer: chosen at the start, then re-judged at the end of each
 Levenberg-Marquardt phase (one replay a candidate); a fit that moved it, or stopped well above
 the noise floor, goes on with a fresh regularizer. The latency is claimed unless another
 candidate's cost at the optimum is within ``latency_margin`` of the best.
 
 A parameter is fitted when the log can tell it at all (noise-only standard error at the prior below
-``fit_below`` of its scale). It is claimed, judged at the optimum, when its robust 95 % interval
-(:func:`robust_standard_errors`: a block sandwich, because stick-slip leaves correlated residuals
-of no known variance) is within ``claim_within`` of its value and the parameters held at the prior
-cannot bias it past ``confounding_below``. ``mujoco.sysid.calculate_intervals``' white-noise
-intervals are reported beside them.
+``fit_below`` of its scale). It may be claimed when the program tells it within ``design_within`` at
+the prior (noise alone: a property of the program, the same for every arm), and it is claimed when,
+judged at the optimum, its robust 95 % interval (:func:`robust_standard_errors`: a block sandwich,
+because stick-slip leaves correlated residuals of no known variance) is within ``claim_within`` of
+its value and the parameters held at the prior cannot bias it past ``confounding_below``.
+``mujoco.sysid.calculate_intervals``' white-noise intervals are reported beside them.
 """
 
 from __future__ import annotations
@@ -53,6 +55,16 @@ whole frames, is chosen by replay rather than fitted)."""
 __all__ = ["Parameter", "parameters", "instance_from", "values_of", "Replay", "FitSettings", "FitResult", "fit"]
 
 
+BOUND = 3.0
+"""The fit's box, in prior spreads either side of the prior (60 % of a factor): an arm further off is
+not of this family, and a parameter the log barely shows (the last segment's stiffness) cannot
+wander to a nonphysical value."""
+
+GAIN_BOUND = 5.0
+"""The static gains' box: a static gain is a ratio of three factors (moment per pascal over stiffness and
+channel compliance), each up to 20 % off, so it may be 1.2 / 0.8**2 = 1.9 times the prior (z = 4.4)."""
+
+
 @dataclass(frozen=True)
 class Parameter:
     """One fitted quantity: its name, the prior value and the scale of ``z``."""
@@ -62,6 +74,8 @@ class Parameter:
     scale: float
     low: float
     """Physical lower bound."""
+    span: float = BOUND
+    """The fit's box: within this many ``scale`` either side of the prior (and above ``low``)."""
 
 
 def parameters(prior: RigInstance, ranges: RealismRanges | None = None) -> list[Parameter]:
@@ -73,7 +87,7 @@ def parameters(prior: RigInstance, ranges: RealismRanges | None = None) -> list[
     for i in range(n):
         for side in ("agonist", "antagonist"):
             gain = getattr(prior, f"{side}_gain")[i] / (prior.stiffness[i] * c)
-            out.append(Parameter(f"static_gain_{side}_{i}", gain, 0.2 * gain, 0.05 * gain))
+            out.append(Parameter(f"static_gain_{side}_{i}", gain, 0.2 * gain, 0.05 * gain, GAIN_BOUND))
     s0 = prior.stiffness[0]
     out.append(Parameter("stiffness_0", s0, 0.2 * s0, 0.05))
     for i in range(1, n):
@@ -342,11 +356,17 @@ class FitSettings:
     fit_below: float = 3.0
     """Noise-only standard error at the prior, in units of the parameter's scale, above which a
     parameter is held at the prior (the log tells it no better than three times its prior spread)."""
-    claim_within: float = 0.04
-    """A fitted parameter is claimed when its 95 % interval (robust, at the optimum) is within this
-    fraction of its value, and the held parameters bias it by less than ``confounding_below``.
-    Registration offsets (marker offsets, the mocap frame: prior 0) are fitted with their intervals
-    but never claimed: a relative figure of a value near zero says nothing."""
+    design_within: float = 0.03
+    """A fitted parameter may be claimed only when the program tells it within this fraction of its
+    value at the prior (noise-only 95 % interval, ``marker_sigma`` and ``piston_sigma``): a property
+    of the program and the prior, not of the arm or the noise drawn, so the claimed set is the
+    same from one arm and program seed to the next."""
+    claim_within: float = 0.05
+    """It is claimed when, moreover, its robust 95 % interval at the optimum is within this fraction of
+    its value (wider than the design's: stick-slip correlates the residuals), and the held parameters
+    bias it by less than ``confounding_below``. Registration offsets (marker offsets, the mocap
+    frame: prior 0) are fitted with their intervals but never claimed: a relative figure of a value
+    near zero says nothing."""
     confounding_below: float = 0.02
     """Bias, as a fraction of its value, that the held parameters' prior uncertainty may cause in a
     fitted one (linearized at the optimum, one standard deviation)."""
@@ -359,11 +379,19 @@ class FitSettings:
     within this fraction of the best one's."""
     reduction_below: float = 1e-4
     stall_iterations: int = 2
+    decrement_below: float = 1.0
     """A phase ends when this many iterations in a row each reduce the cost by less than
-    ``reduction_below`` of itself (at the noise floor that is a fraction of one residual's worth)."""
+    ``reduction_below`` of itself (at the noise floor that is a fraction of one residual's worth) and
+    a full Gauss-Newton step would reduce it by less than ``decrement_below`` (in units of the noise
+    variance: the fit is within about a standard error of the optimum in every direction)."""
     converged_above: float = 1.5
     """Cost over the noise floor (the observed residual count) above which a stopped fit restarts,
     and at the end of which nothing is claimed (the fit is in a local minimum)."""
+    start_from_holds: bool = True
+    """Start the static gains at the ratios the log's holds show against the prior's replay (one replay;
+    :mod:`softarm_gym.sysid.start`), not at the prior."""
+    settle: float = 1.0
+    """s a command must have been still for a frame to count as a hold."""
     marker_sigma: float = 2e-4
     piston_sigma: float = 1e-4
     num_threads: int = 2
@@ -404,6 +432,8 @@ class FitResult:
     white_noise_errors: dict[str, float] = field(default_factory=dict)
     """``mujoco.sysid.calculate_intervals``' standard errors (white noise, variance from the residuals)."""
     cpu_time_s: float = 0.0
+    design_errors: dict[str, float] = field(default_factory=dict)
+    """Noise-only standard errors at the prior (physical): what the program can tell of each parameter."""
 
     @property
     def unclaimed(self) -> list[str]:
@@ -435,6 +465,7 @@ class FitResult:
             "values": self.values,
             "standard_errors": self.standard_errors,
             "white_noise_standard_errors": self.white_noise_errors,
+            "design_standard_errors": self.design_errors,
             "identifiable": self.identifiable,
             "fitted_not_claimed": self.unclaimed,
             "held_at_prior": self.held,
@@ -548,12 +579,6 @@ class _Lines(io.TextIOBase):
         return len(text)
 
 
-BOUND = 3.0
-"""The fit's box, in prior spreads either side of the prior (60 % of a factor): an arm further off is
-not of this family, and a parameter the log barely shows (the last segment's stiffness) cannot
-wander to a nonphysical value."""
-
-
 class _Problem:
     """The fit's residual in ``z`` (columns are candidates), on a shared replay."""
 
@@ -564,9 +589,9 @@ class _Problem:
         self._last: tuple[tuple[bytes, int], list[int], np.ndarray] | None = None
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
-        """The box in z: within ``BOUND`` prior spreads, and above each parameter's physical bound."""
-        lows = [max((p.low - p.prior) / p.scale, -BOUND) if math.isfinite(p.low) else -BOUND for p in self.chosen]
-        return np.array(lows), np.full(len(self.chosen), BOUND)
+        """The box in z: within each parameter's span of prior spreads, and above its physical bound."""
+        lows = [max((p.low - p.prior) / p.scale, -p.span) if math.isfinite(p.low) else -p.span for p in self.chosen]
+        return np.array(lows), np.array([p.span for p in self.chosen])
 
     def instance(self, z: np.ndarray) -> RigInstance:
         return instance_from(self.values + self.scales * z, self.chosen, self.base)
@@ -653,12 +678,17 @@ def _levenberg_marquardt(
 
     def stalled(trace: list[Any]) -> None:
         # mujoco.minimize has no tolerance on the objective: a run of iterations that each reduce it by
-        # less than reduction_below of itself ends the phase here (the accepted step is the log's)
+        # less than reduction_below of itself ends the phase here (the accepted step is the log's), once
+        # a full Gauss-Newton step would gain less than decrement_below too (LM crawling along a valley
+        # of correlated parameters, far from the optimum in its standard errors, reduces little)
         last = trace[-s.stall_iterations :]
         if len(trace) > s.stall_iterations and all(
             t.step is not None and t.reduction < s.reduction_below * t.objective for t in last
         ):
-            raise _Stalled(trace)
+            j, r, x = last[-1].jacobian, last[-1].residual, np.asarray(last[-1].candidate).ravel()
+            free = (x > lows[sub] + 1e-9) & (x < highs[sub] - 1e-9)  # one held at a bound would push on it
+            if j is None or r is None or _decrement(j[:, free], r) < s.decrement_below:
+                raise _Stalled(trace)
 
     try:
         _, result = sysid.optimize(
@@ -690,6 +720,14 @@ def _levenberg_marquardt(
     return end, done, reason, trace
 
 
+def _decrement(jacobian: np.ndarray, residual: np.ndarray) -> float:
+    """What a full Gauss-Newton step would take off the cost ``r.r``: ``r^T P_J r``, ``P_J`` the
+    projection on the Jacobian's columns."""
+    step = np.linalg.lstsq(jacobian, residual.ravel(), rcond=None)[0]
+    gain = jacobian @ step
+    return float(gain @ gain)
+
+
 class _Stalled(Exception):
     def __init__(self, trace: list[Any]) -> None:
         super().__init__("stalled")
@@ -719,6 +757,8 @@ def _phases(
         elif "maximum iterations" not in reason and costs[best] < s.converged_above * floor:
             z = point
             break
+        elif done == 0 and np.array_equal(point, z):
+            break  # neither Levenberg-Marquardt nor the probe moved: another phase would not either
         z = point  # the probe's step, where it helped
     return z, used, trace, terminations, costs
 
@@ -729,7 +769,8 @@ def _claims(
     errors: np.ndarray,
     values: np.ndarray,
     confounded: dict[str, str],
-    within: float,
+    design: dict[str, float],
+    s: FitSettings,
     reasons: dict[str, str],
 ) -> list[str]:
     """The claimed parameters; every other fitted one gets its reason in ``reasons``."""
@@ -737,18 +778,53 @@ def _claims(
     for row, i in enumerate(active):
         p = chosen[i]
         half = 1.96 * errors[row] * p.scale
+        designed = 1.96 * design[p.name] / abs(p.prior) if p.prior else math.inf
         if p.prior == 0.0 and p.name.startswith(("marker_offset_", "mocap_")):
             reasons[p.name] = (
                 f"a registration offset: fitted, with its 95 % interval (+-{half:.2g}), but not claimed as a "
                 "relative figure (its value is near zero)"
             )
+        elif p.name == "stiffness_0":
+            reasons[p.name] = (
+                f"the force scale: fitted (+-{half:.2g}), never claimed. Scaling every stiffness, moment per pascal, "
+                "mass, drag and friction together leaves the motion as it was but for the pressure saturation, so "
+                "only a model of the saturation tells it, and the program's design tells it within 2-3 %"
+            )
         elif p.name in confounded:
             reasons[p.name] = confounded[p.name]
-        elif half > within * abs(values[i]):
-            reasons[p.name] = f"fitted, but its 95 % interval (+-{half:.2g}) is wider than {within:.0%} of its value"
+        elif designed > s.design_within:
+            reasons[p.name] = (
+                f"fitted, but the program tells it only within {designed:.1%} at the prior, noise alone "
+                f"(a claim needs {s.design_within:.0%}); its interval at the optimum: +-{half:.2g}"
+            )
+        elif half > s.claim_within * abs(values[i]):
+            reasons[p.name] = (
+                f"fitted, but its 95 % interval at the optimum (+-{half:.2g}) is wider than {s.claim_within:.0%} "
+                "of its value"
+            )
         else:
             identifiable.append(p.name)
     return identifiable
+
+
+def _start(problem: _Problem, s: FitSettings, log: Callable[[str], None]) -> np.ndarray:
+    """The starting ``z``: the prior, with the static gains the log's holds show (:mod:`.start`)."""
+    z = np.zeros(len(problem.chosen))
+    if not s.start_from_holds:
+        return z
+    from softarm_gym.sysid.start import gain_ratios, gain_start
+
+    replay = problem.replay
+    markers = [m for m, _ in replay.simulate([problem.instance(z)])[0]]
+    ratios = gain_ratios(replay.episodes, markers, replay.period, replay.params.arm.base_angle, s.settle)
+    if not ratios:
+        log("no holds in the logs: the fit starts at the prior")
+        return z
+    log(
+        f"static gains from the holds: {len(ratios)} channel(s), {min(ratios.values()):.3g}-"
+        f"{max(ratios.values()):.3g} times the prior"
+    )
+    return gain_start(problem.chosen, ratios, *problem.bounds())
 
 
 def fit(
@@ -779,16 +855,12 @@ def fit(
     times, seen = replay.layout()
     floor = float(seen.sum())
     problem = _Problem(replay, chosen, prior, s.fd_step)
-    z = np.zeros(len(chosen))
 
-    # 1. the latency at the prior, and what these logs can tell there (noise-only errors)
-    latency, costs, _ = _judge_latency(problem, z, s.latencies)
-    problem.base = replace(prior, latency=latency)
-    log(f"latency at the prior: {latency} frame(s) (cost {', '.join(f'{k}: {v:.4g}' for k, v in costs.items())})")
-    r0 = problem.residual(z)[:, 0]
-    cost_before = float(r0 @ r0)
-    j0 = problem.jacobian(z, r0, range(len(chosen)))
-    se0, norms0 = _standard_errors(j0)
+    # 1. what the program can tell at all: noise-only errors at the prior (the replay's Jacobian depends on
+    #    the commands and the model, not on what was measured: the design, the same for every arm)
+    zero = np.zeros(len(chosen))
+    r0 = problem.residual(zero)[:, 0]
+    se0, norms0 = _standard_errors(problem.jacobian(zero, r0, range(len(chosen))))
     reasons: dict[str, str] = {}
     for p, error, norm in zip(chosen, se0, norms0, strict=True):
         if norm == 0:
@@ -799,16 +871,26 @@ def fit(
                 "from the others; held at the prior"
             )
     active = [i for i, p in enumerate(chosen) if p.name not in reasons]
+    design = {p.name: float(e * p.scale) for p, e, n in zip(chosen, se0, norms0, strict=True) if n > 0}
+
+    # 2. the start: the static gains the holds show; the latency there
+    z = _start(problem, s, log)
+    # (no Gauss-Newton step here: far from the optimum a wrong latency's step can win, and lead into its basin)
+    latency, costs, _ = _judge_latency(problem, z, s.latencies)
+    problem.base = replace(prior, latency=latency)
+    log(f"latency at the start: {latency} frame(s) (cost {', '.join(f'{k}: {v:.4g}' for k, v in costs.items())})")
+    r_start = problem.residual(z)[:, 0]
+    cost_before, cost_start = float(r0 @ r0), float(r_start @ r_start)
     log(f"fitting {len(active)} of {len(chosen)} parameters (noise floor {floor:.4g})")
 
-    # 2. Levenberg-Marquardt, the latency re-judged at each phase's end
+    # 3. Levenberg-Marquardt, the latency re-judged at each phase's end
     z, used, trace, terminations, costs = _phases(problem, z, active, s, floor, log)
-    trace = [cost_before, *trace]
+    trace = [cost_before, cost_start, *trace]
     latency = problem.base.latency
     if not active:
         _, costs, _ = _judge_latency(problem, z, s.latencies)
 
-    # 3. at the optimum: robust intervals, what the held ones bias, the claims
+    # 4. at the optimum: robust intervals, what the held ones bias, the claims
     r1 = problem.residual(z)[:, 0]
     held = [i for i in range(len(chosen)) if i not in active]
     j1 = np.zeros((len(r1), len(chosen)))
@@ -823,7 +905,7 @@ def fit(
     white = np.sqrt(np.diag(sysid.calculate_intervals([r1], j1[:, active])[0])) if active else np.array([])
     values = problem.values + problem.scales * z
     confounded = _confounded(spread, bias, active, held, chosen, s.confounding_below)
-    identifiable = _claims(chosen, active, robust, values, confounded, s.claim_within, reasons)
+    identifiable = _claims(chosen, active, robust, values, confounded, design, s, reasons)
     if float(r1 @ r1) > s.converged_above * floor:  # a local minimum: the intervals assume the model explains the log
         for name in identifiable:
             reasons[name] = (
@@ -867,6 +949,7 @@ def fit(
         latency_ambiguous=ambiguous,
         white_noise_errors={chosen[i].name: float(e * chosen[i].scale) for i, e in zip(active, white, strict=True)},
         cpu_time_s=time.process_time() - cpu,
+        design_errors=design,
     )
 
 
