@@ -180,6 +180,24 @@ def test_the_default_program_is_the_design_criterions_choice():
     )
 
 
+def test_the_committed_claim_design_passes_one_set_with_margin_either_side_of_the_line():
+    out = json.loads((Path(__file__).parents[1] / "docs" / "sysid_claim_design.json").read_text())
+    assert out["design_within"] == FitSettings().design_within
+    assert out["same_set"] and len(out["seeds"]) >= 8
+    assert out["widest_claimable"] < 0.9 * out["design_within"] < out["design_within"] < 0.9 * out["narrowest_other"]
+
+
+@pytest.mark.slow
+def test_the_claim_design_is_the_same_set_for_other_program_seeds():
+    """``python -m softarm_gym.sysid.design --claims ...`` on seeds the committed figures do not hold (a minute)."""
+    from softarm_gym.sysid.design import claim_design
+
+    committed = json.loads((Path(__file__).parents[1] / "docs" / "sysid_claim_design.json").read_text())
+    out = claim_design([21, 22], log=lambda _: None)
+    expected = next(iter(committed["seeds"].values()))["may_be_claimed"]
+    assert out["same_set"] and out["seeds"]["21"]["may_be_claimed"] == expected
+
+
 def test_two_parameters_are_fitted_from_a_small_log(tmp_path):
     prior = RealismRanges().nominal
     truth = replace(prior, agonist_gain=(1.0, 1.0, 1.12, 1.0, 1.0, 1.0), hysteresis=0.3)

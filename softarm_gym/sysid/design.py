@@ -1,6 +1,7 @@
 """Which excitation program: D-optimal over a family of shapes, on the fit's Jacobian at the prior.
 
     python -m softarm_gym.sysid.design --out docs/sysid_design.json     # about 3 minutes on 2 cores
+    python -m softarm_gym.sysid.design --claims 1 2 3 4 5 6 7 8 9 10 --out docs/sysid_claim_design.json
 
 Each candidate program of :data:`FAMILY` is run on the prior arm (the simulator, no noise) and the
 fit's finite-difference Jacobian is taken there, every parameter in units of its prior scale. The
@@ -8,12 +9,17 @@ criterion is D-optimality: the log-determinant of the information ``J^T J`` (in 
 measurement noise) over the parameters with an effect, so a program that leaves any of them
 unseen scores low. The candidate with the highest criterion is :class:`ExcitationSettings`'
 default; ``tests/test_sysid.py`` checks that the default is still the family's best.
+
+With ``--claims``, the fit's design test instead (:attr:`~softarm_gym.sysid.fit.FitSettings.design_within`):
+the default program at each given program seed, every parameter's noise-only 95 % interval at the
+prior, the set that may be claimed, and whether it is the same for every seed.
 """
 
 from __future__ import annotations
 
 import json
 import tempfile
+from collections.abc import Sequence
 from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
@@ -24,7 +30,7 @@ from softarm_gym._cli import command_parser
 from softarm_gym.realism import RealismRanges, RigInstance
 from softarm_gym.sysid.excite import ExcitationSettings
 
-__all__ = ["FAMILY", "information", "d_criterion", "evaluate", "main"]
+__all__ = ["FAMILY", "information", "d_criterion", "evaluate", "claim_design", "main"]
 
 FAMILY: dict[str, ExcitationSettings] = {
     "in turn, 2 levels": ExcitationSettings(parallel=False, levels=2, chirp_share=0.45, single_share=0.7),
@@ -92,12 +98,46 @@ def evaluate(family: dict[str, ExcitationSettings] | None = None, log: Any = pri
     return {"best": best, "candidates": rows}
 
 
+def claim_design(seeds: Sequence[int], log: Any = print) -> dict[str, Any]:
+    """The design test of the claims on the default program, for each program seed."""
+    from softarm_gym.sysid.fit import FitSettings, _standard_errors, never_claimed, parameters
+
+    chosen = parameters(RealismRanges().nominal)
+    within = FitSettings().design_within
+    rows: dict[str, dict[str, Any]] = {}
+    for seed in seeds:
+        se, _ = _standard_errors(information(ExcitationSettings(), program_seed=seed))
+        half = {p.name: 1.96 * float(e) * p.scale / abs(p.prior) for p, e in zip(chosen, se, strict=True) if p.prior}
+        may = sorted(p.name for p in chosen if p.name in half and half[p.name] <= within and not never_claimed(p))
+        rows[str(seed)] = {"half_width": half, "may_be_claimed": may}
+        log(f"program seed {seed}: {len(may)} may be claimed")
+    may_sets = {tuple(row["may_be_claimed"]) for row in rows.values()}
+    inside = [row["half_width"][n] for row in rows.values() for n in row["may_be_claimed"]]
+    others = [p.name for p in chosen if p.name in rows[str(seeds[0])]["half_width"] and not never_claimed(p)]
+    outside = [row["half_width"][n] for row in rows.values() for n in others if n not in row["may_be_claimed"]]
+    return {
+        "design_within": within,
+        "same_set": len(may_sets) == 1,
+        "widest_claimable": max(inside, default=None),
+        "narrowest_other": min(outside, default=None),
+        "seeds": rows,
+    }
+
+
 def main(argv: list[str] | None = None) -> None:
     p = command_parser("python -m softarm_gym.sysid.design", __doc__)
     p.add_argument("--out", default=None, help="write the figures here (.json)")
+    p.add_argument("--claims", nargs="+", type=int, default=None, help="the claims' design test at these program seeds")
     args = p.parse_args(argv)
-    out = evaluate()
-    print(f"best: {out['best']}")
+    if args.claims:
+        out = claim_design(args.claims)
+        print(
+            f"same set for every seed: {out['same_set']}; widest claimable interval {out['widest_claimable']:.2%}, "
+            f"narrowest other {out['narrowest_other']:.2%} (the line: {out['design_within']:.0%})"
+        )
+    else:
+        out = evaluate()
+        print(f"best: {out['best']}")
     if args.out:
         Path(args.out).write_text(json.dumps(out, indent=1))
         print(f"wrote {args.out}")

@@ -52,7 +52,17 @@ _MAGNITUDES = tuple(n for n in fields_of(RigInstance, "magnitude") if n not in (
 """The non-ideality magnitudes fitted as they are (the stiction ratio is fitted above 1; the latency, in
 whole frames, is chosen by replay rather than fitted)."""
 
-__all__ = ["Parameter", "parameters", "instance_from", "values_of", "Replay", "FitSettings", "FitResult", "fit"]
+__all__ = [
+    "Parameter",
+    "parameters",
+    "instance_from",
+    "values_of",
+    "Replay",
+    "FitSettings",
+    "FitResult",
+    "fit",
+    "never_claimed",
+]
 
 
 BOUND = 3.0
@@ -763,6 +773,19 @@ def _phases(
     return z, used, trace, terminations, costs
 
 
+def never_claimed(p: Parameter) -> str | None:
+    """Why ``p`` is fitted but never claimed, whatever the log (None: it may be)."""
+    if p.prior == 0.0 and p.name.startswith(("marker_offset_", "mocap_")):
+        return "a registration offset (a relative figure of a value near zero says nothing)"
+    if p.name == "stiffness_0":
+        return (
+            "the force scale (scaling every stiffness, moment per pascal, mass, drag and friction together leaves "
+            "the motion as it was but for the pressure saturation: only a model of the saturation tells it, and "
+            "the program's design tells it within 2-3 %, across any line)"
+        )
+    return None
+
+
 def _claims(
     chosen: Sequence[Parameter],
     active: list[int],
@@ -779,17 +802,8 @@ def _claims(
         p = chosen[i]
         half = 1.96 * errors[row] * p.scale
         designed = 1.96 * design[p.name] / abs(p.prior) if p.prior else math.inf
-        if p.prior == 0.0 and p.name.startswith(("marker_offset_", "mocap_")):
-            reasons[p.name] = (
-                f"a registration offset: fitted, with its 95 % interval (+-{half:.2g}), but not claimed as a "
-                "relative figure (its value is near zero)"
-            )
-        elif p.name == "stiffness_0":
-            reasons[p.name] = (
-                f"the force scale: fitted (+-{half:.2g}), never claimed. Scaling every stiffness, moment per pascal, "
-                "mass, drag and friction together leaves the motion as it was but for the pressure saturation, so "
-                "only a model of the saturation tells it, and the program's design tells it within 2-3 %"
-            )
+        if never := never_claimed(p):
+            reasons[p.name] = f"{never}: fitted (+-{half:.2g}), never claimed"
         elif p.name in confounded:
             reasons[p.name] = confounded[p.name]
         elif designed > s.design_within:
