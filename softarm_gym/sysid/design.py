@@ -105,16 +105,18 @@ def claim_design(seeds: Sequence[int], log: Any = print) -> dict[str, Any]:
     chosen = parameters(RealismRanges().nominal)
     within = FitSettings().design_within
     rows: dict[str, dict[str, Any]] = {}
+    inside: list[float] = []
+    outside: list[float] = []
     for seed in seeds:
         se, _ = _standard_errors(information(ExcitationSettings(), program_seed=seed))
         half = {p.name: 1.96 * float(e) * p.scale / abs(p.prior) for p, e in zip(chosen, se, strict=True) if p.prior}
-        may = sorted(p.name for p in chosen if p.name in half and half[p.name] <= within and not never_claimed(p))
+        candidates = [p.name for p in chosen if p.name in half and not never_claimed(p)]
+        may = sorted(n for n in candidates if half[n] <= within)
         rows[str(seed)] = {"half_width": half, "may_be_claimed": may}
+        inside += [half[n] for n in may]
+        outside += [half[n] for n in candidates if n not in may]
         log(f"program seed {seed}: {len(may)} may be claimed")
     may_sets = {tuple(row["may_be_claimed"]) for row in rows.values()}
-    inside = [row["half_width"][n] for row in rows.values() for n in row["may_be_claimed"]]
-    others = [p.name for p in chosen if p.name in rows[str(seeds[0])]["half_width"] and not never_claimed(p)]
-    outside = [row["half_width"][n] for row in rows.values() for n in others if n not in row["may_be_claimed"]]
     return {
         "design_within": within,
         "same_set": len(may_sets) == 1,

@@ -893,8 +893,7 @@ def fit(
     latency, costs, _ = _judge_latency(problem, z, s.latencies)
     problem.base = replace(prior, latency=latency)
     log(f"latency at the start: {latency} frame(s) (cost {', '.join(f'{k}: {v:.4g}' for k, v in costs.items())})")
-    r_start = problem.residual(z)[:, 0]
-    cost_before, cost_start = float(r0 @ r0), float(r_start @ r_start)
+    cost_before, cost_start = float(r0 @ r0), costs[latency]
     log(f"fitting {len(active)} of {len(chosen)} parameters (noise floor {floor:.4g})")
 
     # 3. Levenberg-Marquardt, the latency re-judged at each phase's end
