@@ -372,7 +372,7 @@ def test_a_hidden_arm_is_identified_from_a_60_s_log_and_its_twin_predicts_the_co
 
 @pytest.mark.slow
 def test_the_claims_hold_across_programs_and_arms_and_the_intervals_cover_the_truth():
-    """The survey (about an hour): ``python -m softarm_gym.sysid.survey``."""
+    """The survey (about 25 minutes): ``python -m softarm_gym.sysid.survey``."""
     from softarm_gym.sysid.survey import survey
 
     out = survey(log=lambda _: None)
@@ -512,6 +512,26 @@ def test_the_gauss_newton_decrement_is_what_a_full_step_takes_off():
     full = residual @ residual
     assert _decrement(jacobian, residual[:, None]) == pytest.approx(full - orthogonal @ orthogonal, rel=1e-10)
     assert _decrement(jacobian, orthogonal) == pytest.approx(0.0, abs=1e-18)
+
+
+def test_broydens_update_predicts_the_step_and_changes_nothing_across_it():
+    from softarm_gym.sysid.fit import _broyden
+
+    rng = np.random.default_rng(2)
+    old = rng.normal(size=(40, 5))
+    true = old + 0.3 * rng.normal(size=(40, 5))  # a linear residual r(x) = true @ x
+    step = rng.normal(size=5)
+    new = _broyden(old, step, true @ step)
+    np.testing.assert_allclose(new @ step, true @ step, rtol=1e-12)  # the secant condition
+    across = rng.normal(size=5)
+    across -= step * (across @ step) / (step @ step)
+    np.testing.assert_allclose(new @ across, old @ across, rtol=1e-12)  # the least change
+    # on a linear residual, steps along every axis in turn recover its Jacobian
+    j = old
+    for axis in np.eye(5):
+        j = _broyden(j, axis, true @ axis)
+    np.testing.assert_allclose(j, true, rtol=1e-12)
+    assert _broyden(old, np.zeros(5), np.zeros(40)) is old
 
 
 def test_a_claim_needs_the_programs_design_and_a_tight_interval_at_the_optimum():

@@ -12,9 +12,10 @@ The optimizer is ``mujoco.sysid.optimize`` (its ``"mujoco"`` backend, Levenberg-
 :func:`mujoco.minimize.least_squares`) on the residuals ``(simulated - logged) / sigma`` of every
 marker coordinate and piston feedback of every logged frame. The residual is the project's own
 replay (the arm's pneumatics, friction and mocap model live in the simulation backend, not in an
-``MjModel`` that ``mujoco.sysid``'s model modifiers could edit), with finite-difference Jacobians
-whose columns are rolled out together, one ``mujoco.rollout`` call a control period for all of them
-(:class:`~softarm_gym.backend.BatchedBackend`).
+``MjModel`` that ``mujoco.sysid``'s model modifiers could edit). Its Jacobian is taken by finite
+differences, the columns rolled out together (one ``mujoco.rollout`` call a control period for all of
+them: :class:`~softarm_gym.backend.BatchedBackend`): at every iteration far from the noise floor, once
+a phase near it, where Broyden's formula updates it between.
 
 The fit starts at the prior with the static gains the log's holds show (:mod:`softarm_gym.sysid.start`:
 one replay). The mocap latency is an integer: chosen at the start, then re-judged at the end of each
@@ -360,6 +361,14 @@ class FitSettings:
     phase: int = 3
     """Iterations between two judgements of the latency (at the prior it is often wrong: the
     prior's misfit outweighs a frame of delay)."""
+    broyden: bool = True
+    """Near the noise floor (below ``converged_above`` times it), update the Jacobian by Broyden's
+    rank-one formula from each step's change of the residual (no rollout) instead of taking it again
+    by finite differences (one rollout a column): a phase there costs one finite-difference
+    Jacobian, at its start. Further off, where the Jacobian changes from step to step, finite
+    differences at every iteration (with Broyden's update there, an edge arm's first phase ended far
+    enough off for a wrong latency to win). The stop, the latency's judgement and the intervals use
+    finite differences."""
     fd_step: float = 0.02
     """Finite-difference step in z (2 % of each parameter's scale): larger than round-off, smaller
     than the curvature of the residual; stick-slip makes smaller steps noisy."""
@@ -390,10 +399,13 @@ class FitSettings:
     reduction_below: float = 1e-4
     stall_iterations: int = 2
     decrement_below: float = 1.0
-    """A phase ends when this many iterations in a row each reduce the cost by less than
+    """A phase ends early when this many iterations in a row each reduce the cost by less than
     ``reduction_below`` of itself (at the noise floor that is a fraction of one residual's worth) and
     a full Gauss-Newton step would reduce it by less than ``decrement_below`` (in units of the noise
-    variance: the fit is within about a standard error of the optimum in every direction)."""
+    variance: the fit is within about a standard error of the optimum in every direction). The fit
+    ends after a phase near the noise floor that gained less than ``decrement_below``, or where that
+    step, on a finite-difference Jacobian, would (on a cost that stick-slip makes rough, finite
+    differences overstate the step's gain: 4-10 near the optimum of hidden-31's program-8 log)."""
     converged_above: float = 1.5
     """Cost over the noise floor (the observed residual count) above which a stopped fit restarts,
     and at the end of which nothing is claimed (the fit is in a local minimum)."""
@@ -634,34 +646,47 @@ def _judge_latency(
     Each candidate is scored at ``z`` and, with ``active`` parameters, after one damped Gauss-Newton
     step of them under that latency: parameters fitted at a wrong latency make up for part of it
     (a pressure lag, a mass), so the right one may only win once they move back. Its Jacobian comes
-    from the rollouts already made at ``z`` (the latency only delays the markers): one replay a candidate.
+    from the rollouts of one Jacobian at ``z`` (the latency only delays the markers); the step is
+    replayed (one replay) only where its linear prediction beats the best cost at ``z``.
     """
     base = problem.base
     lows, highs = problem.bounds()
-    costs, points = {}, {}
+    residuals = {}
     for latency in latencies:
         problem.base = replace(base, latency=latency)
-        r = problem.residual(z)[:, 0]
-        costs[latency], points[latency] = float(r @ r), z
-        if active:
-            j = problem.jacobian(z, r, active)
-            h = j.T @ j
-            step = np.linalg.solve(h + 1e-3 * np.diag(np.diag(h)) + 1e-12 * np.eye(len(h)), -j.T @ r)
-            trial = z.copy()
-            trial[list(active)] = np.clip(z[list(active)] + step, lows[list(active)], highs[list(active)])
-            cost = problem.cost(trial)
-            if cost < costs[latency]:
-                costs[latency], points[latency] = cost, trial
+        residuals[latency] = problem.residual(z)[:, 0]
+    costs = {latency: float(r @ r) for latency, r in residuals.items()}
+    points = dict.fromkeys(latencies, z)
+    bar, a = min(costs.values()), list(active)
+    for latency, r in residuals.items() if active else ():
+        problem.base = replace(base, latency=latency)
+        j = problem.jacobian(z, r, a)
+        h = j.T @ j
+        step = np.linalg.solve(h + 1e-3 * np.diag(np.diag(h)) + 1e-12 * np.eye(len(h)), -j.T @ r)
+        trial = z.copy()
+        trial[a] = np.clip(z[a] + step, lows[a], highs[a])
+        predicted = r + j @ (trial[a] - z[a])
+        if predicted @ predicted < bar and (cost := problem.cost(trial)) < costs[latency]:
+            costs[latency], points[latency] = cost, trial
     problem.base = base
     best = min(costs, key=costs.__getitem__)
     return best, costs, points[best]
 
 
 def _levenberg_marquardt(
-    problem: _Problem, z: np.ndarray, active: list[int], iterations: int, s: FitSettings, log: Callable[[str], None]
+    problem: _Problem,
+    z: np.ndarray,
+    active: list[int],
+    iterations: int,
+    s: FitSettings,
+    log: Callable[[str], None],
+    carried: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+    quasi_below: float = math.inf,
 ) -> tuple[np.ndarray, int, str, list[float]]:
     """``mujoco.sysid.optimize`` on the ``active`` parameters from ``z``: the new z, the iterations,
-    the termination message and the objective trace."""
+    the termination message and the objective trace. ``carried``: a point near ``z``, its residual
+    and its finite-difference Jacobian (active columns), to start from by Broyden's update, which is
+    used at costs below ``quasi_below`` (above, finite differences at every iteration)."""
     from mujoco import sysid
 
     sub = np.array(active)
@@ -678,8 +703,20 @@ def _levenberg_marquardt(
         out = problem.residual(full(x))
         return [out[:, 0] if np.ndim(x) == 1 else out], None, None
 
+    taken: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []  # the last (x, r, J)
+    if carried is not None:
+        taken.append((carried[0][sub], carried[1], carried[2]))
+
     def jacobian(x: np.ndarray, r: np.ndarray) -> np.ndarray:
-        return problem.jacobian(full(x)[:, 0], r.reshape(-1), active)
+        # finite differences (one rollout a column) unless a Jacobian near x is at hand: Broyden's update
+        x, r = x.reshape(-1), r.reshape(-1)
+        if s.broyden and taken and r @ r < quasi_below:
+            x0, r0, j0 = taken[0]
+            j = _broyden(j0, x - x0, r - r0)
+        else:
+            j = problem.jacobian(full(x)[:, 0], r, active)
+        taken[:] = [(x.copy(), r.copy(), j)]
+        return j
 
     initial = sysid.ParameterDict()
     for i in active:
@@ -730,6 +767,15 @@ def _levenberg_marquardt(
     return end, done, reason, trace
 
 
+def _broyden(jacobian: np.ndarray, dx: np.ndarray, dr: np.ndarray) -> np.ndarray:
+    """Broyden's rank-one update of ``jacobian`` for a step ``dx`` that changed the residual by ``dr``:
+    the least change that makes it predict that step exactly."""
+    size = float(dx @ dx)
+    if size == 0.0:
+        return jacobian
+    return jacobian + np.outer(dr - jacobian @ dx, dx / size)
+
+
 def _decrement(jacobian: np.ndarray, residual: np.ndarray) -> float:
     """What a full Gauss-Newton step would take off the cost ``r.r``: ``r^T P_J r``, ``P_J`` the
     projection on the Jacobian's columns."""
@@ -748,29 +794,49 @@ def _phases(
     problem: _Problem, z: np.ndarray, active: list[int], s: FitSettings, floor: float, log: Callable[[str], None]
 ) -> tuple[np.ndarray, int, list[float], list[str], dict[int, float]]:
     """Levenberg-Marquardt phases of ``phase`` iterations from ``z``, within the budget; after each,
-    the latency re-judged (a change restarts at it). A phase that stops by itself near the noise
-    floor ends the fit; one stopped above it restarts with a fresh regularizer.
+    the latency re-judged (a change restarts at it). The fit ends after a phase near the noise floor
+    that took less than ``decrement_below`` off the cost, or from whose end a full Gauss-Newton step
+    would (:func:`_remaining`); any other goes on with a fresh regularizer, from the finite-difference
+    Jacobian the judgement took at the phase's end.
     Returns z, the iterations, the objective trace, each phase's termination and the latencies' costs."""
     used, trace = 0, []
     terminations: list[str] = []
     costs: dict[int, float] = {}
+    carried = None
     while active and used < s.max_iterations:
         budget = min(s.phase, s.max_iterations - used)
-        z, done, reason, phase_trace = _levenberg_marquardt(problem, z, active, budget, s, log)
+        z, done, reason, phase_trace = _levenberg_marquardt(
+            problem, z, active, budget, s, log, carried, s.converged_above * floor
+        )
         used += max(done, 1)
         trace += phase_trace[1:]
         terminations.append(reason)
         best, costs, point = _judge_latency(problem, z, s.latencies, active)
+        carried = None
         if best != problem.base.latency:
             log(f"latency re-judged at the fit: {best} frame(s), not {problem.base.latency}; fitting on")
             problem.base = replace(problem.base, latency=best)
-        elif "maximum iterations" not in reason and costs[best] < s.converged_above * floor:
             z = point
-            break
-        elif done == 0 and np.array_equal(point, z):
+            continue
+        r = problem.residual(z)[:, 0]
+        j = problem.jacobian(z, r, active)  # (from the rollouts the judgement made)
+        if costs[best] < s.converged_above * floor and (
+            phase_trace[0] - costs[best] < s.decrement_below or _remaining(problem, z, j, r, active) < s.decrement_below
+        ):
+            return point, used, trace, terminations, costs  # near the floor, and neither gains the noise
+        if done == 0 and np.array_equal(point, z):
             break  # neither Levenberg-Marquardt nor the probe moved: another phase would not either
-        z = point  # the probe's step, where it helped
+        z, carried = point, (z, r, j)  # the probe's step, where it helped
     return z, used, trace, terminations, costs
+
+
+def _remaining(problem: _Problem, z: np.ndarray, j: np.ndarray, r: np.ndarray, active: Sequence[int]) -> float:
+    """The Gauss-Newton decrement at ``z`` over the active parameters not at a bound (``j``: their
+    columns of the Jacobian there; ``r``: the residual)."""
+    lows, highs = problem.bounds()
+    a = np.asarray(active)
+    free = (z[a] > lows[a] + 1e-9) & (z[a] < highs[a] - 1e-9)
+    return _decrement(j[:, free], r)
 
 
 def never_claimed(p: Parameter) -> str | None:

@@ -1,6 +1,6 @@
 """The claims across excitation programs and arms, and the coverage of the fit's intervals.
 
-    python -m softarm_gym.sysid.survey --out docs/sysid_survey.json     # about 40 minutes on 2 cores
+    python -m softarm_gym.sysid.survey --out docs/sysid_survey.json     # about 25 minutes on 2 cores
     python -m softarm_gym.sysid.survey --pairs edge-33:10 --out part.json   # a part of it; then
     python -m softarm_gym.sysid.survey --merge docs/sysid_survey.json part.json --out docs/sysid_survey.json
 
