@@ -353,7 +353,7 @@ def test_the_replay_reproduces_a_noise_free_log_exactly(tmp_path, latency):
 
 @pytest.mark.slow
 def test_a_hidden_arm_is_identified_from_a_60_s_log_and_its_twin_predicts_the_controller():
-    """The acceptance experiment on one arm (about 8 minutes): ``python -m softarm_gym.sysid.benchmark``."""
+    """The acceptance experiment on one arm (about 2 minutes): ``python -m softarm_gym.sysid.benchmark``."""
     from softarm_gym.sysid.benchmark import arm, run
 
     out = run({"edge-23": arm("edge-23")}, program_seed=4, trials=2)["arms"]["edge-23"]
