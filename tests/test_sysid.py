@@ -211,6 +211,7 @@ def test_two_parameters_are_fitted_from_a_small_log(tmp_path):
     for name in result.identifiable:
         assert result.values[name] == pytest.approx(true[name], rel=0.05), (name, result.values[name], true[name])
     assert result.cost_after < 0.5 * result.cost_before
+    assert "the fit ended" in result.termination.rsplit("; ", 1)[-1]  # the fit's own stop, after the optimizer's
 
 
 def test_fitted_parameters_load_everywhere(tmp_path):

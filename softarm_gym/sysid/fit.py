@@ -820,13 +820,20 @@ def _phases(
             continue
         r = problem.residual(z)[:, 0]
         j = problem.jacobian(z, r, active)  # (from the rollouts the judgement made)
-        if costs[best] < s.converged_above * floor and (
-            phase_trace[0] - costs[best] < s.decrement_below or _remaining(problem, z, j, r, active) < s.decrement_below
-        ):
-            return point, used, trace, terminations, costs  # near the floor, and neither gains the noise
+        near = costs[best] < s.converged_above * floor
+        gained, remaining = phase_trace[0] - costs[best], _remaining(problem, z, j, r, active) if near else math.inf
+        if near and min(gained, remaining) < s.decrement_below:
+            terminations.append(
+                f"the fit ended near the noise floor: the last phase gained {gained:.3g} and a full Gauss-Newton step "
+                f"would gain {remaining:.3g} (below {s.decrement_below:g} ends it)"
+            )
+            return point, used, trace, terminations, costs
         if done == 0 and np.array_equal(point, z):
-            break  # neither Levenberg-Marquardt nor the probe moved: another phase would not either
+            terminations.append("the fit ended: neither Levenberg-Marquardt nor the latency's probe moved")
+            return z, used, trace, terminations, costs
         z, carried = point, (z, r, j)  # the probe's step, where it helped
+    if active:
+        terminations.append(f"the fit ended: its {s.max_iterations} iterations spent")
     return z, used, trace, terminations, costs
 
 
