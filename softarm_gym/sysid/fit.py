@@ -608,7 +608,7 @@ class _Problem:
         self.replay, self.chosen, self.base, self.step = replay, list(chosen), base, step
         self.values = np.array([p.prior for p in chosen])
         self.scales = np.array([p.scale for p in chosen])
-        self._last: tuple[tuple[bytes, int], list[int], np.ndarray] | None = None
+        self._taken: dict[int, tuple[bytes, list[int], np.ndarray]] = {}  # per latency: the last (z, columns, J)
 
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         """The box in z: within each parameter's span of prior spreads, and above its physical bound."""
@@ -623,14 +623,14 @@ class _Problem:
         return self.replay.residuals([self.instance(col) for col in z2.T])
 
     def jacobian(self, z: np.ndarray, r: np.ndarray, columns: Sequence[int]) -> np.ndarray:
-        columns = list(columns)
-        key = (z.tobytes(), self.base.latency)
-        if self._last is not None and self._last[0] == key and set(columns) <= set(self._last[1]):
-            # LM's first Jacobian is (part of) the one taken at the prior
-            return self._last[2][:, [self._last[1].index(c) for c in columns]]
+        columns, key = list(columns), z.tobytes()
+        last = self._taken.get(self.base.latency)
+        if last is not None and last[0] == key and set(columns) <= set(last[1]):
+            # (part of) one taken here already: at the prior, or by the latency's judgement at a phase's end
+            return last[2][:, [last[1].index(c) for c in columns]]
         points = z[:, None] + self.step * np.eye(len(self.chosen))[:, columns]
         out = (self.residual(points) - r[:, None]) / self.step
-        self._last = (key, columns, out)
+        self._taken[self.base.latency] = (key, columns, out)
         return out
 
     def cost(self, z: np.ndarray) -> float:
@@ -819,7 +819,7 @@ def _phases(
             z = point
             continue
         r = problem.residual(z)[:, 0]
-        j = problem.jacobian(z, r, active)  # (from the rollouts the judgement made)
+        j = problem.jacobian(z, r, active)  # the judgement's
         near = costs[best] < s.converged_above * floor
         gained, remaining = phase_trace[0] - costs[best], _remaining(problem, z, j, r, active) if near else math.inf
         if near and min(gained, remaining) < s.decrement_below:
