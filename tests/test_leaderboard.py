@@ -177,3 +177,29 @@ def test_the_goal_env_trains_with_hindsight_replay_through_the_zoo(tmp_path):
     run = Path(tmp_path) / "sac" / "SoftArm-ReachGoal-Easy-v1_1"
     assert (run / "SoftArm-ReachGoal-Easy-v1.zip").is_file()
     assert "HerReplayBuffer" in (run / "SoftArm-ReachGoal-Easy-v1" / "config.yml").read_text()
+
+
+def test_the_summary_merges_boards_run_in_parts_and_refuses_other_cases(tmp_path, capsys):
+    from softarm_gym.leaderboard import summary
+
+    docs = Path(__file__).resolve().parents[1] / "docs" / "leaderboard_issue24"
+    boards = [docs / "ppo_1m", docs / "sac_jax_1m"]
+    rows = summary.merge(boards)
+    keys = [(r["algo"], r["realism"], r["board"]) for r in rows]
+    assert keys.count(("classical", "ideal", "ppo_1m")) == 1 and ("classical", "ideal", "sac_jax_1m") not in keys
+    assert ("ppo", "ideal", "ppo_1m") in keys and ("sac_jax", "ideal", "sac_jax_1m") in keys
+    ppo = next(r for r in rows if r["algo"] == "ppo")
+    own = json.loads((docs / "ppo_1m" / "leaderboard.json").read_text())["rows"]
+    assert ppo["shifted"] == next(r for r in own if r["algo"] == "ppo")["shifted"]  # the board's figures, as they were
+    assert summary.main([str(b) for b in boards]) == 0
+    assert "| medium | ideal | sac_jax | 5 | 1,000,000 env steps |" in capsys.readouterr().out
+
+    other = tmp_path / "other"
+    other.mkdir()
+    data = json.loads((docs / "sac_jax_1m" / "leaderboard.json").read_text())
+    data["scoring"]["n_rigs"] = 3
+    (other / "leaderboard.json").write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="other cases"):
+        summary.merge([boards[0], other])
+    with pytest.raises(FileNotFoundError, match="no leaderboard"):
+        summary.merge([tmp_path])

@@ -69,6 +69,38 @@ def test_a_gated_residual_is_the_same_in_every_form_and_fades_at_the_target():
             Residual(ClassicalPolicy(env), bad, 6)
 
 
+def test_a_held_residual_is_the_same_in_every_form_and_integrates_its_output():
+    rule = {"scale": 0.2, "gate": 1.0, "hold": 0.05}
+    ours = _run(VecResidual(make_sb3_vec_env(ID, 2, max_episode_steps=4), rule), 9)
+    native = _run(make_sb3_vec_env(ID, 2, max_episode_steps=4, residual=rule), 9)
+    theirs = _run(DummyVecEnv([lambda: ResidualWrapper(gym.make(ID, max_episode_steps=4), rule) for _ in range(2)]), 9)
+    assert data_equivalence(ours, theirs, exact=True) and data_equivalence(native, theirs, exact=True)
+    assert not ours[4][0][:, -6:].any() and ours[4][3][0]["terminal_observation"][-6:].any()  # reset, kept
+
+    from softarm_gym.control.classical import ClassicalPolicy
+    from softarm_gym.control.residual import Residual
+
+    env = gym.make(ID)
+    residual = Residual(ClassicalPolicy(env), {"scale": 0.2, "gate": 0.01, "hold": 0.05}, 6)
+    obs, _ = env.reset(seed=0)
+    task = env.unwrapped.obs_layout["task"]
+    far, near = obs.copy(), obs.copy()
+    far[task.start + 4 : task.start + 6] = (0.03, 0.04)  # 5 cm off: gate 1
+    near[task.start + 4 : task.start + 6] = (0.003, 0.004)  # 5 mm off: gate 0.5
+    gates, a = np.array([[1.0], [0.5]]), np.full((2, 6), 0.5)
+    for step in range(1, 4):
+        seen = residual.augment(np.stack([far, near]), [step == 1, step == 1])
+        np.testing.assert_allclose(seen[:, -6:], gates * 0.05 * 0.5 * (step - 1) / 0.2 * np.ones(6), atol=1e-6)
+        base = residual.base_actions.astype(np.float64)
+        held = np.minimum(gates * 0.05 * 0.5 * step, 0.2)
+        expected = np.clip(base + gates * 0.2 * 0.5 + held, -1, 1) - base
+        np.testing.assert_allclose(residual.compose(a) - base, expected, atol=1e-6)
+    assert residual.augment(np.stack([far, near]), [True, False])[0, -6:].tolist() == [0.0] * 6
+    for bad in ({"scale": 0.2, "hold": 0.3}, {"scale": 0.2, "hold": 0.0}, {"scale": 0.2, "hold": True}):
+        with pytest.raises(ValueError, match="residual hold"):
+            Residual(ClassicalPolicy(env), bad, 6)
+
+
 def test_adapter_needs_same_step_autoreset():
     with pytest.raises(ValueError, match="SAME_STEP"):
         SB3VecEnv(gym.make_vec(ID, num_envs=2))

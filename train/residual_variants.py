@@ -6,7 +6,8 @@ never the shifted rigs or the held-out arms of the headline).
     python train/residual_variants.py --runs runs/residual_variants --only leak gate10
     python train/residual_variants.py --runs runs/residual_variants --table   # score the finished runs only
 
-Each variant adds one choice to the one before it (the last is the learner's configuration). Prints the mean
+Each variant up to ``gate10`` adds one choice to the one before it (``gate10`` is the learner's configuration);
+each one after it changes one thing of ``gate10`` (a held correction, a slower one, a pool of 32 rigs). Prints the mean
 true tip error (cm) at the 6th and the 10th second on the 40 rig-grade and 8 ideal tuning cases, and the paired
 difference against the classical controller; docs/leaderboard.md (issue 24 note) has the figures.
 """
@@ -32,6 +33,9 @@ VARIANTS = {
     "precision3": [f"env_kwargs={{{BASE}, error_integral_leak = 0.5, reward_precision_weight = 3.0, {POOL}}}"],
     "gate5": ["residual_gate=0.005", PRECISE],
     "gate10": ["residual_gate=0.01", PRECISE],
+    "hold": ["residual_gate=0.01", "residual_hold=0.01", PRECISE],
+    "hold_slow": ["residual_gate=0.01", "residual_hold=0.002", PRECISE],
+    "pool32": ["residual_gate=0.01", PRECISE.replace(POOL, "rig_pool = 32, rig_pool_ideal = 16")],
 }  # fmt: skip
 SCALES = {"leak_scale005": 0.05}
 
@@ -56,13 +60,18 @@ if __name__ == "__main__":
             run_variant(name, args.runs, args.timesteps)
     done = [str(Path(args.runs) / n) for n in args.only if (Path(args.runs) / n / "last_policy.json").is_file()]
     result = headline.evaluate(["classical", "paper", *done], splits=headline.TUNING_SPLITS)
-    print("| variant | rig 6th | rig 10th | rig 10th - classical [95 %] | ideal 6th | ideal 10th |")
-    print("|---|---|---|---|---|---|")
+    print("| variant | rig 6th | rig 10th | rig 10th - classical [95 %] | cases 0.3 cm worse | the rest - classical "
+          "| ideal 6th | ideal 10th |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|---|")
     raw = result["raw"]
+    classical = np.asarray(raw["classical"]["tuning"]["10th"])
     for policy in result["policies"]:
         rig, ideal = raw[policy]["tuning"], raw[policy]["tuning_ideal"]
-        paired = headline.paired_interval(np.asarray(rig["10th"]), np.asarray(raw["classical"]["tuning"]["10th"]))
+        late = np.asarray(rig["10th"]) - classical  # per case, at the 10th second
+        paired = headline.paired_interval(np.asarray(rig["10th"]), classical)
         cells = [np.mean(rig["6th"]), np.mean(rig["10th"])]
         diff = "-" if policy == "classical" else f"{paired[0]:+.3f} [{paired[1]:+.3f}, {paired[2]:+.3f}]"
-        print(f"| {Path(policy).name} | {cells[0]:.3f} | {cells[1]:.3f} | {diff} | "
-              f"{np.mean(ideal['6th']):.3f} | {np.mean(ideal['10th']):.3f} |")  # fmt: skip
+        worse = late > 0.3  # held off the target: the late window's losses come from a few such cases
+        rest = late[~worse].mean()
+        print(f"| {Path(policy).name} | {cells[0]:.3f} | {cells[1]:.3f} | {diff} | {worse.sum()} of {len(late)} "
+              f"| {rest:+.3f} | {np.mean(ideal['6th']):.3f} | {np.mean(ideal['10th']):.3f} |")  # fmt: skip

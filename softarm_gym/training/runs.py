@@ -154,9 +154,9 @@ def prepare_run(args, algo: str) -> tuple[Path, dict]:
     if residual:
         hp.update(hp.get("residual_overrides", {}))
     hp.update(command_line)  # --hp wins over the config and its residual overrides
-    gate = hp.pop("residual_gate", None)
-    if residual and gate is not None:
-        residual = {"scale": residual, "gate": gate}  # the rule's file form (softarm_gym.control.residual)
+    rule = {key: hp.pop(f"residual_{key}") for key in ("gate", "hold") if f"residual_{key}" in hp}
+    if residual and rule:
+        residual = {"scale": residual, **rule}  # the rule's file form (softarm_gym.control.residual)
     hp.pop("residual", None)
     hp.pop("residual_overrides", None)
     env_kwargs = dict(hp.pop("env_kwargs", {}))

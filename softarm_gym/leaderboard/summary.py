@@ -1,0 +1,89 @@
+"""One table from several leaderboards run in parts (each its own ``--work`` and ``--out``, e.g. one learner at
+one budget): every learned row of every board, and each (tier, model)'s classical, paper and random rows once.
+
+    python -m softarm_gym.leaderboard.summary docs/leaderboard_issue24/*/ --out docs/leaderboard_issue24/summary.md
+
+Each board's rows are its own ``leaderboard.json`` figures, unchanged (the same cases and scoring in every board:
+checked); the table says which board each row came from, so its command and learning curves are one click away.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Any
+
+from softarm_gym._cli import command_parser
+from softarm_gym.leaderboard.protocol import BASELINES
+from softarm_gym.leaderboard.report import _ci, _improvement_cell, _rank, _unit
+
+__all__ = ["merge", "table", "main"]
+
+_TIERS = ("easy", "medium", "hard")
+
+
+def merge(boards: list[Path]) -> list[dict[str, Any]]:
+    """Every board's rows with its name under ``board``: the learned rows of all, each baseline row once."""
+    rows: list[dict[str, Any]] = []
+    scoring: dict[str, Any] | None = None
+    seen: set[tuple[str, str, str, int]] = set()
+    for board in boards:
+        path = board / "leaderboard.json"
+        if not path.is_file():
+            raise FileNotFoundError(f"{board}: no leaderboard.json (run softarm-gym leaderboard --out {board})")
+        data = json.loads(path.read_text())
+        if scoring is not None and data["scoring"] != scoring:
+            raise ValueError(
+                f"{board} was scored on other cases ({data['scoring']}) than the boards before ({scoring})"
+            )
+        scoring = data["scoring"]
+        for row in data["rows"]:
+            key = (row["algo"], row["tier"], row["realism"], row["budget"])
+            if key in seen and row["algo"] in BASELINES:
+                continue
+            if key in seen:
+                raise ValueError(f"{board}: {row['algo']} ({row['tier']}, {row['realism']}) at {row['budget']} twice")
+            seen.add(key)
+            rows.append({**row, "board": board.name, "command": data["command"]})
+    rows.sort(key=lambda r: (_TIERS.index(r["tier"]), r["realism"], _rank(r["algo"]), r["budget"]))
+    return rows
+
+
+def table(rows: list[dict[str, Any]]) -> str:
+    """The rows as one markdown table (the leaderboard's columns, and the board each row came from)."""
+    lines = [
+        "| tier | model | policy | seeds | budget | train wall (s, mean / max) | success, targets "
+        "| IQM error, targets (cm) | success, shifted | mean error, shifted (cm) "
+        "| P(better than classical / paper), shifted | board |",
+        "|" + "---|" * 12,
+    ]
+    for s in rows:
+        unit = _unit(s["algo"])
+        budget = f"{s['budget']:,} {unit}" if unit else "-"
+        train = f"{s['train_wall_s']['mean']:.0f} / {s['train_wall_s']['max']:.0f}" if unit else "-"
+        t, sh = s["targets"], s["shifted"]
+        lines.append(
+            f"| {s['tier']} | {s['realism']} | {s['algo']} | {len(s['seeds'])} | {budget} | {train} "
+            f"| {_ci(t['success'], 0, True)} | {_ci(t['iqm_pos_error_cm'])} | {_ci(sh['success'], 0, True)} "
+            f"| {_ci(sh['mean_pos_error_cm'])} | {_improvement_cell(s)} | `{s['board']}` |"
+        )
+    return "\n".join(lines) + "\n"
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = command_parser("python -m softarm_gym.leaderboard.summary", __doc__)
+    p.add_argument("boards", nargs="+", type=Path, help="leaderboard output folders (each with leaderboard.json)")
+    p.add_argument("--out", type=Path, default=None, help="write the table here (default: print it)")
+    args = p.parse_args(argv)
+    text = table(merge(args.boards))
+    if args.out is None:
+        print(text, end="")
+    else:
+        args.out.write_text(text)
+        print(f"wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
