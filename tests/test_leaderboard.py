@@ -203,3 +203,13 @@ def test_the_summary_merges_boards_run_in_parts_and_refuses_other_cases(tmp_path
         summary.merge([boards[0], other])
     with pytest.raises(FileNotFoundError, match="no leaderboard"):
         summary.merge([tmp_path])
+
+
+def test_only_the_whole_protocol_writes_docs_without_an_out():
+    from softarm_gym.leaderboard.command import default_out
+
+    assert default_out([]) == "docs" and default_out(["--num-cpus", "2", "--work", "w"]) == "docs"
+    for part in (["--algos", "ppo"], ["--tiers", "medium"], ["--medium-seeds", "2"], ["--budget", "ppo=10"],
+                 ["--n-rigs", "3"], ["--curve-points", "2"]):  # fmt: skip
+        assert default_out([*part, "--work", "w"]) == str(Path("w") / "board"), part
+    assert default_out(["--algos", "ppo", "--out", "docs"]) == "docs"

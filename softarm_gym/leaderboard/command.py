@@ -13,12 +13,15 @@ interrupted leaderboard resumes, and a new algorithm or seed costs only its own 
 another scoring (``--n-rigs``, ``--per-rig``, ``--n-targets``) rescores the finished runs without
 training them again (and replaces their results: give it its own ``--work`` copy to keep both).
 ``--aggregate-only`` rewrites the tables from the kept cells. Outputs: ``<out>/leaderboard.md``,
-``<out>/leaderboard.json`` and ``<out>/img/leaderboard_<tier>.png`` (performance profiles).
+``<out>/leaderboard.json`` and ``<out>/img/leaderboard_<tier>.png`` (performance profiles). Without
+``--out`` the whole protocol writes ``docs/`` and a part of it (other algorithms, tiers, seeds, budgets or
+scoring) ``<work>/board/``: a partial run never replaces the committed board unless asked to.
 Needs the ``bench`` extra (``pip install "softarm-gym[bench]"``).
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import os
@@ -175,7 +178,24 @@ def _schedule(todo: list[Cell], work: Path, scoring: Scoring, address: str | Non
         raise SystemExit(f"{len(failed)} cell(s) failed: {', '.join(failed)} (rerun to retry them)")
 
 
-def main(argv: list[str] | None = None) -> int:
+def _whole_protocol(args: argparse.Namespace, parser: argparse.ArgumentParser) -> bool:
+    """Whether every option that decides the cells or their scoring is at its default (the committed board)."""
+    keys = ("algos", "tiers", "realism", "seeds", "medium_seeds", "budget", "n_targets", "n_rigs", "per_rig")
+    return all(getattr(args, k) == parser.get_default(k) for k in (*keys, "curve_points"))
+
+
+def default_out(argv: list[str]) -> str:
+    """Where ``argv``'s board is written when it names no ``--out``."""
+    p = parser()
+    args = p.parse_args(argv)
+    return args.out if args.out is not None else _default_out(args, p)
+
+
+def _default_out(args: argparse.Namespace, p: argparse.ArgumentParser) -> str:
+    return "docs" if _whole_protocol(args, p) else str(Path(args.work) / "board")
+
+
+def parser() -> argparse.ArgumentParser:
     p = command_parser("softarm-gym leaderboard", __doc__)
     p.add_argument("--algos", nargs="+", default=list(learners()), choices=learners())
     p.add_argument("--tiers", nargs="+", default=["easy", "medium", "hard"], choices=["easy", "medium", "hard"])
@@ -188,11 +208,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--per-rig", type=int, default=Scoring.per_rig, help="random targets per shifted rig")
     p.add_argument("--curve-points", type=int, default=Scoring.curve_points, help="learning-curve points of every run")
     p.add_argument("--work", default="runs/leaderboard", help="folder of the cells' runs and results")
-    p.add_argument("--out", default="docs", help="folder of leaderboard.md, leaderboard.json and img/")
+    p.add_argument(
+        "--out",
+        default=None,
+        help="folder of leaderboard.md, leaderboard.json and img/ (default: docs for the whole protocol, "
+        "<work>/board for a part of it, so that a partial run cannot replace the committed board)",
+    )
     p.add_argument("--address", default=None, help="Ray cluster address (default: a local Ray)")
     p.add_argument("--num-cpus", type=int, default=None, help="CPUs of the local Ray (default: all)")
     p.add_argument("--aggregate-only", action="store_true", help="only rewrite the tables from kept cells")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = parser()
     args = p.parse_args(argv)
+    if args.out is None:
+        args.out = _default_out(args, p)
     require("rliable", "bench")
     require("minari", "offline")
 
