@@ -125,6 +125,26 @@ def _against(base: str, entry: dict[str, Any]) -> str:
     return f"{base} {_ci(entry['cm'])} cm ({verdict}{paired})"
 
 
+TABLE_HEADER = (
+    "| tier | model | policy | seeds | budget | train wall (s, mean / max) | success, targets "
+    "| IQM error, targets (cm) | success, shifted | mean error, shifted (cm) | mean rotation error, shifted (deg) "
+    "| P(better than classical / paper), shifted |"
+)
+
+
+def table_row(s: dict[str, Any]) -> str:
+    """One row summary as a line of the table under :data:`TABLE_HEADER`."""
+    unit = _unit(s["algo"])
+    budget = f"{s['budget']:,} {unit}" if unit else "-"
+    train = f"{s['train_wall_s']['mean']:.0f} / {s['train_wall_s']['max']:.0f}" if unit else "-"
+    t, sh = s["targets"], s["shifted"]
+    return (
+        f"| {s['tier']} | {s['realism']} | {s['algo']} | {len(s['seeds'])} | {budget} | {train} "
+        f"| {_ci(t['success'], 0, True)} | {_ci(t['iqm_pos_error_cm'])} | {_ci(sh['success'], 0, True)} "
+        f"| {_ci(sh['mean_pos_error_cm'])} | {_ci(sh['mean_rot_error_deg'], 1)} | {_improvement_cell(s)} |"
+    )
+
+
 def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data: dict, wall_s: float) -> str:
     sc = data["scoring"]
     lines = [
@@ -148,22 +168,8 @@ def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data:
             + "; ".join(_against(base, h[base]) for base in ("classical", "paper") if base in h)
             + "."
         )
-    header = (
-        "| tier | model | policy | seeds | budget | train wall (s, mean / max) | success, targets "
-        "| IQM error, targets (cm) | success, shifted | mean error, shifted (cm) | mean rotation error, shifted (deg) "
-        "| P(better than classical / paper), shifted |"
-    )
-    lines += ["", header, "|" + "---|" * 12]
-    for s in summaries:
-        unit = _unit(s["algo"])
-        budget = f"{s['budget']:,} {unit}" if unit else "-"
-        train = f"{s['train_wall_s']['mean']:.0f} / {s['train_wall_s']['max']:.0f}" if unit else "-"
-        t, sh = s["targets"], s["shifted"]
-        lines.append(
-            f"| {s['tier']} | {s['realism']} | {s['algo']} | {len(s['seeds'])} | {budget} | {train} "
-            f"| {_ci(t['success'], 0, True)} | {_ci(t['iqm_pos_error_cm'])} | {_ci(sh['success'], 0, True)} "
-            f"| {_ci(sh['mean_pos_error_cm'])} | {_ci(sh['mean_rot_error_deg'], 1)} | {_improvement_cell(s)} |"
-        )
+    lines += ["", TABLE_HEADER, "|" + "---|" * 12]
+    lines += [table_row(s) for s in summaries]
     lines += [
         "",
         "Rows: `classical` is the tuned classical stack (the strongest classical controller: docs/control.md) and "

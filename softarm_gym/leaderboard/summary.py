@@ -16,7 +16,7 @@ from typing import Any
 
 from softarm_gym._cli import command_parser
 from softarm_gym.leaderboard.protocol import BASELINES
-from softarm_gym.leaderboard.report import _ci, _improvement_cell, _rank, _unit
+from softarm_gym.leaderboard.report import TABLE_HEADER, _rank, table_row
 
 __all__ = ["merge", "table", "main"]
 
@@ -52,22 +52,8 @@ def merge(boards: list[Path]) -> list[dict[str, Any]]:
 
 def table(rows: list[dict[str, Any]]) -> str:
     """The rows as one markdown table (the leaderboard's columns, and the board each row came from)."""
-    lines = [
-        "| tier | model | policy | seeds | budget | train wall (s, mean / max) | success, targets "
-        "| IQM error, targets (cm) | success, shifted | mean error, shifted (cm) "
-        "| P(better than classical / paper), shifted | board |",
-        "|" + "---|" * 12,
-    ]
-    for s in rows:
-        unit = _unit(s["algo"])
-        budget = f"{s['budget']:,} {unit}" if unit else "-"
-        train = f"{s['train_wall_s']['mean']:.0f} / {s['train_wall_s']['max']:.0f}" if unit else "-"
-        t, sh = s["targets"], s["shifted"]
-        lines.append(
-            f"| {s['tier']} | {s['realism']} | {s['algo']} | {len(s['seeds'])} | {budget} | {train} "
-            f"| {_ci(t['success'], 0, True)} | {_ci(t['iqm_pos_error_cm'])} | {_ci(sh['success'], 0, True)} "
-            f"| {_ci(sh['mean_pos_error_cm'])} | {_improvement_cell(s)} | `{s['board']}` |"
-        )
+    lines = [TABLE_HEADER + " board |", "|" + "---|" * 13]
+    lines += [f"{table_row(s)} `{s['board']}` |" for s in rows]
     return "\n".join(lines) + "\n"
 
 
