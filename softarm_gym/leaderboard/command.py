@@ -180,8 +180,19 @@ def _schedule(todo: list[Cell], work: Path, scoring: Scoring, address: str | Non
 
 def _whole_protocol(args: argparse.Namespace, parser: argparse.ArgumentParser) -> bool:
     """Whether every option that decides the cells or their scoring is at its default (the committed board)."""
-    keys = ("algos", "tiers", "realism", "seeds", "medium_seeds", "budget", "n_targets", "n_rigs", "per_rig")
-    return all(getattr(args, k) == parser.get_default(k) for k in (*keys, "curve_points"))
+    keys = (
+        "algos",
+        "tiers",
+        "realism",
+        "seeds",
+        "medium_seeds",
+        "budget",
+        "n_targets",
+        "n_rigs",
+        "per_rig",
+        "curve_points",
+    )
+    return all(getattr(args, k) == parser.get_default(k) for k in keys)
 
 
 def default_out(argv: list[str]) -> str:

@@ -9,18 +9,17 @@ checked); the table says which board each row came from, so its command and lear
 
 from __future__ import annotations
 
-import json
 import sys
 from pathlib import Path
 from typing import Any
 
 from softarm_gym._cli import command_parser
+from softarm_gym._files import read_json_object
 from softarm_gym.leaderboard.protocol import BASELINES
 from softarm_gym.leaderboard.report import TABLE_HEADER, _rank, table_row
+from softarm_gym.tasks.tiers import TIERS
 
 __all__ = ["merge", "table", "main"]
-
-_TIERS = ("easy", "medium", "hard")
 
 
 def merge(boards: list[Path]) -> list[dict[str, Any]]:
@@ -32,7 +31,7 @@ def merge(boards: list[Path]) -> list[dict[str, Any]]:
         path = board / "leaderboard.json"
         if not path.is_file():
             raise FileNotFoundError(f"{board}: no leaderboard.json (run softarm-gym leaderboard --out {board})")
-        data = json.loads(path.read_text())
+        data = read_json_object(path, "leaderboard")
         if scoring is not None and data["scoring"] != scoring:
             raise ValueError(
                 f"{board} was scored on other cases ({data['scoring']}) than the boards before ({scoring})"
@@ -46,7 +45,7 @@ def merge(boards: list[Path]) -> list[dict[str, Any]]:
                 raise ValueError(f"{board}: {row['algo']} ({row['tier']}, {row['realism']}) at {row['budget']} twice")
             seen.add(key)
             rows.append({**row, "board": board.name, "command": data["command"]})
-    rows.sort(key=lambda r: (_TIERS.index(r["tier"]), r["realism"], _rank(r["algo"]), r["budget"]))
+    rows.sort(key=lambda r: (list(TIERS).index(r["tier"]), r["realism"], _rank(r["algo"]), r["budget"]))
     return rows
 
 
