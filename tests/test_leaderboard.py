@@ -179,6 +179,36 @@ def test_the_goal_env_trains_with_hindsight_replay_through_the_zoo(tmp_path):
     assert "HerReplayBuffer" in (run / "SoftArm-ReachGoal-Easy-v1" / "config.yml").read_text()
 
 
+def test_a_path_cell_asks_for_the_path_tier_and_is_scored_on_the_suites_paths(tmp_path, monkeypatch):
+    from softarm_gym.evaluation import suite
+    from softarm_gym.leaderboard.protocol import Cell, request, run_cell
+    from softarm_gym.leaderboard.report import write_report
+    from softarm_gym.learning import learner
+
+    cell = Cell("residual_memory_ppo", "medium", "rig", 0, 1024, "path")
+    asked = request(cell, tmp_path / cell.name)
+    assert cell.name == "residual_memory_ppo__path-medium__rig__0" and asked.env_id == "SoftArm-PathTrack-Medium-Rig-v1"
+    kwargs = " ".join(learner(cell.algo).extra_arguments(asked))
+    assert "error_integral = true" in kwargs and "max_episode_steps" not in kwargs  # 10 s would cut a path short
+    assert "max_episode_steps = 200" in " ".join(learner(cell.algo).extra_arguments(request(Cell(
+        "residual_memory_ppo", "medium", "rig", 0, 1024), tmp_path)))  # fmt: skip
+    # a path case is the suite's random path of the same seed, scored as the suite scores it
+    monkeypatch.setenv("SOFTARM_GYM_PROGRESS", "0")
+    result = run_cell(Cell("classical", "medium", "ideal", 0, task="path"), tmp_path, Scoring(1, 1, 1, 1))
+    assert result["cell"]["task"] == "path"
+    assert result["scores"]["targets"]["cases"] == ["path0"] and result["scores"]["shifted"]["cases"] == ["rig0-path0"]
+    reference = suite.run_random_path(suite.classical_spec(), n_paths=1)["trials"][0]
+    assert result["scores"]["targets"]["pos_error_cm"] == [reference["pos_error_cm"]]
+    # a reach cell records no task (its results from before tasks are kept); bc has no path datasets
+    assert "task" not in Cell("ppo", "medium", "rig", 0, 1).to_dict()
+    with pytest.raises(ValueError, match="path task has none"):
+        Cell("bc", "medium", "rig", 0, 1, "path")
+    write_report([result], ["medium"], tmp_path / "board", "cmd", 0.0, task="path")
+    text = (tmp_path / "board" / "leaderboard.md").read_text()
+    assert text.startswith("# Leaderboard: SoftArm-PathTrack tiers") and "random reachable paths" in text
+    assert json.loads((tmp_path / "board" / "leaderboard.json").read_text())["task"] == "path"
+
+
 def test_the_summary_merges_boards_run_in_parts_and_refuses_other_cases(tmp_path, capsys):
     from softarm_gym.leaderboard import summary
 
@@ -203,6 +233,10 @@ def test_the_summary_merges_boards_run_in_parts_and_refuses_other_cases(tmp_path
         summary.merge([boards[0], other])
     with pytest.raises(FileNotFoundError, match="no leaderboard"):
         summary.merge([tmp_path])
+    data["scoring"]["n_rigs"], data["task"] = 10, "path"  # the same scoring on another task's cases
+    (other / "leaderboard.json").write_text(json.dumps(data))
+    with pytest.raises(ValueError, match="other cases"):
+        summary.merge([boards[0], other])
 
 
 def test_only_the_whole_protocol_writes_docs_without_an_out():
@@ -210,6 +244,6 @@ def test_only_the_whole_protocol_writes_docs_without_an_out():
 
     assert default_out([]) == "docs" and default_out(["--num-cpus", "2", "--work", "w"]) == "docs"
     for part in (["--algos", "ppo"], ["--tiers", "medium"], ["--medium-seeds", "2"], ["--budget", "ppo=10"],
-                 ["--n-rigs", "3"], ["--curve-points", "2"]):  # fmt: skip
+                 ["--n-rigs", "3"], ["--curve-points", "2"], ["--task", "path"]):  # fmt: skip
         assert default_out([*part, "--work", "w"]) == str(Path("w") / "board"), part
     assert default_out(["--algos", "ppo", "--out", "docs"]) == "docs"

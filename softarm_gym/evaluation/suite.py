@@ -402,32 +402,34 @@ def run_random_reach(spec: PolicySpec, n_targets: int = 100, **env_kwargs) -> di
     }
 
 
+PATH_AFTER_S = 5.0
+"""Path errors are averaged from this time on (the random paths hold their first pose this long), s."""
+
+
+def _path_trial(env, policy, seed: int, part: str, case: str) -> tuple[dict, dict]:
+    """One path episode from rest (the env's path for ``seed``): (per-trial row, the episode log)."""
+    ep = _episode(env, policy, seed, ("true_pos_error_m", "true_rot_error_rad"))
+    after = ep["time"] >= PATH_AFTER_S
+    row = {
+        "part": part,
+        "case": case,
+        "seed": seed,
+        "pos_error_cm": 100 * ep["true_pos_error_m"][after].mean(),
+        "rot_error_deg": float(np.rad2deg(ep["true_rot_error_rad"][after].mean())),
+        "faulted": ep["faulted"],
+    }
+    return row, ep
+
+
 def run_random_path(spec: PolicySpec, n_paths: int = 20, **env_kwargs) -> dict:
     """20 seeded random reachable paths, error averaged after the first 5 s."""
-    trials = []
     env, policy = _make("SoftArm-PathTrack-v0", spec, path="random", **env_kwargs)
-    pos, rot = [], []
-    for i in range(n_paths):
-        seed = SEEDS["random_path"] + i
-        ep = _episode(env, policy, seed, ("true_pos_error_m", "true_rot_error_rad"))
-        after = ep["time"] >= 5.0
-        pos.append(ep["true_pos_error_m"][after].mean())
-        rot.append(ep["true_rot_error_rad"][after].mean())
-        trials.append(
-            {
-                "part": "random_path",
-                "case": f"path{i}",
-                "seed": seed,
-                "pos_error_cm": 100 * pos[-1],
-                "rot_error_deg": float(np.rad2deg(rot[-1])),
-                "faulted": ep["faulted"],
-            }
-        )
+    trials = [_path_trial(env, policy, SEEDS["random_path"] + i, "random_path", f"path{i}")[0] for i in range(n_paths)]
     env.close()
     return {
         "n": n_paths,
-        "pos_error_cm": _mean_sd(100 * np.array(pos)),
-        "rot_error_deg": _mean_sd(np.rad2deg(rot)),
+        "pos_error_cm": _mean_sd(_column(trials, "pos_error_cm")),
+        "rot_error_deg": _mean_sd(_column(trials, "rot_error_deg")),
         "trials": trials,
     }
 

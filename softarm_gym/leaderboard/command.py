@@ -3,6 +3,7 @@ policy, aggregate with rliable and write the leaderboard.
 
     softarm-gym leaderboard                                  # the committed protocol (docs/leaderboard.md)
     softarm-gym leaderboard --algos ppo bc --tiers medium --seeds 2 --budget ppo=2000 --out /tmp/lb
+    softarm-gym leaderboard --task path --algos ppo residual_memory_ppo --tiers medium --medium-seeds 3 ...
     softarm-gym leaderboard --address auto ...               # on a Ray cluster
 
 Cells run as Ray tasks (as many CPUs each as their training keeps busy: the config's ``workers``;
@@ -12,7 +13,10 @@ them one at a time. A cell's result is kept in
 interrupted leaderboard resumes, and a new algorithm or seed costs only its own cells; a call with
 another scoring (``--n-rigs``, ``--per-rig``, ``--n-targets``) rescores the finished runs without
 training them again (and replaces their results: give it its own ``--work`` copy to keep both).
-``--aggregate-only`` rewrites the tables from the kept cells. Outputs: ``<out>/leaderboard.md``,
+``--aggregate-only`` rewrites the tables from the kept cells. ``--task path`` runs the same protocol
+on path tracking (``SoftArm-PathTrack-<Tier>-v1``, scored on random paths:
+:mod:`softarm_gym.leaderboard.tasks`); a board holds one task, and a work folder may hold both (a path
+cell's name says its task). Outputs: ``<out>/leaderboard.md``,
 ``<out>/leaderboard.json`` and ``<out>/img/leaderboard_<tier>.png`` (performance profiles). Without
 ``--out`` the whole protocol writes ``docs/`` and a part of it (other algorithms, tiers, seeds, budgets or
 scoring) ``<work>/board/``: a partial run never replaces the committed board unless asked to.
@@ -28,7 +32,6 @@ import os
 import subprocess
 import sys
 import time
-from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
@@ -37,25 +40,37 @@ from softarm_gym._extras import require
 from softarm_gym._files import read_json_object
 from softarm_gym.leaderboard.protocol import BASELINES, Cell, default_budgets, learners
 from softarm_gym.leaderboard.scoring import Scoring
+from softarm_gym.leaderboard.tasks import TASKS, board_task
 from softarm_gym.learning import TrainRequest, learner
 
 __all__ = ["plan", "main"]
 
 
 def plan(
-    algos: list[str], tiers: list[str], realisms: list[str], seeds: int, medium_seeds: int, budgets: dict[str, int]
+    algos: list[str],
+    tiers: list[str],
+    realisms: list[str],
+    seeds: int,
+    medium_seeds: int,
+    budgets: dict[str, int],
+    task: str = "reach",
 ) -> list[Cell]:
     """Every cell of the protocol: learners x tiers x models x seeds, then the baselines once per model."""
     cells = [
-        Cell(a, t, r, s, budgets[a])
+        Cell(a, t, r, s, budgets[a], task)
         for a in algos
         if a not in BASELINES
         for t in tiers
         for r in realisms
         for s in range(medium_seeds if t == "medium" else seeds)
     ]
-    cells += [Cell(a, tiers[0], r, 0) for a in BASELINES for r in realisms]
+    cells += [Cell(a, tiers[0], r, 0, task=task) for a in BASELINES for r in realisms]
     return cells
+
+
+def default_algos(task: str) -> list[str]:
+    """Every learner that can run ``task`` (``bc`` needs the task's datasets)."""
+    return [a for a in learners() if a != "bc" or board_task(task).datasets]
 
 
 def _parse_budgets(items: list[str]) -> dict[str, int]:
@@ -76,7 +91,7 @@ def _kept(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any] | None:
         result = read_json_object(path, "cell result", allow_nan=True)
     except ValueError:
         return None  # a cell killed while writing its result: run it again
-    same = result.get("cell") == asdict(cell) and result.get("scoring") == scoring.to_dict()
+    same = result.get("cell") == cell.to_dict() and result.get("scoring") == scoring.to_dict()
     if same:
         check_result(result, path)
     return result if same else None
@@ -160,7 +175,7 @@ def _schedule(todo: list[Cell], work: Path, scoring: Scoring, address: str | Non
     task = ray.remote(_run_cell)
     cpus = max(int(ray.cluster_resources().get("CPU", 1)), 1)
     pending = {
-        task.options(num_cpus=min(_processes(c, work), cpus)).remote(asdict(c), str(work), scoring.to_dict()): c
+        task.options(num_cpus=min(_processes(c, work), cpus)).remote(c.to_dict(), str(work), scoring.to_dict()): c
         for c in todo
     }
     print(f"{len(todo)} cells on {ray.cluster_resources().get('CPU', 0):.0f} CPUs", flush=True)
@@ -181,6 +196,7 @@ def _schedule(todo: list[Cell], work: Path, scoring: Scoring, address: str | Non
 def _whole_protocol(args: argparse.Namespace, parser: argparse.ArgumentParser) -> bool:
     """Whether every option that decides the cells or their scoring is at its default (the committed board)."""
     keys = (
+        "task",
         "algos",
         "tiers",
         "realism",
@@ -208,7 +224,8 @@ def _default_out(args: argparse.Namespace, p: argparse.ArgumentParser) -> str:
 
 def parser() -> argparse.ArgumentParser:
     p = command_parser("softarm-gym leaderboard", __doc__)
-    p.add_argument("--algos", nargs="+", default=list(learners()), choices=learners())
+    p.add_argument("--task", default="reach", choices=list(TASKS), help="what the cells learn (one task a board)")
+    p.add_argument("--algos", nargs="+", default=None, choices=learners(), help="default: every learner of the task")
     p.add_argument("--tiers", nargs="+", default=["easy", "medium", "hard"], choices=["easy", "medium", "hard"])
     p.add_argument("--realism", nargs="+", default=["ideal", "rig"], choices=["ideal", "rig"])
     p.add_argument("--seeds", type=int, default=3, help="seeds per cell (tiers other than medium)")
@@ -240,7 +257,12 @@ def main(argv: list[str] | None = None) -> int:
     require("minari", "offline")
 
     scoring = Scoring(args.n_targets, args.n_rigs, args.per_rig, args.curve_points)
-    cells = plan(args.algos, args.tiers, args.realism, args.seeds, args.medium_seeds, _parse_budgets(args.budget))
+    algos = default_algos(args.task) if args.algos is None else args.algos
+    try:
+        budgets = _parse_budgets(args.budget)
+        cells = plan(algos, args.tiers, args.realism, args.seeds, args.medium_seeds, budgets, args.task)
+    except ValueError as err:
+        raise SystemExit(f"softarm-gym leaderboard: {err}") from None
     work = Path(args.work).resolve()
     os.environ.setdefault("MINARI_DATASETS_PATH", str(work / "datasets"))  # the BC cells' datasets, inherited
     todo = [c for c in cells if _kept(c, work, scoring) is None]
@@ -256,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     given = argv if argv is not None else sys.argv[1:]
     # the command that reproduces the results (an --aggregate-only call only rewrites them)
     command = "softarm-gym leaderboard " + " ".join(a for a in given if a != "--aggregate-only")
-    write_report(results, args.tiers, Path(args.out), command.strip(), time.perf_counter() - start)
+    write_report(results, args.tiers, Path(args.out), command.strip(), time.perf_counter() - start, args.task)
     print(f"wrote {Path(args.out) / 'leaderboard.md'}")
     return 0
 

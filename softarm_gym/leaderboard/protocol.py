@@ -19,7 +19,9 @@ The env of a cell is ``SoftArm-Reach-<Tier>-v1`` (``ideal``) or its ``-Rig-v1`` 
 a new rig instance every reset; residual runs draw from a pool of 8 instances,
 ``rig_pool=8``, so that the baseline inside calibrates each arm once, as a lab with 8
 arms would). Hyperparameters are the tier config's (``softarm_gym/training/configs``);
-the final policy of every run is scored (no evaluation-based model selection).
+the final policy of every run is scored (no evaluation-based model selection). A cell of the ``path``
+task (:mod:`softarm_gym.leaderboard.tasks`) trains on ``SoftArm-PathTrack-<Tier>-v1`` (or its twin)
+instead and is scored on random paths; a board holds the cells of one task.
 A finished cell (its ``cell.json``) is rescored from its pickle-free policy; an unfinished one
 is trained again from the start, never resumed from its pickled checkpoint.
 
@@ -40,6 +42,7 @@ from typing import Any
 from softarm_gym._files import read_json_object
 from softarm_gym.envs.registration import EnvId
 from softarm_gym.leaderboard.scoring import Scoring, score
+from softarm_gym.leaderboard.tasks import board_task
 from softarm_gym.learning import TrainRequest, learner, learner_names
 from softarm_gym.tasks.tiers import tier as check_tier
 
@@ -59,8 +62,8 @@ def default_budgets() -> dict[str, int]:
     return {name: learner(name).default_budget for name in learner_names()}
 
 
-def env_id(tier: str, realism: str) -> str:
-    return EnvId("SoftArm-Reach", tier, realism == "rig", 1).format()
+def env_id(tier: str, realism: str, task: str = "reach") -> str:
+    return EnvId(board_task(task).family, tier, realism == "rig", 1).format()
 
 
 @dataclass(frozen=True)
@@ -72,10 +75,13 @@ class Cell:
     realism: str
     seed: int
     budget: int = 0
+    task: str = "reach"
 
     def __post_init__(self) -> None:
         if self.algo not in learners() + BASELINES:
             raise ValueError(f"algo must be one of {learners() + BASELINES}, got {self.algo!r}")
+        if self.algo == "bc" and not board_task(self.task).datasets:
+            raise ValueError(f"bc learns from a tier's dataset, and the {self.task} task has none")
         check_tier(self.tier)
         if self.realism not in ("ideal", "rig"):
             raise ValueError(f"realism must be 'ideal' or 'rig', got {self.realism!r}")
@@ -84,11 +90,20 @@ class Cell:
 
     @property
     def name(self) -> str:
-        return f"{self.algo}__{self.tier}__{self.realism}__{self.seed}"
+        tier = self.tier if self.task == "reach" else f"{self.task}-{self.tier}"
+        return f"{self.algo}__{tier}__{self.realism}__{self.seed}"
 
     @property
     def env_id(self) -> str:
-        return env_id(self.tier, self.realism)
+        return env_id(self.tier, self.realism, self.task)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The cell as ``cell.json`` records it (a reach cell without its task: as before tasks existed, so that
+        earlier results are kept)."""
+        out = asdict(self)
+        if self.task == "reach":
+            del out["task"]
+        return out
 
 
 def run_cell(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any]:
@@ -99,10 +114,10 @@ def run_cell(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any]:
     start = time.perf_counter()
     spec = _policy(cell, folder) if trained_before is not None else _train(cell, folder, scoring.curve_points)
     trained = time.perf_counter()
-    scores = score(spec, cell.realism, scoring)
+    scores = score(spec, cell.realism, scoring, cell.task)
     curve = _curve(cell, folder, scoring)
     result = {
-        "cell": asdict(cell),
+        "cell": cell.to_dict(),
         "env_id": cell.env_id,
         "scoring": scoring.to_dict(),
         "train_wall_s": trained_before if trained_before is not None else round(trained - start, 1),
@@ -125,13 +140,14 @@ def _curve(cell: Cell, folder: Path, scoring: Scoring) -> list[dict[str, Any]]:
             earlier = read_json_object(path, "cell result", allow_nan=True)
         except ValueError:
             earlier = {}
-        if earlier.get("cell") == asdict(cell) and earlier.get("scoring") == scoring.to_dict() and earlier.get("curve"):
+        same = earlier.get("cell") == cell.to_dict() and earlier.get("scoring") == scoring.to_dict()
+        if same and earlier.get("curve"):
             return list(earlier["curve"])
     run = folder / "run"
     out = []
     for steps, policy_file in curve_points(run):
         spec = _policy(cell, folder, policy_file)
-        out.append({"steps": steps, "scores": score(spec, cell.realism, scoring.curve())})
+        out.append({"steps": steps, "scores": score(spec, cell.realism, scoring.curve(), cell.task)})
     return out
 
 
@@ -145,7 +161,7 @@ def _trained(cell: Cell, folder: Path) -> float | None:
         earlier = read_json_object(path, "cell result")
     except ValueError:
         return None
-    return float(earlier["train_wall_s"]) if earlier.get("cell") == asdict(cell) else None
+    return float(earlier["train_wall_s"]) if earlier.get("cell") == cell.to_dict() else None
 
 
 def _train(cell: Cell, folder: Path, curve_points: int = 0) -> Any:

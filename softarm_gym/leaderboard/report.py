@@ -14,6 +14,7 @@ from softarm_gym import __version__
 from softarm_gym.leaderboard.aggregate import REPS, Row, interval, profiles, rows_from_cells, summarize
 from softarm_gym.leaderboard.curves import curve, improvement, plot_curves
 from softarm_gym.leaderboard.protocol import BASELINES
+from softarm_gym.leaderboard.tasks import board_task
 from softarm_gym.learning import learner, learner_names
 from softarm_gym.tasks.tiers import TIERS
 from softarm_gym.training.learners.residual_ppo import RESIDUAL_SCALE, RIG_POOL
@@ -71,7 +72,11 @@ def headline(
     return out
 
 
-def write_report(cells: list[dict[str, Any]], tiers: list[str], out: Path, command: str, wall_s: float) -> None:
+def write_report(
+    cells: list[dict[str, Any]], tiers: list[str], out: Path, command: str, wall_s: float, task: str = "reach"
+) -> None:
+    """Write ``out``'s board of one task's kept cell results."""
+    board_task(task)
     out.mkdir(parents=True, exist_ok=True)
     rows = rows_from_cells(cells, tiers)
     rows.sort(key=lambda r: (tiers.index(r.tier), r.realism, _rank(r.algo)))
@@ -83,6 +88,7 @@ def write_report(cells: list[dict[str, Any]], tiers: list[str], out: Path, comma
         "version": __version__,
         "machine": f"{platform.node()} {platform.machine()}",
         "command": command,
+        "task": task,
         "scoring": cells[0]["scoring"] if cells else {},
         "bootstrap_reps": REPS,
         "rows": summaries,
@@ -146,17 +152,17 @@ def table_row(s: dict[str, Any]) -> str:
 
 
 def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data: dict, wall_s: float) -> str:
-    sc = data["scoring"]
+    sc, task = data["scoring"], board_task(data["task"])
     lines = [
-        "# Leaderboard: SoftArm-Reach tiers, ideal and rig-grade",
+        f"# Leaderboard: {task.family} tiers, ideal and rig-grade",
         "",
         f"Written by `{data['command']}` (softarm-gym {data['version']}, {data['machine']}; "
         f"{wall_s:.0f} s for the cells this call ran, the rest kept from earlier calls).",
         "",
-        f"Every policy is scored on the same cases: {sc.get('n_targets')} random reachable targets on the model it "
-        f"was trained on (`targets`) and {sc.get('per_rig')} random targets on each of the first {sc.get('n_rigs')} "
-        "shifted rigs of the benchmark suite, rig-grade and never trained on (`shifted`); one episode from rest each, "
-        "the true position error averaged over the sixth second. Success: that error within the tier's tolerances "
+        f"Every policy is scored on the same cases: {sc.get('n_targets')} {task.cases} on the model it "
+        f"was trained on (`targets`) and {sc.get('per_rig')} random {task.case}s on each of the first "
+        f"{sc.get('n_rigs')} shifted rigs of the benchmark suite, rig-grade and never trained on (`shifted`); one "
+        f"episode from rest each, {task.error}. Success: that error within the tier's tolerances "
         "(easy 2 cm; medium 1 cm and 5 deg; hard 5 mm and 3 deg). Intervals: 95 % stratified bootstrap (rliable, "
         f"{data['bootstrap_reps']} replications, over seeds within cases and over cases). IQM: interquartile mean.",
         "",
@@ -179,7 +185,7 @@ def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data:
         f"(rig-grade runs train on a pool of {RIG_POOL} rig instances, `rig_pool`); `bc` behaviour cloning of the "
         "tier's noisy-expert Minari dataset (`softarm-gym datasets`). The classical and random rows are the same "
         "runs in every tier (their errors do not depend on it; success does). Hyperparameters: "
-        "`softarm_gym/training/configs/SoftArm-Reach-v1.toml`. Scoring wall time per policy: "
+        f"`softarm_gym/training/configs/{task.family}-v1.toml`. Scoring wall time per policy: "
         + ", ".join(
             sorted({f"{s['algo']} {s['score_wall_s']:.0f} s" for s in summaries if s["tier"] == summaries[0]["tier"]})
         )
@@ -190,8 +196,8 @@ def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data:
         "P(better): rliable's probability of improvement, the chance that the row's error on a shifted case is "
         "below the classical row's (over every pair of runs), with its 95 % interval. Learning curves: every "
         f"run's policy at {sc.get('curve_points', 10)} evenly spaced points of its budget, scored on "
-        f"{min(sc.get('n_targets', 12), 12)} targets and {min(sc.get('n_rigs', 10), 10)} shifted cases (subsets of "
-        "the cells' cases); IQM with 95 % stratified-bootstrap bands, the classical rows as levels.",
+        f"{min(sc.get('n_targets', 12), 12)} {task.case}s and {min(sc.get('n_rigs', 10), 10)} shifted cases "
+        "(subsets of the cells' cases); IQM with 95 % stratified-bootstrap bands, the classical rows as levels.",
         "",
     ]
     lines += [f"![{'learning curves' if 'curves' in img else 'performance profiles'}]({img})" for img in images]

@@ -12,6 +12,11 @@ Every case is one episode from rest, scored as the suite scores reach (the simul
 error averaged over the sixth second). The errors do not depend on the tier: a tier's success
 is derived from them afterwards (:func:`tier_success`), so one scoring serves every tier. A
 policy that calibrates itself (classical, residual) does so on each case's arm, as on a rig.
+
+The ``path`` task's cases are the same splits with a random reachable path in place of each target
+(the suite's ``random_path`` seeds for ``targets``, the shifted part's seeds on the shifted rigs), scored as
+the suite scores paths: the true error averaged over the whole path after its first 5 s (its hold at the
+start). A path case succeeds when that mean is within the tier's tolerances.
 """
 
 from __future__ import annotations
@@ -23,6 +28,7 @@ import numpy as np
 
 from softarm_gym import _progress
 from softarm_gym.evaluation import suite
+from softarm_gym.leaderboard.tasks import board_task
 from softarm_gym.tasks.tiers import Tier
 
 __all__ = ["Scoring", "score", "tier_success"]
@@ -60,25 +66,27 @@ class Scoring:
         return self.n_targets + self.n_rigs * self.per_rig
 
 
-def score(spec: suite.PolicySpec, realism: str, scoring: Scoring) -> dict[str, Any]:
-    """Run ``spec`` on both splits; returns per split the case names and the errors (cm, deg)."""
+def score(spec: suite.PolicySpec, realism: str, scoring: Scoring, task: str = "reach") -> dict[str, Any]:
+    """Run ``spec`` on both splits of ``task``'s cases; returns per split the case names and the errors (cm, deg)."""
     if realism not in ("ideal", "rig"):
         raise ValueError(f"realism must be 'ideal' or 'rig', got {realism!r}")
+    cases = board_task(task)
     out: dict[str, Any] = {}
     with _progress.progress(scoring.episodes, f"score {spec.name}"):
-        env, policy = suite._make("SoftArm-Reach-v0", spec, realism=realism)
+        env, policy = suite._make(cases.eval_env_id, spec, realism=realism, **cases.eval_kwargs)
         rows = [
-            suite._reach_trial(env, policy, suite.SEEDS["random_reach"] + i, "targets", f"target{i}")[0]
+            cases.trial(env, policy, cases.first_seed + i, "targets", f"{cases.case}{i}")[0]
             for i in range(scoring.n_targets)
         ]
         env.close()
         out["targets"] = _split(rows)
         rows = []
         for r, instance in enumerate(suite.shifted_rigs()[: scoring.n_rigs]):
-            env, policy = suite._make("SoftArm-Reach-v0", spec, realism="rig", rig_instance=instance)
+            kwargs = {**cases.eval_kwargs, "rig_instance": instance}
+            env, policy = suite._make(cases.eval_env_id, spec, realism="rig", **kwargs)
             for k in range(scoring.per_rig):
                 seed = suite.SEEDS["shifted"] + 100 * r + k
-                rows.append(suite._reach_trial(env, policy, seed, "shifted", f"rig{r}-target{k}")[0])
+                rows.append(cases.trial(env, policy, seed, "shifted", f"rig{r}-{cases.case}{k}")[0])
             env.close()
         out["shifted"] = _split(rows)
     return out
@@ -94,7 +102,8 @@ def _split(rows: list[dict]) -> dict[str, list]:
 
 
 def tier_success(split: dict[str, list], tier: Tier) -> np.ndarray:
-    """Per case, 1.0 if the error over the sixth second is within the tier's tolerances (a faulted episode fails)."""
+    """Per case, 1.0 if its error (a reach's over the sixth second, a path's mean) is within the tier's tolerances
+    (a faulted episode fails)."""
     pos = np.asarray(split["pos_error_cm"], float) / 100.0
     rot = np.deg2rad(np.asarray(split["rot_error_deg"], float))
     ok = pos < tier.position

@@ -25,18 +25,17 @@ __all__ = ["merge", "table", "main"]
 def merge(boards: list[Path]) -> list[dict[str, Any]]:
     """Every board's rows with its name under ``board``: the learned rows of all, each baseline row once."""
     rows: list[dict[str, Any]] = []
-    scoring: dict[str, Any] | None = None
+    scoring: tuple[str, dict[str, Any]] | None = None
     seen: set[tuple[str, str, str, int]] = set()
     for board in boards:
         path = board / "leaderboard.json"
         if not path.is_file():
             raise FileNotFoundError(f"{board}: no leaderboard.json (run softarm-gym leaderboard --out {board})")
         data = read_json_object(path, "leaderboard")
-        if scoring is not None and data["scoring"] != scoring:
-            raise ValueError(
-                f"{board} was scored on other cases ({data['scoring']}) than the boards before ({scoring})"
-            )
-        scoring = data["scoring"]
+        cases = (data.get("task", "reach"), data["scoring"])  # a board from before tasks is a reach board
+        if scoring is not None and cases != scoring:
+            raise ValueError(f"{board} was scored on other cases ({cases}) than the boards before ({scoring})")
+        scoring = cases
         for row in data["rows"]:
             key = (row["algo"], row["tier"], row["realism"], row["budget"])
             if key in seen and row["algo"] in BASELINES:

@@ -12,11 +12,13 @@ tuning_ideal``; docs/leaderboard.md has the figures):
 * a gate of 1 cm (:mod:`softarm_gym.control.residual`): the correction fades below 1 cm of error, so the
   network's small offsets cannot hold the arm off the target (0.26 cm on the ideal arm without it, 0.04 with);
 * a precision reward term (``reward_precision_weight``: -log(1 + error / 1 mm)), which still pays near the target;
-* 200-step episodes (10 s: the scoring's later window is trained on too) on 8 rig instances and 4 ideal arms.
+* 200-step episodes (10 s: the scoring's later window is trained on too) on 8 rig instances and 4 ideal arms;
+  a path-tracking run keeps its task's own episodes (a path lasts 30 s).
 """
 
 from __future__ import annotations
 
+from softarm_gym.envs.registration import EnvId
 from softarm_gym.learning import TrainRequest
 from softarm_gym.training.learners.residual_ppo import RESIDUAL_SCALE, RIG_POOL, ResidualPPOLearner
 
@@ -43,12 +45,14 @@ class ResidualMemoryPPOLearner(ResidualPPOLearner):
     default_budget = 1_000_000
 
     def env_kwargs(self, request: TrainRequest | None = None) -> str:
-        """The run's env kwargs as a TOML inline table (the pool only for a rig-grade request)."""
+        """The run's env kwargs as a TOML inline table (the pool only for a rig-grade request, the episode length
+        only for a reach)."""
         kwargs = (
             f'control_mode = "curvature", segment_control = "tuned", error_integral = true, '
-            f"error_integral_leak = {LEAK}, reward_precision_weight = {PRECISION_WEIGHT}, "
-            f"max_episode_steps = {EPISODE_STEPS}"
+            f"error_integral_leak = {LEAK}, reward_precision_weight = {PRECISION_WEIGHT}"
         )
+        if request is None or EnvId.parse(request.env_id).task.endswith("-Reach"):
+            kwargs += f", max_episode_steps = {EPISODE_STEPS}"
         if request is not None and request.realism == "rig":
             kwargs += f", rig_pool = {RIG_POOL}, rig_pool_ideal = {IDEAL_ARMS}"
         return f"env_kwargs={{{kwargs}}}"
