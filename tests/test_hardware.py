@@ -261,10 +261,10 @@ def test_the_calibrate_command_runs_on_the_emulated_rig_with_its_settings_file(r
 
 
 def test_a_trained_policy_runs_through_the_same_path(rig, tmp_path):
-    from softarm_gym.policies.learned import SHIPPED_POLICY, LearnedPolicy
+    from softarm_gym.policies.learned import SHIPPED_POLICY, LearnedPolicy, find_model, policy_env_kwargs
 
     emulator, markers = rig
-    env = make_env(emulator, markers)
+    env = make_env(emulator, markers, **policy_env_kwargs(find_model(SHIPPED_POLICY)[3]))  # its stack and obs
     policy = LearnedPolicy(env, SHIPPED_POLICY, calibration=sim_calibration())
     info, terminated = run_policy(env, policy, 20)
     assert not terminated and np.isfinite(info["pos_error_m"])

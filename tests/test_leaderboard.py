@@ -137,7 +137,7 @@ def test_a_residual_cell_trains_on_a_rig_pool_and_scores(tmp_path, monkeypatch):
     from softarm_gym.leaderboard.protocol import Cell, run_cell
 
     monkeypatch.setenv("SOFTARM_GYM_PROGRESS", "0")
-    result = run_cell(Cell("residual_ppo", "hard", "rig", 0, 1024), tmp_path, Scoring(1, 1, 1))
+    result = run_cell(Cell("residual_ppo", "hard", "rig", 0, 1024), tmp_path, Scoring(1, 1, 1, 2))
     config = json.loads((tmp_path / "residual_ppo__hard__rig__0" / "run" / "config.json").read_text())
     assert config["residual"] == 0.2 and config["env_kwargs"]["rig_pool"] == 8
     assert config["env_id"] == "SoftArm-Reach-Hard-Rig-v1"
@@ -212,7 +212,7 @@ def test_a_path_cell_asks_for_the_path_tier_and_is_scored_on_the_suites_paths(tm
 def test_the_summary_merges_boards_run_in_parts_and_refuses_other_cases(tmp_path, capsys):
     from softarm_gym.leaderboard import summary
 
-    docs = Path(__file__).resolve().parents[1] / "docs" / "leaderboard_issue24"
+    docs = Path(__file__).resolve().parents[1] / "docs" / "boards"
     boards = [docs / "ppo_1m", docs / "sac_jax_1m"]
     rows = summary.merge(boards)
     keys = [(r["algo"], r["realism"], r["board"]) for r in rows]
@@ -233,6 +233,15 @@ def test_the_summary_merges_boards_run_in_parts_and_refuses_other_cases(tmp_path
         summary.merge([boards[0], other])
     with pytest.raises(FileNotFoundError, match="no leaderboard"):
         summary.merge([tmp_path])
+    page = tmp_path / "page.md"  # --into: only the table between the markers changes
+    page.write_text(f"# prose\n{summary.BEGIN}\nold table\n{summary.END}\nmore prose\n")
+    assert summary.main([*map(str, boards), "--into", str(page)]) == 0
+    text = page.read_text()
+    assert text.startswith(f"# prose\n{summary.BEGIN}\n| tier |") and text.endswith(f"{summary.END}\nmore prose\n")
+    assert "old table" not in text and summary.table(rows) in text
+    page.write_text("no markers\n")
+    with pytest.raises(ValueError, match="needs one line"):
+        summary.write_into(page, "x")
     data["scoring"]["n_rigs"], data["task"] = 10, "path"  # the same scoring on another task's cases
     (other / "leaderboard.json").write_text(json.dumps(data))
     with pytest.raises(ValueError, match="other cases"):
@@ -242,8 +251,18 @@ def test_the_summary_merges_boards_run_in_parts_and_refuses_other_cases(tmp_path
 def test_only_the_whole_protocol_writes_docs_without_an_out():
     from softarm_gym.leaderboard.command import default_out
 
-    assert default_out([]) == "docs" and default_out(["--num-cpus", "2", "--work", "w"]) == "docs"
+    full = "docs/boards/full"
+    assert default_out([]) == full and default_out(["--num-cpus", "2", "--work", "w"]) == full
     for part in (["--algos", "ppo"], ["--tiers", "medium"], ["--medium-seeds", "2"], ["--budget", "ppo=10"],
                  ["--n-rigs", "3"], ["--curve-points", "2"], ["--task", "path"]):  # fmt: skip
         assert default_out([*part, "--work", "w"]) == str(Path("w") / "board"), part
     assert default_out(["--algos", "ppo", "--out", "docs"]) == "docs"
+
+
+def test_the_leaderboard_page_holds_the_summary_of_the_committed_boards():
+    from softarm_gym.leaderboard import summary
+
+    docs = Path(__file__).resolve().parents[1] / "docs"
+    page = (docs / "leaderboard.md").read_text()
+    table = summary.table(summary.merge(sorted(p.parent for p in (docs / "boards").glob("*/leaderboard.json"))))
+    assert f"{summary.BEGIN}\n{table}{summary.END}\n" in page  # rerun the page's summary command after a new board

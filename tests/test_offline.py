@@ -68,7 +68,7 @@ def test_bc_trains_on_a_dataset_and_loads_as_a_policy(datasets, tmp_path):
     from softarm_gym.evaluation.suite import learned_spec
     from softarm_gym.offline.bc import BCSettings, train_bc
     from softarm_gym.offline.datasets import DatasetSpec, collect
-    from softarm_gym.policies.learned import LearnedPolicy
+    from softarm_gym.policies.learned import LearnedPolicy, ModelMismatch
 
     data = collect(DatasetSpec("reach", "medium", "ideal", "noisy-expert"), 3)
     run = train_bc(data, tmp_path / "bc", BCSettings(epochs=30), seed=0)
@@ -79,7 +79,9 @@ def test_bc_trains_on_a_dataset_and_loads_as_a_policy(datasets, tmp_path):
     log = json.loads((run / "bc_log.json").read_text())
     assert [e["epoch"] for e in log] == list(range(1, 31))  # (how well it fits is the leaderboard's business)
     assert all(np.isfinite(e["train_mse"]) and np.isfinite(e["heldout_mse"]) for e in log)
-    env = gym.make("SoftArm-Reach-Medium-v1")
+    with pytest.raises(ModelMismatch, match="segment_control='tuned'"):
+        LearnedPolicy(gym.make("SoftArm-Reach-Medium-v1"), run)  # another stack beneath it: refused
+    env = gym.make("SoftArm-Reach-Medium-v1", **learned_spec(run).env_kwargs)
     policy = LearnedPolicy(env, run)
     obs, _ = env.reset(seed=0)
     action, _ = policy.predict(obs)

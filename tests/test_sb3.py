@@ -101,6 +101,42 @@ def test_a_held_residual_is_the_same_in_every_form_and_integrates_its_output():
             Residual(ClassicalPolicy(env), bad, 6)
 
 
+def test_a_stalled_residual_hands_its_arm_back_to_the_baseline_in_every_form():
+    rule = {"scale": 0.2, "gate": 0.01, "stall": 2, "stall_above": 0.005}
+    ours = _run(VecResidual(make_sb3_vec_env(ID, 2, max_episode_steps=4), rule), 9)
+    native = _run(make_sb3_vec_env(ID, 2, max_episode_steps=4, residual=rule), 9)
+    theirs = _run(DummyVecEnv([lambda: ResidualWrapper(gym.make(ID, max_episode_steps=4), rule) for _ in range(2)]), 9)
+    assert data_equivalence(ours, theirs, exact=True) and data_equivalence(native, theirs, exact=True)
+
+    from softarm_gym.control.classical import ClassicalPolicy
+    from softarm_gym.control.residual import Residual
+
+    env = gym.make(ID)
+    residual = Residual(ClassicalPolicy(env), {"scale": 0.2, "stall": 2, "stall_above": 0.005}, 6)
+    obs, _ = env.reset(seed=0)
+    task = env.unwrapped.obs_layout["task"]
+
+    def at(error_m: float) -> np.ndarray:
+        row = obs.copy()
+        row[task.start + 4 : task.start + 6] = (error_m, 0.0)
+        return row
+
+    a = np.full((3, 6), 0.5)
+    # rows: stuck 2 cm off; stuck 3 mm off (below stall_above: kept); 2 cm off and still closing in
+    paths = [(0.02, 0.02, 0.02, 0.02, 0.01), (0.003,) * 5, (0.02, 0.019, 0.018, 0.017, 0.016)]
+    handed = []
+    for step in range(5):
+        residual.augment(np.stack([at(p[step]) for p in paths]), [step == 0] * 3)
+        handed.append((residual.compose(a) == residual.base_actions).all(axis=1).tolist())
+    assert handed == [[False] * 3, [False] * 3, [True, False, False], [True, False, False], [True, False, False]]
+    # a new episode takes the first row back; the second, 5 steps without a new low, is now above 5 mm
+    residual.augment(np.stack([at(0.02)] * 3), [True, False, False])
+    assert (residual.compose(a) == residual.base_actions).all(axis=1).tolist() == [False, True, False]
+    for bad in ({"scale": 0.2, "stall": 0}, {"scale": 0.2, "stall": 1.5}, {"scale": 0.2, "stall": 2, "stall_above": 2}):
+        with pytest.raises(ValueError, match="residual stall"):
+            Residual(ClassicalPolicy(env), bad, 6)
+
+
 def test_adapter_needs_same_step_autoreset():
     with pytest.raises(ValueError, match="SAME_STEP"):
         SB3VecEnv(gym.make_vec(ID, num_envs=2))

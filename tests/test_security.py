@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from softarm_gym.policies.format import UntrustedFileError, export_policy, load_policy
-from softarm_gym.policies.learned import SHIPPED_POLICY, LearnedPolicy
+from softarm_gym.policies.learned import SHIPPED_POLICY, LearnedPolicy, ModelMismatch, policy_env_kwargs
 
 from _payloads import WritesAFile, poison_zip
 
@@ -97,9 +97,11 @@ def test_pickle_free_files_load_and_win_over_pickles_beside_them(tmp_path):
 def test_the_shipped_policy_is_pickle_free_and_loads():
     assert not list(SHIPPED_POLICY.glob("*.pkl")) and not list(SHIPPED_POLICY.glob("*.zip"))
     loaded = load_policy(SHIPPED_POLICY / "policy")
-    assert loaded.normalization is not None and loaded.config["residual"] == 0.2
+    assert loaded.normalization is not None and loaded.config["residual"] == {"scale": 0.2, "gate": 0.01}
     assert loaded.config["env_id"] == "SoftArm-Reach-Medium-Rig-v1"
-    env = gym.make("SoftArm-Reach-v0")
+    with pytest.raises(ModelMismatch, match="segment_control='tuned'"):  # an env of another stack is refused
+        LearnedPolicy(gym.make("SoftArm-Reach-v0"), SHIPPED_POLICY)
+    env = gym.make("SoftArm-Reach-v0", **policy_env_kwargs(loaded.config))
     policy = LearnedPolicy(env, SHIPPED_POLICY)
     obs, _ = env.reset(seed=0)
     action, _ = policy.predict(obs, episode_start=np.array([True]))

@@ -211,8 +211,10 @@ def test_the_memory_residual_trains_with_its_learning_curve_and_scores_on_its_ow
         obs, _ = env.reset(seed=0)
         action, _ = policy.predict(obs, episode_start=np.array([True]))
         assert action.shape == (6,) and np.all(np.abs(action) <= 1)
-    with pytest.raises(ValueError, match="does not match the env"):
-        LearnedPolicy(gym.make("SoftArm-Reach-Medium-v1"), run)  # without the error integral: refused
+    with pytest.raises(ModelMismatch, match=r"error_integral=True \(the env has False"):
+        LearnedPolicy(gym.make("SoftArm-Reach-Medium-v1"), run)  # without the error integral: refused, named
+    with pytest.raises(ModelMismatch, match=r"segment_control='tuned' \(the env has 'paper'"):
+        LearnedPolicy(gym.make("SoftArm-Reach-Medium-v1", **{**spec.env_kwargs, "segment_control": "paper"}), run)
 
 
 @pytest.mark.parametrize("algo, kwargs", [("ppo", {}), ("sac", {}), ("ppo", {"activation_fn": "ReLU"})])

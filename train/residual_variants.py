@@ -5,15 +5,22 @@ never the shifted rigs or the held-out arms of the headline).
     python train/residual_variants.py --runs runs/residual_variants           # about 7 minutes a variant on 2 cores
     python train/residual_variants.py --runs runs/residual_variants --only leak gate10
     python train/residual_variants.py --runs runs/residual_variants --table   # score the finished runs only
+    python train/residual_variants.py --runs runs/residual_variants --handback softarm_gym/policies/reach_residual_rig
 
 Each variant up to ``gate10`` adds one choice to the one before it (``gate10`` is the learner's configuration);
 each one after it changes one thing of ``gate10`` (a held correction, a slower one, a pool of 32 rigs). Prints the mean
 true tip error (cm) at the 6th and the 10th second on the 40 rig-grade and 8 ideal tuning cases, and the paired
 difference against the classical controller; docs/leaderboard.md (issue 24 note) has the figures.
+
+``--handback RUN``: no training; RUN's policy (the shipped one above) with the residual rule's hand-back
+(``stall``: the arm goes back to the classical controller once its error has made no new low for ``stall`` steps
+while above ``stall_above``, after ``stall_after`` steps), one variant each of :data:`HANDBACK`.
 """
 
 import argparse
+import json
 import os
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -38,6 +45,13 @@ VARIANTS = {
     "pool32": ["residual_gate=0.01", PRECISE.replace(POOL, "rig_pool = 32, rig_pool_ideal = 16")],
 }  # fmt: skip
 SCALES = {"leak_scale005": 0.05}
+HANDBACK = {
+    "handback_1s": {"stall": 20, "stall_above": 0.005},
+    "handback_1s_3mm": {"stall": 20, "stall_above": 0.003},
+    "handback_2s": {"stall": 40, "stall_above": 0.005},
+    "handback_1s_after_4s": {"stall": 20, "stall_above": 0.005, "stall_after": 80},
+    "handback_1s_after_5_5s": {"stall": 20, "stall_above": 0.005, "stall_after": 110},
+}  # fmt: skip
 
 
 def run_variant(name: str, runs: str, timesteps: int) -> None:
@@ -47,6 +61,21 @@ def run_variant(name: str, runs: str, timesteps: int) -> None:
                   "--checkpoint-freq", str(10**12), *hp])  # fmt: skip
 
 
+def handback_variants(run: Path, runs: str) -> list[str]:
+    """RUN's policy once as it is and once per :data:`HANDBACK` rule, each a folder of its own under ``runs``."""
+    config = json.loads((run / "config.json").read_text())
+    policy = "last_policy" if (run / "last_policy.json").is_file() else "policy"
+    folders = []
+    for name, extra in {"handback_none": {}, **HANDBACK}.items():
+        folder = Path(runs) / name
+        folder.mkdir(parents=True, exist_ok=True)
+        for suffix in (".json", ".safetensors"):
+            shutil.copyfile(run / f"{policy}{suffix}", folder / f"policy{suffix}")
+        (folder / "config.json").write_text(json.dumps({**config, "residual": {**config["residual"], **extra}}))
+        folders.append(str(folder))
+    return folders
+
+
 if __name__ == "__main__":
     os.environ.setdefault("MUJOCO_GL", "egl")
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -54,11 +83,15 @@ if __name__ == "__main__":
     p.add_argument("--only", nargs="+", choices=list(VARIANTS), default=list(VARIANTS))
     p.add_argument("--timesteps", type=int, default=300_000)
     p.add_argument("--table", action="store_true", help="only score the runs already there")
+    p.add_argument("--handback", type=Path, default=None, help="score this run's policy with each hand-back rule")
     args = p.parse_args()
-    for name in args.only:
-        if not args.table and not (Path(args.runs) / name / "last_policy.json").is_file():
-            run_variant(name, args.runs, args.timesteps)
-    done = [str(Path(args.runs) / n) for n in args.only if (Path(args.runs) / n / "last_policy.json").is_file()]
+    if args.handback is not None:
+        done = handback_variants(args.handback, args.runs)
+    else:
+        for name in args.only:
+            if not args.table and not (Path(args.runs) / name / "last_policy.json").is_file():
+                run_variant(name, args.runs, args.timesteps)
+        done = [str(Path(args.runs) / n) for n in args.only if (Path(args.runs) / n / "last_policy.json").is_file()]
     result = headline.evaluate(["classical", "paper", *done], splits=headline.TUNING_SPLITS)
     print("| variant | rig 6th | rig 10th | rig 10th - classical [95 %] | cases 0.3 cm worse | the rest - classical "
           "| ideal 6th | ideal 10th |")  # fmt: skip

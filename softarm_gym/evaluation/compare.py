@@ -10,8 +10,9 @@
 Policies: ``classical`` (the tuned classical stack, the strongest classical controller: curvature mode),
 ``classical-piston`` (it runs the outer PI itself), ``paper`` (the paper's stack as published: Alg. 1 and a
 pure PI), ``classical-default`` (the env's default stack, the classical controller before the tuned one),
-``random``, ``shipped`` (the packaged Reach policy: residual PPO
-trained on the rig-grade model), or a path to a run directory / model zip made by
+``random``, ``shipped`` (the packaged Reach policy: ``residual_memory_ppo``, a residual on the tuned stack with
+the error's integral in its observation, trained on rig-grade and ideal arms), or a path to a run directory /
+model zip made by
 ``softarm-gym train``, ``softarm-gym bc`` or the leaderboard. A learned policy runs the parts of
 its task, whatever tier or model it was trained on (Reach: point to point on the ideal and the
 rig-grade model, the random targets and the shifted rigs). Writes ``<out>/<policy>.json``,
@@ -128,9 +129,8 @@ def record(spec: PolicySpec, path: Path) -> None:
     """One point-to-point episode (target B) with the rerun recorder (the ``viz`` extra)."""
     from softarm_gym.envs.recording import RerunRecorder
 
-    env = RerunRecorder(
-        gym.make("SoftArm-Reach-v0", target=target_pose("B"), control_mode=spec.control_mode), path=str(path)
-    )
+    env = gym.make("SoftArm-Reach-v0", target=target_pose("B"), control_mode=spec.control_mode, **spec.env_kwargs)
+    env = RerunRecorder(env, path=str(path))
     policy = spec.factory(env.unwrapped)
     obs, _ = env.reset(seed=0)
     if hasattr(policy, "reset"):

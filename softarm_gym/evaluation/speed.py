@@ -378,10 +378,11 @@ def inference(steps: int = 200, episodes: int = 3) -> dict[str, float]:
     import gymnasium as gym
 
     from softarm_gym.control.classical import ClassicalPolicy
-    from softarm_gym.policies.learned import SHIPPED_POLICY, LearnedPolicy
+    from softarm_gym.policies.learned import SHIPPED_POLICY, LearnedPolicy, find_model, policy_env_kwargs
 
     makers: dict[str, Any] = {"classical": ClassicalPolicy, "shipped": lambda env: LearnedPolicy(env, SHIPPED_POLICY)}
-    envs = {name: gym.make(INFERENCE_ID, control_mode="curvature") for name in makers}
+    options = {"classical": {}, "shipped": policy_env_kwargs(find_model(SHIPPED_POLICY)[3])}  # its stack and obs
+    envs = {name: gym.make(INFERENCE_ID, control_mode="curvature", **options[name]) for name in makers}
     policies = {name: make(envs[name]) for name, make in makers.items()}
     spent = dict.fromkeys(makers, 0.0)
     for episode in range(episodes):

@@ -1,7 +1,7 @@
 """``softarm-gym leaderboard``: train algorithms x seeds x tiers x {ideal, rig-grade}, score every final
 policy, aggregate with rliable and write the leaderboard.
 
-    softarm-gym leaderboard                                  # the committed protocol (docs/leaderboard.md)
+    softarm-gym leaderboard                                  # the whole protocol (docs/boards/full)
     softarm-gym leaderboard --algos ppo bc --tiers medium --seeds 2 --budget ppo=2000 --out /tmp/lb
     softarm-gym leaderboard --task path --algos ppo residual_memory_ppo --tiers medium --medium-seeds 3 ...
     softarm-gym leaderboard --address auto ...               # on a Ray cluster
@@ -18,8 +18,9 @@ on path tracking (``SoftArm-PathTrack-<Tier>-v1``, scored on random paths:
 :mod:`softarm_gym.leaderboard.tasks`); a board holds one task, and a work folder may hold both (a path
 cell's name says its task). Outputs: ``<out>/leaderboard.md``,
 ``<out>/leaderboard.json`` and ``<out>/img/leaderboard_<tier>.png`` (performance profiles). Without
-``--out`` the whole protocol writes ``docs/`` and a part of it (other algorithms, tiers, seeds, budgets or
-scoring) ``<work>/board/``: a partial run never replaces the committed board unless asked to.
+``--out`` the whole protocol writes ``docs/boards/full/`` and a part of it (other algorithms, tiers, seeds,
+budgets or scoring) ``<work>/board/``: a partial run never replaces a committed board unless asked to.
+``docs/leaderboard.md``'s table is the summary of the committed boards (:mod:`softarm_gym.leaderboard.summary`).
 Needs the ``bench`` extra (``pip install "softarm-gym[bench]"``).
 """
 
@@ -43,7 +44,10 @@ from softarm_gym.leaderboard.scoring import Scoring
 from softarm_gym.leaderboard.tasks import TASKS, board_task
 from softarm_gym.learning import TrainRequest, learner
 
-__all__ = ["plan", "main"]
+__all__ = ["FULL_BOARD", "plan", "main"]
+
+FULL_BOARD = "docs/boards/full"
+"""Where the whole protocol's board goes without ``--out`` (one of the boards ``docs/leaderboard.md`` summarizes)."""
 
 
 def plan(
@@ -219,7 +223,7 @@ def default_out(argv: list[str]) -> str:
 
 
 def _default_out(args: argparse.Namespace, p: argparse.ArgumentParser) -> str:
-    return "docs" if _whole_protocol(args, p) else str(Path(args.work) / "board")
+    return FULL_BOARD if _whole_protocol(args, p) else str(Path(args.work) / "board")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -239,7 +243,7 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--out",
         default=None,
-        help="folder of leaderboard.md, leaderboard.json and img/ (default: docs for the whole protocol, "
+        help="folder of leaderboard.md, leaderboard.json and img/ (default: docs/boards/full for the whole protocol, "
         "<work>/board for a part of it, so that a partial run cannot replace the committed board)",
     )
     p.add_argument("--address", default=None, help="Ray cluster address (default: a local Ray)")

@@ -1,7 +1,7 @@
 """Ship one leaderboard cell's policy with its model card: ``python -m softarm_gym.leaderboard.ship``.
 
-    python -m softarm_gym.leaderboard.ship residual_ppo__medium__rig__0 --work runs/leaderboard \\
-        --leaderboard docs/leaderboard.json --out softarm_gym/policies/reach_residual_rig
+    python -m softarm_gym.leaderboard.ship residual_memory_ppo__medium__rig__0 --work runs/lb24_rmp \\
+        --leaderboard docs/boards/residual_memory_ppo/leaderboard.json --out softarm_gym/policies/reach_residual_rig
 
 Copies the cell's final pickle-free policy (``policy.json`` / ``policy.safetensors``) and its
 ``config.json``, draws the learning curve from the run's monitor file and writes ``README.md``:
@@ -177,7 +177,10 @@ picked as the best of its row's seeds.
 
 {_table(row, classical, own, c["tier"], paper)}
 
-How it scores on the whole benchmark suite: `softarm-gym compare` (`docs/comparison.md`).
+How it scores on the whole benchmark suite: `softarm-gym compare` (`docs/comparison.md`). Whether it beats both
+classical rows, paired, at the 6th and the 10th second, on the 20 shifted rigs, held-out arms and the ideal arm:
+`python -m softarm_gym.evaluation.headline --out results/headline` (the figures and the verdict:
+`docs/leaderboard.md`).
 """
 
 
@@ -217,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
     p = command_parser("python -m softarm_gym.leaderboard.ship", __doc__)
     p.add_argument("cell", help="the cell's name, e.g. residual_ppo__medium__rig__0")
     p.add_argument("--work", default="runs/leaderboard")
-    p.add_argument("--leaderboard", default="docs/leaderboard.json")
+    p.add_argument("--leaderboard", required=True, help="the board of the cell's row (its leaderboard.json)")
     p.add_argument("--out", default="softarm_gym/policies/reach_residual_rig")
     p.add_argument("--headline", default=None, help="a leaderboard JSON of the same row with a larger scoring")
     args = p.parse_args(argv)

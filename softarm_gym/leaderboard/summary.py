@@ -1,7 +1,10 @@
 """One table from several leaderboards run in parts (each its own ``--work`` and ``--out``, e.g. one learner at
 one budget): every learned row of every board, and each (tier, model)'s classical, paper and random rows once.
 
-    python -m softarm_gym.leaderboard.summary docs/leaderboard_issue24/*/ --out docs/leaderboard_issue24/summary.md
+    python -m softarm_gym.leaderboard.summary docs/boards/*/ --out docs/boards/summary.md
+    python -m softarm_gym.leaderboard.summary docs/boards/*/ --into docs/leaderboard.md
+
+``--into`` replaces the table between the file's :data:`BEGIN` and :data:`END` lines (the page's prose stays).
 
 Each board's rows are its own ``leaderboard.json`` figures, unchanged (the same cases and scoring in every board:
 checked); the table says which board each row came from, so its command and learning curves are one click away.
@@ -19,7 +22,10 @@ from softarm_gym.leaderboard.protocol import BASELINES
 from softarm_gym.leaderboard.report import TABLE_HEADER, _rank, table_row
 from softarm_gym.tasks.tiers import TIERS
 
-__all__ = ["merge", "table", "main"]
+__all__ = ["BEGIN", "END", "merge", "table", "write_into", "main"]
+
+BEGIN = "<!-- summary table: begin (python -m softarm_gym.leaderboard.summary ... --into) -->"
+END = "<!-- summary table: end -->"
 
 
 def merge(boards: list[Path]) -> list[dict[str, Any]]:
@@ -55,17 +61,31 @@ def table(rows: list[dict[str, Any]]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def write_into(page: Path, text: str) -> None:
+    """Replace what lies between ``page``'s :data:`BEGIN` and :data:`END` lines with ``text``."""
+    lines = page.read_text().splitlines(keepends=True)
+    marks = [i for i, line in enumerate(lines) if line.strip() in (BEGIN, END)]
+    if len(marks) != 2 or lines[marks[0]].strip() != BEGIN:
+        raise ValueError(f"{page} needs one line {BEGIN!r} and, after it, one line {END!r}")
+    page.write_text("".join(lines[: marks[0] + 1]) + text + "".join(lines[marks[1] :]))
+
+
 def main(argv: list[str] | None = None) -> int:
     p = command_parser("python -m softarm_gym.leaderboard.summary", __doc__)
     p.add_argument("boards", nargs="+", type=Path, help="leaderboard output folders (each with leaderboard.json)")
-    p.add_argument("--out", type=Path, default=None, help="write the table here (default: print it)")
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--out", type=Path, default=None, help="write the table here (default: print it)")
+    where.add_argument("--into", type=Path, default=None, help="replace the table between the page's markers")
     args = p.parse_args(argv)
     text = table(merge(args.boards))
-    if args.out is None:
-        print(text, end="")
-    else:
+    if args.into is not None:
+        write_into(args.into, text)
+        print(f"wrote the table into {args.into}")
+    elif args.out is not None:
         args.out.write_text(text)
         print(f"wrote {args.out}")
+    else:
+        print(text, end="")
     return 0
 
 

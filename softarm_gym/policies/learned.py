@@ -17,6 +17,7 @@ __all__ = [
     "LearnedPolicy",
     "ModelMismatch",
     "check_model_matches",
+    "check_env_options",
     "find_model",
     "policy_env_kwargs",
 ]
@@ -54,6 +55,34 @@ def check_model_matches(model, env: gym.Env | Any, config: dict | None = None, c
             problems.append(f"trained in control_mode={saved!r}, env uses {control_mode!r}")
     if problems:
         raise ModelMismatch("model does not match the env: " + "; ".join(problems))
+
+
+_CHECKED_ENV_KWARGS = ("error_integral", "error_integral_leak", "privileged_obs", "segment_control")
+"""The policy options an env must have as the policy was trained (``calibration`` is the baseline's to set)."""
+
+
+def check_env_options(env: gym.Env | Any, config: dict) -> None:
+    """Raise :class:`ModelMismatch` when ``env`` lacks an option its policy was trained under (its observation
+    or the control stack beneath it): an env of another stack would run silently, and worse."""
+    base = env.unwrapped
+    options, control = getattr(base, "options", None), getattr(base, "control", None)
+    have = {
+        "error_integral": getattr(options, "error_integral", False),
+        "error_integral_leak": getattr(options, "error_integral_leak", 0.0),
+        "privileged_obs": getattr(options, "privileged_obs", False),
+        "segment_control": getattr(control, "mode", None),
+    }
+    wanted = policy_env_kwargs(config)
+    problems = [
+        f"{key}={wanted[key]!r} (the env has {have[key]!r})"
+        for key in _CHECKED_ENV_KWARGS
+        if key in wanted and have[key] != wanted[key]
+    ]
+    if problems:
+        raise ModelMismatch(
+            "the policy was trained with " + ", ".join(problems) + ": make its env with these options "
+            "(softarm_gym.policies.learned.policy_env_kwargs of its config.json)"
+        )
 
 
 def find_model(path: Path) -> tuple[str, Path, Path | None, dict]:
@@ -122,6 +151,7 @@ class LearnedPolicy:
             else None
         )
         space = self._rule.observation_space(base.observation_space) if self._rule else env.observation_space
+        check_env_options(env, config)
         check_model_matches(self.model.policy, _Spaces(space, env.action_space), config, base.control_mode)
         label = ("residual-" if self.residual else "") + config.get("algo", "model")
         self.name = name or label

@@ -31,6 +31,7 @@ from typing import Any
 import numpy as np
 
 from softarm_gym._files import read_json_object
+from softarm_gym.control.residual import RULE_KEYS
 
 __all__ = [
     "train_parser",
@@ -154,7 +155,7 @@ def prepare_run(args, algo: str) -> tuple[Path, dict]:
     if residual:
         hp.update(hp.get("residual_overrides", {}))
     hp.update(command_line)  # --hp wins over the config and its residual overrides
-    rule = {key: hp.pop(f"residual_{key}") for key in ("gate", "hold") if f"residual_{key}" in hp}
+    rule = {key: hp.pop(f"residual_{key}") for key in RULE_KEYS[1:] if f"residual_{key}" in hp}
     if residual and rule:
         residual = {"scale": residual, **rule}  # the rule's file form (softarm_gym.control.residual)
     hp.pop("residual", None)
