@@ -9,7 +9,8 @@ site_dir: site
 strict: true
 exclude_docs: |
   /headline/
-  /leaderboard_issue24/
+  /boards/
+  /history/
   /reproduction/*.json
   /reproduction/*.csv
 theme:

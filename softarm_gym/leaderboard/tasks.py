@@ -37,6 +37,7 @@ class BoardTask:
     case: str
     """A case's name stem (``target3``, ``rig2-path1``)."""
     eval_kwargs: dict[str, Any] = field(default_factory=dict)
+    """The evaluation env's own options (a path task's ``path="random"``)."""
     datasets: bool = False
     """Whether the tier has Minari datasets for the ``bc`` learner (:mod:`softarm_gym.offline`)."""
     cases: str = "random reachable targets"
