@@ -54,7 +54,7 @@ class Residual:
                 raise ValueError(f"a residual rule has the keys {RULE_KEYS} (scale needed), got {dict(scale)!r}")
             rule = dict(scale)
             scale, gate, hold, stall = rule["scale"], rule.get("gate"), rule.get("hold"), rule.get("stall")
-            above, after = rule.get("stall_above", above), rule.get("stall_after", 0)
+            above, after = rule.get("stall_above", above), rule.get("stall_after", after)
         if isinstance(scale, bool) or not (isinstance(scale, (int, float)) and 0 < scale <= 2):
             raise ValueError(f"residual scale must be in (0, 2], got {scale}")
         if gate is not None and (isinstance(gate, bool) or not (isinstance(gate, (int, float)) and 0 < gate <= 1)):

@@ -80,7 +80,7 @@ class Cell:
     def __post_init__(self) -> None:
         if self.algo not in learners() + BASELINES:
             raise ValueError(f"algo must be one of {learners() + BASELINES}, got {self.algo!r}")
-        if self.algo == "bc" and not board_task(self.task).datasets:
+        if not board_task(self.task).datasets and self.algo == "bc":
             raise ValueError(f"bc learns from a tier's dataset, and the {self.task} task has none")
         check_tier(self.tier)
         if self.realism not in ("ideal", "rig"):

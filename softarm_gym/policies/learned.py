@@ -57,7 +57,7 @@ def check_model_matches(model, env: gym.Env | Any, config: dict | None = None, c
         raise ModelMismatch("model does not match the env: " + "; ".join(problems))
 
 
-_CHECKED_ENV_KWARGS = ("error_integral", "error_integral_leak", "privileged_obs", "segment_control")
+_CHECKED_ENV_KWARGS = tuple(key for key in POLICY_ENV_KWARGS if key != "calibration")
 """The policy options an env must have as the policy was trained (``calibration`` is the baseline's to set)."""
 
 
