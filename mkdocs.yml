@@ -58,6 +58,7 @@ nav:
       - Training: training.md
       - Comparison: comparison.md
       - Leaderboard: leaderboard.md
+      - Leaderboard, path tracking: leaderboard_path.md
       - System identification: sysid.md
       - The real rig: hardware.md
       - Paper reproduction: reproduction/README.md

@@ -246,6 +246,14 @@ def test_the_summary_merges_boards_run_in_parts_and_refuses_other_cases(tmp_path
     (other / "leaderboard.json").write_text(json.dumps(data))
     with pytest.raises(ValueError, match="other cases"):
         summary.merge([boards[0], other])
+    # one task a table: --task picks its boards and names the others left out
+    assert summary.merge([boards[0], other], "reach") == summary.merge([boards[0]])
+    assert {r["board"] for r in summary.merge([boards[0], other], "path")} == {"other"}
+    assert summary.main([str(boards[0]), str(other), "--task", "path"]) == 0
+    out = capsys.readouterr()
+    assert "left out (not path boards): ppo_1m" in out.err and "| medium | ideal | sac_jax |" in out.out
+    with pytest.raises(SystemExit, match="no path board"):
+        summary.main([str(boards[0]), "--task", "path"])
 
 
 def test_only_the_whole_protocol_writes_docs_without_an_out():
@@ -264,5 +272,37 @@ def test_the_leaderboard_page_holds_the_summary_of_the_committed_boards():
 
     docs = Path(__file__).resolve().parents[1] / "docs"
     page = (docs / "leaderboard.md").read_text()
-    table = summary.table(summary.merge(sorted(p.parent for p in (docs / "boards").glob("*/leaderboard.json"))))
+    boards = sorted(p.parent for p in (docs / "boards").glob("*/leaderboard.json"))
+    table = summary.table(summary.merge(boards, "reach"))
     assert f"{summary.BEGIN}\n{table}{summary.END}\n" in page  # rerun the page's summary command after a new board
+    path_page = (docs / "leaderboard_path.md").read_text()  # PathTrack's boards, on a page of their own
+    assert f"{summary.BEGIN}\n{summary.table(summary.merge(boards, 'path'))}{summary.END}\n" in path_page
+
+
+def test_a_committed_board_is_kept_in_a_fresh_work_folder_and_only_new_seeds_remain(tmp_path):
+    from softarm_gym.leaderboard.command import _kept, adopt, plan
+
+    board = Path(__file__).parents[1] / "docs" / "boards" / "sac_jax"
+    recorded = json.loads((board / "leaderboard.json").read_text())["cells"]
+    work = tmp_path / "work"
+    names = adopt([board], work)
+    seeds = sum(r["cell"]["algo"] == "sac_jax" for r in recorded)
+    assert len(names) == len(recorded) == seeds + 3 and seeds >= 3  # the learner's seeds and the three baselines
+    cells = plan(["sac_jax"], ["medium"], ["ideal"], 3, seeds + 1, {"sac_jax": 300_000})
+    todo = [c.name for c in cells if _kept(c, work, Scoring()) is None]
+    assert todo == [f"sac_jax__medium__ideal__{seeds}"]  # one more seed: the others are the board's
+    kept = json.loads((work / "sac_jax__medium__ideal__0" / "cell.json").read_text())
+    assert kept == recorded[[r["cell"] for r in recorded].index(kept["cell"])]
+    assert adopt([board / "leaderboard.json"], work) == []  # a cell the folder holds is left alone
+    # a board is data from a file: a cell it records is checked as any kept result is
+    bad = json.loads((board / "leaderboard.json").read_text())
+    bad["cells"][0]["scores"]["targets"]["pos_error_cm"][0] = -1.0
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    with pytest.raises(ValueError, match="pos_error_cm must be 12 errors"):
+        adopt([tmp_path / "bad.json"], tmp_path / "other")
+    bad = json.loads((board / "leaderboard.json").read_text())
+    bad["cells"][-1]["cell"]["algo"] = "oracle"  # the last cell: the others are not written either
+    (tmp_path / "bad.json").write_text(json.dumps(bad))
+    with pytest.raises(ValueError, match=rf"cells\[{len(recorded) - 1}\]"):
+        adopt([tmp_path / "bad.json"], tmp_path / "other")
+    assert not (tmp_path / "other").exists()  # nothing written from a board that fails its check

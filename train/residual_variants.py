@@ -6,6 +6,8 @@ never the shifted rigs or the held-out arms of the headline).
     python train/residual_variants.py --runs runs/residual_variants --only leak gate10
     python train/residual_variants.py --runs runs/residual_variants --table   # score the finished runs only
     python train/residual_variants.py --runs runs/residual_variants --handback softarm_gym/policies/reach_residual_rig
+    python train/residual_variants.py --runs runs/handback8 --handback softarm_gym/policies/reach_residual_rig \
+        --rules handback_1s_8mm handback_1s_8mm_after_2s handback_2s_8mm
 
 Each variant up to ``gate10`` adds one choice to the one before it (``gate10`` is the learner's configuration);
 each one after it changes one thing of ``gate10`` (a held correction, a slower one, a pool of 32 rigs). Prints the mean
@@ -14,7 +16,8 @@ difference against the classical controller; docs/leaderboard.md (issue 24 note)
 
 ``--handback RUN``: no training; RUN's policy (the shipped one above) with the residual rule's hand-back
 (``stall``: the arm goes back to the classical controller once its error has made no new low for ``stall`` steps
-while above ``stall_above``, after ``stall_after`` steps), one variant each of :data:`HANDBACK`.
+while above ``stall_above``, after ``stall_after`` steps), one variant each of :data:`HANDBACK` (``--rules``: some
+of them; the ``gate`` ones widen the gate instead).
 """
 
 import argparse
@@ -51,6 +54,11 @@ HANDBACK = {
     "handback_2s": {"stall": 40, "stall_above": 0.005},
     "handback_1s_after_4s": {"stall": 20, "stall_above": 0.005, "stall_after": 80},
     "handback_1s_after_5_5s": {"stall": 20, "stall_above": 0.005, "stall_after": 110},
+    "handback_1s_8mm": {"stall": 20, "stall_above": 0.008},
+    "handback_1s_8mm_after_2s": {"stall": 20, "stall_above": 0.008, "stall_after": 40},
+    "handback_2s_8mm": {"stall": 40, "stall_above": 0.008},
+    "gate15mm": {"gate": 0.015},  # not a hand-back: the gate, wider than trained with, fades the correction sooner
+    "gate20mm": {"gate": 0.02},
 }  # fmt: skip
 
 
@@ -61,12 +69,13 @@ def run_variant(name: str, runs: str, timesteps: int) -> None:
                   "--checkpoint-freq", str(10**12), *hp])  # fmt: skip
 
 
-def handback_variants(run: Path, runs: str) -> list[str]:
-    """RUN's policy once as it is and once per :data:`HANDBACK` rule, each a folder of its own under ``runs``."""
+def handback_variants(run: Path, runs: str, rules: list[str]) -> list[str]:
+    """RUN's policy once as it is and once per rule of :data:`HANDBACK` named in ``rules``, each a folder of its
+    own under ``runs``."""
     config = json.loads((run / "config.json").read_text())
     policy = "last_policy" if (run / "last_policy.json").is_file() else "policy"
     folders = []
-    for name, extra in {"handback_none": {}, **HANDBACK}.items():
+    for name, extra in {"handback_none": {}, **{r: HANDBACK[r] for r in rules}}.items():
         folder = Path(runs) / name
         folder.mkdir(parents=True, exist_ok=True)
         for suffix in (".json", ".safetensors"):
@@ -84,9 +93,10 @@ if __name__ == "__main__":
     p.add_argument("--timesteps", type=int, default=300_000)
     p.add_argument("--table", action="store_true", help="only score the runs already there")
     p.add_argument("--handback", type=Path, default=None, help="score this run's policy with each hand-back rule")
+    p.add_argument("--rules", nargs="+", choices=list(HANDBACK), default=list(HANDBACK), help="with --handback")
     args = p.parse_args()
     if args.handback is not None:
-        done = handback_variants(args.handback, args.runs)
+        done = handback_variants(args.handback, args.runs, args.rules)
     else:
         for name in args.only:
             if not args.table and not (Path(args.runs) / name / "last_policy.json").is_file():

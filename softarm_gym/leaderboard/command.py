@@ -13,7 +13,10 @@ them one at a time. A cell's result is kept in
 interrupted leaderboard resumes, and a new algorithm or seed costs only its own cells; a call with
 another scoring (``--n-rigs``, ``--per-rig``, ``--n-targets``) rescores the finished runs without
 training them again (and replaces their results: give it its own ``--work`` copy to keep both).
-``--aggregate-only`` rewrites the tables from the kept cells. ``--task path`` runs the same protocol
+``--aggregate-only`` rewrites the tables from the kept cells. ``--from-board docs/boards/NAME`` keeps the
+cells a committed board records (its ``leaderboard.json`` holds every cell's result), so that a fresh clone
+adds seeds to it without training the others again (their run folders are not in the board: ``ship`` needs
+a cell trained here). ``--task path`` runs the same protocol
 on path tracking (``SoftArm-PathTrack-<Tier>-v1``, scored on random paths:
 :mod:`softarm_gym.leaderboard.tasks`); a board holds one task, and a work folder may hold both (a path
 cell's name says its task). Outputs: ``<out>/leaderboard.md``,
@@ -44,7 +47,7 @@ from softarm_gym.leaderboard.scoring import Scoring
 from softarm_gym.leaderboard.tasks import TASKS, board_task
 from softarm_gym.learning import TrainRequest, learner
 
-__all__ = ["FULL_BOARD", "plan", "main"]
+__all__ = ["FULL_BOARD", "plan", "adopt", "main"]
 
 FULL_BOARD = "docs/boards/full"
 """Where the whole protocol's board goes without ``--out`` (one of the boards ``docs/leaderboard.md`` summarizes)."""
@@ -99,6 +102,44 @@ def _kept(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any] | None:
     if same:
         check_result(result, path)
     return result if same else None
+
+
+def adopt(boards: list[Path], work: Path) -> list[str]:
+    """Write the cells a committed board records (``<board>/leaderboard.json``) into ``work`` as kept results,
+    so that a fresh clone adds seeds to a board without training its other cells again. Every cell is checked as
+    a kept result before any is written; a cell ``work`` already holds is left alone. Returns the names adopted."""
+    recorded: dict[str, dict[str, Any]] = {}
+    for board in boards:
+        path = Path(board) / "leaderboard.json" if Path(board).is_dir() else Path(board)
+        records = read_json_object(path, "leaderboard", allow_nan=True).get("cells")
+        if not isinstance(records, list):
+            raise ValueError(f"{path}: 'cells' must be a list of cell results")
+        for i, record in enumerate(records):
+            cell = _recorded_cell(record, f"{path}: cells[{i}]")
+            check_result(record, path)
+            recorded.setdefault(cell.name, record)
+    names = []
+    for name, record in recorded.items():
+        target = work / name / "cell.json"
+        if not target.exists():
+            target.parent.mkdir(parents=True, exist_ok=True)
+            target.write_text(json.dumps(record, indent=1))
+            names.append(name)
+    return names
+
+
+def _recorded_cell(record: Any, where: str) -> Cell:
+    if not (isinstance(record, dict) and isinstance(record.get("cell"), dict)):
+        raise ValueError(f"{where} must be a cell result with its 'cell'")
+    if not isinstance(record.get("scoring"), dict):
+        raise ValueError(f"{where} must name its scoring")
+    try:
+        cell = Cell(**record["cell"])
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{where}: {err}") from None
+    if cell.to_dict() != record["cell"]:
+        raise ValueError(f"{where}: 'cell' must be written as the leaderboard writes it, {cell.to_dict()}")
+    return cell
 
 
 def check_result(result: dict[str, Any], path: Path) -> None:
@@ -249,6 +290,13 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--address", default=None, help="Ray cluster address (default: a local Ray)")
     p.add_argument("--num-cpus", type=int, default=None, help="CPUs of the local Ray (default: all)")
     p.add_argument("--aggregate-only", action="store_true", help="only rewrite the tables from kept cells")
+    p.add_argument(
+        "--from-board",
+        nargs="+",
+        default=[],
+        metavar="BOARD",
+        help="keep the cells these committed boards record (their folder or leaderboard.json) as results in --work",
+    )
     return p
 
 
@@ -269,6 +317,12 @@ def main(argv: list[str] | None = None) -> int:
         raise SystemExit(f"softarm-gym leaderboard: {err}") from None
     work = Path(args.work).resolve()
     os.environ.setdefault("MINARI_DATASETS_PATH", str(work / "datasets"))  # the BC cells' datasets, inherited
+    try:
+        adopted = adopt([Path(b) for b in args.from_board], work)
+    except (OSError, ValueError) as err:
+        raise SystemExit(f"softarm-gym leaderboard: --from-board: {err}") from None
+    if adopted:
+        print(f"kept {len(adopted)} cell(s) from {' '.join(args.from_board)}", flush=True)
     todo = [c for c in cells if _kept(c, work, scoring) is None]
     if todo and args.aggregate_only:
         raise SystemExit(f"--aggregate-only: {len(todo)} cell(s) have no result yet, e.g. {todo[0].name}")

@@ -169,7 +169,7 @@ def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data:
     ]
     for h in heads:
         lines.append(
-            f"* {h['tier']}, {h['realism']}: best learned ({h['learned']}, {h['seeds']} seeds) "
+            f"* {h['tier']}, {h['realism']}: best learned ({h['learned']}, {h['seeds']} seed{'s' * (h['seeds'] != 1)}) "
             f"{_ci(h['learned_cm'])} cm mean error on the shifted rigs; "
             + "; ".join(_against(base, h[base]) for base in ("classical", "paper") if base in h)
             + "."

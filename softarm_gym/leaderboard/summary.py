@@ -3,8 +3,10 @@ one budget): every learned row of every board, and each (tier, model)'s classica
 
     python -m softarm_gym.leaderboard.summary docs/boards/*/ --out docs/boards/summary.md
     python -m softarm_gym.leaderboard.summary docs/boards/*/ --into docs/leaderboard.md
+    python -m softarm_gym.leaderboard.summary docs/boards/*/ --task path --into docs/leaderboard_path.md
 
 ``--into`` replaces the table between the file's :data:`BEGIN` and :data:`END` lines (the page's prose stays).
+A table holds one task (``--task``, reach by default): the boards of other tasks are left out, and named.
 
 Each board's rows are its own ``leaderboard.json`` figures, unchanged (the same cases and scoring in every board:
 checked); the table says which board each row came from, so its command and learning curves are one click away.
@@ -20,25 +22,26 @@ from softarm_gym._cli import command_parser
 from softarm_gym._files import read_json_object
 from softarm_gym.leaderboard.protocol import BASELINES
 from softarm_gym.leaderboard.report import TABLE_HEADER, _rank, table_row
+from softarm_gym.leaderboard.tasks import TASKS
 from softarm_gym.tasks.tiers import TIERS
 
-__all__ = ["BEGIN", "END", "merge", "table", "write_into", "main"]
+__all__ = ["BEGIN", "END", "merge", "other_tasks", "table", "write_into", "main"]
 
 BEGIN = "<!-- summary table: begin (python -m softarm_gym.leaderboard.summary ... --into) -->"
 END = "<!-- summary table: end -->"
 
 
-def merge(boards: list[Path]) -> list[dict[str, Any]]:
-    """Every board's rows with its name under ``board``: the learned rows of all, each baseline row once."""
+def merge(boards: list[Path], task: str | None = None) -> list[dict[str, Any]]:
+    """Every board's rows with its name under ``board``: the learned rows of all, each baseline row once. With a
+    ``task``, only that task's boards; without, boards of several tasks are refused."""
     rows: list[dict[str, Any]] = []
     scoring: tuple[str, dict[str, Any]] | None = None
     seen: set[tuple[str, str, str, int]] = set()
     for board in boards:
-        path = board / "leaderboard.json"
-        if not path.is_file():
-            raise FileNotFoundError(f"{board}: no leaderboard.json (run softarm-gym leaderboard --out {board})")
-        data = read_json_object(path, "leaderboard")
+        data = _board(board)
         cases = (data.get("task", "reach"), data["scoring"])  # a board from before tasks is a reach board
+        if task is not None and cases[0] != task:
+            continue
         if scoring is not None and cases != scoring:
             raise ValueError(f"{board} was scored on other cases ({cases}) than the boards before ({scoring})")
         scoring = cases
@@ -52,6 +55,18 @@ def merge(boards: list[Path]) -> list[dict[str, Any]]:
             rows.append({**row, "board": board.name, "command": data["command"]})
     rows.sort(key=lambda r: (list(TIERS).index(r["tier"]), r["realism"], _rank(r["algo"]), r["budget"]))
     return rows
+
+
+def _board(board: Path) -> dict[str, Any]:
+    path = board / "leaderboard.json"
+    if not path.is_file():
+        raise FileNotFoundError(f"{board}: no leaderboard.json (run softarm-gym leaderboard --out {board})")
+    return read_json_object(path, "leaderboard")
+
+
+def other_tasks(boards: list[Path], task: str) -> list[Path]:
+    """The boards of ``boards`` that hold another task than ``task``."""
+    return [b for b in boards if _board(b).get("task", "reach") != task]
 
 
 def table(rows: list[dict[str, Any]]) -> str:
@@ -76,8 +91,15 @@ def main(argv: list[str] | None = None) -> int:
     where = p.add_mutually_exclusive_group()
     where.add_argument("--out", type=Path, default=None, help="write the table here (default: print it)")
     where.add_argument("--into", type=Path, default=None, help="replace the table between the page's markers")
+    p.add_argument("--task", default="reach", choices=list(TASKS), help="the task whose boards the table holds")
     args = p.parse_args(argv)
-    text = table(merge(args.boards))
+    rows = merge(args.boards, args.task)
+    if not rows:
+        raise SystemExit(f"no {args.task} board among {', '.join(map(str, args.boards))}")
+    left_out = other_tasks(args.boards, args.task)
+    if left_out:
+        print(f"left out (not {args.task} boards): {', '.join(b.name for b in left_out)}", file=sys.stderr)
+    text = table(rows)
     if args.into is not None:
         write_into(args.into, text)
         print(f"wrote the table into {args.into}")
