@@ -25,15 +25,16 @@ from softarm_gym.leaderboard.report import TABLE_HEADER, _rank, table_row
 from softarm_gym.leaderboard.tasks import TASKS
 from softarm_gym.tasks.tiers import TIERS
 
-__all__ = ["BEGIN", "END", "merge", "other_tasks", "table", "write_into", "main"]
+__all__ = ["BEGIN", "END", "merge", "table", "write_into", "main"]
 
 BEGIN = "<!-- summary table: begin (python -m softarm_gym.leaderboard.summary ... --into) -->"
 END = "<!-- summary table: end -->"
 
 
-def merge(boards: list[Path], task: str | None = None) -> list[dict[str, Any]]:
+def merge(boards: list[Path], task: str | None = None, left_out: list[Path] | None = None) -> list[dict[str, Any]]:
     """Every board's rows with its name under ``board``: the learned rows of all, each baseline row once. With a
-    ``task``, only that task's boards; without, boards of several tasks are refused."""
+    ``task``, only that task's boards (the others are appended to ``left_out``, when given); without, boards of
+    several tasks are refused."""
     rows: list[dict[str, Any]] = []
     scoring: tuple[str, dict[str, Any]] | None = None
     seen: set[tuple[str, str, str, int]] = set()
@@ -41,6 +42,8 @@ def merge(boards: list[Path], task: str | None = None) -> list[dict[str, Any]]:
         data = _board(board)
         cases = (data.get("task", "reach"), data["scoring"])  # a board from before tasks is a reach board
         if task is not None and cases[0] != task:
+            if left_out is not None:
+                left_out.append(board)
             continue
         if scoring is not None and cases != scoring:
             raise ValueError(f"{board} was scored on other cases ({cases}) than the boards before ({scoring})")
@@ -62,11 +65,6 @@ def _board(board: Path) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"{board}: no leaderboard.json (run softarm-gym leaderboard --out {board})")
     return read_json_object(path, "leaderboard")
-
-
-def other_tasks(boards: list[Path], task: str) -> list[Path]:
-    """The boards of ``boards`` that hold another task than ``task``."""
-    return [b for b in boards if _board(b).get("task", "reach") != task]
 
 
 def table(rows: list[dict[str, Any]]) -> str:
@@ -93,10 +91,10 @@ def main(argv: list[str] | None = None) -> int:
     where.add_argument("--into", type=Path, default=None, help="replace the table between the page's markers")
     p.add_argument("--task", default="reach", choices=list(TASKS), help="the task whose boards the table holds")
     args = p.parse_args(argv)
-    rows = merge(args.boards, args.task)
+    left_out: list[Path] = []
+    rows = merge(args.boards, args.task, left_out)
     if not rows:
         raise SystemExit(f"no {args.task} board among {', '.join(map(str, args.boards))}")
-    left_out = other_tasks(args.boards, args.task)
     if left_out:
         print(f"left out (not {args.task} boards): {', '.join(b.name for b in left_out)}", file=sys.stderr)
     text = table(rows)
