@@ -49,6 +49,16 @@ def test_leaderboard_command_end_to_end_on_a_tiny_budget(tmp_path):
     assert [p["steps"] for p in cell["curve"]] == [1024, 2048]
     assert [len(p["scores"][s]["cases"]) for p in cell["curve"] for s in ("targets", "shifted")] == [2, 1, 2, 1]
     assert (tmp_path / "out" / "img" / "leaderboard_curves_easy.png").stat().st_size > 10_000
+    # the cell scored its points over its 2 training processes: the figures of one process, to the bit
+    from softarm_gym.leaderboard.protocol import Cell, cell_processes, score_policy
+    from softarm_gym.training.runs import curve_points
+
+    here, folder = Cell(**cell["cell"]), tmp_path / "work" / "ppo__easy__ideal__1"
+    scoring = Scoring(**cell["scoring"])
+    assert cell_processes(here, folder) == 2
+    assert score_policy(here, folder, None, scoring) == cell["scores"]
+    points = curve_points(folder / "run")
+    assert [score_policy(here, folder, f, scoring.curve()) for _, f in points] == [p["scores"] for p in cell["curve"]]
     assert len(rows["ppo"]["p_improvement_shifted"]) == 2  # over both classical rows
     text = (tmp_path / "out" / "leaderboard.md").read_text()
     assert "| easy | ideal | classical | 1 |" in text and "2,048 env steps" in text and "[" in text

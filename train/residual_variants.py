@@ -43,6 +43,7 @@ VARIANTS = {
     "precision3": [f"env_kwargs={{{BASE}, error_integral_leak = 0.5, reward_precision_weight = 3.0, {POOL}}}"],
     "gate5": ["residual_gate=0.005", PRECISE],
     "gate10": ["residual_gate=0.01", PRECISE],
+    "gate20": ["residual_gate=0.02", PRECISE],
     "hold": ["residual_gate=0.01", "residual_hold=0.01", PRECISE],
     "hold_slow": ["residual_gate=0.01", "residual_hold=0.002", PRECISE],
     "pool32": ["residual_gate=0.01", PRECISE.replace(POOL, "rig_pool = 32, rig_pool_ideal = 16")],

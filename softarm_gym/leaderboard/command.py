@@ -42,10 +42,9 @@ from typing import Any
 from softarm_gym._cli import command_parser
 from softarm_gym._extras import require
 from softarm_gym._files import read_json_object
-from softarm_gym.leaderboard.protocol import BASELINES, Cell, default_budgets, learners
+from softarm_gym.leaderboard.protocol import BASELINES, Cell, cell_processes, default_budgets, learners
 from softarm_gym.leaderboard.scoring import Scoring
 from softarm_gym.leaderboard.tasks import TASKS, board_task
-from softarm_gym.learning import TrainRequest, learner
 
 __all__ = ["FULL_BOARD", "plan", "adopt", "main"]
 
@@ -201,14 +200,6 @@ def _prepare_datasets(cells: list[Cell]) -> None:
         print(f"dataset {data.spec.dataset_id}: {episodes} episodes", flush=True)
 
 
-def _processes(cell: Cell, work: Path) -> int:
-    """The CPUs a cell keeps busy (its training's worker processes; a baseline's evaluation: one)."""
-    if cell.algo not in learners():
-        return 1
-    request = TrainRequest(cell.env_id, cell.budget, cell.seed, work / cell.name, cell.tier, cell.realism)
-    return learner(cell.algo).processes(request)
-
-
 def _schedule(todo: list[Cell], work: Path, scoring: Scoring, address: str | None, num_cpus: int | None) -> None:
     require("ray", "sweep")
     import ray
@@ -220,7 +211,9 @@ def _schedule(todo: list[Cell], work: Path, scoring: Scoring, address: str | Non
     task = ray.remote(_run_cell)
     cpus = max(int(ray.cluster_resources().get("CPU", 1)), 1)
     pending = {
-        task.options(num_cpus=min(_processes(c, work), cpus)).remote(c.to_dict(), str(work), scoring.to_dict()): c
+        task.options(num_cpus=min(cell_processes(c, work / c.name), cpus)).remote(
+            c.to_dict(), str(work), scoring.to_dict()
+        ): c
         for c in todo
     }
     print(f"{len(todo)} cells on {ray.cluster_resources().get('CPU', 0):.0f} CPUs", flush=True)

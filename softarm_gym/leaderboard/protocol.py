@@ -114,8 +114,7 @@ def run_cell(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any]:
     start = time.perf_counter()
     spec = _policy(cell, folder) if trained_before is not None else _train(cell, folder, scoring.curve_points)
     trained = time.perf_counter()
-    scores = score(spec, cell.realism, scoring, cell.task)
-    curve = _curve(cell, folder, scoring)
+    scores, curve = _scores(cell, folder, scoring, spec)
     result = {
         "cell": cell.to_dict(),
         "env_id": cell.env_id,
@@ -129,26 +128,66 @@ def run_cell(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any]:
     return result
 
 
-def _curve(cell: Cell, folder: Path, scoring: Scoring) -> list[dict[str, Any]]:
-    """The run's learning curve: each saved point's scores on the cases of ``scoring.curve()`` (kept from an
-    earlier result of the same cell and scoring); [] for a baseline or a learner that saves none."""
+def _scores(cell: Cell, folder: Path, scoring: Scoring, spec: Any) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """The final policy's scores and the run's learning curve: each saved point's scores on the cases of
+    ``scoring.curve()`` (kept from an earlier result of the same cell and scoring; [] for a baseline or a learner
+    that saves none). The points are scored over the processes the cell trained with: each is scored alone on
+    fixed seeds, so the figures are those of one process (test)."""
     from softarm_gym.training.runs import curve_points
 
+    kept = _kept_curve(cell, folder, scoring)
+    points = [] if kept is not None or cell.algo in BASELINES else curve_points(folder / "run")
+    workers = min(cell_processes(cell, folder), 1 + len(points))
+    if workers <= 1:
+        final = score(spec, cell.realism, scoring, cell.task)
+        curve = [{"steps": n, "scores": score_policy(cell, folder, f, scoring.curve())} for n, f in points]
+        return final, kept if kept is not None else curve
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    context = multiprocessing.get_context("spawn")  # no forked MuJoCo, torch or Ray state
+    with ProcessPoolExecutor(workers, mp_context=context) as pool:
+        later = pool.submit(_score_elsewhere, cell.to_dict(), str(folder), None, scoring.to_dict())
+        parts = [(n, pool.submit(_score_elsewhere, cell.to_dict(), str(folder), str(f), scoring.curve().to_dict()))
+                 for n, f in points]  # fmt: skip
+        return later.result(), [{"steps": n, "scores": part.result()} for n, part in parts]
+
+
+def _kept_curve(cell: Cell, folder: Path, scoring: Scoring) -> list[dict[str, Any]] | None:
+    """The curve of an earlier result of the same cell and scoring, if it has one."""
     path = folder / "cell.json"
-    if path.is_file():
-        try:
-            earlier = read_json_object(path, "cell result", allow_nan=True)
-        except ValueError:
-            earlier = {}
-        same = earlier.get("cell") == cell.to_dict() and earlier.get("scoring") == scoring.to_dict()
-        if same and earlier.get("curve"):
-            return list(earlier["curve"])
-    run = folder / "run"
-    out = []
-    for steps, policy_file in curve_points(run):
-        spec = _policy(cell, folder, policy_file)
-        out.append({"steps": steps, "scores": score(spec, cell.realism, scoring.curve(), cell.task)})
-    return out
+    if not path.is_file():
+        return None
+    try:
+        earlier = read_json_object(path, "cell result", allow_nan=True)
+    except ValueError:
+        return None
+    same = earlier.get("cell") == cell.to_dict() and earlier.get("scoring") == scoring.to_dict()
+    return list(earlier["curve"]) if same and earlier.get("curve") else None
+
+
+def score_policy(cell: Cell, folder: Path, policy_file: Path | None, scoring: Scoring) -> dict[str, Any]:
+    """The scores of the cell's final policy (``policy_file`` None) or of one of its curve points."""
+    return score(_policy(cell, folder, policy_file), cell.realism, scoring, cell.task)
+
+
+def _score_elsewhere(cell: dict[str, Any], folder: str, policy_file: str | None, scoring: dict[str, int]) -> Any:
+    """:func:`score_policy` in a worker process (the policy is rebuilt there: its factory does not pickle)."""
+    import os
+
+    import torch
+
+    os.environ.setdefault("MUJOCO_GL", "egl")
+    torch.set_num_threads(1)  # as after training in the cell's own process: one core a worker
+    point = None if policy_file is None else Path(policy_file)
+    return score_policy(Cell(**cell), Path(folder), point, Scoring(**scoring))
+
+
+def cell_processes(cell: Cell, folder: Path) -> int:
+    """The CPUs a cell keeps busy (its training's worker processes; a baseline's evaluation: one)."""
+    if cell.algo not in learners():
+        return 1
+    return learner(cell.algo).processes(request(cell, folder))
 
 
 def _trained(cell: Cell, folder: Path) -> float | None:
