@@ -28,7 +28,7 @@ is trained again from the start, never resumed from its pickled checkpoint.
 Learning curves: a learner that trains through ``softarm-gym train`` saves its policy at the scoring's
 ``curve_points`` evenly spaced points of the budget (``--curve-points``, 10 by default), and each is scored on
 the fixed cases of :meth:`Scoring.curve` (a subset of the cells' cases: the same seeds), kept in ``cell.json``
-under ``curve``.
+under ``curve``. The final policy and the curve's points are scored over the processes the cell trained with.
 """
 
 from __future__ import annotations
