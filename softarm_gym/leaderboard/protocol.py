@@ -46,7 +46,7 @@ from softarm_gym.leaderboard.tasks import board_task
 from softarm_gym.learning import TrainRequest, learner, learner_names
 from softarm_gym.tasks.tiers import tier as check_tier
 
-__all__ = ["BASELINES", "learners", "default_budgets", "Cell", "run_cell", "env_id"]
+__all__ = ["BASELINES", "learners", "default_budgets", "Cell", "run_cell", "score_policy", "cell_processes", "env_id"]
 
 BASELINES = ("classical", "paper", "random")
 """Rows that do not learn: the tuned classical stack (the strongest classical controller), the paper's stack
