@@ -378,8 +378,9 @@ def test_a_stopped_worker_is_named_stopped_and_close_returns(tmp_path):
     code = textwrap.dedent("""
         import os, signal, gymnasium as gym, softarm_gym
         from softarm_gym.envs.vector import WorkerError
-        envs = gym.make_vec("SoftArm-Reach-v0", num_envs=2, workers=2, worker_timeout=2.0)
+        envs = gym.make_vec("SoftArm-Reach-v0", num_envs=2, workers=2)
         envs.reset(seed=0)
+        envs.unwrapped.worker_timeout = 2.0  # only now: a loaded machine starts workers in more than 2 s
         os.kill(envs.unwrapped._processes[0].pid, signal.SIGSTOP)
         try:
             envs.step(envs.action_space.sample())
