@@ -316,8 +316,9 @@ def test_a_bad_calibration_file_names_its_field(tmp_path, field, value):
 # 10. ------------------------------------------------------------ vector env workers
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGSTOP])
 def test_a_dead_or_stalled_vector_worker_is_named_and_the_rest_shut_down(sig):
-    envs = gym.make_vec("SoftArm-Reach-v0", num_envs=4, workers=2, worker_timeout=3.0)
+    envs = gym.make_vec("SoftArm-Reach-v0", num_envs=4, workers=2)
     envs.reset(seed=0)
+    envs.unwrapped.worker_timeout = 3.0  # after the start: under load, workers take longer than that to start
     worker = envs.unwrapped._processes[0]
     os.kill(worker.pid, sig)
     with pytest.raises(WorkerError, match=f"worker 0 \\(pid {worker.pid}\\)"):
