@@ -12,8 +12,8 @@ envs, so that this module (the bottom layer) imports no learner until one is use
     # (cells in their own processes) declare it in your package's metadata instead:
     # [project.entry-points."softarm_gym.learners"]  mylab_es = "mylab.es:EvolutionStrategy"
 
-The package's own: ``ppo``, ``sac``, ``sac_jax``, ``residual_ppo``, ``residual_memory_ppo``
-(``softarm_gym/training/learners/``) and ``bc``
+The package's own: ``ppo``, ``sac``, ``sac_jax``, ``residual_ppo``, ``residual_memory_ppo``,
+``residual_memory_ppo_20s`` (``softarm_gym/training/learners/``) and ``bc``
 (``softarm_gym/offline/learner.py``).
 """
 
@@ -79,6 +79,7 @@ _REGISTRY: dict[str, str | type[Learner]] = {
     "sac_jax": "softarm_gym.training.learners.sac_jax:SACJaxLearner",
     "residual_ppo": "softarm_gym.training.learners.residual_ppo:ResidualPPOLearner",
     "residual_memory_ppo": "softarm_gym.training.learners.residual_memory_ppo:ResidualMemoryPPOLearner",
+    "residual_memory_ppo_20s": "softarm_gym.training.learners.residual_memory_ppo_20s:ResidualMemoryPPO20sLearner",
     "bc": "softarm_gym.offline.learner:BCLearner",
 }
 _RESERVED = ("classical", "random")

@@ -217,6 +217,43 @@ def test_the_memory_residual_trains_with_its_learning_curve_and_scores_on_its_ow
         LearnedPolicy(gym.make("SoftArm-Reach-Medium-v1", **{**spec.env_kwargs, "segment_control": "paper"}), run)
 
 
+def test_the_20s_residual_is_the_memory_residual_with_its_two_changes_and_the_variant_chosen(tmp_path):
+    """``residual_memory_ppo_20s`` trains what ``train/residual_variants.py --only episode20s_gate20`` chose:
+    the memory residual with 400-step reach episodes and a 2 cm gate; the memory residual's own command (the
+    shipped policy's, from its model card) is unchanged."""
+    import importlib.util
+    import tomllib
+
+    from softarm_gym.learning import TrainRequest, learner
+
+    def hp(argv):  # the gate and the parsed env kwargs of a learner's or a variant's arguments
+        values = [argv[i + 1] for i, a in enumerate(argv) if a == "--hp"]
+        kwargs = next(v for v in values if v.startswith("env_kwargs="))
+        return [v for v in values if v.startswith("residual_gate=")], tomllib.loads(kwargs)["env_kwargs"]
+
+    reach = TrainRequest("SoftArm-Reach-Medium-Rig-v1", 1000, 0, tmp_path, realism="rig")
+    path = TrainRequest("SoftArm-PathTrack-Medium-Rig-v1", 1000, 0, tmp_path, realism="rig")
+    shipped = learner("residual_memory_ppo").extra_arguments(reach)
+    assert shipped == [
+        "--residual",
+        "0.2",
+        "--hp",
+        "residual_gate=0.01",
+        "--hp",
+        "env_kwargs={control_mode = "
+        '"curvature", segment_control = "tuned", error_integral = true, error_integral_leak = 0.5, '
+        "reward_precision_weight = 1.0, max_episode_steps = 200, rig_pool = 8, rig_pool_ideal = 4}",
+    ]
+    long = learner("residual_memory_ppo_20s")
+    gate, kwargs = hp(long.extra_arguments(reach))
+    assert gate == ["residual_gate=0.02"] and kwargs == {**hp(shipped)[1], "max_episode_steps": 400}
+    assert "max_episode_steps" not in hp(long.extra_arguments(path))[1]  # a path keeps its 30 s
+    spec = importlib.util.spec_from_file_location("variants", REPO / "train" / "residual_variants.py")
+    variants = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(variants)
+    assert hp([x for a in variants.VARIANTS["episode20s_gate20"] for x in ("--hp", a)]) == (gate, kwargs)
+
+
 @pytest.mark.parametrize("algo, kwargs", [("ppo", {}), ("sac", {}), ("ppo", {"activation_fn": "ReLU"})])
 def test_the_numpy_forward_is_the_torch_forward(tmp_path, algo, kwargs):
     """Evaluation runs a pickle-free policy's deterministic action in numpy: equal to SB3's torch forward

@@ -148,7 +148,7 @@ def test_the_sdist_holds_the_source_tree_and_its_metadata(sdist_tree):
         text=True, check=True,
     ).stdout  # fmt: skip
     assert where.startswith(str(tree)), where  # tests run there import the sdist's own package
-    proc = _pytest_in(tree, "tests/test_architecture.py", "tests/test_kinematics.py")
+    proc = _pytest_in(tree, "-n", "0", "tests/test_architecture.py", "tests/test_kinematics.py")
     assert proc.returncode == 0, proc.stdout[-3000:]
 
 

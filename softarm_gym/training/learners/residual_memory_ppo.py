@@ -18,6 +18,8 @@ tuning_ideal``; docs/leaderboard.md has the figures):
 
 from __future__ import annotations
 
+from typing import ClassVar
+
 from softarm_gym.envs.registration import EnvId
 from softarm_gym.learning import TrainRequest
 from softarm_gym.training.learners.residual_ppo import RESIDUAL_SCALE, RIG_POOL, ResidualPPOLearner
@@ -43,6 +45,10 @@ class ResidualMemoryPPOLearner(ResidualPPOLearner):
         f"{IDEAL_ARMS} ideal arms"
     )
     default_budget = 1_000_000
+    gate_m: ClassVar[float] = GATE_M
+    """m: the correction's gate (``residual_gate``)."""
+    episode_steps: ClassVar[int] = EPISODE_STEPS
+    """A reach run's training episode length, control periods (a path run keeps its task's own)."""
 
     def env_kwargs(self, request: TrainRequest | None = None) -> str:
         """The run's env kwargs as a TOML inline table (the pool only for a rig-grade request, the episode length
@@ -52,14 +58,15 @@ class ResidualMemoryPPOLearner(ResidualPPOLearner):
             f"error_integral_leak = {LEAK}, reward_precision_weight = {PRECISION_WEIGHT}"
         )
         if request is None or EnvId.parse(request.env_id).task.endswith("-Reach"):
-            kwargs += f", max_episode_steps = {EPISODE_STEPS}"
+            kwargs += f", max_episode_steps = {self.episode_steps}"
         if request is not None and request.realism == "rig":
             kwargs += f", rig_pool = {RIG_POOL}, rig_pool_ideal = {IDEAL_ARMS}"
         return f"env_kwargs={{{kwargs}}}"
 
     def arguments(self) -> list[str]:
-        return ["--residual", str(RESIDUAL_SCALE), "--hp", f"residual_gate={GATE_M}", "--hp", self.env_kwargs()]
+        gate = ["--hp", f"residual_gate={self.gate_m}"]
+        return ["--residual", str(RESIDUAL_SCALE), *gate, "--hp", self.env_kwargs()]
 
     def extra_arguments(self, request: TrainRequest) -> list[str]:
-        gate = ["--hp", f"residual_gate={GATE_M}"]
+        gate = ["--hp", f"residual_gate={self.gate_m}"]
         return ["--residual", str(RESIDUAL_SCALE), *gate, "--hp", self.env_kwargs(request)]
