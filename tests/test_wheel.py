@@ -154,7 +154,7 @@ def test_the_sdist_holds_the_source_tree_and_its_metadata(sdist_tree):
 
 @pytest.mark.slow
 def test_the_default_suite_passes_from_the_extracted_sdist(sdist_tree):
-    """The whole default suite (about 16 minutes on 2 cores) from the extracted sdist."""
+    """The whole default suite (on two processes, as the sdist's own pyproject.toml asks) from the extracted sdist."""
     tree, _ = sdist_tree
     proc = _pytest_in(tree, "-x", "--deselect", "tests/test_wheel.py")
     assert proc.returncode == 0, proc.stdout[-3000:]
