@@ -11,8 +11,8 @@ never the shifted rigs or the held-out arms of the headline).
 
 Each variant up to ``gate10`` adds one choice to the one before it (``gate10`` is the learner's configuration);
 each one after it changes one thing of ``gate10`` (a held correction, a slower one, a pool of 32 rigs, a 2 cm
-gate, 20 s training episodes so that two thirds of the data is from an arm past its transient; the last one
-has both of the last two). Prints the mean
+gate, 20 s training episodes so that the second half of every episode is an arm that has had 10 s to settle; the
+last one has both of the last two). Prints the mean
 true tip error (cm) at the 6th and the 10th second on the 40 rig-grade and 8 ideal tuning cases, and the paired
 difference against the classical controller; docs/leaderboard.md (issue 24 note) has the figures.
 
@@ -37,6 +37,7 @@ ENV = "SoftArm-Reach-Medium-Rig-v1"
 BASE = 'control_mode = "curvature", segment_control = "tuned", error_integral = true, max_episode_steps = 200'
 POOL = "rig_pool = 8, rig_pool_ideal = 4"
 PRECISE = f"env_kwargs={{{BASE}, error_integral_leak = 0.5, reward_precision_weight = 1.0, {POOL}}}"
+EPISODE20S = PRECISE.replace("max_episode_steps = 200", "max_episode_steps = 400")
 VARIANTS = {
     "integral": [f"env_kwargs={{{BASE}, {POOL}}}"],
     "leak": [f"env_kwargs={{{BASE}, error_integral_leak = 0.5, {POOL}}}"],
@@ -49,8 +50,8 @@ VARIANTS = {
     "hold": ["residual_gate=0.01", "residual_hold=0.01", PRECISE],
     "hold_slow": ["residual_gate=0.01", "residual_hold=0.002", PRECISE],
     "pool32": ["residual_gate=0.01", PRECISE.replace(POOL, "rig_pool = 32, rig_pool_ideal = 16")],
-    "episode20s": ["residual_gate=0.01", PRECISE.replace("max_episode_steps = 200", "max_episode_steps = 400")],
-    "episode20s_gate20": ["residual_gate=0.02", PRECISE.replace("max_episode_steps = 200", "max_episode_steps = 400")],
+    "episode20s": ["residual_gate=0.01", EPISODE20S],
+    "episode20s_gate20": ["residual_gate=0.02", EPISODE20S],
 }  # fmt: skip
 SCALES = {"leak_scale005": 0.05}
 HANDBACK = {

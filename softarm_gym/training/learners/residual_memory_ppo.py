@@ -63,10 +63,9 @@ class ResidualMemoryPPOLearner(ResidualPPOLearner):
             kwargs += f", rig_pool = {RIG_POOL}, rig_pool_ideal = {IDEAL_ARMS}"
         return f"env_kwargs={{{kwargs}}}"
 
-    def arguments(self) -> list[str]:
-        gate = ["--hp", f"residual_gate={self.gate_m}"]
-        return ["--residual", str(RESIDUAL_SCALE), *gate, "--hp", self.env_kwargs()]
+    def arguments(self, request: TrainRequest | None = None) -> list[str]:
+        gate = f"residual_gate={self.gate_m}"
+        return ["--residual", str(RESIDUAL_SCALE), "--hp", gate, "--hp", self.env_kwargs(request)]
 
     def extra_arguments(self, request: TrainRequest) -> list[str]:
-        gate = ["--hp", f"residual_gate={self.gate_m}"]
-        return ["--residual", str(RESIDUAL_SCALE), *gate, "--hp", self.env_kwargs(request)]
+        return self.arguments(request)
