@@ -121,6 +121,29 @@ def test_intervals_hold_the_point_and_a_constant_has_none():
     assert np.random.random() == before  # ... and the caller's global generator is left as it was
 
 
+def test_the_fast_iqm_and_probability_of_improvement_are_rliables_to_the_bit():
+    from rliable import metrics
+
+    from softarm_gym.leaderboard.aggregate import iqm
+    from softarm_gym.leaderboard.curves import probability_of_improvement
+
+    rng = np.random.default_rng(3)
+    for shape in [(1, 1), (1, 3), (2, 5), (5, 4), (5, 240), (3, 77)]:
+        x = rng.normal(size=shape)
+        coarse = np.round(x, 1)  # many ties: the trimmed slice and the U counts hold equal values
+        for m in (x, coarse, (x > 0).astype(float)):
+            assert iqm(m) == metrics.aggregate_iqm(m)
+        y = np.round(rng.normal(size=(shape[0] + 1, shape[1])), 1)
+        for a, b in [(x, y), (coarse, y), (coarse, coarse), (-coarse, coarse)]:
+            assert probability_of_improvement(a, b) == metrics.probability_of_improvement(a, b)
+    with_nan = rng.normal(size=(4, 6))
+    with_nan[2, 3] = np.nan
+    assert np.isnan(iqm(with_nan)) and np.isnan(metrics.aggregate_iqm(with_nan))  # scipy's NaN, not a trimmed one
+    assert np.isnan(probability_of_improvement(with_nan, y[:, :6])) and np.isnan(
+        metrics.probability_of_improvement(with_nan, y[:, :6])
+    )
+
+
 def test_headline_says_which_side_wins_only_when_the_intervals_separate():
     learned = summarize(_row("residual_ppo", [[0.5, 0.6, 0.55, 0.52]] * 5))
     classical = summarize(_row("classical", [1.5, 1.6, 1.4, 1.55]))

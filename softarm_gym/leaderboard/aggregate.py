@@ -23,7 +23,7 @@ from softarm_gym.leaderboard.protocol import BASELINES
 from softarm_gym.leaderboard.scoring import tier_success
 from softarm_gym.tasks.tiers import TIERS
 
-__all__ = ["Row", "rows_from_cells", "interval", "summarize", "profiles"]
+__all__ = ["Row", "rows_from_cells", "interval", "iqm", "summarize", "profiles"]
 
 SPLITS = ("targets", "shifted")
 REPS = 2000
@@ -82,6 +82,19 @@ def interval(matrix: np.ndarray, statistic: str, seed: int = 0) -> tuple[float, 
     return intervals(matrix[..., None], [(statistic, 0)], seed)[0]
 
 
+def iqm(scores: np.ndarray) -> float:
+    """rliable's ``aggregate_iqm`` (scipy's 25 % ``trim_mean`` of every entry), bit for bit (test), without scipy's
+    per-call argument checks: a bootstrap calls it thousands of times, and those checks were most of a
+    leaderboard's aggregation time. A matrix with a NaN goes to rliable's own (scipy propagates it)."""
+    flat = np.ravel(scores)
+    if flat.size == 0 or np.isnan(flat).any():
+        from rliable import metrics
+
+        return float(metrics.aggregate_iqm(scores))
+    low = int(0.25 * flat.size)
+    return float(np.mean(np.partition(flat, (low, flat.size - low - 1))[low : flat.size - low]))
+
+
 def intervals(stack: np.ndarray, statistics: list[tuple[str, int]], seed: int = 0) -> list[tuple[float, float, float]]:
     """Several statistics of one ``(runs, cases, metrics)`` stack from one bootstrap (the same resampled
     runs and cases for all): ``statistics`` lists ``(statistic, metric index)``."""
@@ -89,7 +102,7 @@ def intervals(stack: np.ndarray, statistics: list[tuple[str, int]], seed: int = 
     from rliable import library as rly
     from rliable import metrics
 
-    funcs = {"mean": metrics.aggregate_mean, "iqm": metrics.aggregate_iqm}
+    funcs = {"mean": metrics.aggregate_mean, "iqm": iqm}
 
     def compute(x: np.ndarray) -> np.ndarray:
         return np.array([funcs[name](x[..., k]) for name, k in statistics])

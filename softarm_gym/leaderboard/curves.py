@@ -20,10 +20,10 @@ import numpy as np
 from softarm_gym._extras import require
 from softarm_gym.leaderboard.aggregate import Row, _seeded, interval
 
-__all__ = ["curve", "level", "improvement", "plot_curves"]
+__all__ = ["curve", "level", "improvement", "probability_of_improvement", "plot_curves"]
 
 IMPROVEMENT_REPS = 500
-"""Bootstrap replications of a probability of improvement (a Mann-Whitney U per case each: slow)."""
+"""Bootstrap replications of a probability of improvement."""
 
 
 def curve(row: Row, split: str) -> dict[str, Any] | None:
@@ -48,17 +48,32 @@ def level(row: Row, split: str, cases: list[str]) -> tuple[float, float, float]:
     return interval(np.nan_to_num(row.matrix(split)[:, keep], nan=100.0), "iqm")
 
 
+def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> float:
+    """rliable's ``probability_of_improvement`` of two ``(runs, cases)`` score matrices, bit for bit (test), counted
+    over pairs of runs instead of through scipy's Mann-Whitney U (whose per-call checks were most of the time
+    of a bootstrap of it): per case, P(x > y) + P(x = y) / 2 (0.5 where the columns are equal), then the mean.
+    Scores with a NaN go to rliable's own."""
+    if not (np.isfinite(x).all() and np.isfinite(y).all()):
+        from rliable import metrics
+
+        return float(metrics.probability_of_improvement(x, y))
+    greater = (x[:, None, :] > y[None, :, :]).sum(axis=(0, 1))
+    ties = (x[:, None, :] == y[None, :, :]).sum(axis=(0, 1))
+    per_case = (greater + 0.5 * ties) / (x.shape[0] * y.shape[0])
+    equal = [np.array_equal(x[:, k], y[:, k]) for k in range(x.shape[1])]
+    return float(np.mean(np.where(equal, 0.5, per_case)))
+
+
 def improvement(row: Row, base: Row, split: str = "shifted", seed: int = 0) -> tuple[float, float, float]:
     """Probability that ``row`` has a lower position error than ``base`` on a case of ``split`` (rliable's
     probability of improvement, scores being minus the errors), with its 95 % interval."""
     require("rliable", "bench")
     from rliable import library as rly
-    from rliable import metrics
 
     x, y = (-np.nan_to_num(r.matrix(split), nan=100.0) for r in (row, base))
 
     def statistic(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-        return np.array([metrics.probability_of_improvement(a, b)])
+        return np.array([probability_of_improvement(a, b)])
 
     with _seeded(seed):
         point, ci = rly.get_interval_estimates({"p": [x, y]}, statistic, reps=IMPROVEMENT_REPS)
