@@ -97,7 +97,7 @@ def test_pickle_free_files_load_and_win_over_pickles_beside_them(tmp_path):
 def test_the_shipped_policy_is_pickle_free_and_loads():
     assert not list(SHIPPED_POLICY.glob("*.pkl")) and not list(SHIPPED_POLICY.glob("*.zip"))
     loaded = load_policy(SHIPPED_POLICY / "policy")
-    assert loaded.normalization is not None and loaded.config["residual"] == {"scale": 0.2, "gate": 0.01}
+    assert loaded.normalization is not None and loaded.config["residual"] == {"scale": 0.2, "gate": 0.02}
     assert loaded.config["env_id"] == "SoftArm-Reach-Medium-Rig-v1"
     with pytest.raises(ModelMismatch, match="segment_control='tuned'"):  # an env of another stack is refused
         LearnedPolicy(gym.make("SoftArm-Reach-v0"), SHIPPED_POLICY)

@@ -219,8 +219,8 @@ def test_the_memory_residual_trains_with_its_learning_curve_and_scores_on_its_ow
 
 def test_the_20s_residual_is_the_memory_residual_with_its_two_changes_and_the_variant_chosen(tmp_path):
     """``residual_memory_ppo_20s`` trains what ``train/residual_variants.py --only episode20s_gate20`` chose:
-    the memory residual with 400-step reach episodes and a 2 cm gate; the memory residual's own command (the
-    shipped policy's, from its model card) is unchanged."""
+    the memory residual with 400-step reach episodes and a 2 cm gate, and its command is the shipped policy's
+    (its model card's); the memory residual's own command (the policy shipped before it) is unchanged."""
     import importlib.util
     import tomllib
 
@@ -233,8 +233,8 @@ def test_the_20s_residual_is_the_memory_residual_with_its_two_changes_and_the_va
 
     reach = TrainRequest("SoftArm-Reach-Medium-Rig-v1", 1000, 0, tmp_path, realism="rig")
     path = TrainRequest("SoftArm-PathTrack-Medium-Rig-v1", 1000, 0, tmp_path, realism="rig")
-    shipped = learner("residual_memory_ppo").extra_arguments(reach)
-    assert shipped == [
+    memory = learner("residual_memory_ppo").extra_arguments(reach)
+    assert memory == [
         "--residual",
         "0.2",
         "--hp",
@@ -246,7 +246,10 @@ def test_the_20s_residual_is_the_memory_residual_with_its_two_changes_and_the_va
     ]
     long = learner("residual_memory_ppo_20s")
     gate, kwargs = hp(long.extra_arguments(reach))
-    assert gate == ["residual_gate=0.02"] and kwargs == {**hp(shipped)[1], "max_episode_steps": 400}
+    assert gate == ["residual_gate=0.02"] and kwargs == {**hp(memory)[1], "max_episode_steps": 400}
+    card = (REPO / "softarm_gym" / "policies" / "reach_residual_rig" / "README.md").read_text()
+    shipped = TrainRequest("SoftArm-Reach-Medium-Rig-v1", 1_000_000, 0, Path("run"), "medium", "rig")
+    assert f"alone: `{long.command(shipped)}`" in card
     assert "max_episode_steps" not in hp(long.extra_arguments(path))[1]  # a path keeps its 30 s
     spec = importlib.util.spec_from_file_location("variants", REPO / "train" / "residual_variants.py")
     variants = importlib.util.module_from_spec(spec)

@@ -10,12 +10,11 @@
 Policies: ``classical`` (the tuned classical stack, the strongest classical controller: curvature mode),
 ``classical-piston`` (it runs the outer PI itself), ``paper`` (the paper's stack as published: Alg. 1 and a
 pure PI), ``classical-default`` (the env's default stack, the classical controller before the tuned one),
-``random``, ``shipped`` (the packaged Reach policy: ``residual_memory_ppo``, a residual on the tuned stack with
-the error's integral in its observation, trained on rig-grade and ideal arms), or a path to a run directory /
-model zip made by
-``softarm-gym train``, ``softarm-gym bc`` or the leaderboard. A learned policy runs the parts of
-its task, whatever tier or model it was trained on (Reach: point to point on the ideal and the
-rig-grade model, the random targets and the shifted rigs). Writes ``<out>/<policy>.json``,
+``random``, ``shipped`` (the packaged Reach policy: ``residual_memory_ppo_20s``, a residual on the tuned stack
+with the error's integral in its observation, trained on rig-grade and ideal arms in 20 s episodes), or a path
+to a run directory / model zip made by ``softarm-gym train``, ``softarm-gym bc`` or the leaderboard. A learned
+policy runs the parts of its task, whatever tier or model it was trained on (Reach: point to point on the ideal
+and the rig-grade model, the random targets and the shifted rigs). Writes ``<out>/<policy>.json``,
 ``<out>/all_trials.csv``, ``<out>/comparison.md`` and the paper-style plots; prints the table.
 """
 

@@ -7,8 +7,8 @@ episode20s_gate20``; docs/leaderboard.md has the figures):
   episodes had none, and ``residual_memory_ppo`` settled slower than the tuned stack (it lost the 10th second);
 * a 2 cm gate (the correction fades in proportion below 2 cm of error instead of 1 cm).
 
-At 1M env steps (seed 0) it had 1 of the 40 tuning cases more than 0.3 cm behind the classical controller at
-the 10th second, where ``residual_memory_ppo`` (1M, seed 0: the shipped policy) had 7.
+At 1M env steps (seed 0, the shipped policy) it had 1 of the 40 tuning cases more than 0.3 cm behind the
+classical controller at the 10th second, where ``residual_memory_ppo`` (1M, seed 0: the policy shipped before) had 7.
 """
 
 from __future__ import annotations
