@@ -60,7 +60,7 @@ def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> float:
     greater = (x[:, None, :] > y[None, :, :]).sum(axis=(0, 1))
     ties = (x[:, None, :] == y[None, :, :]).sum(axis=(0, 1))
     per_case = (greater + 0.5 * ties) / (x.shape[0] * y.shape[0])
-    equal = [np.array_equal(x[:, k], y[:, k]) for k in range(x.shape[1])]
+    equal = (x == y).all(axis=0) if x.shape == y.shape else False  # np.array_equal of each case's columns
     return float(np.mean(np.where(equal, 0.5, per_case)))
 
 
