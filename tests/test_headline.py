@@ -67,7 +67,7 @@ def test_the_cases_are_fixed_and_the_held_out_arms_are_their_own():
 
 def test_a_split_runs_the_classical_controller_from_rest():
     errors = headline.run_split("classical", "ideal", quick=True)
-    assert set(errors) == {"6th", "10th"} and len(errors["6th"]) == 4
+    assert set(errors) == {"6th", "10th", "floor"} and len(errors["6th"]) == 4
     assert max(errors["10th"]) < 0.2  # the tuned stack settles on the ideal arm (docs/control.md: 0.03 cm)
 
 
@@ -77,8 +77,41 @@ def test_the_command_writes_its_table_and_result(tmp_path, capsys):
     assert headline.main(["--policies", "classical", "paper", "--splits", "tuning_ideal", "--quick",
                           "--workers", "1", "--out", str(tmp_path)]) == 0  # fmt: skip
     result = json.loads((tmp_path / "headline.json").read_text())
-    assert set(result["raw"]["paper"]["tuning_ideal"]) == {"6th", "10th"}
+    assert set(result["raw"]["paper"]["tuning_ideal"]) == {"6th", "10th", "floor"}
+    assert result["raw"]["paper"]["tuning_ideal"]["floor"] == [0.0] * 8  # the ideal arm has no registration error
     assert result["verdict"]["policy"] is None  # no learned policy: nothing to judge
     table = (tmp_path / "headline.md").read_text()
     assert "| paper |" in table and "tuning_ideal (8 cases)" in table
     assert "wall time" in capsys.readouterr().out
+
+
+def test_the_registration_floor_inverts_the_simulators_marker_placement():
+    from dataclasses import replace
+
+    from softarm_gym.physics.sim import _place_markers
+    from softarm_gym.realism import draw_instance
+
+    rng = np.random.default_rng(3)
+    arm = draw_instance(rng, 1.0)
+    offsets = tuple(map(tuple, rng.uniform(-2e-3, 2e-3, (7, 2)).tolist()))  # normal components too
+    arm = replace(arm, marker_offsets=offsets, mocap_angle=0.03, mocap_offset=(1.5e-3, -0.7e-3))
+    base_angle, bends = np.pi / 2, rng.uniform(-0.6, 0.6, 6)
+    true_markers, seen = rng.uniform(-0.2, 0.2, (7, 2)), np.empty((7, 2))
+    a = arm.mocap_angle
+    _place_markers(true_markers, bends, base_angle, np.asarray(offsets), np.cos(a), np.sin(a),
+                   np.asarray(arm.mocap_offset), seen)  # fmt: skip
+    target = np.array([*seen[-1], base_angle + bends.sum() + a])  # the tip as the mocap sees it, noise-free
+    floor = headline.registration_floor(arm, target)
+    assert floor == pytest.approx(100 * np.linalg.norm(seen[-1] - true_markers[-1]), rel=1e-12)
+    # closed forms: a shift alone is its own length; a rotation alone moves the tip along a chord
+    still = replace(arm, marker_offsets=((0.0, 0.0),) * 7, mocap_angle=0.0)
+    assert headline.registration_floor(still, target) == pytest.approx(100 * np.hypot(1.5e-3, 0.7e-3))
+    turned = replace(still, mocap_offset=(0.0, 0.0), mocap_angle=0.03)
+    chord = 2 * np.linalg.norm(target[:2]) * np.sin(0.015)
+    assert headline.registration_floor(turned, target) == pytest.approx(100 * chord)
+
+
+def test_every_policy_meets_the_same_cases_whether_it_calibrates_or_not():
+    calibrating = headline.run_split("classical", "shifted", quick=True)["floor"]
+    not_calibrating = headline.run_split("paper", "shifted", quick=True)["floor"]
+    assert calibrating == not_calibrating and len(set(calibrating)) == 4  # each case its own target

@@ -12,7 +12,7 @@ never the shifted rigs or the held-out arms of the headline).
 Each variant up to ``gate10`` adds one choice to the one before it (``gate10`` is the learner's configuration);
 each one after it changes one thing of ``gate10`` (a held correction, a slower one, a pool of 32 rigs, a 2 cm
 gate, 20 s training episodes so that the second half of every episode is an arm that has had 10 s to settle; the
-last one has both of the last two). Prints the mean
+last two have both of the two before them, the last with 30 s episodes). Prints the mean
 true tip error (cm) at the 6th and the 10th second on the 40 rig-grade and 8 ideal tuning cases, and the paired
 difference against the classical controller; docs/leaderboard.md (issue 24 note) has the figures.
 
@@ -38,6 +38,7 @@ BASE = 'control_mode = "curvature", segment_control = "tuned", error_integral = 
 POOL = "rig_pool = 8, rig_pool_ideal = 4"
 PRECISE = f"env_kwargs={{{BASE}, error_integral_leak = 0.5, reward_precision_weight = 1.0, {POOL}}}"
 EPISODE20S = PRECISE.replace("max_episode_steps = 200", "max_episode_steps = 400")
+EPISODE30S = PRECISE.replace("max_episode_steps = 200", "max_episode_steps = 600")
 VARIANTS = {
     "integral": [f"env_kwargs={{{BASE}, {POOL}}}"],
     "leak": [f"env_kwargs={{{BASE}, error_integral_leak = 0.5, {POOL}}}"],
@@ -52,6 +53,7 @@ VARIANTS = {
     "pool32": ["residual_gate=0.01", PRECISE.replace(POOL, "rig_pool = 32, rig_pool_ideal = 16")],
     "episode20s": ["residual_gate=0.01", EPISODE20S],
     "episode20s_gate20": ["residual_gate=0.02", EPISODE20S],
+    "episode30s_gate20": ["residual_gate=0.02", EPISODE30S],
 }  # fmt: skip
 SCALES = {"leak_scale005": 0.05}
 HANDBACK = {
@@ -124,3 +126,5 @@ if __name__ == "__main__":
         rest = late[~worse].mean()
         print(f"| {Path(policy).name} | {cells[0]:.3f} | {cells[1]:.3f} | {diff} | {worse.sum()} of {len(late)} "
               f"| {rest:+.3f} | {np.mean(ideal['6th']):.3f} | {np.mean(ideal['10th']):.3f} |")  # fmt: skip
+    floor = np.mean(raw["classical"]["tuning"]["floor"])
+    print(f"registration floor of the rig-grade cases (no feedback on the mocap goes below it): {floor:.3f} cm")

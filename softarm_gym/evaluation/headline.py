@@ -17,7 +17,11 @@ Two more splits are for choosing among learned variants without looking at those
 tuning_ideal``): ``tuning``, the classical tuning's own training arms (``draw_instance(default_rng([22, i]),
 1)``, 10 arms x 4 random targets), and ``tuning_ideal``, 8 ideal targets of their own.
 
-One env per arm: a self-calibrating policy calibrates once per arm, as on a rig. Reported per split and window:
+One env per arm, started by a reset of its own (:data:`CALIBRATION_SEED`) before the arm's cases: a
+self-calibrating policy calibrates there, once per arm, as on a rig, and draws nothing from a case's stream, so that
+every policy meets the same targets and noise on every case. Each split also reports the registration floor of its
+cases (:func:`registration_floor`): the true error left by a controller whose measured tip sits exactly on the
+target, which no feedback on the mocap can remove. Reported per split and window:
 each policy's mean with its 95 % bootstrap interval, and the paired mean difference of every other policy
 against ``classical`` and ``paper`` with its 95 % interval (percentile bootstrap over cases). The verdict names
 the first learned policy: it wins a rig-grade split when both paired intervals lie below 0 and its interval of
@@ -28,6 +32,7 @@ the mean does not overlap either classical row's, in both windows; on the ideal 
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 from typing import Any
@@ -38,7 +43,17 @@ from softarm_gym._cli import command_parser
 from softarm_gym.evaluation.classical_eval import WINDOWS, episode, paired_interval
 from softarm_gym.evaluation.report import write_result
 
-__all__ = ["SPLITS", "HEADLINE_STREAM", "cases", "run_split", "evaluate", "verdict", "table", "main"]
+__all__ = [
+    "SPLITS",
+    "HEADLINE_STREAM",
+    "cases",
+    "run_split",
+    "registration_floor",
+    "evaluate",
+    "verdict",
+    "table",
+    "main",
+]
 
 SPLITS = ("shifted", "heldout", "ideal")
 TUNING_SPLITS = ("tuning", "tuning_ideal")
@@ -46,6 +61,8 @@ TUNING_SPLITS = ("tuning", "tuning_ideal")
 HEADLINE_STREAM = 9002
 """The held-out arms' stream (classical_eval's 9001 reported the classical stacks)."""
 HEADLINE_SEEDS = 90_000
+CALIBRATION_SEED = 89_999
+"""The reset that starts every arm's env, before its cases (a self-calibrating policy calibrates there)."""
 IDEAL_MARGIN_CM = 0.05
 CLASSICAL_ROWS = ("classical", "paper")
 
@@ -73,33 +90,63 @@ def cases(split: str, quick: bool = False) -> list[tuple[Any, int]]:
     raise ValueError(f"split must be one of {SPLITS + TUNING_SPLITS}, got {split!r}")
 
 
-def run_split(policy: str, split: str, quick: bool = False) -> dict[str, list[float]]:
-    """Per case and window, the true position error (cm) of ``policy`` (a name of ``compare``, or a run)."""
+def _case_envs(policy: str, split: str, quick: bool) -> Iterator[tuple[Any, Any, Any, int]]:
+    """``(env, agent, arm, seed)`` of every case of ``split``: one env per arm, started by a reset of its own,
+    so that a policy that calibrates itself does so there, once per arm, and not on the draws of the arm's first
+    case (calibrating takes a number from the env's generator)."""
     import gymnasium as gym
 
     from softarm_gym.evaluation.compare import make_spec
 
     spec = make_spec(policy)
-    out: dict[str, list[float]] = {w: [] for w in WINDOWS}
     env: Any = None
     agent: Any = None
     arm_of_env: Any = object()
-    for arm, seed in cases(split, quick):
-        if env is None or arm is not arm_of_env:  # one env per arm: a policy calibrates once per arm
-            if env is not None:
-                env.close()
-            rig = {} if arm is None else {"realism": "rig", "rig_instance": arm}
-            kwargs = {"control_mode": spec.control_mode, **spec.env_kwargs, **rig}
-            env = gym.make("SoftArm-Reach-v0", max_episode_steps=200, **kwargs)
-            agent, arm_of_env = spec.factory(env), arm
+    try:
+        for arm, seed in cases(split, quick):
+            if env is None or arm is not arm_of_env:
+                if env is not None:
+                    env.close()
+                rig = {} if arm is None else {"realism": "rig", "rig_instance": arm}
+                kwargs = {"control_mode": spec.control_mode, **spec.env_kwargs, **rig}
+                env = gym.make("SoftArm-Reach-v0", max_episode_steps=200, **kwargs)
+                agent, arm_of_env = spec.factory(env), arm
+                env.reset(seed=CALIBRATION_SEED)
+            yield env, agent, arm, seed
+    finally:
+        if env is not None:
+            env.close()
+
+
+def run_split(policy: str, split: str, quick: bool = False) -> dict[str, list[float]]:
+    """Per case and window, the true position error (cm) of ``policy`` (a name of ``compare``, or a run), and
+    under ``"floor"`` each case's :func:`registration_floor`."""
+    out: dict[str, list[float]] = {w: [] for w in (*WINDOWS, "floor")}
+    for env, agent, arm, seed in _case_envs(policy, split, quick):
         if hasattr(agent, "reset"):
             agent.reset()
         pos, _ = episode(env, agent, seed)
         for w, window in WINDOWS.items():
             out[w].append(float(np.nan_to_num(pos[window], nan=100.0).mean()))  # a fault scores 1 m
-    if env is not None:
-        env.close()
+        out["floor"].append(_case_floor(env, arm))
     return out
+
+
+def registration_floor(arm: Any, target: np.ndarray) -> float:
+    """True tip error (cm) when the noise-free measured tip is exactly on ``target`` ``(x, y, theta)``: the tip
+    marker's offset and the mocap frame's registration residual of rig instance ``arm`` (the inverse of the
+    simulator's marker placement, with the tip's true tangent the target's less the frame's rotation)."""
+    a, shift = float(arm.mocap_angle), np.asarray(arm.mocap_offset, float)
+    tangent = float(target[2]) - a
+    frame = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    local = np.array([[np.cos(tangent), -np.sin(tangent)], [np.sin(tangent), np.cos(tangent)]])
+    true_tip = frame.T @ (np.asarray(target[:2], float) - shift) - local @ np.asarray(arm.marker_offsets[-1], float)
+    return float(100 * np.linalg.norm(true_tip - np.asarray(target[:2], float)))
+
+
+def _case_floor(env: Any, arm: Any) -> float:
+    """The floor of the env's current case (0 on the ideal arm: it has no registration error)."""
+    return 0.0 if arm is None else registration_floor(arm, env.unwrapped.task.target)
 
 
 def _job(args: tuple[str, str, bool]) -> tuple[str, str, dict[str, list[float]]]:
@@ -127,7 +174,7 @@ def evaluate(
     for split in splits:
         rows: dict[str, Any] = {}
         for policy in policies:
-            rows[policy] = {w: mean_interval(raw[policy][split][w]) for w in WINDOWS}
+            rows[policy] = {w: mean_interval(raw[policy][split][w]) for w in (*WINDOWS, "floor")}
             for base in CLASSICAL_ROWS:
                 if base in policies and policy != base:
                     rows[policy][f"vs {base}"] = {
@@ -166,9 +213,10 @@ def table(result: dict[str, Any]) -> str:
     lines = []
     for split, rows in result["summary"].items():
         lines += [
-            f"\n{split} ({rows['cases']} cases): true tip error, cm: mean [95 % CI]; paired difference [95 % CI]\n",
-            "| policy | 6th s | 10th s | - classical, 6th | - classical, 10th | - paper, 6th | - paper, 10th |",
-            "|---|---|---|---|---|---|---|",
+            f"\n{split} ({rows['cases']} cases): true tip error, cm: mean [95 % CI]; paired difference [95 % CI]; "
+            "floor: the registration floor of its cases\n",
+            "| policy | 6th s | 10th s | - classical, 6th | - classical, 10th | - paper, 6th | - paper, 10th | floor |",
+            "|---|---|---|---|---|---|---|---|",
         ]
         for policy, row in rows["policies"].items():
             cells = [f"{m:.3f} [{lo:.3f}, {hi:.3f}]" for m, lo, hi in (row["6th"], row["10th"])]
@@ -176,6 +224,8 @@ def table(result: dict[str, Any]) -> str:
                 for w in WINDOWS:
                     pair = row.get(f"vs {base}", {}).get(w)
                     cells.append("-" if pair is None else f"{pair[0]:+.3f} [{pair[1]:+.3f}, {pair[2]:+.3f}]")
+            floor = row.get("floor")  # absent from results written before it was reported
+            cells.append("-" if floor is None else f"{floor[0]:.3f}")
             lines.append(f"| {Path(policy).name or policy} | {' | '.join(cells)} |")
     v = result["verdict"]
     lines.append(f"\nverdict: {v.get('policy')}: {'met' if v['met'] else 'not met'}")

@@ -159,6 +159,8 @@ def _card(
         f"{100 * curve['last_success']:.0f} %"
         if curve
         else "* no learning curve (behaviour cloning: its loss per epoch is in the run's `bc_log.json`)"
+        if c["algo"] == "bc"
+        else "* no learning curve (the run's monitor file, `monitor/train.monitor.csv`, was not there)"
     )
     return f"""# Shipped policy: {c["algo"]} on `{env_id}`
 
