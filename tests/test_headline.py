@@ -115,3 +115,18 @@ def test_every_policy_meets_the_same_cases_whether_it_calibrates_or_not():
     calibrating = headline.run_split("classical", "shifted", quick=True)["floor"]
     not_calibrating = headline.run_split("paper", "shifted", quick=True)["floor"]
     assert calibrating == not_calibrating and len(set(calibrating)) == 4  # each case its own target
+
+
+def test_the_intervals_draw_whole_arms_and_match_the_normal_approximation():
+    rng = np.random.default_rng(1)
+    arm_effect = np.repeat(rng.normal(0.0, 0.1, 100), 10)  # 100 arms x 10 cases: the arm dominates
+    d, zero = arm_effect + rng.normal(0.0, 0.01, 1000), np.zeros(1000)
+    arms = np.repeat(np.arange(100), 10)
+    mean, low, high = headline.paired_interval(d, zero, groups=arms)
+    half = 1.96 * d.reshape(100, 10).mean(axis=1).std() / np.sqrt(100)  # the mean of 100 independent arms
+    assert high - mean == pytest.approx(half, rel=0.1) and mean - low == pytest.approx(half, rel=0.1)
+    by_case = headline.paired_interval(d, zero)
+    assert by_case[2] - by_case[1] < 0.5 * (high - low)  # cases taken as independent: far too narrow
+    singletons = -np.arange(1000)  # each case its own arm, labels in any order
+    assert headline.paired_interval(d, zero, groups=singletons) == pytest.approx(by_case, rel=1e-9)
+    assert headline.case_arms("shifted")[:13] == [0] * 12 + [1] and headline.case_arms("ideal")[:2] == [-1, -2]

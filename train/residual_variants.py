@@ -119,7 +119,7 @@ if __name__ == "__main__":
     for policy in result["policies"]:
         rig, ideal = raw[policy]["tuning"], raw[policy]["tuning_ideal"]
         late = np.asarray(rig["10th"]) - classical  # per case, at the 10th second
-        paired = headline.paired_interval(np.asarray(rig["10th"]), classical)
+        paired = headline.paired_interval(np.asarray(rig["10th"]), classical, groups=headline.case_arms("tuning"))
         cells = [np.mean(rig["6th"]), np.mean(rig["10th"])]
         diff = "-" if policy == "classical" else f"{paired[0]:+.3f} [{paired[1]:+.3f}, {paired[2]:+.3f}]"
         worse = late > 0.3  # held off the target: the late window's losses come from a few such cases

@@ -107,11 +107,22 @@ def run_split(stack: str, split: str, quick: bool = False) -> dict[str, np.ndarr
     return {k: np.array(v) for k, v in out.items()}
 
 
-def paired_interval(a: np.ndarray, b: np.ndarray, seed: int = 0, resamples: int = 10_000) -> list[float]:
-    """Mean of ``a - b`` over paired cases and its percentile-bootstrap 95 % interval."""
-    d = np.asarray(a) - np.asarray(b)
+def paired_interval(
+    a: np.ndarray, b: np.ndarray, seed: int = 0, resamples: int = 10_000, groups: Any = None
+) -> list[float]:
+    """Mean of ``a - b`` over paired cases and its percentile-bootstrap 95 % interval. ``groups``: each case's
+    cluster (its arm): the bootstrap then draws whole clusters, since cases on one arm share the arm and its
+    calibration and are not independent."""
+    d = np.asarray(a, float) - np.asarray(b, float)
     rng = np.random.default_rng(seed)
-    means = d[rng.integers(0, len(d), (resamples, len(d)))].mean(axis=1)
+    if groups is None:
+        means = d[rng.integers(0, len(d), (resamples, len(d)))].mean(axis=1)
+    else:
+        _, first, cluster = np.unique(np.asarray(groups), return_index=True, return_inverse=True)
+        cluster = np.argsort(np.argsort(first))[cluster]  # numbered in order of appearance: singletons draw as cases
+        sums, sizes = np.bincount(cluster, weights=d), np.bincount(cluster)
+        pick = rng.integers(0, len(sums), (resamples, len(sums)))
+        means = sums[pick].sum(axis=1) / sizes[pick].sum(axis=1)
     return [float(d.mean()), float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
 
 

@@ -23,7 +23,8 @@ every policy meets the same targets and noise on every case. Each split also rep
 cases (:func:`registration_floor`): the true error left by a controller whose measured tip sits exactly on the
 target, which no feedback on the mocap can remove. Reported per split and window:
 each policy's mean with its 95 % bootstrap interval, and the paired mean difference of every other policy
-against ``classical`` and ``paper`` with its 95 % interval (percentile bootstrap over cases). The verdict names
+against ``classical`` and ``paper`` with its 95 % interval (percentile bootstrap over arms, :func:`case_arms`: the
+cases of one arm share it and its calibration; on the ideal arm over cases). The verdict names
 the first learned policy: it wins a rig-grade split when both paired intervals lie below 0 and its interval of
 the mean does not overlap either classical row's, in both windows; on the ideal arm it must be within 0.05 cm of
 ``classical`` at the 6th second.
@@ -49,6 +50,7 @@ __all__ = [
     "cases",
     "run_split",
     "registration_floor",
+    "case_arms",
     "evaluate",
     "verdict",
     "table",
@@ -154,11 +156,20 @@ def _job(args: tuple[str, str, bool]) -> tuple[str, str, dict[str, list[float]]]
     return policy, split, run_split(policy, split, quick)
 
 
-def mean_interval(values: list[float], seed: int = 0, resamples: int = 10_000) -> list[float]:
-    """Mean and its percentile-bootstrap 95 % interval."""
-    x = np.asarray(values, float)
-    means = x[np.random.default_rng(seed).integers(0, len(x), (resamples, len(x)))].mean(axis=1)
-    return [float(x.mean()), float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))]
+def mean_interval(values: list[float], seed: int = 0, resamples: int = 10_000, groups: Any = None) -> list[float]:
+    """Mean and its percentile-bootstrap 95 % interval (``groups``: each case's cluster, as in
+    :func:`~softarm_gym.evaluation.classical_eval.paired_interval`)."""
+    return paired_interval(np.asarray(values, float), np.zeros(len(values)), seed, resamples, groups)
+
+
+def case_arms(split: str, quick: bool = False) -> list[int]:
+    """Each case's cluster for the intervals: the index of its arm, or a cluster of its own on the ideal arm
+    (one arm, every case independent but for the sensor noise)."""
+    out: list[int] = []
+    arms: dict[int, int] = {}
+    for i, (arm, _) in enumerate(cases(split, quick)):
+        out.append(-1 - i if arm is None else arms.setdefault(id(arm), len(arms)))
+    return out
 
 
 def evaluate(
@@ -173,13 +184,13 @@ def evaluate(
     summary: dict[str, Any] = {}
     for split in splits:
         rows: dict[str, Any] = {}
+        arms = case_arms(split, quick)
         for policy in policies:
-            rows[policy] = {w: mean_interval(raw[policy][split][w]) for w in (*WINDOWS, "floor")}
+            rows[policy] = {w: mean_interval(raw[policy][split][w], groups=arms) for w in (*WINDOWS, "floor")}
             for base in CLASSICAL_ROWS:
                 if base in policies and policy != base:
                     rows[policy][f"vs {base}"] = {
-                        w: paired_interval(np.asarray(raw[policy][split][w]), np.asarray(raw[base][split][w]))
-                        for w in WINDOWS
+                        w: paired_interval(raw[policy][split][w], raw[base][split][w], groups=arms) for w in WINDOWS
                     }
         summary[split] = {"cases": len(cases(split, quick)), "policies": rows}
     return {"policies": policies, "quick": quick, "summary": summary, "raw": raw, "verdict": verdict(summary)}
