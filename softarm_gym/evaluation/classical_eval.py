@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from softarm_gym import _progress
 from softarm_gym._cli import command_parser
@@ -108,7 +109,7 @@ def run_split(stack: str, split: str, quick: bool = False) -> dict[str, np.ndarr
 
 
 def paired_interval(
-    a: np.ndarray, b: np.ndarray, seed: int = 0, resamples: int = 10_000, groups: Any = None
+    a: npt.ArrayLike, b: npt.ArrayLike, seed: int = 0, resamples: int = 10_000, groups: npt.ArrayLike | None = None
 ) -> list[float]:
     """Mean of ``a - b`` over paired cases and its percentile-bootstrap 95 % interval. ``groups``: each case's
     cluster (its arm): the bootstrap then draws whole clusters, since cases on one arm share the arm and its

@@ -156,7 +156,9 @@ def _job(args: tuple[str, str, bool]) -> tuple[str, str, dict[str, list[float]]]
     return policy, split, run_split(policy, split, quick)
 
 
-def mean_interval(values: list[float], seed: int = 0, resamples: int = 10_000, groups: Any = None) -> list[float]:
+def mean_interval(
+    values: list[float], seed: int = 0, resamples: int = 10_000, groups: list[int] | None = None
+) -> list[float]:
     """Mean and its percentile-bootstrap 95 % interval (``groups``: each case's cluster, as in
     :func:`~softarm_gym.evaluation.classical_eval.paired_interval`)."""
     return paired_interval(np.asarray(values, float), np.zeros(len(values)), seed, resamples, groups)
