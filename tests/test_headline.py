@@ -117,6 +117,20 @@ def test_every_policy_meets_the_same_cases_whether_it_calibrates_or_not():
     assert calibrating == not_calibrating and len(set(calibrating)) == 4  # each case its own target
 
 
+def test_every_classical_stack_meets_the_same_cases_whether_it_calibrates_or_not():
+    from softarm_gym.evaluation import classical_eval
+
+    def cases(stack):  # each case's target and the env's generator once the case is reset
+        out = []
+        for env, _, seed, target in classical_eval.arm_cases(stack, "heldout", quick=True):
+            env.reset(seed=seed, options=None if target is None else {"target": target})
+            out.append((tuple(env.unwrapped.task.target), str(env.unwrapped.np_random.bit_generator.state)))
+        return out
+
+    calibrating, not_calibrating = cases("classical"), cases("paper")
+    assert calibrating == not_calibrating and len({t for t, _ in calibrating}) == 4  # random targets, each its own
+
+
 def test_the_intervals_draw_whole_arms_and_match_the_normal_approximation():
     rng = np.random.default_rng(1)
     arm_effect = np.repeat(rng.normal(0.0, 0.1, 100), 10)  # 100 arms x 10 cases: the arm dominates

@@ -13,6 +13,9 @@ default stack, the classical controller before the tuned one). Splits, each from
 * ``shifted``: the suite's 20 shifted rigs, targets A-D;
 * ``ideal``: the ideal arm with noise, targets A-D, 3 trials.
 
+Every arm's env starts with a reset of its own (:data:`CALIBRATION_SEED`) before the arm's cases: a stack that
+calibrates itself does so there, once per arm, and draws nothing from a case's stream, so that every stack meets
+the same targets and noise on every case (calibrating takes a number from the env's generator).
 Per stack and split, the true tip error averaged over the 6th and over the 10th second: mean, worst, and
 success (mean position error under 1 cm and rotation under 5 deg in the window: the medium tier), and the
 paired bootstrap 95 % interval of ``classical - paper`` and ``classical - default`` over the cases.
@@ -22,6 +25,7 @@ Then curvature tracking (Fig. 10/11 RMS) and the L path for each stack on both m
 from __future__ import annotations
 
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -32,12 +36,14 @@ from softarm_gym import _progress
 from softarm_gym._cli import command_parser
 from softarm_gym.evaluation.report import write_result
 
-__all__ = ["STACKS", "HELDOUT_STREAM", "episode", "evaluate", "main"]
+__all__ = ["STACKS", "HELDOUT_STREAM", "CALIBRATION_SEED", "arm_cases", "episode", "evaluate", "main"]
 
 STACKS = ("classical", "paper", "default")
 HELDOUT_STREAM = 9001
 HELDOUT_SEEDS = 70_000
 WINDOWS = {"6th": slice(100, 120), "10th": slice(180, 200)}
+CALIBRATION_SEED = 89_999
+"""The reset that starts every arm's env, before its cases (a self-calibrating stack calibrates there)."""
 
 
 def _policy(env: Any, stack: str) -> Any:
@@ -85,26 +91,38 @@ def _cases(split: str, quick: bool) -> list[tuple[Any, int, Any]]:
     return [(None, i, target) for target in targets for i in range(1 if quick else 3)]
 
 
-def run_split(stack: str, split: str, quick: bool = False) -> dict[str, np.ndarray]:
-    """Per case and window: position (cm) and rotation (deg) error of ``stack`` on ``split``."""
+def arm_cases(stack: str, split: str, quick: bool = False) -> Iterator[tuple[Any, Any, int, Any]]:
+    """``(env, policy, seed, target or None)`` of every case of ``split``: one env per arm, started by the reset
+    of :data:`CALIBRATION_SEED`, so that a stack that calibrates itself does so there, once per arm."""
     import gymnasium as gym
 
+    env: Any = None
+    policy: Any = None
+    arm_of_env: Any = object()
+    try:
+        for arm, seed, target in _cases(split, quick):
+            if env is None or arm is not arm_of_env:
+                if env is not None:
+                    env.close()
+                rig = {} if arm is None else {"realism": "rig", "rig_instance": arm}
+                env = gym.make("SoftArm-Reach-v0", max_episode_steps=200, **rig, **_env_kwargs(stack))
+                policy, arm_of_env = _policy(env, stack), arm
+                env.reset(seed=CALIBRATION_SEED)
+            yield env, policy, seed, target
+    finally:
+        if env is not None:
+            env.close()
+
+
+def run_split(stack: str, split: str, quick: bool = False) -> dict[str, np.ndarray]:
+    """Per case and window: position (cm) and rotation (deg) error of ``stack`` on ``split``."""
     out: dict[str, list[float]] = {f"{q}_{w}": [] for q in ("pos", "rot") for w in WINDOWS}
-    env, policy, arm_of_env = None, None, object()
-    for arm, seed, target in _cases(split, quick):
-        if env is None or arm is not arm_of_env:  # one env per arm: the stack calibrates once per arm
-            if env is not None:
-                env.close()
-            rig = {} if arm is None else {"realism": "rig", "rig_instance": arm}
-            env = gym.make("SoftArm-Reach-v0", max_episode_steps=200, **rig, **_env_kwargs(stack))
-            policy, arm_of_env = _policy(env, stack), arm
+    for env, policy, seed, target in arm_cases(stack, split, quick):
         pos, rot = episode(env, policy, seed, target)
         for w, window in WINDOWS.items():
             out[f"pos_{w}"].append(float(pos[window].mean()))
             out[f"rot_{w}"].append(float(rot[window].mean()))
         _progress.tick()
-    if env is not None:
-        env.close()
     return {k: np.array(v) for k, v in out.items()}
 
 

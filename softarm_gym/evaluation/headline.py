@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from softarm_gym._cli import command_parser
-from softarm_gym.evaluation.classical_eval import WINDOWS, episode, paired_interval
+from softarm_gym.evaluation.classical_eval import CALIBRATION_SEED, WINDOWS, episode, paired_interval
 from softarm_gym.evaluation.report import write_result
 
 __all__ = [
@@ -63,8 +63,6 @@ TUNING_SPLITS = ("tuning", "tuning_ideal")
 HEADLINE_STREAM = 9002
 """The held-out arms' stream (classical_eval's 9001 reported the classical stacks)."""
 HEADLINE_SEEDS = 90_000
-CALIBRATION_SEED = 89_999
-"""The reset that starts every arm's env, before its cases (a self-calibrating policy calibrates there)."""
 IDEAL_MARGIN_CM = 0.05
 CLASSICAL_ROWS = ("classical", "paper")
 
