@@ -25,7 +25,7 @@ Then curvature tracking (Fig. 10/11 RMS) and the L path for each stack on both m
 from __future__ import annotations
 
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -36,7 +36,7 @@ from softarm_gym import _progress
 from softarm_gym._cli import command_parser
 from softarm_gym.evaluation.report import write_result
 
-__all__ = ["STACKS", "HELDOUT_STREAM", "CALIBRATION_SEED", "arm_cases", "episode", "evaluate", "main"]
+__all__ = ["STACKS", "HELDOUT_STREAM", "CALIBRATION_SEED", "per_arm", "arm_cases", "episode", "evaluate", "main"]
 
 STACKS = ("classical", "paper", "default")
 HELDOUT_STREAM = 9001
@@ -91,27 +91,38 @@ def _cases(split: str, quick: bool) -> list[tuple[Any, int, Any]]:
     return [(None, i, target) for target in targets for i in range(1 if quick else 3)]
 
 
-def arm_cases(stack: str, split: str, quick: bool = False) -> Iterator[tuple[Any, Any, int, Any]]:
-    """``(env, policy, seed, target or None)`` of every case of ``split``: one env per arm, started by the reset
-    of :data:`CALIBRATION_SEED`, so that a stack that calibrates itself does so there, once per arm."""
-    import gymnasium as gym
-
+def per_arm(cases: Iterable[Any], make: Callable[[Any], tuple[Any, Any]]) -> Iterator[tuple[Any, Any, Any]]:
+    """``(env, agent, case)`` for every ``case`` (a tuple whose first item is its arm) in order: one env per arm,
+    ``make(arm) -> (env, agent)``, started by the reset of :data:`CALIBRATION_SEED`, so that an agent that
+    calibrates itself does so there, once per arm, and not on the draws of the arm's first case; closed after."""
     env: Any = None
-    policy: Any = None
+    agent: Any = None
     arm_of_env: Any = object()
     try:
-        for arm, seed, target in _cases(split, quick):
-            if env is None or arm is not arm_of_env:
+        for case in cases:
+            if env is None or case[0] is not arm_of_env:
                 if env is not None:
                     env.close()
-                rig = {} if arm is None else {"realism": "rig", "rig_instance": arm}
-                env = gym.make("SoftArm-Reach-v0", max_episode_steps=200, **rig, **_env_kwargs(stack))
-                policy, arm_of_env = _policy(env, stack), arm
+                env, agent = make(case[0])
+                arm_of_env = case[0]
                 env.reset(seed=CALIBRATION_SEED)
-            yield env, policy, seed, target
+            yield env, agent, case
     finally:
         if env is not None:
             env.close()
+
+
+def arm_cases(stack: str, split: str, quick: bool = False) -> Iterator[tuple[Any, Any, int, Any]]:
+    """``(env, policy, seed, target or None)`` of every case of ``split`` (:func:`per_arm`)."""
+    import gymnasium as gym
+
+    def make(arm: Any) -> tuple[Any, Any]:
+        rig = {} if arm is None else {"realism": "rig", "rig_instance": arm}
+        env = gym.make("SoftArm-Reach-v0", max_episode_steps=200, **rig, **_env_kwargs(stack))
+        return env, _policy(env, stack)
+
+    for env, policy, (_, seed, target) in per_arm(_cases(split, quick), make):
+        yield env, policy, seed, target
 
 
 def run_split(stack: str, split: str, quick: bool = False) -> dict[str, np.ndarray]:

@@ -17,11 +17,11 @@ Two more splits are for choosing among learned variants without looking at those
 tuning_ideal``): ``tuning``, the classical tuning's own training arms (``draw_instance(default_rng([22, i]),
 1)``, 10 arms x 4 random targets), and ``tuning_ideal``, 8 ideal targets of their own.
 
-One env per arm, started by a reset of its own (:data:`CALIBRATION_SEED`) before the arm's cases: a
-self-calibrating policy calibrates there, once per arm, as on a rig, and draws nothing from a case's stream, so that
-every policy meets the same targets and noise on every case. Each split also reports the registration floor of its
-cases (:func:`registration_floor`): the true error left by a controller whose measured tip sits exactly on the
-target, which no feedback on the mocap can remove. Reported per split and window:
+One env per arm, started by a reset of its own (:data:`~softarm_gym.evaluation.classical_eval.CALIBRATION_SEED`)
+before the arm's cases: a self-calibrating policy calibrates there, once per arm, as on a rig, and draws nothing
+from a case's stream, so that every policy meets the same targets and noise on every case. Each split also reports
+the registration floor of its cases (:func:`registration_floor`): the true error left by a controller whose measured
+tip sits exactly on the target, which no feedback on the mocap can remove. Reported per split and window:
 each policy's mean with its 95 % bootstrap interval, and the paired mean difference of every other policy
 against ``classical`` and ``paper`` with its 95 % interval (percentile bootstrap over arms, :func:`case_arms`: the
 cases of one arm share it and its calibration; on the ideal arm over cases). The verdict names
@@ -41,7 +41,7 @@ from typing import Any
 import numpy as np
 
 from softarm_gym._cli import command_parser
-from softarm_gym.evaluation.classical_eval import CALIBRATION_SEED, WINDOWS, episode, paired_interval
+from softarm_gym.evaluation.classical_eval import WINDOWS, episode, paired_interval, per_arm
 from softarm_gym.evaluation.report import write_result
 
 __all__ = [
@@ -91,31 +91,22 @@ def cases(split: str, quick: bool = False) -> list[tuple[Any, int]]:
 
 
 def _case_envs(policy: str, split: str, quick: bool) -> Iterator[tuple[Any, Any, Any, int]]:
-    """``(env, agent, arm, seed)`` of every case of ``split``: one env per arm, started by a reset of its own,
-    so that a policy that calibrates itself does so there, once per arm, and not on the draws of the arm's first
-    case (calibrating takes a number from the env's generator)."""
+    """``(env, agent, arm, seed)`` of every case of ``split``: one env per arm, started by a calibration reset of
+    its own (:func:`~softarm_gym.evaluation.classical_eval.per_arm`)."""
     import gymnasium as gym
 
     from softarm_gym.evaluation.compare import make_spec
 
     spec = make_spec(policy)
-    env: Any = None
-    agent: Any = None
-    arm_of_env: Any = object()
-    try:
-        for arm, seed in cases(split, quick):
-            if env is None or arm is not arm_of_env:
-                if env is not None:
-                    env.close()
-                rig = {} if arm is None else {"realism": "rig", "rig_instance": arm}
-                kwargs = {"control_mode": spec.control_mode, **spec.env_kwargs, **rig}
-                env = gym.make("SoftArm-Reach-v0", max_episode_steps=200, **kwargs)
-                agent, arm_of_env = spec.factory(env), arm
-                env.reset(seed=CALIBRATION_SEED)
-            yield env, agent, arm, seed
-    finally:
-        if env is not None:
-            env.close()
+
+    def make(arm: Any) -> tuple[Any, Any]:
+        rig = {} if arm is None else {"realism": "rig", "rig_instance": arm}
+        kwargs = {"control_mode": spec.control_mode, **spec.env_kwargs, **rig}
+        env = gym.make("SoftArm-Reach-v0", max_episode_steps=200, **kwargs)
+        return env, spec.factory(env)
+
+    for env, agent, (arm, seed) in per_arm(cases(split, quick), make):
+        yield env, agent, arm, seed
 
 
 def run_split(policy: str, split: str, quick: bool = False) -> dict[str, list[float]]:
