@@ -2,13 +2,17 @@
 
     python train/classical_integral.py                        # gains 0, 0.05, 0.2, 0.5 1/s; about 3 minutes on 2 cores
     python train/classical_integral.py --gains 0 0.1 --band 0.02
+    python train/classical_integral.py --resolve 3e-4 6e-4    # a one-shot re-solve once settled instead
 
 The tuned stack in curvature mode holds its IK set-points once the IK has converged: nothing in it sees the tip's
 error after that. This probe adds what a control engineer would add first, an integral of the measured position
 error on the IK's goal (the target the policy reads is moved by ``gain * period * sum(error)`` while the error is
 below ``--band``, within +-2 cm), and prints the true and the measured tip error at the 6th and the 10th second
-on the 40 rig-grade and 8 ideal tuning cases (``headline --splits tuning tuning_ideal``). docs/leaderboard.md
-(issue 24 note) has the figures; the package's controller does not have this integral, because it does not help.
+on the 40 rig-grade and 8 ideal tuning cases (``headline --splits tuning tuning_ideal``). ``--resolve`` tries the
+other thing an engineer would try: no integral, but one jump of the goal by the measured error each time the arm has
+settled (the tip within ``--still`` m of its mean over 0.5 s, every segment within the given curvature tolerance
+of its set-point, the error above 1 mm, at most once a second). docs/leaderboard.md (issue 24 notes) has the
+figures; the package's controller has neither, because neither helps.
 """
 
 import argparse
@@ -23,6 +27,9 @@ from softarm_gym.evaluation import headline
 from softarm_gym.evaluation.classical_eval import WINDOWS
 
 LIMIT_M = 0.02
+STILL_STEPS = 10  # 0.5 s at 20 Hz
+RESOLVE_GAP = 20  # control steps between two jumps
+RESOLVE_ABOVE_M = 1e-3
 
 
 class IntegralOnTheGoal:
@@ -45,15 +52,57 @@ class IntegralOnTheGoal:
         return self.policy.predict(moved, episode_start=episode_start)
 
 
-def run(job: tuple[str, float, float]) -> tuple[str, float, dict[str, list[float]]]:
-    split, gain, band = job
+class ResolveWhenSettled(IntegralOnTheGoal):
+    """The classical policy reading a target moved by the measured error, once, each time the arm has settled."""
+
+    def __init__(self, env, still: float, curvature_tol: float) -> None:
+        super().__init__(env, 0.0, 0.0)
+        self.still, self.curvature_tol = still, curvature_tol
+        self.curvatures = env.unwrapped.obs_layout["curvatures"]
+        self.limit = env.unwrapped.curvature_limit
+        self.tips: list[np.ndarray] = []
+        self.set_points = np.full(env.unwrapped.geometry.n_segments, np.nan)
+        self.since = 0
+
+    def predict(self, obs, episode_start):
+        if episode_start[0]:
+            self.offset[:], self.tips, self.since = 0.0, [], RESOLVE_GAP
+            self.set_points[:] = np.nan
+        task = obs[self.task].astype(float)
+        error = task[4:6]
+        self.tips = [*self.tips, task[:2] - error][-STILL_STEPS:]  # the measured tip
+        self.since += 1
+        tips = np.array(self.tips)
+        settled = (
+            len(tips) == STILL_STEPS
+            and np.linalg.norm(tips - tips.mean(0), axis=1).max() < self.still
+            and np.abs(obs[self.curvatures] - self.set_points).max() < self.curvature_tol  # NaN before the first
+        )
+        if settled and self.since >= RESOLVE_GAP and np.hypot(*error) > RESOLVE_ABOVE_M:
+            self.offset = np.clip(self.offset + error, -LIMIT_M, LIMIT_M)
+            self.since = 0
+        moved = obs.copy()
+        moved[self.task.start : self.task.start + 2] += self.offset
+        action, state = self.policy.predict(moved, episode_start=episode_start)
+        self.set_points = self.limit * np.asarray(action, float)  # curvature mode: the IK's set-points over the limit
+        return action, state
+
+
+def make_agent(env, point: tuple[str, float, float]):
+    """``("integral", gain, band)`` or ``("resolve", still, curvature_tol)``."""
+    kind, a, b = point
+    return IntegralOnTheGoal(env, a, b) if kind == "integral" else ResolveWhenSettled(env, a, b)
+
+
+def run(job: tuple[str, tuple[str, float, float]]) -> tuple[str, tuple[str, float, float], dict[str, list[float]]]:
+    split, point = job
     out: dict[str, list[float]] = {f"{kind} {w}": [] for kind in ("true", "measured") for w in WINDOWS}
     env, arm_of = None, object()
     for arm, seed in headline.cases(split):
         if env is None or arm is not arm_of:  # one env per arm: the policy calibrates once per arm
             rig = {} if arm is None else {"realism": "rig", "rig_instance": arm}
             env = gym.make("SoftArm-Reach-v0", max_episode_steps=200, control_mode="curvature", **rig)
-            agent, arm_of = IntegralOnTheGoal(env, gain, band), arm
+            agent, arm_of = make_agent(env, point), arm
         obs, _ = env.reset(seed=seed)
         errors = np.zeros((200, 2))
         for step in range(200):
@@ -62,21 +111,28 @@ def run(job: tuple[str, float, float]) -> tuple[str, float, dict[str, list[float
         for w, window in WINDOWS.items():
             out[f"true {w}"].append(float(errors[window, 0].mean()))
             out[f"measured {w}"].append(float(errors[window, 1].mean()))
-    return split, gain, out
+    return split, point, out
 
 
 if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--gains", nargs="+", type=float, default=[0.0, 0.05, 0.2, 0.5], help="1/s")
     p.add_argument("--band", type=float, default=0.01, help="m: the integral runs below this position error")
+    p.add_argument("--resolve", nargs="+", type=float, metavar="STILL", help="m: re-solve once settled instead")
+    p.add_argument("--curvature-tol", type=float, default=0.3, help="1/m: settled, for --resolve")
     args = p.parse_args()
-    jobs = [(split, gain, args.band) for gain in args.gains for split in headline.TUNING_SPLITS]
+    if args.resolve and min(args.resolve) <= 0:
+        p.error("--resolve takes stillness bands > 0 m")
+    points = [("integral", gain, args.band) for gain in ([0.0] if args.resolve else args.gains)]
+    points += [("resolve", still, args.curvature_tol) for still in args.resolve or []]
+    jobs = [(split, point) for point in points for split in headline.TUNING_SPLITS]
     with ProcessPoolExecutor(2) as pool:
-        results = {(split, gain): out for split, gain, out in pool.map(run, jobs)}
-    print("| gain (1/s) | rig 6th true | rig 10th true | rig 10th measured | ideal 6th true | ideal 10th true |")
+        results = {(split, point): out for split, point, out in pool.map(run, jobs)}
+    print("| probe | rig 6th true | rig 10th true | rig 10th measured | ideal 6th true | ideal 10th true |")
     print("|---|---|---|---|---|---|")
-    for gain in args.gains:
-        rig, ideal = results[("tuning", gain)], results[("tuning_ideal", gain)]
-        print(f"| {gain:g} | {np.mean(rig['true 6th']):.3f} | {np.mean(rig['true 10th']):.3f} "
+    for point in points:
+        rig, ideal = results[("tuning", point)], results[("tuning_ideal", point)]
+        name = f"integral, {point[1]:g} 1/s" if point[0] == "integral" else f"re-solve, still {point[1]:g} m"
+        print(f"| {name} | {np.mean(rig['true 6th']):.3f} | {np.mean(rig['true 10th']):.3f} "
               f"| {np.mean(rig['measured 10th']):.3f} | {np.mean(ideal['true 6th']):.3f} "
               f"| {np.mean(ideal['true 10th']):.3f} |")  # fmt: skip
