@@ -3,6 +3,7 @@
     python train/classical_integral.py                        # gains 0, 0.05, 0.2, 0.5 1/s; about 3 minutes on 2 cores
     python train/classical_integral.py --gains 0 0.1 --band 0.02
     python train/classical_integral.py --resolve 3e-4 6e-4    # a one-shot re-solve once settled instead
+    python train/classical_integral.py --dither 0.3 1 2       # or a dither against stiction (1/m)
 
 The tuned stack in curvature mode holds its IK set-points once the IK has converged: nothing in it sees the tip's
 error after that. This probe adds what a control engineer would add first, an integral of the measured position
@@ -11,8 +12,10 @@ below ``--band``, within +-2 cm), and prints the true and the measured tip error
 on the 40 rig-grade and 8 ideal tuning cases (``headline --splits tuning tuning_ideal``). ``--resolve`` tries the
 other thing an engineer would try: no integral, but one jump of the goal by the measured error each time the arm has
 settled (the tip within ``--still`` m of its mean over 0.5 s, every segment within the given curvature tolerance
-of its set-point, the error above 1 mm, at most once a second). docs/leaderboard.md (issue 24 notes) has the
-figures; the package's controller has neither, because neither helps.
+of its set-point, the error above 1 mm, at most once a second). ``--dither`` tries the remedy for stiction: a square
+wave of the given amplitude on the curvature set-points, neighbouring segments in opposite phase (so the tip moves
+little), flipping every ``--dither-steps`` control steps. docs/leaderboard.md (issue 24 notes) has the figures; the
+package's controller has none of them, because none helps.
 """
 
 import argparse
@@ -88,9 +91,27 @@ class ResolveWhenSettled(IntegralOnTheGoal):
         return action, state
 
 
+class Dithered:
+    """The classical policy with a square wave on its curvature set-points (1/m), alternating along the arm."""
+
+    def __init__(self, env, amplitude: float, half_period: int) -> None:
+        self.policy, self.half_period = ClassicalPolicy(env), int(half_period)
+        n = env.unwrapped.geometry.n_segments
+        self.wave = amplitude / env.unwrapped.curvature_limit * np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
+        self.step = 0
+
+    def predict(self, obs, episode_start):
+        self.step = 0 if episode_start[0] else self.step + 1
+        action, state = self.policy.predict(obs, episode_start=episode_start)
+        sign = 1.0 if (self.step // self.half_period) % 2 == 0 else -1.0
+        return np.clip(action + sign * self.wave, -1.0, 1.0).astype(np.float32), state
+
+
 def make_agent(env, point: tuple[str, float, float]):
-    """``("integral", gain, band)`` or ``("resolve", still, curvature_tol)``."""
+    """``("integral", gain, band)``, ``("resolve", still, curvature_tol)`` or ``("dither", amplitude, steps)``."""
     kind, a, b = point
+    if kind == "dither":
+        return Dithered(env, a, int(b))
     return IntegralOnTheGoal(env, a, b) if kind == "integral" else ResolveWhenSettled(env, a, b)
 
 
@@ -120,19 +141,30 @@ if __name__ == "__main__":
     p.add_argument("--band", type=float, default=0.01, help="m: the integral runs below this position error")
     p.add_argument("--resolve", nargs="+", type=float, metavar="STILL", help="m: re-solve once settled instead")
     p.add_argument("--curvature-tol", type=float, default=0.3, help="1/m: settled, for --resolve")
+    p.add_argument("--dither", nargs="+", type=float, metavar="AMPLITUDE", help="1/m: dither the set-points instead")
+    p.add_argument("--dither-steps", type=int, default=2, help="control steps per half period, for --dither")
     args = p.parse_args()
-    if args.resolve and min(args.resolve) <= 0:
-        p.error("--resolve takes stillness bands > 0 m")
-    points = [("integral", gain, args.band) for gain in ([0.0] if args.resolve else args.gains)]
+    if (args.resolve and min(args.resolve) <= 0) or (args.dither and min(args.dither) <= 0) or args.dither_steps < 1:
+        p.error("--resolve and --dither take values > 0, --dither-steps an int >= 1")
+    other = bool(args.resolve or args.dither)
+    points = [("integral", gain, args.band) for gain in ([0.0] if other else args.gains)]
     points += [("resolve", still, args.curvature_tol) for still in args.resolve or []]
+    points += [("dither", amplitude, args.dither_steps) for amplitude in args.dither or []]
     jobs = [(split, point) for point in points for split in headline.TUNING_SPLITS]
     with ProcessPoolExecutor(2) as pool:
         results = {(split, point): out for split, point, out in pool.map(run, jobs)}
-    print("| probe | rig 6th true | rig 10th true | rig 10th measured | ideal 6th true | ideal 10th true |")
-    print("|---|---|---|---|---|---|")
+    print("| probe | rig 6th true | rig 10th true | rig 10th measured | ideal 6th true | ideal 10th true "
+          "| rig 10th - the first row, paired [95 %] |")  # fmt: skip
+    print("|---|---|---|---|---|---|---|")
+    first = np.array(results[("tuning", points[0])]["true 10th"])
     for point in points:
         rig, ideal = results[("tuning", point)], results[("tuning_ideal", point)]
-        name = f"integral, {point[1]:g} 1/s" if point[0] == "integral" else f"re-solve, still {point[1]:g} m"
+        paired = np.array(rig["true 10th"]) - first
+        means = np.random.default_rng(0).choice(paired, (4000, len(paired))).mean(1)  # bootstrap over cases
+        low, high = np.percentile(means, [2.5, 97.5])
+        kind, a, b = point
+        name = {"integral": f"integral, {a:g} 1/s", "resolve": f"re-solve, still {a:g} m"}.get(kind, "")
+        name = name or f"dither, {a:g} 1/m every {b:g} steps"
         print(f"| {name} | {np.mean(rig['true 6th']):.3f} | {np.mean(rig['true 10th']):.3f} "
               f"| {np.mean(rig['measured 10th']):.3f} | {np.mean(ideal['true 6th']):.3f} "
-              f"| {np.mean(ideal['true 10th']):.3f} |")  # fmt: skip
+              f"| {np.mean(ideal['true 10th']):.3f} | {paired.mean():+.3f} [{low:+.3f}, {high:+.3f}] |")  # fmt: skip
