@@ -1,0 +1,89 @@
+"""The probes of the classical controller's late window (``train/classical_integral.py``): each variant does
+what its docstring says, on the real env, for a few steps (the probes' figures are in docs/leaderboard.md)."""
+
+import importlib.util
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+
+import softarm_gym  # noqa: F401
+from softarm_gym.control.classical import ClassicalPolicy
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def _probe():
+    spec = importlib.util.spec_from_file_location("classical_integral", REPO / "train" / "classical_integral.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _env():
+    return gym.make("SoftArm-Reach-v0", max_episode_steps=200, control_mode="curvature")
+
+
+def test_the_dither_is_a_square_wave_on_the_classical_set_points_in_opposite_phase_along_the_arm():
+    probe = _probe()
+    dithered_env, plain_env = _env(), _env()
+    dithered, plain = probe.Dithered(dithered_env, 1.0, 2), ClassicalPolicy(plain_env)
+    obs, _ = dithered_env.reset(seed=3)
+    plain_obs, _ = plain_env.reset(seed=3)
+    assert np.array_equal(obs, plain_obs)
+    limit = dithered_env.unwrapped.curvature_limit
+    for step in range(8):
+        start = np.array([step == 0])
+        action, _ = dithered.predict(obs, start)
+        reference, _ = plain.predict(obs, episode_start=start)  # the classical action for the same observation
+        sign = 1.0 if (step // 2) % 2 == 0 else -1.0
+        expected = np.clip(reference + sign * np.array([1, -1, 1, -1, 1, -1]) / limit, -1, 1)
+        np.testing.assert_allclose(action, expected, rtol=0, atol=1e-6)
+        obs, *_ = dithered_env.step(action)
+
+
+def test_the_re_solve_waits_for_a_settled_arm_then_jumps_once_a_gap():
+    probe = _probe()
+    env = _env()
+    agent = probe.ResolveWhenSettled(env, 3e-4, 0.3)
+    layout = env.unwrapped.obs_layout
+    obs, _ = env.reset(seed=0)
+    obs = obs.copy()
+    task = layout["task"].start
+    obs[task + 4 : task + 6] = (0.005, 0.0)  # a still tip 5 mm short of the target in x
+    offsets = []
+    for step in range(probe.STILL_STEPS + probe.RESOLVE_GAP):
+        agent.predict(obs, np.array([step == 0]))
+        obs[layout["curvatures"]] = agent.set_points  # every segment at its set-point: settled
+        offsets.append(agent.offset.copy())
+    still = probe.STILL_STEPS
+    assert not np.any(offsets[still - 2])  # not before the tip has been still for 0.5 s
+    np.testing.assert_allclose(offsets[still - 1], [0.005, 0.0], atol=1e-7)  # then one jump by the error
+    np.testing.assert_allclose(offsets[still - 1 + probe.RESOLVE_GAP - 1], [0.005, 0.0], atol=1e-7)
+    agent.predict(obs, np.array([False]))  # a gap later, the next
+    np.testing.assert_allclose(agent.offset, [0.01, 0.0], atol=1e-7)
+
+
+def test_the_re_solve_is_the_classical_controller_until_its_first_jump():
+    """Episode for episode the classical controller's actions to the bit, until a settled error above 1 mm moves
+    the goal (seed 1, ideal arm: at 5.2 s, 1.2 mm off)."""
+    probe = _probe()
+    probe_env, plain_env = _env(), _env()
+    agent, plain = probe.ResolveWhenSettled(probe_env, 6e-4, 1.0), ClassicalPolicy(plain_env)
+    obs, _ = probe_env.reset(seed=1)
+    plain_obs, _ = plain_env.reset(seed=1)
+    task = probe_env.unwrapped.obs_layout["task"]
+    for step in range(200):
+        start = np.array([step == 0])
+        error = float(np.hypot(*obs[task][4:6]))
+        action, _ = agent.predict(obs, start)
+        reference, _ = plain.predict(plain_obs, episode_start=start)
+        if np.any(agent.offset):
+            assert error > probe.RESOLVE_ABOVE_M and not np.array_equal(action, reference)
+            break
+        assert np.array_equal(action, reference)
+        obs, *_ = probe_env.step(action)
+        plain_obs, *_ = plain_env.step(reference)
+    else:
+        raise AssertionError("no jump in 200 steps")
+    assert step > probe.STILL_STEPS  # not before the arm could have settled
