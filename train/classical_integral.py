@@ -3,7 +3,7 @@
     python train/classical_integral.py                        # gains 0, 0.05, 0.2, 0.5 1/s; about 3 minutes on 2 cores
     python train/classical_integral.py --gains 0 0.1 --band 0.02
     python train/classical_integral.py --resolve 3e-4 6e-4    # a one-shot re-solve once settled instead
-    python train/classical_integral.py --dither 0.3 1 2       # or a dither against stiction (1/m)
+    python train/classical_integral.py --dither 0.5 1 2       # or a dither against stiction (1/m)
 
 The tuned stack in curvature mode holds its IK set-points once the IK has converged: nothing in it sees the tip's
 error after that. This probe adds what a control engineer would add first, an integral of the measured position
@@ -11,11 +11,11 @@ error on the IK's goal (the target the policy reads is moved by ``gain * period 
 below ``--band``, within +-2 cm), and prints the true and the measured tip error at the 6th and the 10th second
 on the 40 rig-grade and 8 ideal tuning cases (``headline --splits tuning tuning_ideal``). ``--resolve`` tries the
 other thing an engineer would try: no integral, but one jump of the goal by the measured error each time the arm has
-settled (the tip within ``--still`` m of its mean over 0.5 s, every segment within the given curvature tolerance
+settled (the tip within the given band, m, of its mean over 0.5 s, every segment within ``--curvature-tol``
 of its set-point, the error above 1 mm, at most once a second). ``--dither`` tries the remedy for stiction: a square
 wave of the given amplitude on the curvature set-points, neighbouring segments in opposite phase (so the tip moves
 little), flipping every ``--dither-steps`` control steps. docs/leaderboard.md (issue 24 notes) has the figures; the
-package's controller has none of them, because none helps.
+package's controller has none of them: none helps beyond the noise of these cases.
 """
 
 import argparse
@@ -87,7 +87,7 @@ class ResolveWhenSettled(IntegralOnTheGoal):
         moved = obs.copy()
         moved[self.task.start : self.task.start + 2] += self.offset
         action, state = self.policy.predict(moved, episode_start=episode_start)
-        self.set_points = self.limit * np.asarray(action, float)  # curvature mode: the IK's set-points over the limit
+        self.set_points = self.limit * np.asarray(action, float)  # curvature mode: action = set-points / limit
         return action, state
 
 
