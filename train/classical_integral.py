@@ -118,6 +118,8 @@ def make_agent(env, point: tuple[str, float, float]):
 def run(job: tuple[str, tuple[str, float, float]]) -> tuple[str, tuple[str, float, float], dict[str, list[float]]]:
     split, point = job
     out: dict[str, list[float]] = {f"{kind} {w}": [] for kind in ("true", "measured") for w in WINDOWS}
+    # One env per arm without classical_eval.per_arm's calibration reset: every variant here calibrates, so they
+    # are paired among themselves, and the figures in docs/leaderboard.md stay the ones this loop made.
     env, arm_of = None, object()
     for arm, seed in headline.cases(split):
         if env is None or arm is not arm_of:  # one env per arm: the policy calibrates once per arm
