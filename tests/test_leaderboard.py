@@ -1,6 +1,7 @@
 """The leaderboard: the command end to end on a tiny budget (2 seeds, 1 tier), kept cells reused, the
-rliable aggregation against hand-computed cases, a residual cell on the rig-grade model, and the
-rl-zoo command with the shipped hyperparameters. No learning figure is asserted: those are in docs."""
+rliable aggregation against hand-computed cases, a board's kept policies, a residual cell on the rig-grade
+model, and the rl-zoo command with the shipped hyperparameters. No learning figure is asserted: those are in
+docs."""
 
 import json
 import os
@@ -80,6 +81,17 @@ def test_leaderboard_command_end_to_end_on_a_tiny_budget(tmp_path):
     # a second call keeps every cell and only rewrites the tables
     out = _leaderboard(tmp_path, *args, "--aggregate-only")
     assert "cells on" not in out
+    # the board keeps every learned cell's final policy; a fresh work folder rescores them under another scoring
+    kept = {p.name for p in (tmp_path / "out" / "policies").iterdir()}
+    assert kept == {"ppo__easy__ideal__0", "ppo__easy__ideal__1", "bc__easy__ideal__0", "bc__easy__ideal__1"}
+    fresh = tmp_path / "fresh"
+    out = _leaderboard(fresh, *args, "--n-targets", "3", "--from-board", str(tmp_path / "out"))
+    assert "kept 7 cell(s)" in out and "4 with policies" in out
+    rescored = json.loads((fresh / "work" / "ppo__easy__ideal__1" / "cell.json").read_text())
+    assert rescored["train_wall_s"] == cell["train_wall_s"]  # not trained again: its time is the board's
+    assert not (fresh / "work" / "ppo__easy__ideal__1" / "run" / "last.zip").exists()
+    assert rescored["scores"] == score_policy(here, folder, None, Scoring(**rescored["scoring"]))  # the same policy
+    assert len(rescored["scores"]["targets"]["cases"]) == 3 and rescored["curve"] == []
     with pytest.raises(AssertionError):
         _leaderboard(tmp_path, *args[:-4], "--budget", "ppo=4096", "--aggregate-only")  # a budget never run
 
@@ -339,3 +351,44 @@ def test_a_committed_board_is_kept_in_a_fresh_work_folder_and_only_new_seeds_rem
     with pytest.raises(ValueError, match=rf"cells\[{len(recorded) - 1}\]"):
         adopt([tmp_path / "bad.json"], tmp_path / "other")
     assert not (tmp_path / "other").exists()  # nothing written from a board that fails its check
+
+
+def test_a_board_keeps_and_restores_only_a_whole_pickle_free_policy(tmp_path):
+    from softarm_gym.leaderboard.policies import keep, restore
+
+    def run(name, files):
+        folder = tmp_path / "work" / name / "run"
+        folder.mkdir(parents=True)
+        for f in files:
+            (folder / f).write_text(f)
+        return {"cell": {"algo": name.split("__")[0], "tier": "easy", "realism": "ideal", "seed": int(name[-1]),
+                         "budget": 1}}  # fmt: skip
+
+    whole = ["config.json", "last_policy.json", "last_policy.safetensors", "last.zip", "last_vecnormalize.pkl"]
+    results = [run("ppo__easy__ideal__0", whole), run("ppo__easy__ideal__1", ["config.json", "last_policy.json"]),
+               run("bc__easy__ideal__0", ["config.json", "policy.json", "policy.safetensors"])]  # fmt: skip
+    assert keep(results, tmp_path / "work", tmp_path / "board") == ["ppo__easy__ideal__0", "bc__easy__ideal__0"]
+    kept = tmp_path / "board" / "policies" / "ppo__easy__ideal__0"
+    assert sorted(p.name for p in kept.iterdir()) == ["config.json", "last_policy.json", "last_policy.safetensors"]
+    names = ["ppo__easy__ideal__0", "bc__easy__ideal__0", "ppo__easy__ideal__1"]
+    assert restore(tmp_path / "board", names, tmp_path / "fresh") == names[:2]
+    restored = tmp_path / "fresh" / "bc__easy__ideal__0" / "run"
+    assert (restored / "policy.safetensors").read_text() == "policy.safetensors"
+    assert restore(tmp_path / "board", names, tmp_path / "fresh") == []  # a run the folder holds is left alone
+    # a board is data from elsewhere: a link in it (to a file outside it) is no policy file
+    (kept / "last_policy.json").unlink()
+    (kept / "last_policy.json").symlink_to(tmp_path / "work" / "ppo__easy__ideal__0" / "run" / "last_policy.json")
+    assert restore(tmp_path / "board", names[:1], tmp_path / "other") == []
+
+
+def test_a_committed_boards_kept_policy_rescores_to_its_recorded_scores(tmp_path):
+    from softarm_gym.leaderboard.policies import restore
+    from softarm_gym.leaderboard.protocol import Cell, score_policy
+
+    board = Path(__file__).parents[1] / "docs" / "boards" / "easy_hard_bc_200"
+    data = json.loads((board / "leaderboard.json").read_text())
+    want = {"algo": "bc", "tier": "easy", "realism": "ideal", "seed": 0}
+    record = next(r for r in data["cells"] if r["cell"] == {**r["cell"], **want})
+    cell = Cell(**record["cell"])
+    assert restore(board, [cell.name], tmp_path) == [cell.name]
+    assert score_policy(cell, tmp_path / cell.name, None, Scoring(**record["scoring"])) == record["scores"]

@@ -15,12 +15,15 @@ another scoring (``--n-rigs``, ``--per-rig``, ``--n-targets``) rescores the fini
 training them again (and replaces their results: give it its own ``--work`` copy to keep both).
 ``--aggregate-only`` rewrites the tables from the kept cells. ``--from-board docs/boards/NAME`` keeps the
 cells a committed board records (its ``leaderboard.json`` holds every cell's result), so that a fresh clone
-adds seeds to it without training the others again (their run folders are not in the board: ``ship`` needs
-a cell trained here). ``--task path`` runs the same protocol
+adds seeds to it without training the others again, and with the final policies a board keeps, rescores it
+under another scoring (boards written before policies were kept hold none: their cells keep their
+scoring). ``--task path`` runs the same protocol
 on path tracking (``SoftArm-PathTrack-<Tier>-v1``, scored on random paths:
 :mod:`softarm_gym.leaderboard.tasks`); a board holds one task, and a work folder may hold both (a path
 cell's name says its task). Outputs: ``<out>/leaderboard.md``,
-``<out>/leaderboard.json`` and ``<out>/img/leaderboard_<tier>.png`` (performance profiles). Without
+``<out>/leaderboard.json``, ``<out>/img/leaderboard_<tier>.png`` (performance profiles) and
+``<out>/policies/<cell>/`` (every learned cell's final policy, pickle-free: ``--from-board`` puts them back,
+so that another scoring rescores a committed board without training it again). Without
 ``--out`` the whole protocol writes ``docs/boards/full/`` and a part of it (other algorithms, tiers, seeds,
 budgets or scoring) ``<work>/board/``: a partial run never replaces a committed board unless asked to.
 ``docs/leaderboard.md``'s table is the summary of the committed boards (:mod:`softarm_gym.leaderboard.summary`).
@@ -42,6 +45,8 @@ from typing import Any
 from softarm_gym._cli import command_parser
 from softarm_gym._extras import require
 from softarm_gym._files import read_json_object
+from softarm_gym.leaderboard.policies import keep as keep_policies
+from softarm_gym.leaderboard.policies import restore as restore_policies
 from softarm_gym.leaderboard.protocol import BASELINES, Cell, cell_processes, default_budgets, learners
 from softarm_gym.leaderboard.scoring import Scoring
 from softarm_gym.leaderboard.tasks import TASKS, board_task
@@ -105,9 +110,12 @@ def _kept(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any] | None:
 
 def adopt(boards: list[Path], work: Path) -> list[str]:
     """Write the cells a committed board records (``<board>/leaderboard.json``) into ``work`` as kept results,
-    so that a fresh clone adds seeds to a board without training its other cells again. Every cell is checked as
-    a kept result before any is written; a cell ``work`` already holds is left alone. Returns the names adopted."""
+    so that a fresh clone adds seeds to a board without training its other cells again, with the final policies
+    the board keeps (:mod:`softarm_gym.leaderboard.policies`: another scoring then rescores them). Every cell is
+    checked as a kept result before any is written; a cell ``work`` already holds is left alone. Returns the
+    names adopted."""
     recorded: dict[str, dict[str, Any]] = {}
+    origin: dict[str, Path] = {}
     for board in boards:
         path = Path(board) / "leaderboard.json" if Path(board).is_dir() else Path(board)
         records = read_json_object(path, "leaderboard", allow_nan=True).get("cells")
@@ -117,12 +125,14 @@ def adopt(boards: list[Path], work: Path) -> list[str]:
             cell = _recorded_cell(record, f"{path}: cells[{i}]")
             check_result(record, path)
             recorded.setdefault(cell.name, record)
+            origin.setdefault(cell.name, path.parent)
     names = []
     for name, record in recorded.items():
         target = work / name / "cell.json"
         if not target.exists():
             target.parent.mkdir(parents=True, exist_ok=True)
             target.write_text(json.dumps(record, indent=1))
+            restore_policies(origin[name], [name], work)
             names.append(name)
     return names
 
@@ -315,7 +325,8 @@ def main(argv: list[str] | None = None) -> int:
     except (OSError, ValueError) as err:
         raise SystemExit(f"softarm-gym leaderboard: --from-board: {err}") from None
     if adopted:
-        print(f"kept {len(adopted)} cell(s) from {' '.join(args.from_board)}", flush=True)
+        policies = sum((work / name / "run").is_dir() for name in adopted)
+        print(f"kept {len(adopted)} cell(s) from {' '.join(args.from_board)}, {policies} with policies", flush=True)
     todo = [c for c in cells if _kept(c, work, scoring) is None]
     if todo and args.aggregate_only:
         raise SystemExit(f"--aggregate-only: {len(todo)} cell(s) have no result yet, e.g. {todo[0].name}")
@@ -330,6 +341,7 @@ def main(argv: list[str] | None = None) -> int:
     # the command that reproduces the results (an --aggregate-only call only rewrites them)
     command = "softarm-gym leaderboard " + " ".join(a for a in given if a != "--aggregate-only")
     write_report(results, args.tiers, Path(args.out), command.strip(), time.perf_counter() - start, args.task)
+    keep_policies(results, work, Path(args.out))
     print(f"wrote {Path(args.out) / 'leaderboard.md'}")
     return 0
 
