@@ -379,6 +379,8 @@ def test_a_board_keeps_and_restores_only_a_whole_pickle_free_policy(tmp_path):
     (kept / "last_policy.json").unlink()
     (kept / "last_policy.json").symlink_to(tmp_path / "work" / "ppo__easy__ideal__0" / "run" / "last_policy.json")
     assert restore(tmp_path / "board", names[:1], tmp_path / "other") == []
+    (tmp_path / "board" / "policies" / "bc__easy__ideal__1").symlink_to(kept.parent / "bc__easy__ideal__0")
+    assert restore(tmp_path / "board", ["bc__easy__ideal__1"], tmp_path / "other") == []  # nor is a linked folder
 
 
 def test_a_committed_boards_kept_policy_rescores_to_its_recorded_scores(tmp_path):

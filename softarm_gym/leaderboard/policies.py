@@ -7,8 +7,9 @@ into a fresh work folder with the cell's result, so that another scoring (``--n-
 learning curve's policies stay in the run (2 MB a cell): a rescored cell from a board scores its final policy
 only, and its curve is then empty.
 
-A board comes from elsewhere: only the files named in :data:`FILES` are read, only regular files, only for the
-cells its ``leaderboard.json`` records, and the policies themselves are safetensors and JSON (never a pickle).
+A board comes from elsewhere: only the files named in :data:`FILES` are read, only regular files in folders that
+are no links, only for the cells its ``leaderboard.json`` records, and the policies themselves are safetensors and
+JSON (never a pickle).
 """
 
 from __future__ import annotations
@@ -59,11 +60,13 @@ def keep(results: Iterable[dict[str, Any]], work: Path, out: Path) -> list[str]:
 def restore(board: Path, names: Iterable[str], work: Path) -> list[str]:
     """Copy the kept policies of the cells ``names`` (names of cells the board records) from ``board`` into
     ``<work>/<cell>/run/`` where that run does not exist yet; returns the cells restored."""
-    restored = []
+    restored, store = [], Path(board) / FOLDER
     for name in names:
-        files = _files(Path(board) / FOLDER / name)
-        run = Path(work) / name / "run"
-        if not files or run.exists():
+        source, run = store / name, Path(work) / name / "run"
+        if store.is_symlink() or source.is_symlink() or run.exists():  # a linked folder may lead out of the board
+            continue
+        files = _files(source)
+        if not files:
             continue
         run.mkdir(parents=True)
         for f in files:
