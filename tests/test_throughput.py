@@ -124,7 +124,16 @@ def test_pool_arms_are_calibrated_once_and_every_arm_uses_those_calibrations():
 
 def test_jax_sac_trains_and_its_policy_file_is_its_network(tmp_path):
     """``softarm-gym train --algo sac_jax``: the pickle-free policy's numpy forward equals sbx's own within
-    float32 rounding on 1,000 random observations, and LearnedPolicy drives an env with it."""
+    float32 rounding on 1,000 random observations, and LearnedPolicy drives an env with it. In a spawned process:
+    JAX starts threads, and a later test of this worker that forks (the vector env's workers) must not inherit them."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        pool.submit(_jax_sac_trains_and_its_policy_file_is_its_network, tmp_path).result()
+
+
+def _jax_sac_trains_and_its_policy_file_is_its_network(tmp_path) -> None:
     import sbx
 
     from softarm_gym.policies.format import load_policy
