@@ -27,7 +27,7 @@ import numpy as np
 import softarm_gym  # noqa: F401  (registers the ids)
 from softarm_gym.control.classical import ClassicalPolicy
 from softarm_gym.evaluation import headline
-from softarm_gym.evaluation.classical_eval import WINDOWS
+from softarm_gym.evaluation.classical_eval import WINDOWS, paired_interval
 
 LIMIT_M = 0.02
 STILL_STEPS = 10  # 0.5 s at 20 Hz
@@ -115,6 +115,13 @@ def make_agent(env, point: tuple[str, float, float]):
     return IntegralOnTheGoal(env, a, b) if kind == "integral" else ResolveWhenSettled(env, a, b)
 
 
+def _name(point: tuple[str, float, float]) -> str:
+    kind, a, b = point
+    if kind == "integral":
+        return f"integral, {a:g} 1/s"
+    return f"re-solve, still {a:g} m" if kind == "resolve" else f"dither, {a:g} 1/m every {b:g} steps"
+
+
 def run(job: tuple[str, tuple[str, float, float]]) -> tuple[str, tuple[str, float, float], dict[str, list[float]]]:
     split, point = job
     out: dict[str, list[float]] = {f"{kind} {w}": [] for kind in ("true", "measured") for w in WINDOWS}
@@ -161,12 +168,7 @@ if __name__ == "__main__":
     first = np.array(results[("tuning", points[0])]["true 10th"])
     for point in points:
         rig, ideal = results[("tuning", point)], results[("tuning_ideal", point)]
-        paired = np.array(rig["true 10th"]) - first
-        means = np.random.default_rng(0).choice(paired, (4000, len(paired))).mean(1)  # bootstrap over cases
-        low, high = np.percentile(means, [2.5, 97.5])
-        kind, a, b = point
-        name = {"integral": f"integral, {a:g} 1/s", "resolve": f"re-solve, still {a:g} m"}.get(kind, "")
-        name = name or f"dither, {a:g} 1/m every {b:g} steps"
-        print(f"| {name} | {np.mean(rig['true 6th']):.3f} | {np.mean(rig['true 10th']):.3f} "
+        mean, low, high = paired_interval(rig["true 10th"], first, resamples=4000)  # bootstrap over cases
+        print(f"| {_name(point)} | {np.mean(rig['true 6th']):.3f} | {np.mean(rig['true 10th']):.3f} "
               f"| {np.mean(rig['measured 10th']):.3f} | {np.mean(ideal['true 6th']):.3f} "
-              f"| {np.mean(ideal['true 10th']):.3f} | {paired.mean():+.3f} [{low:+.3f}, {high:+.3f}] |")  # fmt: skip
+              f"| {np.mean(ideal['true 10th']):.3f} | {mean:+.3f} [{low:+.3f}, {high:+.3f}] |")  # fmt: skip
