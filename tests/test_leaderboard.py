@@ -330,7 +330,8 @@ def test_a_committed_board_is_kept_in_a_fresh_work_folder_and_only_new_seeds_rem
     board = Path(__file__).parents[1] / "docs" / "boards" / "sac_jax"
     recorded = json.loads((board / "leaderboard.json").read_text())["cells"]
     work = tmp_path / "work"
-    names = adopt([board], work)
+    names, restored = adopt([board], work)
+    assert restored == []  # a board written before boards kept policies
     seeds = sum(r["cell"]["algo"] == "sac_jax" for r in recorded)
     assert len(names) == len(recorded) == seeds + 3 and seeds >= 3  # the learner's seeds and the three baselines
     cells = plan(["sac_jax"], ["medium"], ["ideal"], 3, seeds + 1, {"sac_jax": 300_000})
@@ -338,7 +339,7 @@ def test_a_committed_board_is_kept_in_a_fresh_work_folder_and_only_new_seeds_rem
     assert todo == [f"sac_jax__medium__ideal__{seeds}"]  # one more seed: the others are the board's
     kept = json.loads((work / "sac_jax__medium__ideal__0" / "cell.json").read_text())
     assert kept == recorded[[r["cell"] for r in recorded].index(kept["cell"])]
-    assert adopt([board / "leaderboard.json"], work) == []  # a cell the folder holds is left alone
+    assert adopt([board / "leaderboard.json"], work) == ([], [])  # a cell the folder holds is left alone
     # a board is data from a file: a cell it records is checked as any kept result is
     bad = json.loads((board / "leaderboard.json").read_text())
     bad["cells"][0]["scores"]["targets"]["pos_error_cm"][0] = -1.0
@@ -381,6 +382,26 @@ def test_a_board_keeps_and_restores_only_a_whole_pickle_free_policy(tmp_path):
     assert restore(tmp_path / "board", names[:1], tmp_path / "other") == []
     (tmp_path / "board" / "policies" / "bc__easy__ideal__1").symlink_to(kept.parent / "bc__easy__ideal__0")
     assert restore(tmp_path / "board", ["bc__easy__ideal__1"], tmp_path / "other") == []  # nor is a linked folder
+
+
+def test_adopting_a_board_sets_an_unfinished_run_aside_and_restores_the_boards_policy(tmp_path):
+    from softarm_gym.leaderboard.command import adopt
+
+    board = Path(__file__).parents[1] / "docs" / "boards" / "easy_hard_bc_200"
+    name = "bc__easy__ideal__0"
+    unfinished = tmp_path / name / "run"  # a run stopped before its cell.json was written
+    unfinished.mkdir(parents=True)
+    (unfinished / "config.json").write_text("{}")
+    (unfinished / "policy.json").write_text("half-trained")
+    (tmp_path / "bc__easy__ideal__1" / "run").mkdir(parents=True)  # and one of a cell the board does not adopt
+    (tmp_path / "bc__easy__ideal__1" / "cell.json").write_text("{}")
+    names, restored = adopt([board], tmp_path)
+    kept = board / "policies" / name
+    assert sorted(restored) == sorted(p.name for p in kept.parent.iterdir() if p.name != "bc__easy__ideal__1")
+    assert name in restored and "bc__easy__ideal__1" not in names and len(names) == len(restored) + 6  # baselines
+    assert (tmp_path / name / "run" / "policy.json").read_bytes() == (kept / "policy.json").read_bytes()
+    assert (tmp_path / name / "run.unfinished" / "policy.json").read_text() == "half-trained"  # set aside, not lost
+    assert (tmp_path / "bc__easy__ideal__1" / "run").is_dir()  # a cell with a result is left alone
 
 
 def test_a_committed_boards_kept_policy_rescores_to_its_recorded_scores(tmp_path):

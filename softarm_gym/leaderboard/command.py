@@ -36,6 +36,7 @@ import argparse
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -108,12 +109,13 @@ def _kept(cell: Cell, work: Path, scoring: Scoring) -> dict[str, Any] | None:
     return result if same else None
 
 
-def adopt(boards: list[Path], work: Path) -> list[str]:
+def adopt(boards: list[Path], work: Path) -> tuple[list[str], list[str]]:
     """Write the cells a committed board records (``<board>/leaderboard.json``) into ``work`` as kept results,
     so that a fresh clone adds seeds to a board without training its other cells again, with the final policies
     the board keeps (:mod:`softarm_gym.leaderboard.policies`: another scoring then rescores them). Every cell is
-    checked as a kept result before any is written; a cell ``work`` already holds is left alone. Returns the
-    names adopted."""
+    checked as a kept result before any is written; a cell ``work`` already holds is left alone, and an
+    unfinished run of an adopted cell is set aside (:func:`_set_aside`). Returns the names adopted and those
+    whose policies were restored."""
     recorded: dict[str, dict[str, Any]] = {}
     origin: dict[str, Path] = {}
     for board in boards:
@@ -126,15 +128,31 @@ def adopt(boards: list[Path], work: Path) -> list[str]:
             check_result(record, path)
             recorded.setdefault(cell.name, record)
             origin.setdefault(cell.name, path.parent)
-    names = []
+    names, restored = [], []
     for name, record in recorded.items():
         target = work / name / "cell.json"
         if not target.exists():
             target.parent.mkdir(parents=True, exist_ok=True)
+            _set_aside(target.parent / "run")
             target.write_text(json.dumps(record, indent=1))
-            restore_policies(origin[name], [name], work)
+            restored += restore_policies(origin[name], [name], work)
             names.append(name)
-    return names
+    return names, restored
+
+
+def _set_aside(run: Path) -> None:
+    """Move the run of a cell without a result (training stopped before it ended) to ``run.unfinished``, replacing
+    an older one: the adopted result is the board's, so a later rescoring must score the board's policy, never
+    this run's (the learners would discard it before training again anyway)."""
+    if not (run.exists() or run.is_symlink()):
+        return
+    aside = run.with_name("run.unfinished")
+    if aside.is_symlink() or aside.is_file():
+        aside.unlink()
+    elif aside.exists():
+        shutil.rmtree(aside)
+    run.rename(aside)
+    print(f"{run.parent.name}: unfinished run set aside as {aside.name}; the board's result is adopted", flush=True)
 
 
 def _recorded_cell(record: Any, where: str) -> Cell:
@@ -321,12 +339,12 @@ def main(argv: list[str] | None = None) -> int:
     work = Path(args.work).resolve()
     os.environ.setdefault("MINARI_DATASETS_PATH", str(work / "datasets"))  # the BC cells' datasets, inherited
     try:
-        adopted = adopt([Path(b) for b in args.from_board], work)
+        adopted, restored = adopt([Path(b) for b in args.from_board], work)
     except (OSError, ValueError) as err:
         raise SystemExit(f"softarm-gym leaderboard: --from-board: {err}") from None
     if adopted:
-        policies = sum((work / name / "run").is_dir() for name in adopted)
-        print(f"kept {len(adopted)} cell(s) from {' '.join(args.from_board)}, {policies} with policies", flush=True)
+        boards = " ".join(args.from_board)
+        print(f"kept {len(adopted)} cell(s) from {boards}, {len(restored)} with policies", flush=True)
     todo = [c for c in cells if _kept(c, work, scoring) is None]
     if todo and args.aggregate_only:
         raise SystemExit(f"--aggregate-only: {len(todo)} cell(s) have no result yet, e.g. {todo[0].name}")
