@@ -87,3 +87,16 @@ def test_the_re_solve_is_the_classical_controller_until_its_first_jump():
     else:
         raise AssertionError("no jump in 200 steps")
     assert step > probe.STILL_STEPS  # not before the arm could have settled
+
+
+def test_the_split_table_pairs_each_variant_with_the_first_on_the_same_cases():
+    probe = _probe()
+    plain, dither = ("integral", 0.0, 0.01), ("dither", 1.0, 2)
+    errors = {"true 6th": [1.0, 2.0, 3.0], "true 10th": [0.5, 0.5, 0.5]}
+    lower = {"true 6th": [1.0, 1.0, 3.0], "true 10th": [0.4, 0.3, 0.5]}
+    results = {("heldout", plain): errors, ("heldout", dither): lower}
+    rows = probe.split_table(results, [plain, dither], ["heldout"]).splitlines()
+    zero = "+0.000 [+0.000, +0.000]"
+    assert rows[2] == f"| heldout | integral, 0 1/s | 3 | 2.000 | 0.500 | {zero} | {zero} |"
+    assert rows[3].startswith("| heldout | dither, 1 1/m every 2 steps | 3 | 1.667 | 0.400 | -0.333 [-1.000, +0.000] |")
+    assert "-0.100 [-0.200, +0.000]" in rows[3]

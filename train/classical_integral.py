@@ -4,6 +4,7 @@
     python train/classical_integral.py --gains 0 0.1 --band 0.02
     python train/classical_integral.py --resolve 3e-4 6e-4    # a one-shot re-solve once settled instead
     python train/classical_integral.py --dither 0.5 1 2       # or a dither against stiction (1/m)
+    python train/classical_integral.py --dither 1 --splits heldout shifted   # a chosen point on the test arms
 
 The tuned stack in curvature mode holds its IK set-points once the IK has converged: nothing in it sees the tip's
 error after that. This probe adds what a control engineer would add first, an integral of the measured position
@@ -14,8 +15,10 @@ other thing an engineer would try: no integral, but one jump of the goal by the 
 settled (the tip within the given band, m, of its mean over 0.5 s, every segment within ``--curvature-tol``
 of its set-point, the error above 1 mm, at most once a second). ``--dither`` tries the remedy for stiction: a square
 wave of the given amplitude on the curvature set-points, neighbouring segments in opposite phase (so the tip moves
-little), flipping every ``--dither-steps`` control steps. docs/leaderboard.md (issue 24 notes) has the figures; the
-package's controller has none of them: none helps beyond the noise of these cases.
+little), flipping every ``--dither-steps`` control steps. ``--splits`` runs other splits of ``headline`` instead
+(the held-out arms, the shifted rigs: where a point chosen on the tuning arms is tested), one table row per split and
+variant, each paired with the first variant on the same cases. docs/leaderboard.md (issue 24 notes) has the
+figures; the package's controller has none of them: none helps beyond the noise of these cases.
 """
 
 import argparse
@@ -144,6 +147,21 @@ def run(job: tuple[str, tuple[str, float, float]]) -> tuple[str, tuple[str, floa
     return split, point, out
 
 
+def split_table(results: dict, points: list[tuple[str, float, float]], splits: list[str]) -> str:
+    """One row per split and variant: true error (cm) in both windows, each paired with the first variant."""
+    rows = ["| split | probe | cases | 6th s true | 10th s true | 6th s - first [95 %] | 10th s - first [95 %] |",
+            "|---|---|---|---|---|---|---|"]  # fmt: skip
+    for split in splits:
+        for point in points:
+            out, first = results[(split, point)], results[(split, points[0])]
+            paired = [paired_interval(out[f"true {w}"], first[f"true {w}"], resamples=4000) for w in WINDOWS]
+            means = [f"{np.mean(out[f'true {w}']):.3f}" for w in WINDOWS]
+            cells = [split, _name(point), str(len(out["true 10th"])), *means]
+            cells += [f"{m:+.3f} [{lo:+.3f}, {hi:+.3f}]" for m, lo, hi in paired]
+            rows.append(f"| {' | '.join(cells)} |")
+    return "\n".join(rows)
+
+
 if __name__ == "__main__":
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--gains", nargs="+", type=float, default=[0.0, 0.05, 0.2, 0.5], help="1/s")
@@ -152,6 +170,8 @@ if __name__ == "__main__":
     p.add_argument("--curvature-tol", type=float, default=0.3, help="1/m: settled, for --resolve")
     p.add_argument("--dither", nargs="+", type=float, metavar="AMPLITUDE", help="1/m: dither the set-points instead")
     p.add_argument("--dither-steps", type=int, default=2, help="control steps per half period, for --dither")
+    p.add_argument("--splits", nargs="+", choices=headline.SPLITS + headline.TUNING_SPLITS,
+                   default=list(headline.TUNING_SPLITS), help="the cases (default: the tuning arms)")  # fmt: skip
     args = p.parse_args()
     if (args.resolve and min(args.resolve) <= 0) or (args.dither and min(args.dither) <= 0) or args.dither_steps < 1:
         p.error("--resolve and --dither take values > 0, --dither-steps an int >= 1")
@@ -159,9 +179,12 @@ if __name__ == "__main__":
     points = [("integral", gain, args.band) for gain in ([0.0] if other else args.gains)]
     points += [("resolve", still, args.curvature_tol) for still in args.resolve or []]
     points += [("dither", amplitude, args.dither_steps) for amplitude in args.dither or []]
-    jobs = [(split, point) for point in points for split in headline.TUNING_SPLITS]
+    jobs = [(split, point) for point in points for split in args.splits]
     with ProcessPoolExecutor(2) as pool:
         results = {(split, point): out for split, point, out in pool.map(run, jobs)}
+    if tuple(args.splits) != headline.TUNING_SPLITS:
+        print(split_table(results, points, args.splits))
+        raise SystemExit(0)
     print("| probe | rig 6th true | rig 10th true | rig 10th measured | ideal 6th true | ideal 10th true "
           "| rig 10th - the first row, paired [95 %] |")  # fmt: skip
     print("|---|---|---|---|---|---|---|")
