@@ -80,6 +80,8 @@ _REGISTRY: dict[str, str | type[Learner]] = {
     "residual_ppo": "softarm_gym.training.learners.residual_ppo:ResidualPPOLearner",
     "residual_memory_ppo": "softarm_gym.training.learners.residual_memory_ppo:ResidualMemoryPPOLearner",
     "residual_memory_ppo_20s": "softarm_gym.training.learners.residual_memory_ppo_20s:ResidualMemoryPPO20sLearner",
+    "recurrent_ppo": "softarm_gym.training.learners.recurrent_ppo:RecurrentPPOLearner",
+    "residual_lstm_ppo": "softarm_gym.training.learners.residual_lstm_ppo:ResidualLSTMPPOLearner",
     "bc": "softarm_gym.offline.learner:BCLearner",
 }
 _RESERVED = ("classical", "random")

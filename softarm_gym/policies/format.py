@@ -7,10 +7,15 @@ file's author put in it. This package ships and loads policies as
 ==========================  =====================================================
 ``<stem>.safetensors``      the policy network's weights (safetensors: tensors only)
 ``<stem>.json``             format, algorithm, policy kwargs (net_arch,
-                            log_std_init, activation), the observation and action
-                            spaces, and the observation normalization (mean, var,
-                            count, clip, epsilon) as plain numbers
+                            log_std_init, activation; an LSTM's sizes), the
+                            observation and action spaces, and the observation
+                            normalization (mean, var, count, clip, epsilon) as
+                            plain numbers
 ==========================  =====================================================
+
+Three network families: SB3's PPO and SAC ``MlpPolicy`` and sb3-contrib's RecurrentPPO
+``MlpLstmPolicy`` (``recurrent_ppo``), whose loaded policy keeps its LSTM state from step to step
+and starts it afresh at each episode's first step.
 
 :func:`export_policy` writes them from a trained model (the training scripts do
 it next to every checkpoint); :func:`load_policy` rebuilds the SB3 policy
@@ -59,6 +64,12 @@ _SCALAR_KWARGS = (
     "full_std",
 )
 """Policy kwargs that are plain numbers or flags (SAC adds use_sde itself)."""
+_LSTM_KWARGS = ("lstm_hidden_size", "n_lstm_layers", "shared_lstm", "enable_critic_lstm")
+"""RecurrentPPO's LSTM kwargs (sizes and flags), only in a ``recurrent_ppo`` file."""
+_LSTM_DEFAULTS = {"lstm_hidden_size": 256, "n_lstm_layers": 1, "shared_lstm": False, "enable_critic_lstm": True}
+_MAX_LSTM = {"lstm_hidden_size": 4096, "n_lstm_layers": 8}
+NETWORKS = ("ppo", "sac", "recurrent_ppo")
+"""The network families a policy file may hold."""
 
 
 class UntrustedFileError(PermissionError):
@@ -115,15 +126,29 @@ class NumpyActor:
 @dataclass
 class LoadedPolicy:
     """A policy network with its normalization: ``predict(obs)`` as an SB3 model's. Deterministic actions
-    come from :class:`NumpyActor` where the network allows (``actor``), else from the torch policy."""
+    come from :class:`NumpyActor` where the network allows (``actor``), else from the torch policy. A
+    recurrent network (``recurrent``) keeps its LSTM state between calls for one env: ``episode_start``
+    (or :meth:`reset`) starts it afresh."""
 
     policy: Any
     normalization: Normalization | None
     config: dict[str, Any]
     actor: NumpyActor | None = None
+    recurrent: bool = False
+    state: Any = None
+    """The LSTM's (hidden, cell) arrays of a recurrent network between steps; None at an episode's start."""
 
-    def predict(self, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
+    def reset(self) -> None:
+        self.state = None
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True, episode_start: bool = False) -> np.ndarray:
         x = self.normalization(obs) if self.normalization is not None else obs
+        if self.recurrent:
+            if episode_start:
+                self.state = None
+            start = np.array([self.state is None])
+            action, self.state = self.policy.predict(x, self.state, start, deterministic=deterministic)
+            return np.asarray(action)
         if deterministic and self.actor is not None:
             return self.actor(x)
         action, _ = self.policy.predict(x, deterministic=deterministic)
@@ -157,13 +182,17 @@ def _is_net_arch(value: Any) -> bool:
     )
 
 
-def _policy_kwargs(kwargs: dict[str, Any]) -> dict[str, Any]:
-    """JSON form of the policy kwargs: net_arch, the activation's name and plain scalars only."""
+def _policy_kwargs(kwargs: dict[str, Any], algo: str) -> dict[str, Any]:
+    """JSON form of the policy kwargs: net_arch, the activation's name and plain scalars only (and a recurrent
+    network's LSTM sizes, all of them: the loader then needs no defaults of its own)."""
     out: dict[str, Any] = {}
+    if algo == "recurrent_ppo":
+        kwargs = {**_LSTM_DEFAULTS, **kwargs}
+    scalars = _SCALAR_KWARGS + (_LSTM_KWARGS if algo == "recurrent_ppo" else ())
     for key, value in kwargs.items():
         if key == "activation_fn":
             out[key] = value.__name__
-        elif key == "net_arch" or (key in _SCALAR_KWARGS and isinstance(value, (bool, int, float))):
+        elif key == "net_arch" or (key in scalars and isinstance(value, (bool, int, float))):
             out[key] = value
         else:
             raise ValueError(f"policy kwarg {key!r} has no pickle-free form")
@@ -175,14 +204,15 @@ def export_policy(
 ) -> Path:
     """Write ``model``'s policy (and a VecNormalize's statistics, or None) as ``<path>.safetensors`` and
     ``<path>.json``; returns the JSON path. ``config`` (the run's settings) is kept in the JSON.
-    ``network``: the policy network's family (``"ppo"``, ``"sac"``) when ``model`` is not an SB3
+    ``network``: the policy network's family (:data:`NETWORKS`) when ``model`` is not an SB3
     model but anything with its ``policy``, ``policy_kwargs`` and spaces (behaviour cloning)."""
     from safetensors.torch import save_file
 
     stem = Path(path)
     algo = network or type(model).__name__.lower()
-    if algo not in ("ppo", "sac"):
-        raise ValueError(f"only PPO and SAC policies can be exported, got {type(model).__name__}")
+    algo = "recurrent_ppo" if algo == "recurrentppo" else algo  # sb3-contrib's class name
+    if algo not in NETWORKS:
+        raise ValueError(f"only PPO, SAC and RecurrentPPO policies can be exported, got {type(model).__name__}")
     normalization = None
     if normalizer is not None:
         if not normalizer.norm_obs:
@@ -197,7 +227,7 @@ def export_policy(
     meta = {
         "format": FORMAT,
         "algo": algo,
-        "policy_kwargs": _policy_kwargs(dict(model.policy_kwargs)),
+        "policy_kwargs": _policy_kwargs(dict(model.policy_kwargs), algo),
         "observation_space": _box(model.observation_space),
         "action_space": _box(model.action_space),
         "normalization": normalization,
@@ -245,17 +275,20 @@ def load_policy(path: Path | str) -> LoadedPolicy:
     if meta.get("format") != FORMAT:
         raise ValueError(f"{meta_path}: not a {FORMAT} file (format: {meta.get('format')!r})")
     algo = meta.get("algo")
-    if algo not in ("ppo", "sac"):
+    if algo not in NETWORKS:
         raise ValueError(f"{meta_path}: unknown algo {algo!r}")
     obs_space = _read_box(meta.get("observation_space"), "observation_space", meta_path)
     act_space = _read_box(meta.get("action_space"), "action_space", meta_path)
     kwargs = dict(meta.get("policy_kwargs") or {})
-    unknown = set(kwargs) - {"net_arch", "activation_fn", *_SCALAR_KWARGS}
+    scalars = _SCALAR_KWARGS + (_LSTM_KWARGS if algo == "recurrent_ppo" else ())
+    unknown = set(kwargs) - {"net_arch", "activation_fn", *scalars}
     if unknown:
         raise ValueError(f"{meta_path}: unsupported policy kwargs {sorted(unknown)}")
-    for key in _SCALAR_KWARGS:
+    for key in scalars:
         if key in kwargs and not isinstance(kwargs[key], (bool, int, float)):
             raise ValueError(f"{meta_path}: policy kwarg {key} must be a number or a flag, got {kwargs[key]!r}")
+    if algo == "recurrent_ppo":
+        _check_lstm(kwargs, meta_path)
     if "net_arch" in kwargs and not _is_net_arch(kwargs["net_arch"]):
         raise ValueError(f"{meta_path}: net_arch must be a list of layer sizes (or a dict of such lists)")
     if "activation_fn" in kwargs:
@@ -272,7 +305,7 @@ def load_policy(path: Path | str) -> LoadedPolicy:
             f"{meta_path}: policy_kwargs describe a network of at least {needed} weights; "
             f"{weights} holds {sum(stored.values())}"
         )
-    policy_class = PPOPolicy if algo == "ppo" else SACPolicy
+    policy_class = {"ppo": PPOPolicy, "sac": SACPolicy, "recurrent_ppo": _recurrent_policy_class()}[algo]
     policy = policy_class(obs_space, act_space, lambda _: 0.0, **kwargs)
     try:
         policy.load_state_dict(load_file(str(weights)), strict=True)
@@ -283,12 +316,40 @@ def load_policy(path: Path | str) -> LoadedPolicy:
         raise ValueError(f"{weights}: non-finite weights in {bad[:3]}")
     policy.set_training_mode(False)
     normalization = _normalization(meta.get("normalization"), obs_space.shape[0], meta_path)
-    return LoadedPolicy(policy, normalization, dict(meta.get("config") or {}), _numpy_actor(algo, policy, meta))
+    config = dict(meta.get("config") or {})
+    return LoadedPolicy(policy, normalization, config, _numpy_actor(algo, policy, meta), algo == "recurrent_ppo")
+
+
+def _recurrent_policy_class() -> Any:
+    from softarm_gym._extras import require
+
+    require("sb3_contrib", "train")
+    from sb3_contrib.ppo_recurrent.policies import MlpLstmPolicy
+
+    return MlpLstmPolicy
+
+
+def _check_lstm(kwargs: dict[str, Any], path: Path) -> None:
+    """A recurrent file names every LSTM kwarg (:func:`_policy_kwargs` writes them all), sizes within bounds."""
+    missing = [key for key in _LSTM_KWARGS if key not in kwargs]
+    if missing:
+        raise ValueError(f"{path}: a recurrent_ppo policy file must give {missing}")
+    for key, most in _MAX_LSTM.items():
+        value = kwargs[key]
+        if isinstance(value, bool) or not isinstance(value, int) or not 1 <= value <= most:
+            raise ValueError(f"{path}: {key} must be an int in 1..{most}, got {value!r}")
+    for key in ("shared_lstm", "enable_critic_lstm"):
+        if not isinstance(kwargs[key], bool):
+            raise ValueError(f"{path}: {key} must be a flag, got {kwargs[key]!r}")
+    if kwargs["shared_lstm"] and kwargs["enable_critic_lstm"]:
+        raise ValueError(f"{path}: a shared LSTM has no critic LSTM of its own (enable_critic_lstm must be false)")
 
 
 def _numpy_actor(algo: str, policy: Any, meta: dict[str, Any]) -> NumpyActor | None:
     """The numpy forward of ``policy``, or None where it would not be SB3's (state-dependent noise, a
-    squashed PPO, an activation numpy does not have, a shared features extractor of another kind)."""
+    squashed PPO, an activation numpy does not have, a shared features extractor of another kind, an LSTM)."""
+    if algo == "recurrent_ppo":
+        return None
     kwargs = meta.get("policy_kwargs") or {}
     activation = kwargs.get("activation_fn", "Tanh" if algo == "ppo" else "ReLU")
     if kwargs.get("use_sde") or kwargs.get("squash_output") or activation not in _NUMPY_ACTIVATIONS:
@@ -330,6 +391,8 @@ def _tensor_sizes(path: Path) -> dict[str, int]:
 def _weight_count(algo: str, n_obs: int, n_act: int, kwargs: dict[str, Any]) -> int:
     """A lower bound on the weights of the policy network that ``kwargs`` describe (its linear
     layers' matrices), as SB3 builds it for ``algo``."""
+    if algo == "recurrent_ppo":
+        return _lstm_weight_count(n_obs, n_act, kwargs)
     arch = kwargs.get("net_arch", [64, 64] if algo == "ppo" else [256, 256])
     heads = ("pi", "vf") if algo == "ppo" else ("pi", "qf")
     layers = {h: arch.get(h, []) for h in heads} if isinstance(arch, dict) else dict.fromkeys(heads, arch)
@@ -344,6 +407,22 @@ def _weight_count(algo: str, n_obs: int, n_act: int, kwargs: dict[str, Any]) -> 
     if isinstance(n_critics, bool) or not isinstance(n_critics, int) or not 1 <= n_critics <= _MAX_N_CRITICS:
         raise ValueError(f"n_critics must be an int in 1..{_MAX_N_CRITICS}, got {n_critics!r}")
     return chain(n_obs, layers["pi"], 2 * n_act) + 2 * n_critics * chain(n_obs + n_act, layers["qf"], 1)
+
+
+def _lstm_weight_count(n_obs: int, n_act: int, kwargs: dict[str, Any]) -> int:
+    """A lower bound on a RecurrentPPO network's weights: the actor's LSTM (the critic's, if it has its own),
+    then the MLP heads on the LSTM's output."""
+    hidden, layers = kwargs["lstm_hidden_size"], kwargs["n_lstm_layers"]
+    lstm = 4 * hidden * (n_obs + hidden) + (layers - 1) * 4 * hidden * 2 * hidden
+    critic = lstm if kwargs["enable_critic_lstm"] and not kwargs["shared_lstm"] else 0
+    arch = kwargs.get("net_arch", [64, 64])
+    pi, vf = (arch.get("pi", []), arch.get("vf", [])) if isinstance(arch, dict) else (arch, arch)
+
+    def chain(sizes: list[int], n_out: int) -> int:
+        dims = [hidden, *sizes]
+        return sum(a * b for a, b in itertools.pairwise(dims)) + dims[-1] * n_out
+
+    return lstm + critic + chain(pi, n_act) + chain(vf, 1)
 
 
 def load_legacy(model_path: Path, norm_path: Path | None, algo: str, trust_pickle: bool = False) -> LoadedPolicy:

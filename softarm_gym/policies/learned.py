@@ -157,6 +157,7 @@ class LearnedPolicy:
         self.name = name or label
 
     def reset(self) -> None:
+        self.model.reset()
         if self._rule is not None:
             self._rule.reset()
 
@@ -167,7 +168,7 @@ class LearnedPolicy:
         start = bool(np.asarray(episode_start).reshape(-1)[0]) if episode_start is not None else False
         if self._rule is not None:
             obs = self._rule.augment(obs[None], [start])[0]
-        action = self.model.predict(obs, deterministic=deterministic)
+        action = self.model.predict(obs, deterministic=deterministic, episode_start=start)
         if self._rule is not None:
             action = self._rule.compose(np.asarray(action)[None])[0]
         return np.asarray(action, dtype=np.float32), state

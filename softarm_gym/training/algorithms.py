@@ -1,13 +1,14 @@
 """The model classes ``softarm-gym train --algo`` builds, by name: where each lives, which extra installs
 it, and the network family its pickle-free policy file records (:mod:`softarm_gym.policies.format`).
 
-====================  ==========================  =========  ==============================================
-``--algo``            class                       extra      policy file
-====================  ==========================  =========  ==============================================
-``ppo``               ``stable_baselines3.PPO``   train      SB3's PPO ``MlpPolicy``
-``sac``               ``stable_baselines3.SAC``   train      SB3's SAC ``MlpPolicy``
-``sac_jax``           ``sbx.SAC`` (JAX)           jax        the same SAC layout (:func:`export_view`)
-====================  ==========================  =========  ==============================================
+====================  ==============================  =========  ==============================================
+``--algo``            class                           extra      policy file
+====================  ==============================  =========  ==============================================
+``ppo``               ``stable_baselines3.PPO``       train      SB3's PPO ``MlpPolicy``
+``sac``               ``stable_baselines3.SAC``       train      SB3's SAC ``MlpPolicy``
+``sac_jax``           ``sbx.SAC`` (JAX)               jax        the same SAC layout (:func:`export_view`)
+``recurrent_ppo``     ``sb3_contrib.RecurrentPPO``    train      sb3-contrib's ``MlpLstmPolicy`` (an LSTM)
+====================  ==============================  =========  ==============================================
 
 ``sac_jax`` is SAC as SB3 defines it, its update compiled by JAX: every gradient step of a ``train()``
 call runs in one compiled loop, where SB3's torch SAC pays 3-4 ms of Python and op dispatch per step on
@@ -36,8 +37,10 @@ class Algorithm:
     extra: str
     """The extra that installs it (named when it is missing)."""
     network: str
-    """The policy file's network family: ``"ppo"`` or ``"sac"``."""
+    """The policy file's network family: ``"ppo"``, ``"sac"`` or ``"recurrent_ppo"``."""
     off_policy: bool
+    policy: str = "MlpPolicy"
+    """The SB3 policy alias the model is built with."""
 
     def model_class(self) -> Any:
         module, _, attr = self.entry.partition(":")
@@ -51,6 +54,7 @@ ALGORITHMS: dict[str, Algorithm] = {
         Algorithm("ppo", "stable_baselines3:PPO", "train", "ppo", off_policy=False),
         Algorithm("sac", "stable_baselines3:SAC", "train", "sac", off_policy=True),
         Algorithm("sac_jax", "sbx:SAC", "jax", "sac", off_policy=True),
+        Algorithm("recurrent_ppo", "sb3_contrib:RecurrentPPO", "train", "recurrent_ppo", False, "MlpLstmPolicy"),
     )
 }
 

@@ -56,7 +56,7 @@ def build_model(algo: str, run_dir: Path, config: dict, train_env: Any, resume: 
     # SAC's entropy tuning expects raw reward scales, so only PPO normalizes rewards.
     train_env = VecNormalize(train_env, norm_obs=True, norm_reward=not spec.off_policy, gamma=hp.get("gamma", 0.99))
     model = cls(
-        "MlpPolicy",
+        spec.policy,
         train_env,
         seed=config["seed"],
         device="cpu",
