@@ -305,7 +305,7 @@ def load_policy(path: Path | str) -> LoadedPolicy:
             f"{meta_path}: policy_kwargs describe a network of at least {needed} weights; "
             f"{weights} holds {sum(stored.values())}"
         )
-    policy_class = {"ppo": PPOPolicy, "sac": SACPolicy, "recurrent_ppo": _recurrent_policy_class()}[algo]
+    policy_class = _recurrent_policy_class() if algo == "recurrent_ppo" else PPOPolicy if algo == "ppo" else SACPolicy
     policy = policy_class(obs_space, act_space, lambda _: 0.0, **kwargs)
     try:
         policy.load_state_dict(load_file(str(weights)), strict=True)
