@@ -112,3 +112,17 @@ def test_the_recurrent_residual_trains_with_its_curve_and_runs_on_its_own_env(tm
         assert policy.model.state is not None
         policy.reset()
         assert policy.model.state is None
+    # the run's SB3 zip, loaded only when trusted, is the same recurrent policy as its pickle-free files
+    for name in ("last_policy.json", "last_policy.safetensors"):
+        (run / name).rename(tmp_path / name)
+    with pytest.warns(UserWarning, match="unpickling"):
+        legacy = LearnedPolicy(env, run, trust_pickle=True)
+    (tmp_path / "last_policy.json").rename(run / "last_policy.json")
+    (tmp_path / "last_policy.safetensors").rename(run / "last_policy.safetensors")
+    safe = LearnedPolicy(env, run)
+    assert legacy.model.recurrent
+    obs, _ = env.reset(seed=1)
+    for step in range(3):
+        action, _ = safe.predict(obs, episode_start=np.array([step == 0]))
+        np.testing.assert_array_equal(legacy.predict(obs, episode_start=np.array([step == 0]))[0], action)
+        obs, *_ = env.step(action)

@@ -438,14 +438,23 @@ def load_legacy(model_path: Path, norm_path: Path | None, algo: str, trust_pickl
 
     from stable_baselines3 import PPO, SAC
 
+    algorithms: dict[str, Any] = {"ppo": PPO, "sac": SAC}
+    if algo == "recurrent_ppo":
+        from softarm_gym._extras import require
+
+        require("sb3_contrib", "train")
+        from sb3_contrib import RecurrentPPO
+
+        algorithms[algo] = RecurrentPPO
+    if algo not in algorithms:
+        raise ValueError(f"{model_path}: no legacy loader for a {algo!r} zip; load its pickle-free policy files")
     for p in (model_path, norm_path):
         if p is not None:
             warnings.warn(f"unpickling {p} (trust_pickle=True): only do this for files you made", stacklevel=3)
-    algorithms: dict[str, Any] = {"ppo": PPO, "sac": SAC}
     model = algorithms[algo].load(model_path, device="cpu")
     normalization = None
     if norm_path is not None:
         with open(norm_path, "rb") as f:
             vec = pickle.load(f)
         normalization = Normalization(vec.obs_rms.mean, vec.obs_rms.var, float(vec.clip_obs), float(vec.epsilon))
-    return LoadedPolicy(model.policy, normalization, {})
+    return LoadedPolicy(model.policy, normalization, {}, recurrent=algo == "recurrent_ppo")
