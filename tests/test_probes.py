@@ -13,8 +13,8 @@ from softarm_gym.control.classical import ClassicalPolicy
 REPO = Path(__file__).resolve().parents[1]
 
 
-def _probe():
-    spec = importlib.util.spec_from_file_location("classical_integral", REPO / "train" / "classical_integral.py")
+def _probe(name: str = "classical_integral"):
+    spec = importlib.util.spec_from_file_location(name, REPO / "train" / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
@@ -40,6 +40,36 @@ def test_the_dither_is_a_square_wave_on_the_classical_set_points_in_opposite_pha
         expected = np.clip(reference + sign * np.array([1, -1, 1, -1, 1, -1]) / limit, -1, 1)
         np.testing.assert_allclose(action, expected, rtol=0, atol=1e-6)
         obs, *_ = dithered_env.step(action)
+
+
+def test_a_fading_dither_holds_its_amplitude_then_falls_linearly_to_zero():
+    probe = _probe()
+    env, held_env, plain_env = _env(), _env(), _env()
+    period = env.unwrapped.backend.control_period
+    faded, held = probe.Dithered(env, 1.0, 2, (2 * period, 6 * period)), probe.Dithered(held_env, 1.0, 2)
+    plain = ClassicalPolicy(plain_env)
+    obs, _ = env.reset(seed=3)
+    for other in (held_env, plain_env):  # the same arm and target: each policy reads the observations of `env`
+        assert np.array_equal(other.reset(seed=3)[0], obs)
+    for step in range(9):
+        start = np.array([step == 0])
+        action, _ = faded.predict(obs, start)
+        reference, _ = plain.predict(obs, episode_start=start)
+        full, _ = held.predict(obs, start)
+        scale = float(np.clip((6 - step) / 4, 0, 1))  # 1 until step 2, then down to 0 at step 6
+        np.testing.assert_allclose(action - reference, scale * (full - reference), rtol=0, atol=1e-6)
+        obs, *_ = env.step(action)
+    assert np.allclose(action, reference, atol=1e-6)  # faded out: the classical controller's own action
+
+
+def test_the_error_budget_removes_one_effect_from_the_same_arms():
+    budget = _probe("classical_error_budget")
+    name, drawn = budget.run("as drawn", quick=True)
+    _, exact = budget.run("exact markers and frame", quick=True)
+    assert name == "as drawn" and len(drawn["true 10th"]) == len(exact["true 10th"]) == 8  # 2 arms x 4 targets
+    # With exact markers and frame the mocap sees the true tip (but for its noise): measured and true errors agree.
+    np.testing.assert_allclose(exact["true 10th"], exact["measured 10th"], atol=0.05)
+    assert not np.allclose(drawn["true 10th"], drawn["measured 10th"], atol=0.05)  # registered arms differ
 
 
 def test_the_re_solve_waits_for_a_settled_arm_then_jumps_once_a_gap():

@@ -5,20 +5,23 @@
     python train/classical_integral.py --resolve 3e-4 6e-4    # a one-shot re-solve once settled instead
     python train/classical_integral.py --dither 0.5 1 2       # or a dither against stiction (1/m)
     python train/classical_integral.py --dither 1 --splits heldout shifted   # a chosen point on the test arms
+    python train/classical_integral.py --dither 1 2 --dither-fade 2 5        # a dither that fades out, 2nd to 5th s
 
 The tuned stack in curvature mode holds its IK set-points once the IK has converged: nothing in it sees the tip's
 error after that. This probe adds what a control engineer would add first, an integral of the measured position
 error on the IK's goal (the target the policy reads is moved by ``gain * period * sum(error)`` while the error is
-below ``--band``, within +-2 cm), and prints the true and the measured tip error at the 6th and the 10th second
-on the 40 rig-grade and 8 ideal tuning cases (``headline --splits tuning tuning_ideal``). ``--resolve`` tries the
-other thing an engineer would try: no integral, but one jump of the goal by the measured error each time the arm has
-settled (the tip within the given band, m, of its mean over 0.5 s, every segment within ``--curvature-tol``
-of its set-point, the error above 1 mm, at most once a second). ``--dither`` tries the remedy for stiction: a square
-wave of the given amplitude on the curvature set-points, neighbouring segments in opposite phase (so the tip moves
-little), flipping every ``--dither-steps`` control steps. ``--splits`` runs other splits of ``headline`` instead
-(the held-out arms, the shifted rigs: where a point chosen on the tuning arms is tested), one table row per split and
-variant, each paired with the first variant on the same cases. docs/leaderboard.md (issue 24 notes) has the
-figures; the package's controller has none of them: none helps beyond the noise of these cases.
+below ``--band``, within +-2 cm), and prints the true and the measured tip error at the 6th and the 10th second on
+the 40 rig-grade and 8 ideal tuning cases (``headline --splits tuning tuning_ideal``). ``--resolve`` tries the other
+thing an engineer would try: no integral, but one jump of the goal by the measured error each time the arm has
+settled (the tip within the given band, m, of its mean over 0.5 s, every segment within ``--curvature-tol`` of its
+set-point, the error above 1 mm, at most once a second). ``--dither`` tries the remedy for stiction: a square wave
+of the given amplitude on the curvature set-points, neighbouring segments in opposite phase (so the tip moves
+little), flipping every ``--dither-steps`` control steps; ``--dither-fade START END`` (s) holds its amplitude until
+START and fades it linearly to 0 at END, as one demagnetizes iron: the arm is shaken loose, then let settle.
+``--splits`` runs other splits of ``headline`` instead (the held-out arms, the shifted rigs: where a point chosen on
+the tuning arms is tested), one table row per split and variant, each paired with the first variant on the same
+cases. docs/leaderboard.md (issue 24 notes) has the figures; the package's controller has none of them: none helps
+beyond the noise of these cases.
 """
 
 import argparse
@@ -97,8 +100,10 @@ class ResolveWhenSettled(IntegralOnTheGoal):
 class Dithered:
     """The classical policy with a square wave on its curvature set-points (1/m), alternating along the arm."""
 
-    def __init__(self, env, amplitude: float, half_period: int) -> None:
+    def __init__(self, env, amplitude: float, half_period: int, fade: tuple[float, float] | None = None) -> None:
         self.policy, self.half_period = ClassicalPolicy(env), int(half_period)
+        period = env.unwrapped.backend.control_period
+        self.fade = None if fade is None else (fade[0] / period, fade[1] / period)  # in control steps
         n = env.unwrapped.geometry.n_segments
         self.wave = amplitude / env.unwrapped.curvature_limit * np.where(np.arange(n) % 2 == 0, 1.0, -1.0)
         self.step = 0
@@ -107,25 +112,31 @@ class Dithered:
         self.step = 0 if episode_start[0] else self.step + 1
         action, state = self.policy.predict(obs, episode_start=episode_start)
         sign = 1.0 if (self.step // self.half_period) % 2 == 0 else -1.0
+        if self.fade is not None:
+            start, end = self.fade
+            sign *= float(np.clip((end - self.step) / (end - start), 0.0, 1.0))
         return np.clip(action + sign * self.wave, -1.0, 1.0).astype(np.float32), state
 
 
-def make_agent(env, point: tuple[str, float, float]):
-    """``("integral", gain, band)``, ``("resolve", still, curvature_tol)`` or ``("dither", amplitude, steps)``."""
-    kind, a, b = point
+def make_agent(env, point: tuple):
+    """``("integral", gain, band)``, ``("resolve", still, curvature_tol)`` or ``("dither", amplitude, steps[,
+    fade_start_s, fade_end_s])``."""
+    kind, a, b, *fade = point
     if kind == "dither":
-        return Dithered(env, a, int(b))
+        return Dithered(env, a, int(b), (fade[0], fade[1]) if fade else None)
     return IntegralOnTheGoal(env, a, b) if kind == "integral" else ResolveWhenSettled(env, a, b)
 
 
-def _name(point: tuple[str, float, float]) -> str:
-    kind, a, b = point
+def _name(point: tuple) -> str:
+    kind, a, b, *fade = point
     if kind == "integral":
         return f"integral, {a:g} 1/s"
-    return f"re-solve, still {a:g} m" if kind == "resolve" else f"dither, {a:g} 1/m every {b:g} steps"
+    if kind == "resolve":
+        return f"re-solve, still {a:g} m"
+    return f"dither, {a:g} 1/m every {b:g} steps" + (f", fading {fade[0]:g}-{fade[1]:g} s" if fade else "")
 
 
-def run(job: tuple[str, tuple[str, float, float]]) -> tuple[str, tuple[str, float, float], dict[str, list[float]]]:
+def run(job: tuple[str, tuple]) -> tuple[str, tuple, dict[str, list[float]]]:
     split, point = job
     out: dict[str, list[float]] = {f"{kind} {w}": [] for kind in ("true", "measured") for w in WINDOWS}
     # One env per arm without classical_eval.per_arm's calibration reset: every variant here calibrates, so they
@@ -147,7 +158,7 @@ def run(job: tuple[str, tuple[str, float, float]]) -> tuple[str, tuple[str, floa
     return split, point, out
 
 
-def split_table(results: dict, points: list[tuple[str, float, float]], splits: list[str]) -> str:
+def split_table(results: dict, points: list[tuple], splits: list[str]) -> str:
     """One row per split and variant: true error (cm) in both windows, each paired with the first variant."""
     rows = ["| split | probe | cases | 6th s true | 10th s true | 6th s - first [95 %] | 10th s - first [95 %] |",
             "|---|---|---|---|---|---|---|"]  # fmt: skip
@@ -170,15 +181,20 @@ if __name__ == "__main__":
     p.add_argument("--curvature-tol", type=float, default=0.3, help="1/m: settled, for --resolve")
     p.add_argument("--dither", nargs="+", type=float, metavar="AMPLITUDE", help="1/m: dither the set-points instead")
     p.add_argument("--dither-steps", type=int, default=2, help="control steps per half period, for --dither")
+    p.add_argument("--dither-fade", nargs=2, type=float, metavar=("START", "END"),
+                   help="s: the dither fades linearly from START to 0 at END")  # fmt: skip
     p.add_argument("--splits", nargs="+", choices=headline.SPLITS + headline.TUNING_SPLITS,
                    default=list(headline.TUNING_SPLITS), help="the cases (default: the tuning arms)")  # fmt: skip
     args = p.parse_args()
     if (args.resolve and min(args.resolve) <= 0) or (args.dither and min(args.dither) <= 0) or args.dither_steps < 1:
         p.error("--resolve and --dither take values > 0, --dither-steps an int >= 1")
+    if args.dither_fade and not 0 <= args.dither_fade[0] < args.dither_fade[1]:
+        p.error("--dither-fade takes START < END, both >= 0")
+    fade = tuple(args.dither_fade or ())
     other = bool(args.resolve or args.dither)
     points = [("integral", gain, args.band) for gain in ([0.0] if other else args.gains)]
     points += [("resolve", still, args.curvature_tol) for still in args.resolve or []]
-    points += [("dither", amplitude, args.dither_steps) for amplitude in args.dither or []]
+    points += [("dither", amplitude, args.dither_steps, *fade) for amplitude in args.dither or []]
     jobs = [(split, point) for point in points for split in args.splits]
     with ProcessPoolExecutor(2) as pool:
         results = {(split, point): out for split, point, out in pool.map(run, jobs)}
