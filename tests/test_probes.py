@@ -130,3 +130,14 @@ def test_the_split_table_pairs_each_variant_with_the_first_on_the_same_cases():
     assert rows[2] == f"| heldout | integral, 0 1/s | 3 | 2.000 | 0.500 | {zero} | {zero} |"
     assert rows[3].startswith("| heldout | dither, 1 1/m every 2 steps | 3 | 1.667 | 0.400 | -0.333 [-1.000, +0.000] |")
     assert "-0.100 [-0.200, +0.000]" in rows[3]
+
+
+def test_the_late_error_splits_along_and_across_the_tips_last_motion():
+    late = _probe("classical_late_error")
+    errors, motions = np.array([[2.0, 0.0], [0.0, -1.0], [3.0, 4.0]]), np.array([[5.0, 0.0], [0.0, 2.0], [-1.0, 0.0]])
+    along, across = late.along_and_across(errors, motions)
+    np.testing.assert_allclose(along, [2.0, -1.0, -3.0])  # ahead, behind, behind
+    np.testing.assert_allclose(np.hypot(along, across), np.hypot(*errors.T))
+    targets, errors, per_arm, motions = late.late_errors(quick=True)
+    assert targets.shape == (8, 3) and errors.shape == motions.shape == (8, 2) and per_arm == 4
+    assert np.isfinite(errors).all() and (np.linalg.norm(motions, axis=1) > 0).all()
