@@ -29,6 +29,8 @@ ABLATIONS = {
     "no elastomer hysteresis": {"hysteresis": 0.0},
     "no creep": {"creep_fraction": 0.0},
     "exact markers and frame": {"marker_offsets": ((0.0, 0.0),) * 7, "mocap_angle": 0.0, "mocap_offset": (0.0, 0.0)},
+    "exact frame (markers as drawn)": {"mocap_angle": 0.0, "mocap_offset": (0.0, 0.0)},
+    "exact markers (frame as drawn)": {"marker_offsets": ((0.0, 0.0),) * 7},
     "no latency": {"latency": 0},
     "noise-free mocap": {"sensor": True},
     "no friction, hysteresis or creep": {"transfer_friction": 0.0, "hysteresis": 0.0, "creep_fraction": 0.0},
