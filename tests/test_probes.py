@@ -72,6 +72,17 @@ def test_the_error_budget_removes_one_effect_from_the_same_arms():
     assert not np.allclose(drawn["true 10th"], drawn["measured 10th"], atol=0.05)  # registered arms differ
 
 
+def test_the_frame_bias_is_what_alg_1_reads_on_a_straight_arm_in_a_rotated_frame():
+    from softarm_gym import kinematics as kin
+
+    budget = _probe("classical_error_budget")
+    length, n, angle = 0.033, 6, np.deg2rad(0.7)
+    straight = np.column_stack([np.zeros(n + 1), length * np.arange(n + 1)])  # along the base angle, pi/2
+    rotation = np.array([[np.cos(angle), -np.sin(angle)], [np.sin(angle), np.cos(angle)]])
+    shifted = straight @ rotation.T + np.array([4e-4, -3e-4])  # the frame's shift changes no chord
+    np.testing.assert_allclose(kin.curvatures_from_markers(shifted)[0], budget.frame_bias(angle, length, n), atol=1e-9)
+
+
 def test_the_re_solve_waits_for_a_settled_arm_then_jumps_once_a_gap():
     probe = _probe()
     env = _env()
