@@ -83,6 +83,23 @@ def test_the_frame_bias_is_what_alg_1_reads_on_a_straight_arm_in_a_rotated_frame
     np.testing.assert_allclose(kin.curvatures_from_markers(shifted)[0], budget.frame_bias(angle, length, n), atol=1e-9)
 
 
+def test_the_frame_estimate_through_the_backend_finds_a_rotated_frame():
+    from dataclasses import replace
+
+    from softarm_gym.evaluation import headline
+    from softarm_gym.evaluation.classical_eval import CALIBRATION_SEED
+
+    budget = _probe("classical_error_budget")
+    arm = headline.cases("tuning", quick=True)[0][0]  # a rig-grade arm as drawn: friction, hysteresis, markers
+    for angle in (np.deg2rad(0.6), np.deg2rad(-0.3)):
+        env = gym.make("SoftArm-Reach-v0", control_mode="curvature", realism="rig",
+                       rig_instance=replace(arm, mocap_angle=angle))  # fmt: skip
+        ClassicalPolicy(env)  # calibrates at the next reset, as the probe's arms do
+        env.reset(seed=CALIBRATION_SEED)
+        assert abs(budget.estimated_rotation(env) - angle) < np.deg2rad(0.15)  # the model's frame: up to 0.74 deg
+        env.close()
+
+
 def test_the_re_solve_waits_for_a_settled_arm_then_jumps_once_a_gap():
     probe = _probe()
     env = _env()

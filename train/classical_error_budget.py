@@ -11,16 +11,16 @@ measured tip error (cm) at the 6th and the 10th second, and the paired differenc
 second, bootstrapped over arms. A row that takes the late error to the registration floor (0 where the markers
 and the frame are removed) names what the 10th second is made of. docs/leaderboard.md (issue 24) has the figures.
 
-The last row is not an arm but a controller, and an oracle: the frame as drawn, with what its rotation ``a`` does
-to the controller taken out. Alg. 1 chains each segment's tangent from the base angle, so a rotated frame reads
-every curvature off by ``+-2 sin(a) / L``, alternating along the arm (:func:`frame_bias`), and the loops hold the
-arm there; the row adds that bias, computed from the arm's true ``a`` (which no controller knows), to the
-set-points. It says how much a controller that registered its frame as well as that could win. The row after it
-is what a controller could do: it estimates ``a`` through the backend (:func:`estimated_rotation`: after the
+The last two rows are not arms but controllers on the arms as drawn. The first is an oracle: what the frame's
+rotation ``a`` does to the controller, taken out. Alg. 1 chains each segment's tangent from the base angle, so a
+rotated frame reads every curvature off by ``+-2 sin(a) / L``, alternating along the arm (:func:`frame_bias`), and
+the loops hold the arm there; the row adds that bias, computed from the arm's true ``a`` (which no controller
+knows), to the set-points. It says how much a controller that registered its frame as well as that could win. The
+second is what a controller could do: it estimates ``a`` through the backend (:func:`estimated_rotation`: after the
 calibration, each channel group of the calibration's zig-zag program is stepped up and back to rest, and the
-curvatures Alg. 1 reads at rest, averaged over the two groups so that their hysteresis cancels, hold the
-alternating pattern of :func:`frame_bias`). ``--splits`` runs the arms as drawn and the ``--rows`` named (by a word
-of their names) on other splits of ``headline``, each paired with the arms as drawn in both windows.
+curvatures Alg. 1 reads at rest, averaged over the two groups so that their hysteresis cancels, hold the alternating
+pattern of :func:`frame_bias`). ``--splits`` runs the arms as drawn and the ``--rows`` named (by a word of their
+names) on other splits of ``headline``, each paired with the arms as drawn in both windows.
 """
 
 import argparse
@@ -84,7 +84,8 @@ def estimated_rotation(env) -> float:
 
 
 class FrameCompensated:
-    """The classical controller with :func:`frame_bias` of the arm's true frame rotation added to its set-points."""
+    """The classical controller with the :func:`frame_bias` of a frame rotation (the arm's true one, or an
+    estimate) added to its set-points."""
 
     def __init__(self, env, angle: float) -> None:
         self.policy = ClassicalPolicy(env)
