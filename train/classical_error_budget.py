@@ -74,7 +74,7 @@ def estimated_rotation(env) -> float:
         for level in (*s.levels, s.levels[0], 0.0):
             markers, _ = _hold(backend, np.where(group, level * backend.stroke, 0.0), settle + average)
         rests.append(_steady_curvatures(markers[settle:], backend.base_angle))
-        frames = np.array([kin.curvatures_from_markers(m, backend.base_angle)[0] for m in markers[settle:]])
+        frames = kin.curvatures_from_markers(markers[settle:], backend.base_angle)[0]  # every frame at once
         spreads.append(np.nanstd(frames, axis=0))
     backend.set_piston_targets(np.zeros(2 * n))
     pattern = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)  # frame_bias's signs
@@ -125,14 +125,12 @@ def run(name: str, quick: bool = False, split: str = "tuning") -> tuple[str, dic
 
     out: dict[str, list[float]] = {f"{kind} {w}": [] for kind in ("true", "measured") for w in WINDOWS}
     out["angle error"] = []
-    arm_of: object = None
     env_of: object = None
     for env, agent, (arm, seed) in per_arm(headline.cases(split, quick), make):
-        if compensate == "estimate" and (arm is not arm_of or env is not env_of):  # after per_arm's calibration
+        if compensate == "estimate" and env is not env_of:  # once an env (an arm), after per_arm's calibration
             agent.set_angle(env, estimated_rotation(env))
             out["angle error"].append(agent.angle - (0.0 if arm is None else arm.mocap_angle))
-        arm_of, env_of = arm, env
-        arm_of = arm
+        env_of = env
         agent.reset()
         obs, _ = env.reset(seed=seed)
         errors = np.zeros((200, 2))
