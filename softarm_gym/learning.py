@@ -54,6 +54,10 @@ class Learner(abc.ABC):
     """What a leaderboard cell trains for by default (docs/leaderboard.md states each one's wall time)."""
     config_table: ClassVar[str | None] = None
     """The table of ``softarm_gym/training/configs/<env>.toml`` with its hyperparameters (None: none there)."""
+    calibrates: ClassVar[bool] = False
+    """Whether the method's policy calibrates each arm through the env (``calibration="auto"``, as the classical
+    controller inside a residual does). The leaderboard pairs a calibrating row with a non-calibrating one only
+    on the cases both meet alike (:mod:`softarm_gym.leaderboard.pairing`), and checks this at every scoring."""
 
     @abc.abstractmethod
     def train(self, request: TrainRequest) -> Path:

@@ -96,7 +96,7 @@ def test_leaderboard_command_end_to_end_on_a_tiny_budget(tmp_path):
         _leaderboard(tmp_path, *args[:-4], "--budget", "ppo=4096", "--aggregate-only")  # a budget never run
 
 
-def _row(algo, errors_cm, tier="medium"):
+def _row(algo, errors_cm, tier="medium", cases=None):
     errors = np.atleast_2d(errors_cm)
     cells = [
         {
@@ -105,7 +105,7 @@ def _row(algo, errors_cm, tier="medium"):
             "score_wall_s": 1.0,
             "scores": {
                 split: {
-                    "cases": [],
+                    "cases": list(cases or []),
                     "pos_error_cm": list(e),
                     "rot_error_deg": [1.0] * len(e),
                     "faulted": [False] * len(e),
@@ -168,6 +168,66 @@ def test_headline_says_which_side_wins_only_when_the_intervals_separate():
     h = headline([classical, close], "medium", "rig")
     assert not h["classical"]["learned_better_separated"] and not h["classical"]["base_better_separated"]
     assert "paper" not in h
+
+
+def test_rows_that_calibrate_and_rows_that_do_not_are_paired_on_the_rigs_later_cases_only():
+    from softarm_gym.leaderboard.curves import improvement
+    from softarm_gym.leaderboard.pairing import alike, first_on_arm
+    from softarm_gym.leaderboard.protocol import calibrates
+
+    names = [f"rig{r}-target{k}" for r in range(3) for k in range(2)]
+    assert first_on_arm(names).tolist() == [True, False, True, False, True, False]
+    assert [calibrates(a) for a in ("classical", "paper", "random", "ppo", "sac_jax", "bc", "residual_ppo")] == [
+        True, False, False, False, False, True, True
+    ]  # fmt: skip
+    assert calibrates("residual_memory_ppo_20s") and calibrates("residual_lstm_ppo")
+    # on the first case of each rig the from-scratch row is far better, on the others worse: paired, it is worse
+    scratch = _row("ppo", [[0.1, 2.0, 0.1, 2.0, 0.1, 2.0]] * 3, cases=names)
+    residual = _row("residual_ppo", [[0.1, 2.0, 0.1, 2.0, 0.1, 2.0]] * 3, cases=names)
+    classical = _row("classical", [5.0, 1.0, 5.0, 1.0, 5.0, 1.0], cases=names)
+    paper = _row("paper", [5.0, 1.0, 5.0, 1.0, 5.0, 1.0], cases=names)
+    assert alike(scratch, classical).tolist() == [1, 3, 5] and alike(scratch, paper).tolist() == list(range(6))
+    assert alike(residual, classical).tolist() == list(range(6)) and alike(residual, paper).tolist() == [1, 3, 5]
+    assert improvement(scratch, classical)[0] == 0.0 and improvement(scratch, paper)[0] == 0.5
+    assert improvement(residual, classical)[0] == 0.5 and improvement(residual, paper)[0] == 0.0
+    rows = [scratch, classical, paper]
+    h = headline([summarize(r) for r in rows], "medium", "rig", rows)
+    assert h["classical"]["paired_cases"] == 3 and h["classical"]["paired_difference_cm"][0] == pytest.approx(1.0)
+    assert h["paper"]["paired_cases"] == 6 and h["paper"]["paired_difference_cm"][0] == pytest.approx(-1.95)
+    with pytest.raises(ValueError, match="other shifted cases"):
+        alike(scratch, _row("classical", [1.0] * 6, cases=names[::-1]))
+
+
+def test_a_calibration_changes_exactly_the_first_case_of_each_shifted_rig():
+    """What the pairing rests on, on the scoring's own seeds: a calibrating env and one that does not calibrate
+    meet the same target and first observation on every case of a rig but its first."""
+    import gymnasium as gym
+
+    from softarm_gym.evaluation import suite
+    from softarm_gym.leaderboard.pairing import first_on_arm
+
+    names, same = [], []
+    for r, instance in enumerate(suite.shifted_rigs()[:2]):
+        make = {"id": "SoftArm-Reach-Medium-Rig-v1", "rig_instance": instance}
+        envs = [gym.make(**make, calibration="auto"), gym.make(**make)]
+        for k in range(3):
+            seed = suite.SEEDS["shifted"] + 100 * r + k
+            (obs_a, _), (obs_b, _) = (env.reset(seed=seed) for env in envs)
+            target_a, target_b = (env.unwrapped.task.target for env in envs)
+            same.append(bool(np.array_equal(target_a, target_b) and np.array_equal(obs_a, obs_b)))
+            names.append(f"rig{r}-target{k}")
+        assert envs[0].unwrapped.calibration_mode == "auto" and envs[1].unwrapped.calibration_mode == "fixed"
+    assert same == (~first_on_arm(names)).tolist()
+
+
+def test_scoring_refuses_a_policy_that_calibrates_otherwise_than_declared():
+    from softarm_gym.evaluation.suite import classical_spec
+    from softarm_gym.leaderboard.scoring import score
+
+    with pytest.raises(ValueError, match="declared calibrates=False"):
+        score(classical_spec(), "rig", Scoring(1, 1, 1, 1), calibrates=False)
+    with pytest.raises(ValueError, match="declared calibrates=True"):
+        score(classical_spec(segment_control="paper"), "rig", Scoring(1, 1, 1, 1), calibrates=True)
 
 
 def test_tier_success_uses_both_tolerances_and_fails_faulted_episodes():

@@ -6,8 +6,9 @@ beats the strongest classical controller.
   interval at each point: rliable's sample-efficiency curve.
 * :func:`level`: a baseline row's IQM on the same cases (its cells' scores hold them: the curve's cases are a
   subset of every cell's), drawn as a level line.
-* :func:`improvement`: rliable's probability of improvement of a row over another on a split, ``P(X < Y)`` for
-  the position error (over cases, of every pair of runs), with its 95 % interval.
+* :func:`improvement`: rliable's probability of improvement of a row over another on the shifted rigs,
+  ``P(X < Y)`` for the position error (over the cases both met alike, of every pair of runs), with its 95 %
+  interval.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ import numpy as np
 
 from softarm_gym._extras import require
 from softarm_gym.leaderboard.aggregate import Row, _seeded, interval
+from softarm_gym.leaderboard.pairing import alike
 
 __all__ = ["curve", "level", "improvement", "probability_of_improvement", "plot_curves"]
 
@@ -64,13 +66,15 @@ def probability_of_improvement(x: np.ndarray, y: np.ndarray) -> float:
     return float(np.mean(np.where(equal, 0.5, per_case)))
 
 
-def improvement(row: Row, base: Row, split: str = "shifted", seed: int = 0) -> tuple[float, float, float]:
-    """Probability that ``row`` has a lower position error than ``base`` on a case of ``split`` (rliable's
-    probability of improvement, scores being minus the errors), with its 95 % interval."""
+def improvement(row: Row, base: Row, seed: int = 0) -> tuple[float, float, float]:
+    """Probability that ``row`` has a lower position error than ``base`` on a shifted case (rliable's probability
+    of improvement, scores being minus the errors), with its 95 % interval; over the cases both met alike
+    (:func:`~softarm_gym.leaderboard.pairing.alike`)."""
     require("rliable", "bench")
     from rliable import library as rly
 
-    x, y = (-np.nan_to_num(r.matrix(split), nan=100.0) for r in (row, base))
+    columns = alike(row, base)
+    x, y = (-np.nan_to_num(r.matrix("shifted")[:, columns], nan=100.0) for r in (row, base))
 
     def statistic(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return np.array([probability_of_improvement(a, b)])

@@ -46,16 +46,36 @@ from softarm_gym.leaderboard.tasks import board_task
 from softarm_gym.learning import TrainRequest, learner, learner_names
 from softarm_gym.tasks.tiers import tier as check_tier
 
-__all__ = ["BASELINES", "learners", "default_budgets", "Cell", "run_cell", "score_policy", "cell_processes", "env_id"]
+__all__ = [
+    "BASELINES",
+    "learners",
+    "calibrates",
+    "default_budgets",
+    "Cell",
+    "run_cell",
+    "score_policy",
+    "cell_processes",
+    "env_id",
+]
 
 BASELINES = ("classical", "paper", "random")
 """Rows that do not learn: the tuned classical stack (the strongest classical controller), the paper's stack
 as published, and uniform random actions."""
+CALIBRATING_BASELINES = ("classical",)
+"""The baselines that calibrate each arm through the env (the paper's stack assumes the default map)."""
 
 
 def learners() -> tuple[str, ...]:
     """The learning methods a cell may run: every registered learner (:mod:`softarm_gym.learning`)."""
     return learner_names()
+
+
+def calibrates(algo: str) -> bool:
+    """Whether ``algo``'s policy calibrates each arm through the env (:attr:`Learner.calibrates`; checked at every
+    scoring, :func:`softarm_gym.leaderboard.scoring.score`)."""
+    if algo in BASELINES:
+        return algo in CALIBRATING_BASELINES
+    return learner(algo).calibrates
 
 
 def default_budgets() -> dict[str, int]:
@@ -139,7 +159,7 @@ def _scores(cell: Cell, folder: Path, scoring: Scoring, spec: Any) -> tuple[dict
     points = [] if kept is not None or cell.algo in BASELINES else curve_points(folder / "run")
     workers = min(cell_processes(cell, folder), 1 + len(points))
     if workers <= 1:
-        final = score(spec, cell.realism, scoring, cell.task)
+        final = score(spec, cell.realism, scoring, cell.task, calibrates(cell.algo))
         curve = [{"steps": n, "scores": score_policy(cell, folder, f, scoring.curve())} for n, f in points]
         return final, kept if kept is not None else curve
     import multiprocessing
@@ -168,7 +188,7 @@ def _kept_curve(cell: Cell, folder: Path, scoring: Scoring) -> list[dict[str, An
 
 def score_policy(cell: Cell, folder: Path, policy_file: Path | None, scoring: Scoring) -> dict[str, Any]:
     """The scores of the cell's final policy (``policy_file`` None) or of one of its curve points."""
-    return score(_policy(cell, folder, policy_file), cell.realism, scoring, cell.task)
+    return score(_policy(cell, folder, policy_file), cell.realism, scoring, cell.task, calibrates(cell.algo))
 
 
 def _score_elsewhere(cell: dict[str, Any], folder: str, policy_file: str | None, scoring: dict[str, int]) -> Any:

@@ -13,6 +13,7 @@ import numpy as np
 from softarm_gym import __version__
 from softarm_gym.leaderboard.aggregate import REPS, Row, interval, profiles, rows_from_cells, summarize
 from softarm_gym.leaderboard.curves import curve, improvement, plot_curves
+from softarm_gym.leaderboard.pairing import alike
 from softarm_gym.leaderboard.protocol import BASELINES
 from softarm_gym.leaderboard.tasks import board_task
 from softarm_gym.learning import learner, learner_names
@@ -65,9 +66,11 @@ def headline(
             "base_better_separated": bool(c[2] < b[1]),
         }
         if (best["algo"], tier, realism) in by_key and (base, tier, realism) in by_key:
-            learned_m = by_key[(best["algo"], tier, realism)].matrix("shifted")
-            base_m = by_key[(base, tier, realism)].matrix("shifted")
+            learned_row, base_row = by_key[(best["algo"], tier, realism)], by_key[(base, tier, realism)]
+            columns = alike(learned_row, base_row)
+            learned_m, base_m = (r.matrix("shifted")[:, columns] for r in (learned_row, base_row))
             entry["paired_difference_cm"] = interval(learned_m - base_m.mean(axis=0), "mean")
+            entry["paired_cases"] = int(columns.size)
         out[base] = entry
     return out
 
@@ -106,11 +109,13 @@ def _add_improvements(summaries: list[dict[str, Any]], rows: list[Row]) -> None:
     for s, row in zip(summaries, rows, strict=True):
         if row.algo in BASELINES:
             continue
-        s["p_improvement_shifted"] = {
-            base: improvement(row, by_key[(base, row.tier, row.realism)])
-            for base in ("classical", "paper")
-            if (base, row.tier, row.realism) in by_key
+        bases = {
+            b: by_key[(b, row.tier, row.realism)]
+            for b in ("classical", "paper")
+            if (b, row.tier, row.realism) in by_key
         }
+        s["p_improvement_shifted"] = {b: improvement(row, base) for b, base in bases.items()}
+        s["p_improvement_cases"] = {b: int(alike(row, base).size) for b, base in bases.items()}
         s["curve_shifted"] = curve(row, "shifted")
 
 
@@ -179,8 +184,9 @@ def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data:
     lines += [
         "",
         "Rows: `classical` is the tuned classical stack (the strongest classical controller: docs/control.md) and "
-        "`paper` the paper's stack as published, both self-calibrated through the backend on every arm "
-        "(they do not learn: one run, the interval is over cases); `random` uniform actions; `ppo` and `sac` from "
+        "`paper` the paper's stack as published (it assumes the default map; the classical row calibrates "
+        "itself through the backend on every arm); neither learns: one run, the interval is over cases; "
+        "`random` uniform actions; `ppo` and `sac` from "
         f"scratch; `residual_ppo` PPO learning a correction of scale {RESIDUAL_SCALE} to the classical controller "
         f"(rig-grade runs train on a pool of {RIG_POOL} rig instances, `rig_pool`); `bc` behaviour cloning of the "
         "tier's noisy-expert Minari dataset (`softarm-gym datasets`). The classical and random rows are the same "
@@ -194,7 +200,10 @@ def _markdown(summaries: list[dict], heads: list[dict], images: list[str], data:
     ]
     lines += [
         "P(better): rliable's probability of improvement, the chance that the row's error on a shifted case is "
-        "below the classical row's (over every pair of runs), with its 95 % interval. Learning curves: every "
+        "below the classical row's (over every pair of runs), with its 95 % interval. A row that calibrates each "
+        "arm (the classical row, the residuals, BC) and one that does not (the paper's stack, from scratch) meet "
+        "the first case of each rig with other targets, so P(better) and the paired differences between them are "
+        "taken over the rigs' later cases only (`softarm_gym.leaderboard.pairing`). Learning curves: every "
         f"run's policy at {sc.get('curve_points', 10)} evenly spaced points of its budget, scored on "
         f"{min(sc.get('n_targets', 12), 12)} {task.case}s and {min(sc.get('n_rigs', 10), 10)} shifted cases "
         "(subsets of the cells' cases); IQM with 95 % stratified-bootstrap bands, the classical rows as levels.",

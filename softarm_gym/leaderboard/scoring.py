@@ -66,14 +66,19 @@ class Scoring:
         return self.n_targets + self.n_rigs * self.per_rig
 
 
-def score(spec: suite.PolicySpec, realism: str, scoring: Scoring, task: str = "reach") -> dict[str, Any]:
-    """Run ``spec`` on both splits of ``task``'s cases; returns per split the case names and the errors (cm, deg)."""
+def score(
+    spec: suite.PolicySpec, realism: str, scoring: Scoring, task: str = "reach", calibrates: bool | None = None
+) -> dict[str, Any]:
+    """Run ``spec`` on both splits of ``task``'s cases; returns per split the case names and the errors (cm, deg).
+    ``calibrates``: whether the policy is declared to calibrate each arm through the env (the leaderboard pairs
+    rows by it); a policy that does otherwise is refused before any case runs."""
     if realism not in ("ideal", "rig"):
         raise ValueError(f"realism must be 'ideal' or 'rig', got {realism!r}")
     cases = board_task(task)
     out: dict[str, Any] = {}
     with _progress.progress(scoring.episodes, f"score {spec.name}"):
         env, policy = suite._make(cases.eval_env_id, spec, realism=realism, **cases.eval_kwargs)
+        _check_calibrates(spec, env, calibrates)
         rows = [
             cases.trial(env, policy, cases.first_seed + i, "targets", f"{cases.case}{i}")[0]
             for i in range(scoring.n_targets)
@@ -90,6 +95,18 @@ def score(spec: suite.PolicySpec, realism: str, scoring: Scoring, task: str = "r
             env.close()
         out["shifted"] = _split(rows)
     return out
+
+
+def _check_calibrates(spec: suite.PolicySpec, env: Any, declared: bool | None) -> None:
+    if declared is None:
+        return
+    mode = env.unwrapped.calibration_mode
+    if (mode == "auto") != declared:
+        env.close()
+        raise ValueError(
+            f"{spec.name}: declared calibrates={declared}, but its env's calibration mode is {mode!r} ('auto' "
+            "calibrates each arm); set the learner's `calibrates` to what its policy does"
+        )
 
 
 def _split(rows: list[dict]) -> dict[str, list]:

@@ -121,10 +121,11 @@ def _headline_section(board: dict, c: dict) -> str:
             entry = h.get(base, {})
             if "paired_difference_cm" in entry:
                 verdict = "separate" if entry["learned_better_separated"] else "overlap"
+                cases = f" ({entry['paired_cases']} of them)" if "paired_cases" in entry else ""
                 lines += [
                     "",
-                    f"Paired on the same shifted cases (this row minus {base}, each case's mean over the seeds): "
-                    f"{_ci(entry['paired_difference_cm'])}; the unpaired intervals {verdict}.",
+                    f"Paired on the shifted cases both met alike{cases} (this row minus {base}, each case's mean "
+                    f"over the seeds): {_ci(entry['paired_difference_cm'])}; the unpaired intervals {verdict}.",
                 ]
             p = row.get("p_improvement_shifted", {}).get(base)
             if p is not None:

@@ -24,6 +24,7 @@ class BCLearner(Learner):
     summary = "Behaviour cloning of the classical controller's noisy-expert Minari dataset (`softarm-gym bc`)"
     budget_unit = "dataset episodes"
     default_budget = 200
+    calibrates = True  # scored on the env its data came from, which the classical controller set to calibrate
 
     def train(self, request: TrainRequest) -> Path:
         from softarm_gym.offline.bc import train_bc

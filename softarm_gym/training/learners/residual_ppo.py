@@ -21,6 +21,7 @@ class ResidualPPOLearner(SB3Learner):
         "the self-calibrated classical controller's curvature set-points (`softarm_gym.control.residual.Residual`)"
     )
     default_budget = 300_000
+    calibrates = True
 
     def arguments(self) -> list[str]:
         return ["--residual", str(RESIDUAL_SCALE)]
