@@ -12,7 +12,13 @@ never the shifted rigs or the held-out arms of the headline).
 Each variant up to ``gate10`` adds one choice to the one before it (``gate10`` is the learner's configuration);
 each one after it changes one thing of ``gate10`` (a held correction, a slower one, a pool of 32 rigs, a 2 cm
 gate, 20 s training episodes so that the second half of every episode is an arm that has had 10 s to settle; the
-last two have both of the two before them, the last with 30 s episodes). Prints the mean
+next two have both of the two before them, the second with 30 s episodes). The ``piston`` variants move the
+correction inside the classical outer PI: the env takes piston set-points (``control_mode="piston"``), the
+classical half runs the same outer PI itself (its trajectories equal the curvature mode's to float32), and the
+correction is added to its piston set-points, ungated: the PI's integral rejects a constant correction (on the
+ideal arm a constant 0.05 of the action range costs 3.07 cm at the 6th second added to curvature set-points, and
+0.003 cm added to piston set-points, nothing by the 10th), so the correction can act at every error without
+holding the arm off the target; scale 0.2 and 0.05. Prints the mean
 true tip error (cm) at the 6th and the 10th second on the 40 rig-grade and 8 ideal tuning cases, and the paired
 difference against the classical controller; docs/leaderboard.md (issue 24 note) has the figures.
 
@@ -39,6 +45,7 @@ POOL = "rig_pool = 8, rig_pool_ideal = 4"
 PRECISE = f"env_kwargs={{{BASE}, error_integral_leak = 0.5, reward_precision_weight = 1.0, {POOL}}}"
 EPISODE20S = PRECISE.replace("max_episode_steps = 200", "max_episode_steps = 400")
 EPISODE30S = PRECISE.replace("max_episode_steps = 200", "max_episode_steps = 600")
+PISTON20S = EPISODE20S.replace('control_mode = "curvature"', 'control_mode = "piston"')
 VARIANTS = {
     "integral": [f"env_kwargs={{{BASE}, {POOL}}}"],
     "leak": [f"env_kwargs={{{BASE}, error_integral_leak = 0.5, {POOL}}}"],
@@ -54,8 +61,10 @@ VARIANTS = {
     "episode20s": ["residual_gate=0.01", EPISODE20S],
     "episode20s_gate20": ["residual_gate=0.02", EPISODE20S],
     "episode30s_gate20": ["residual_gate=0.02", EPISODE30S],
+    "piston20s": [PISTON20S],
+    "piston20s_scale005": [PISTON20S],
 }  # fmt: skip
-SCALES = {"leak_scale005": 0.05}
+SCALES = {"leak_scale005": 0.05, "piston20s_scale005": 0.05}
 HANDBACK = {
     "handback_1s": {"stall": 20, "stall_above": 0.005},
     "handback_1s_3mm": {"stall": 20, "stall_above": 0.003},
