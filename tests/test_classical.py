@@ -92,6 +92,33 @@ def test_the_tuned_stack_pushes_through_friction_where_the_default_settles_short
     assert max(tuned) < max(default), (tuned, default)
 
 
+def _late_errors(mode, offset, arm=None, seed=5, steps=200):
+    """True tip error (cm) over the 6th and the 10th second, the classical stack driving ``mode`` with a constant
+    ``offset`` added to every action."""
+    rig = {} if arm is None else {"realism": "rig", "rig_instance": arm}
+    env = gym.make("SoftArm-Reach-v0", control_mode=mode, max_episode_steps=steps, **rig)
+    policy = ClassicalPolicy(env)
+    obs, _ = env.reset(seed=seed)
+    errors = []
+    for step in range(steps):
+        action = policy.predict(obs, episode_start=np.array([step == 0]))[0]
+        obs, _, _, _, info = env.step(np.clip(action + offset, -1, 1).astype(np.float32))
+        errors.append(info["true_pos_error_m"])
+    return 100 * float(np.mean(errors[100:120])), 100 * float(np.mean(errors[180:200]))
+
+
+def test_the_outer_pi_rejects_a_constant_offset_on_its_piston_set_points_and_not_on_its_curvature_set_points():
+    """What an ungated piston-level residual rests on: the classical stack at the piston level (its own outer PI)
+    is the curvature level's to float32, and a constant offset added to its piston set-points is integrated away,
+    where the same offset on the curvature set-points moves the target itself."""
+    arm = draw_instance(np.random.default_rng([9001, 0]), 1.0)
+    assert _late_errors("piston", 0.0, arm) == pytest.approx(_late_errors("curvature", 0.0, arm), abs=1e-5)
+    clean = _late_errors("piston", 0.0)
+    on_pistons, on_curvatures = _late_errors("piston", 0.05), _late_errors("curvature", 0.05)
+    assert on_pistons[1] == pytest.approx(clean[1], abs=2e-3)  # by the 10th second, nothing is left of it
+    assert on_curvatures[1] > 1.0 and on_curvatures[1] > 100 * clean[1]
+
+
 def test_the_tuning_command_runs_resumes_and_writes_a_gains_file(tmp_path):
     cmd = [sys.executable, "-m", "softarm_gym.evaluation.tune_classical", "--quick", "--out", str(tmp_path / "t")]
     first = subprocess.run([*cmd, "--write", str(tmp_path / "g.json")], capture_output=True, text=True, timeout=600)
