@@ -71,15 +71,23 @@ def test_classical_policy_runs_the_tuned_stack_and_keeps_the_papers():
         ClassicalPolicy(env, stack="best")
 
 
-def _sixth_second_error(stack, arm, seed):
-    env = gym.make("SoftArm-Reach-v0", realism="rig", rig_instance=arm, max_episode_steps=120)
+def _errors(arm, seed, steps, stack="tuned", mode="curvature", offset=0.0):
+    """True tip error (cm) at every step of one episode from rest: the classical stack driving ``mode``, with a
+    constant ``offset`` added to every action (``arm`` None: the ideal arm)."""
+    rig = {} if arm is None else {"realism": "rig", "rig_instance": arm}
+    env = gym.make("SoftArm-Reach-v0", control_mode=mode, max_episode_steps=steps, **rig)
     policy = ClassicalPolicy(env, stack=stack)
     obs, _ = env.reset(seed=seed)
     errors = []
-    for step in range(120):
-        obs, _, _, _, info = env.step(policy.predict(obs, episode_start=np.array([step == 0]))[0])
+    for step in range(steps):
+        action = policy.predict(obs, episode_start=np.array([step == 0]))[0]
+        obs, _, _, _, info = env.step(np.clip(action + offset, -1, 1).astype(np.float32))
         errors.append(info["true_pos_error_m"])
-    return 100 * float(np.mean(errors[100:]))
+    return 100 * np.array(errors)
+
+
+def _sixth_second_error(stack, arm, seed):
+    return float(np.mean(_errors(arm, seed, 120, stack=stack)[100:]))
 
 
 def test_the_tuned_stack_pushes_through_friction_where_the_default_settles_short():
@@ -92,19 +100,10 @@ def test_the_tuned_stack_pushes_through_friction_where_the_default_settles_short
     assert max(tuned) < max(default), (tuned, default)
 
 
-def _late_errors(mode, offset, arm=None, seed=5, steps=200):
-    """True tip error (cm) over the 6th and the 10th second, the classical stack driving ``mode`` with a constant
-    ``offset`` added to every action."""
-    rig = {} if arm is None else {"realism": "rig", "rig_instance": arm}
-    env = gym.make("SoftArm-Reach-v0", control_mode=mode, max_episode_steps=steps, **rig)
-    policy = ClassicalPolicy(env)
-    obs, _ = env.reset(seed=seed)
-    errors = []
-    for step in range(steps):
-        action = policy.predict(obs, episode_start=np.array([step == 0]))[0]
-        obs, _, _, _, info = env.step(np.clip(action + offset, -1, 1).astype(np.float32))
-        errors.append(info["true_pos_error_m"])
-    return 100 * float(np.mean(errors[100:120])), 100 * float(np.mean(errors[180:200]))
+def _late_errors(mode, offset, arm=None, seed=5):
+    """True tip error (cm) over the 6th and the 10th second (:func:`_errors`)."""
+    errors = _errors(arm, seed, 200, mode=mode, offset=offset)
+    return float(np.mean(errors[100:120])), float(np.mean(errors[180:200]))
 
 
 def test_the_outer_pi_rejects_a_constant_offset_on_its_piston_set_points_and_not_on_its_curvature_set_points():
