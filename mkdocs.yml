@@ -8,6 +8,7 @@ docs_dir: docs
 site_dir: site
 strict: true
 exclude_docs: |
+  /_hooks/
   /headline/
   /boards/
   /history/
@@ -27,6 +28,8 @@ plugins:
         python:
           paths: [.]
           options:
+            extensions:
+              - docs/_hooks/rst.py:RstToMarkdown
             docstring_style: null
             show_source: false
             show_root_heading: true
@@ -66,6 +69,10 @@ nav:
       - Architecture: architecture.md
       - Performance: performance.md
       - Security: security.md
+  - Probes:
+      - "Shipped policy at 3M steps: leaderboard": probes/residual_memory_ppo_20s_3m/leaderboard.md
+      - "Shipped policy at 3M steps: headline": probes/residual_memory_ppo_20s_3m/headline/headline.md
+      - "LSTM residual on the tuning arms": probes/residual_lstm_ppo_tuning/headline.md
   - API reference:
       - Environments: api/envs.md
       - Tasks: api/tasks.md

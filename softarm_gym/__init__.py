@@ -18,7 +18,7 @@ from typing import Any
 
 from gymnasium.envs.registration import registry
 
-from softarm_gym import _compat
+from softarm_gym import _compat, _gl  # noqa: F401 (_gl: a headless GL backend before mujoco loads)
 from softarm_gym.envs.registration import register_task
 
 __version__ = "0.1.0"
@@ -50,7 +50,9 @@ for _tier in TIERS:
     ):
         _id = f"SoftArm-{_name}-{_tier.title()}-v1"
         if _id not in registry:
-            register_task(_id, _task, env_class=_env, vector=_name != "ReachGoal", difficulty=_tier)
+            _goal = _name == "ReachGoal"  # compute_reward outermost (SB3's check_env, HER): envs.goal.GoalAccess
+            _wrappers = ("softarm_gym.envs.goal:GoalAccess",) if _goal else ()
+            register_task(_id, _task, env_class=_env, vector=not _goal, wrappers=_wrappers, difficulty=_tier)
 
 _compat.install()
 

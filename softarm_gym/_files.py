@@ -93,14 +93,19 @@ def _check_depth(text: str, name: str) -> None:
 
 def check_writable(path: str | Path, what: str, folder: bool = False) -> Path:
     """Fail before a long run, not after it: ``path`` (a file, or a ``folder``) can be written.
-    ``SystemExit`` naming ``what`` (the option) and the reason otherwise."""
+    ``SystemExit`` naming ``what`` (the option) and the reason otherwise. Nothing is made: the probe goes in the
+    nearest folder that exists, so a run that fails or is stopped later leaves no empty output folder behind."""
     path = Path(path)
     target = path if folder else path.parent
     try:
         if not folder and path.is_dir():
             raise IsADirectoryError(f"{path} is a folder")
-        target.mkdir(parents=True, exist_ok=True)
-        probe = target / ".softarm-write-test"
+        if target.exists() and not target.is_dir():
+            raise NotADirectoryError(f"{target} is a file")
+        existing = next(p for p in (target, *target.parents) if p.exists())
+        if not existing.is_dir():
+            raise NotADirectoryError(f"{existing} is a file")
+        probe = existing / ".softarm-write-test"
         probe.write_text("")
         probe.unlink()
     except OSError as err:

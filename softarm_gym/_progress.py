@@ -16,7 +16,7 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-__all__ = ["progress", "tick", "enabled"]
+__all__ = ["progress", "tick", "write", "enabled"]
 
 _open: list[Any] = []
 
@@ -70,6 +70,20 @@ def progress(total: int, desc: str, unit: str = "ep") -> Iterator[None]:
 
 
 def tick(n: int = 1) -> None:
-    """Advance the innermost open bar (no-op when none is open)."""
+    """Advance the innermost open bar (no-op when none is open). A count past the total raises the total to it
+    (SB3 steps whole rollouts, so a run ends a little past its budget), so the bar keeps its percentage."""
     if _open:
-        _open[-1].update(n)
+        bar = _open[-1]
+        if bar.total and bar.n + n > bar.total:
+            bar.total = bar.n + n
+        bar.update(n)
+
+
+def write(text: str) -> None:
+    """A line to stderr above the open bars (tqdm's ``write``), or plainly when none is open."""
+    if _open and not isinstance(_open[-1], _Line):
+        from tqdm import tqdm
+
+        tqdm.write(text, file=sys.stderr)
+    else:
+        print(text, file=sys.stderr, flush=True)

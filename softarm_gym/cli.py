@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from pathlib import Path
 from typing import Any
 
 from softarm_gym._cli import command_parser, plain, run_command
@@ -138,6 +139,7 @@ def _calibrate(args) -> None:
         env.reset(seed=args.seed)  # draws the rig instance of this seed (rig ids)
         cal = calibrate(env, settings, progress=True)
         env.close()
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     cal.save(args.out)
     gains = [*cal.gain_agonist, *cal.gain_antagonist]
     print(

@@ -327,6 +327,44 @@ class RealismRanges:
         if problems:
             raise ValueError("rig instance outside its physical limits: " + "; ".join(problems))
 
+    def clip(self, instance: RigInstance) -> tuple[RigInstance, list[str]]:
+        """``instance`` with every value past its physical limit (:data:`LIMITS`) held at the limit, and the
+        names of the values held (``name`` or ``name[i]``, as :meth:`check` names them). A pair (a marker
+        offset, the frame's shift) keeps its direction; the frame's angle its sign."""
+        changed: dict[str, Any] = {}
+        held: list[str] = []
+        for f in fields(instance):
+            limit = f.metadata.get("limit")
+            if limit is None:
+                continue
+            low, high = LIMITS[limit] if isinstance(limit, str) else limit
+            value = getattr(instance, f.name)
+            new, names = _clipped(f.name, f.metadata["kind"], value, low, high)
+            if names:
+                changed[f.name], held = new, held + names
+        return (replace(instance, **changed) if changed else instance), held
+
+
+def _clipped(name: str, kind: str, value: Any, low: float, high: float) -> tuple[Any, list[str]]:
+    """One field's value within ``[low, high]`` (a pair's length, an angle's size) and the names it held."""
+    if kind == "segment_factor":
+        new: Any = tuple(min(max(v, low), high) for v in value)
+        return new, [f"{name}[{i}]" for i, (a, b) in enumerate(zip(value, new, strict=True)) if a != b]
+    if kind in ("markers", "shift"):
+        pairs = value if kind == "markers" else (value,)
+        scaled = tuple(_within_length(pair, high) for pair in pairs)
+        moved = [i for i, (a, b) in enumerate(zip(pairs, scaled, strict=True)) if a != b]
+        return (scaled if kind == "markers" else scaled[0]), [
+            f"{name}[{i}]" if kind == "markers" else name for i in moved
+        ]
+    new = math.copysign(min(abs(value), high), value) if kind == "angle" else type(value)(min(max(value, low), high))
+    return new, ([name] if new != value else [])
+
+
+def _within_length(pair: tuple[float, float], high: float) -> tuple[float, float]:
+    length = math.hypot(*pair)
+    return pair if length <= high else (pair[0] * high / length, pair[1] * high / length)
+
 
 LIMITS: dict[str, tuple[float, float]] = {
     "factor": (0.5, 1.5),  # any factor on an ideal-model parameter

@@ -129,3 +129,13 @@ def test_the_tuning_command_runs_resumes_and_writes_a_gains_file(tmp_path):
     assert again.returncode == 0 and "<- chosen" in again.stdout
     assert replace(gains, provenance={}).bias_time_constant in (0.6, 3.0)
     assert json.loads((tmp_path / "g.json").read_text())["format"] == FORMAT
+
+
+def test_the_policies_refuse_a_vector_env_saying_what_to_pass():
+    from softarm_gym.policies.learned import SHIPPED_POLICY, LearnedPolicy
+
+    envs = gym.make_vec("SoftArm-Reach-v0", num_envs=2)
+    for make in (ClassicalPolicy, lambda env: LearnedPolicy(env, SHIPPED_POLICY)):
+        with pytest.raises(TypeError, match=r"drives one softarm env \(gym.make\(id, ...\)\), not a vector env"):
+            make(envs)
+    envs.close()

@@ -1,5 +1,6 @@
 """The Gymnasium envs: registration, both checkers, determinism, bad input, settling, rendering, recording."""
 
+import os
 import subprocess
 import sys
 import warnings
@@ -313,3 +314,49 @@ def test_error_integral_needs_a_task_with_an_error():
         gym.make("SoftArm-Curvature-v0", error_integral=True)
     with pytest.raises(TypeError, match="error_integral must be True or False"):
         gym.make("SoftArm-Reach-v0", error_integral=1)
+
+
+_HEADLESS = """
+import os, sys
+if sys.argv[1] == "mujoco-first":
+    import mujoco  # noqa: F401  (loaded before softarm_gym: too late to choose a backend)
+import gymnasium as gym
+import softarm_gym  # noqa: F401
+env = gym.make("SoftArm-Reach-v0", render_mode="rgb_array")
+env.reset(seed=0)
+for _ in range(2):  # the second call once aborted the interpreter
+    try:
+        frame = env.render()
+        print("frame", frame.shape, os.environ.get("MUJOCO_GL"))
+    except RuntimeError as error:
+        print("error", error)
+"""
+
+
+@pytest.mark.parametrize("order", ["softarm-first", "mujoco-first"])
+def test_rendering_needs_no_setting_without_a_display(order):
+    """No DISPLAY, no MUJOCO_GL: importing softarm_gym picks EGL and frames render; where mujoco was loaded
+    first, each render says in one line what to set, and the interpreter lives on."""
+    env = {
+        k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY", "PYOPENGL_PLATFORM")
+    }
+    out = subprocess.run([sys.executable, "-c", _HEADLESS, order], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0, out.stderr[-3000:]
+    lines = out.stdout.splitlines()
+    if order == "softarm-first":
+        assert lines == ["frame (256, 512, 3) egl"] * 2
+    else:
+        assert len(lines) == 2 and all(line.startswith("error MuJoCo could not render") for line in lines)
+        assert "set MUJOCO_GL=egl" in lines[0]
+
+
+def test_the_gymnasium_checker_passes_its_render_test_headless():
+    code = (
+        "import gymnasium as gym, softarm_gym\n"
+        "from gymnasium.utils.env_checker import check_env\n"
+        "check_env(gym.make('SoftArm-Reach-v0', render_mode='rgb_array').unwrapped)\n"
+        "print('ok')"
+    )
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "DISPLAY", "WAYLAND_DISPLAY")}
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env, timeout=300)
+    assert out.returncode == 0 and out.stdout.strip() == "ok", out.stderr[-3000:]

@@ -15,6 +15,7 @@ def test_goal_env_passes_both_checkers(env_id):
     env = gym.make(env_id).unwrapped
     check_env(env, skip_render_check=True)
     sb3_check_env(env, warn=True)
+    sb3_check_env(gym.make(env_id), warn=True)  # as gym.make gives it, TimeLimit and all: compute_reward outermost
 
 
 def test_step_reward_is_compute_reward_and_batches_agree():

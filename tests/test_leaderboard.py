@@ -60,8 +60,12 @@ def test_leaderboard_command_end_to_end_on_a_tiny_budget(tmp_path):
     assert score_policy(here, folder, None, scoring) == cell["scores"]
     points = curve_points(folder / "run")
     assert [score_policy(here, folder, f, scoring.curve()) for _, f in points] == [p["scores"] for p in cell["curve"]]
-    assert len(rows["ppo"]["p_improvement_shifted"]) == 2  # over both classical rows
+    # over both classical rows, each on the cases both met alike: the rig's 2 against the paper's stack, 1 against
+    # the classical row (it calibrates on the rig's first case), too few for a paired statistic: said, not NaN
+    assert rows["ppo"]["p_improvement_cases"] == {"classical": 1, "paper": 2}
+    assert set(rows["ppo"]["p_improvement_shifted"]) == {"paper"}
     text = (tmp_path / "out" / "leaderboard.md").read_text()
+    assert "too few paired cases (1)" in text and "nan" not in text.lower()
     assert "| easy | ideal | classical | 1 |" in text and "2,048 env steps" in text and "[" in text
     assert (tmp_path / "out" / "img" / "leaderboard_easy.png").stat().st_size > 10_000
     assert data["headline"][0]["tier"] == "easy"
@@ -475,3 +479,32 @@ def test_a_committed_boards_kept_policy_rescores_to_its_recorded_scores(tmp_path
     cell = Cell(**record["cell"])
     assert restore(board, [cell.name], tmp_path) == [cell.name]
     assert score_policy(cell, tmp_path / cell.name, None, Scoring(**record["scoring"])) == record["scores"]
+
+
+def test_a_tiny_board_says_too_few_paired_cases_instead_of_nan(tmp_path):
+    """One rig, two cases: a row that calibrates and one that does not meet one case alike (the rig's second),
+    too few for a paired statistic. The board says so (no NaN, no numpy warning) and keeps the paired figures it
+    can take (against the paper's row, which does not calibrate either: both cases)."""
+    import warnings
+
+    from softarm_gym.leaderboard.report import write_report
+
+    names = ["rig0-target0", "rig0-target1"]
+    rows = [
+        _row("ppo", [[0.4, 0.3]] * 2, tier="easy", cases=names),
+        _row("classical", [0.5, 0.6], tier="easy", cases=names),
+        _row("paper", [0.9, 0.8], tier="easy", cases=names),
+    ]
+    for row in rows:
+        for cell in row.cells:
+            cell["scoring"] = Scoring(n_targets=1, n_rigs=1, per_rig=2, curve_points=1).to_dict()
+    cells = [cell for row in rows for cell in row.cells]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", RuntimeWarning)  # "Mean of empty slice" was one
+        write_report(cells, ["easy"], tmp_path, "softarm-gym leaderboard ...", 1.0)
+    text = (tmp_path / "leaderboard.md").read_text()
+    assert "nan" not in text.lower()
+    assert "too few paired cases (1)" in text  # against classical: the rig's first case is not alike
+    data = json.loads((tmp_path / "leaderboard.json").read_text())
+    ppo = next(r for r in data["rows"] if r["algo"] == "ppo")
+    assert set(ppo["p_improvement_shifted"]) == {"paper"} and ppo["p_improvement_cases"] == {"classical": 1, "paper": 2}

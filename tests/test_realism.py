@@ -305,3 +305,39 @@ def test_a_rig_pool_takes_ideal_arms_beside_its_rig_instances():
         gym.make("SoftArm-Reach-Rig-v0", rig_pool_ideal=2)
     with pytest.raises(ValueError, match="rig_pool_ideal must be a number"):
         gym.make("SoftArm-Reach-Rig-v0", rig_pool=2, rig_pool_ideal=-1)
+
+
+def test_clip_holds_every_value_within_the_limits_check_names():
+    """``RealismRanges.clip`` against ``check``: after it nothing is refused, it names exactly the values check
+    names, and a value within its limit is untouched (a pair keeps its direction, the angle its sign)."""
+    import re
+
+    from softarm_gym.realism import LIMITS
+
+    rng = np.random.default_rng(3)
+    ranges = RealismRanges()
+    for _ in range(50):
+        base = ranges.nominal
+        wild = replace(
+            base,
+            stiffness=tuple(rng.uniform(0.3, 1.7, 6)),
+            drag=float(rng.uniform(0.3, 1.7)),
+            hysteresis=float(rng.uniform(0.0, 4.0)),
+            mocap_angle=float(rng.uniform(-0.2, 0.2)),
+            marker_offsets=tuple((float(a), float(b)) for a, b in rng.uniform(-6e-3, 6e-3, (7, 2))),
+            latency=int(rng.integers(0, 8)),
+        )
+        held, names = ranges.clip(wild)
+        ranges.check(held)
+        try:
+            ranges.check(wild)
+            refused: set[str] = set()
+        except ValueError as error:
+            refused = set(re.findall(r"([a-z_]+(?:\[\d\])?)=", str(error)))
+        assert set(names) == refused
+        assert all(held.stiffness[i] == wild.stiffness[i] for i in range(6) if f"stiffness[{i}]" not in names)
+        assert math.copysign(1.0, held.mocap_angle) == math.copysign(1.0, wild.mocap_angle)
+        for (a, b), (c, d) in zip(wild.marker_offsets, held.marker_offsets, strict=True):
+            assert a * d == pytest.approx(b * c, abs=1e-15)  # the same direction
+    assert ranges.clip(ranges.nominal) == (ranges.nominal, [])
+    assert LIMITS["factor"] == (0.5, 1.5)

@@ -555,3 +555,39 @@ def test_a_claim_needs_the_programs_design_and_a_tight_interval_at_the_optimum()
     assert "program tells it only within 3.5%" in reasons["stiction_ratio"]
     assert "at the optimum" in reasons["hysteresis"] and "force scale" in reasons["stiffness_0"]
     assert "registration offset" in reasons["mocap_angle"]
+
+
+def test_a_fit_that_ends_past_the_physical_limits_writes_a_twin_the_env_loads(tmp_path):
+    """A short fit can end past a limit (here the last segment's stiffness, which 6 s barely show, at its box's
+    edge, 0.4): the twin is brought within the limits, keeping the static gain the log tells, and loads."""
+    from softarm_gym.sysid.commands import save_fitted
+
+    prior = RealismRanges().nominal
+    edge = (1.0, 1.0, 1.0, 1.0, 1.0, 0.5)  # an arm at the lower limit in its last segment
+    truth = replace(prior, stiffness=edge, agonist_gain=edge, antagonist_gain=edge)
+    log = read_log(excitation_log(tmp_path / "edge.mcap", truth, duration=6.0))
+    names = ["stiffness_ratio_5", "static_gain_agonist_5"]
+    result = fit([log], prior, settings=FitSettings(max_iterations=3), names=names, log=lambda _: None)
+    assert result.values["stiffness_ratio_5"] < 0.5 and "stiffness[5]" in result.at_limits  # the case at hand
+    RealismRanges().check(result.instance)  # within every limit
+    twin = result.instance
+    static = twin.agonist_gain[5] / (twin.stiffness[5] * twin.channel_compliance)
+    assert static == pytest.approx(result.values["static_gain_agonist_5"], rel=1e-9)  # what the log tells, kept
+    assert (
+        "stiffness_ratio_5" not in result.identifiable
+        and "past the physical limits" in result.not_identifiable["stiffness_ratio_5"]
+    )
+    save_fitted(tmp_path / "fitted.json", result, SystemParams(), [str(tmp_path / "edge.mcap")], None)
+    env = gym.make("SoftArm-Reach-Rig-v0", params=str(tmp_path / "fitted.json"))
+    env.reset(seed=0)
+    assert env.unwrapped.rig_instance == twin
+
+
+def test_the_optimizers_stop_line_counts_the_iterations_the_fit_reports():
+    """mujoco.minimize's "Terminated after k iterations" counts from 0; the fit's line says the phase's count."""
+    from softarm_gym.sysid.fit import _Lines
+
+    lines = _Lines(lambda _: None, echo=False)
+    lines.write("iter: 0    y: 1.5e+06\niter: 1    y: 9.8e+04\n")
+    lines.write("Terminated after 1 iterations: maximum iterations reached. y: 5.9e+04\n")
+    assert lines.lines[-1] == "Levenberg-Marquardt phase of 2 iterations ended: maximum iterations reached. y: 5.9e+04"

@@ -275,3 +275,79 @@ def test_the_numpy_forward_is_the_torch_forward(tmp_path, algo, kwargs):
     torch_actions, _ = loaded.policy.predict(obs, deterministic=True)
     np.testing.assert_allclose(loaded.predict(obs), torch_actions, rtol=0, atol=2e-6)
     np.testing.assert_allclose(loaded.predict(obs[0]), torch_actions[0], rtol=0, atol=2e-6)
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (
+            ["--hp", "learning_rat=1e-3"],
+            "--hp learning_rat: not a hyperparameter of PPO (--algo ppo); did you mean learning_rate?",
+        ),
+        (["--hp", "seed=3"], "--hp seed: set by the trainer"),
+        (["--control-mode", "bogus"], "control_mode must be one of ('curvature', 'piston', 'voltage'), got 'bogus'"),
+        (["--env", "SoftArm-Reach-v9"], "--env 'SoftArm-Reach-v9' is not a registered env id"),
+    ],
+)
+def test_a_mistake_in_the_training_arguments_is_one_line_and_leaves_no_run_directory(tmp_path, args, message):
+    out = subprocess.run(
+        [sys.executable, "-m", "softarm_gym", "train", "--runs", str(tmp_path / "runs"), "--timesteps", "64", *args],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert out.returncode == 2, out.stderr[-2000:]
+    assert out.stderr.count("\n") == 1 and message in out.stderr, out.stderr
+    assert not (tmp_path / "runs").exists()  # no empty run folder for a later glob to pick up
+
+
+def test_every_learner_has_hyperparameters_for_every_env_config():
+    """``--algo X --env Y`` for any listed algorithm and any id with a config (the README's line with the
+    algorithm swapped): each config file has a table per algorithm (the goal env trains through rl-zoo's HER)."""
+    from softarm_gym.training.algorithms import ALGORITHMS
+    from softarm_gym.training.runs import CONFIG_DIR, MissingTable, load_config
+
+    for path in sorted(CONFIG_DIR.glob("*.toml")):
+        if "Goal" in path.stem:
+            continue
+        for algo in ALGORITHMS:
+            assert load_config(path.stem, algo)["total_timesteps"] > 0, (path.stem, algo)
+    with pytest.raises(MissingTable, match=r"SoftArm-ReachGoal-v1.toml has no \[ppo\] table.*its tables: sac"):
+        load_config("SoftArm-ReachGoal-Medium-v1", "ppo")
+
+
+def test_sac_jax_trains_on_the_readme_env(tmp_path):
+    out = subprocess.run(
+        [sys.executable, "-m", "softarm_gym", "train", "--algo", "sac_jax", "--env", "SoftArm-Reach-v0",
+         "--runs", str(tmp_path), *TINY, "--timesteps", "200", "--hp", "learning_starts=100"],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr[-3000:]
+    run = Path(out.stdout.split("run directory: ")[1].split()[0])
+    assert json.loads((run / "config.json").read_text())["algo"] == "sac_jax" and (run / "last_policy.json").is_file()
+
+
+def test_ctrl_c_saves_at_the_interrupt_and_says_how_to_go_on(tmp_path):
+    """Ctrl-C (SIGINT to the process group, as a terminal sends it) saves the checkpoint at the step it came, exits
+    130 and prints the resume command; resuming starts from that step, not from the last periodic checkpoint."""
+    cmd = [sys.executable, "-m", "softarm_gym", "train", "--runs", str(tmp_path), *TINY, "--run-name", "run",
+           "--timesteps", "200000", "--checkpoint-freq", "1000000000", "--eval-freq", "1000000000"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    monitor, deadline = tmp_path / "run" / "monitor" / "train.monitor.csv", time.monotonic() + 300
+    # wait on the event (an episode done: training is under way), with a generous bound; no clock is raced
+    while (not monitor.is_file() or len(monitor.read_text().splitlines()) < 3) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=300)
+    assert proc.returncode == 130, err[-3000:]
+    steps = int(err.split("interrupted at ")[1].split()[0])
+    assert f"softarm-gym train --algo ppo --resume {tmp_path / 'run'}" in err
+    assert (
+        steps_in(tmp_path / "run" / "last.zip") == steps > 0
+    )  # no periodic checkpoint was due: this is the interrupt's
+    assert (tmp_path / "run" / "last_policy.json").is_file()
+    resumed = subprocess.run(
+        [sys.executable, "-m", "softarm_gym", "train", "--resume", str(tmp_path / "run"), *TINY,
+         "--timesteps", str(steps + 512)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert f"resuming at {steps} of {steps + 512} steps" in resumed.stdout

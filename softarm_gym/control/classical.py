@@ -44,6 +44,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -51,7 +52,7 @@ from softarm_gym import kinematics as kin
 from softarm_gym.control.calibration import ArmCalibration
 from softarm_gym.control.loops import OuterPIGains, SegmentController
 
-__all__ = ["IKSettings", "ClassicalPolicy", "RandomPolicy"]
+__all__ = ["IKSettings", "ClassicalPolicy", "RandomPolicy", "single_env"]
 
 
 @dataclass(frozen=True)
@@ -85,6 +86,19 @@ class _Memory:
     """The outer PI (piston level only)."""
 
 
+def single_env(env: Any, owner: str) -> Any:
+    """``env.unwrapped``, a single softarm env; a vector env (or any other) is refused with what to pass instead:
+    the policies keep per-episode state for one arm."""
+    base = env.unwrapped
+    if not hasattr(base, "control_mode") or not hasattr(base, "obs_layout"):
+        kind = "a vector env" if hasattr(env, "num_envs") else f"a {type(base).__name__}"
+        raise TypeError(
+            f"{owner} drives one softarm env (gym.make(id, ...)), not {kind}: make one policy per arm on envs of "
+            "gym.make, or train and run on the vector env through its residual= option"
+        )
+    return base
+
+
 class ClassicalPolicy:
     """The paper's cascaded controller for a softarm env (built from the env: it needs the layout)."""
 
@@ -96,7 +110,7 @@ class ClassicalPolicy:
         outer_gains: OuterPIGains | None = None,
         stack: str = "tuned",
     ) -> None:
-        base = env.unwrapped
+        base = single_env(env, "ClassicalPolicy")
         self.level = base.control_mode
         if self.level not in ("curvature", "piston"):
             raise ValueError(f"the classical baseline drives curvature or piston mode, not {self.level!r}")

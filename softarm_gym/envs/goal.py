@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from typing import Any
 
+import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
@@ -26,7 +27,7 @@ from softarm_gym.envs.core import ReachEnv
 from softarm_gym.tasks.reach import ReachTask
 from softarm_gym.tasks.tiers import POSITION_SCALE, ROTATION_SCALE
 
-__all__ = ["GoalReachEnv"]
+__all__ = ["GoalReachEnv", "GoalAccess"]
 
 _GOAL_PARTS = ("markers", "curvatures", "pistons", "last_action")
 
@@ -129,3 +130,17 @@ def _action_rewards(info: Any, shape: tuple[int, ...]) -> np.ndarray | float:
         return float(info.get("action_reward", 0.0))
     values = np.array([float(i.get("action_reward", 0.0)) for i in np.asarray(info, dtype=object).reshape(-1)])
     return values.reshape(shape) if values.size == int(np.prod(shape)) else values
+
+
+class GoalAccess(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """The outermost wrapper of the ``SoftArm-ReachGoal-*`` ids: ``compute_reward`` on the env ``gym.make``
+    returns. Gymnasium 1.x wrappers forward no attributes, and SB3's ``check_env`` calls ``env.compute_reward``
+    on what it is given, so without it the TimeLimit-wrapped env failed the check."""
+
+    def __init__(self, env: gym.Env) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self)
+        gym.Wrapper.__init__(self, env)
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any, info: Any) -> np.ndarray | float:
+        """:meth:`GoalReachEnv.compute_reward` of the wrapped env."""
+        return self.env.unwrapped.compute_reward(achieved_goal, desired_goal, info)  # type: ignore[attr-defined]

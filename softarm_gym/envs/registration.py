@@ -22,7 +22,7 @@ import inspect
 from dataclasses import dataclass
 from typing import Any
 
-from gymnasium.envs.registration import register, registry
+from gymnasium.envs.registration import WrapperSpec, register, registry
 from gymnasium.vector import VectorEnv
 
 from softarm_gym.tasks.base import Task
@@ -130,6 +130,7 @@ def register_task(
     max_episode_steps: int | None = None,
     rig_twin: bool = True,
     vector: bool = True,
+    wrappers: tuple[str, ...] = (),
     **kwargs: Any,
 ) -> list[str]:
     """Register ``task`` (a :class:`~softarm_gym.tasks.Task` subclass, or ``"module:Class"``) as
@@ -140,7 +141,8 @@ def register_task(
     are split off ``gym.make``'s. ``max_episode_steps``: default the task's own.
     ``rig_twin``: also register ``<name>-Rig-v<k>`` with ``realism="rig"``. ``vector``: the
     native vector env for ``gym.make_vec`` (False: Gymnasium's own, e.g. for a Dict
-    observation). ``kwargs``: default env kwargs of the id.
+    observation). ``wrappers``: ``"module:Class"`` wrappers (without arguments) that ``gym.make`` puts outermost,
+    after its TimeLimit. ``kwargs``: default env kwargs of the id.
     """
     task_class = _load(task)
     if not (isinstance(task_class, type) and issubclass(task_class, Task)):
@@ -160,5 +162,6 @@ def register_task(
             max_episode_steps=steps,
             vector_entry_point=_vector_entry_point(variant, factory) if vector else None,
             kwargs={**kwargs, **extra},
+            additional_wrappers=tuple(WrapperSpec(w.rpartition(":")[2], w, {}) for w in wrappers),
         )
     return ids

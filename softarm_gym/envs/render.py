@@ -1,4 +1,4 @@
-"""Top-down rendering of the arm with MuJoCo (headless with ``MUJOCO_GL=egl``).
+"""Top-down rendering of the arm with MuJoCo (headless through EGL: :mod:`softarm_gym._gl`).
 
 Shadows and reflections are switched off: on software rendering they cost
 about 15x. For a backend without a MuJoCo model (the rig) the renderer keeps
@@ -48,6 +48,23 @@ class EstimatedArm:
         return self.model, self.data
 
 
+_FAILED: list[str] = []
+"""Why the first renderer of this process could not be made: MuJoCo's GL state is then broken (a second try
+aborts the interpreter), so every later one is refused with the same message."""
+
+
+def _renderer(model: mujoco.MjModel, width: int, height: int) -> mujoco.Renderer:
+    from softarm_gym._gl import unavailable
+
+    if _FAILED:
+        raise RuntimeError(_FAILED[0])
+    try:
+        return mujoco.Renderer(model, height=height, width=width)
+    except Exception as error:  # mujoco.FatalError and the GL libraries' own errors
+        _FAILED.append(unavailable(error))
+        raise RuntimeError(_FAILED[0]) from error
+
+
 class ArmRenderer:
     """Renders ``rgb_array`` frames from the scene's top camera, with targets and a path overlaid."""
 
@@ -56,7 +73,7 @@ class ArmRenderer:
     ) -> None:
         self.model, self.data, self.camera = model, data, camera
         self._target = int(model.body("target").mocapid[0])
-        self._renderer = mujoco.Renderer(model, height=height, width=width)
+        self._renderer = _renderer(model, width, height)
         self._option = mujoco.MjvOption()
         flags = self._renderer.scene.flags
         flags[mujoco.mjtRndFlag.mjRND_SHADOW] = False

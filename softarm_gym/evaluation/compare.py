@@ -15,12 +15,19 @@ with the error's integral in its observation, trained on rig-grade and ideal arm
 to a run directory / model zip made by ``softarm-gym train``, ``softarm-gym bc`` or the leaderboard. A learned
 policy runs the parts of its task, whatever tier or model it was trained on (Reach: point to point on the ideal
 and the rig-grade model, the random targets and the shifted rigs). Writes ``<out>/<policy>.json``,
-``<out>/all_trials.csv``, ``<out>/comparison.md`` and the paper-style plots; prints the table.
+``<out>/all_trials.csv``, ``<out>/comparison.md`` and the paper-style plots; prints the table, with a last
+column naming the best policy of each row. ``<out>`` is ``results/compare`` (``-quick`` / ``-full`` with those
+counts) unless ``--out`` says otherwise.
+
+Columns: ``classical-tuned-curvature`` (the tuned stack), ``classical-paper-curvature`` (the paper's stack),
+``shipped-residual-ppo``, ``random-curvature``, and a learned policy by its run directory's name (a name met
+twice gets ``-2``).
 """
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import os
 import time
 from pathlib import Path
@@ -36,6 +43,7 @@ from softarm_gym.evaluation.suite import (
     PolicySpec,
     classical_spec,
     learned_spec,
+    oracle_spec,
     random_spec,
     run_suite,
     target_pose,
@@ -57,37 +65,61 @@ def make_spec(name: str, trust_pickle: bool = False) -> PolicySpec:
         return classical_spec("curvature", segment_control="default")
     if name == "random":
         return random_spec("curvature")
+    if name == "oracle-step":  # a reference limit (it knows the target's curvatures), never a competitor
+        return oracle_spec()
     if name == "shipped":
         return learned_spec(SHIPPED_POLICY, "shipped-residual-ppo")
     if Path(name).exists():
         return learned_spec(name, trust_pickle=trust_pickle)
+    if _looks_like_path(name):
+        raise FileNotFoundError(f"policy {name!r}: no such run directory or model file")
     raise ValueError(
         f"unknown policy {name!r}: use classical, classical-piston, paper, classical-default, random, shipped "
         "or the path of a run directory or model"
     )
 
 
-def _run_part(name: str, part: str, size: str, trust_pickle: bool) -> BenchmarkResult:
-    """One policy on one part, in a worker process (the spec is rebuilt there: factories do not pickle)."""
+def _looks_like_path(name: str) -> bool:
+    return "/" in name or os.sep in name or name.endswith((".json", ".zip", ".safetensors")) or name.startswith(".")
+
+
+def unique_names(specs: list[PolicySpec]) -> list[PolicySpec]:
+    """The specs with distinct names, so that no result file overwrites another: a name met again gets ``-2``,
+    ``-3``, ... in the order given (two runs of one directory name from different folders, say)."""
+    seen: dict[str, int] = {}
+    out = []
+    for spec in specs:
+        count = seen.get(spec.name, 0) + 1
+        seen[spec.name] = count
+        out.append(spec if count == 1 else dataclasses.replace(spec, name=f"{spec.name}-{count}"))
+    return out
+
+
+def _run_part(key: str, part: str, size: str, trust_pickle: bool, label: str | None = None) -> BenchmarkResult:
+    """One policy (``key``: ``"<index>:<name>"``) on one part, in a worker process (the spec is rebuilt there:
+    factories do not pickle); ``label``: its column's name, when :func:`unique_names` changed it."""
     os.environ.setdefault("MUJOCO_GL", "egl")
-    return run_suite(make_spec(name, trust_pickle), parts=(part,), size=size)
+    spec = make_spec(key.partition(":")[2], trust_pickle)
+    return run_suite(spec if label is None else dataclasses.replace(spec, name=label), parts=(part,), size=size)
 
 
 def _run_parts(
-    tasks: list[tuple[str, str]], size: str, trust_pickle: bool, workers: int
+    tasks: list[tuple[str, str]], size: str, trust_pickle: bool, workers: int, labels: dict[str, str] | None = None
 ) -> dict[tuple[str, str], BenchmarkResult]:
-    """Every (policy, part), longest first over ``workers`` processes (in this process when 1)."""
+    """Every (policy, part), longest first over ``workers`` processes (in this process when 1); ``labels``:
+    each policy's column name."""
     cost = {"shifted": 6, "p2p_rig": 4, "random_path": 4, "p2p": 3, "random_reach": 2, "lpath": 2, "curvature": 1}
     order = sorted(tasks, key=lambda t: -cost.get(t[1], 1))
+    names = labels or {}
     if workers <= 1 or len(tasks) == 1:
-        return {t: _run_part(*t, size, trust_pickle) for t in order}
+        return {t: _run_part(*t, size, trust_pickle, names.get(t[0])) for t in order}
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
     print(f"running {len(tasks)} (policy, part) runs on {min(workers, len(tasks))} processes ...", flush=True)
     context = multiprocessing.get_context("spawn")  # no forked MuJoCo, numba or rendering state
     with ProcessPoolExecutor(min(workers, len(tasks)), mp_context=context) as pool:
-        futures = {t: pool.submit(_run_part, *t, size, trust_pickle) for t in order}
+        futures = {t: pool.submit(_run_part, *t, size, trust_pickle, names.get(t[0])) for t in order}
         return {t: f.result() for t, f in futures.items()}
 
 
@@ -152,7 +184,12 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument(
         "--full", action="store_true", help="the benchmark's full counts (twice the default's work: about 5 minutes)"
     )
-    p.add_argument("--out", default="results/compare")
+    p.add_argument(
+        "--out",
+        default=None,
+        help="output folder (default: results/compare; with --quick results/compare-quick, with --full "
+        "results/compare-full, so that a smoke run never overwrites the main job's results)",
+    )
     p.add_argument("--rerun", action="store_true", help="write one rerun recording per policy")
     p.add_argument("--workers", type=int, default=None, help="processes for the (policy, part) runs (default: cores)")
     p.add_argument(
@@ -164,8 +201,9 @@ def main(argv: list[str] | None = None) -> None:
     if args.quick and args.full:
         raise ValueError("--quick and --full: give one")
     size = "quick" if args.quick else "full" if args.full else "main"
+    out = Path(args.out or ("results/compare" if size == "main" else f"results/compare-{size}"))
     compare(
-        args.policies, args.parts, Path(args.out), size=size, rerun=args.rerun, trust_pickle=args.trust_pickle,
+        args.policies, args.parts, out, size=size, rerun=args.rerun, trust_pickle=args.trust_pickle,
         workers=args.workers,
     )  # fmt: skip
 
@@ -194,12 +232,14 @@ def compare(
         require("rerun", "viz")
     out = output_folder(out)
     start = time.perf_counter()
-    specs = [make_spec(name, trust_pickle) for name in policies]  # every name checked before hours of work
-    tasks = [(name, part) for name, spec in zip(policies, specs, strict=True) for part in parts if spec.supports(part)]
-    done = _run_parts(tasks, size, trust_pickle, workers or os.cpu_count() or 1)
+    specs = unique_names([make_spec(name, trust_pickle) for name in policies])  # checked before hours of work
+    keys = [f"{i}:{name}" for i, name in enumerate(policies)]  # a policy named twice runs twice, apart
+    tasks = [(key, part) for key, spec in zip(keys, specs, strict=True) for part in parts if spec.supports(part)]
+    labels = {key: spec.name for key, spec in zip(keys, specs, strict=True)}
+    done = _run_parts(tasks, size, trust_pickle, workers or os.cpu_count() or 1, labels)
     results = []
-    for name, spec in zip(policies, specs, strict=True):
-        result = _merge(spec, [done[(n, part)] for n, part in tasks if n == name], size)
+    for key, spec in zip(keys, specs, strict=True):
+        result = _merge(spec, [done[(k, part)] for k, part in tasks if k == key], size)
         result.to_json(out / f"{spec.name}.json")
         results.append(result)
         if rerun:

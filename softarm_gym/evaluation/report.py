@@ -24,7 +24,9 @@ def output_folder(path: Path | str) -> Path:
     (``SystemExit`` with the reason otherwise, so nothing runs for minutes and then fails)."""
     from softarm_gym._files import check_writable
 
-    return check_writable(path, "results", folder=True)
+    folder = check_writable(path, "results", folder=True)
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
 
 
 def write_result(out: Path, stem: str, result: dict, text: str) -> None:
@@ -98,15 +100,31 @@ _ROWS = [
 
 
 def comparison_table(results: list[BenchmarkResult]) -> str:
-    """One markdown table: a row per headline metric, a column per policy (missing parts left blank)."""
+    """One markdown table: a row per headline metric, a column per policy (missing parts left blank), and a last
+    column naming the best policy of the row (:func:`best_of`)."""
     summaries = [r.summary() for r in results]
-    lines = ["| metric |" + "".join(f" {r.policy} |" for r in results), "|---|" + "---|" * len(results)]
+    lines = [
+        "| metric |" + "".join(f" {r.policy} |" for r in results) + " best |",
+        "|---|" + "---|" * (len(results) + 1),
+    ]
     for key, label, digits in _ROWS:
         if not any(key in s for s in summaries):
             continue
         cells = "".join(f" {s[key]:.{digits}f} |" if key in s else " |" for s in summaries)
-        lines.append(f"| {label} |{cells}")
+        shown = {r.policy: round(s[key], digits) for r, s in zip(results, summaries, strict=True) if key in s}
+        lines.append(f"| {label} |{cells} {', '.join(best_of(shown, higher_is_better(key)))} |")
     return "\n".join(lines)
+
+
+def higher_is_better(key: str) -> bool:
+    """Whether a larger value of a summary metric is better: the success rates; every error and time is smaller."""
+    return "success" in key
+
+
+def best_of(values: dict[str, float], higher: bool) -> list[str]:
+    """The policies with the best of ``values`` (all of them on a tie, as shown)."""
+    best = max(values.values()) if higher else min(values.values())
+    return [name for name, value in values.items() if value == best]
 
 
 def steady_table_iv(columns: dict[str, dict[str, dict[str, float]]]) -> str:

@@ -35,6 +35,7 @@ from __future__ import annotations
 import csv
 import json
 import platform
+import re
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
@@ -58,6 +59,8 @@ __all__ = [
     "classical_spec",
     "random_spec",
     "learned_spec",
+    "oracle_spec",
+    "run_label",
     "target_pose",
     "PARTS",
     "SIZES",
@@ -123,8 +126,12 @@ class PolicySpec:
     env_kwargs: dict = field(default_factory=dict)
     trained_on: str | None = None
     """The env id a learned policy was trained on (it runs only that env's parts); None: any."""
+    parts: tuple[str, ...] | None = None
+    """The only parts it runs (an oracle that needs drawn targets); None: every part ``trained_on`` allows."""
 
     def supports(self, part: str) -> bool:
+        if self.parts is not None and part not in self.parts:
+            return False
         return self.trained_on is None or task_family(PART_ENVS[part]) == task_family(self.trained_on)
 
 
@@ -137,18 +144,26 @@ def task_family(env_id: str) -> str:
 
 def classical_spec(control_mode: str = "curvature", segment_control: str = "tuned", **ik) -> PolicySpec:
     """The classical controller (:class:`~softarm_gym.control.classical.ClassicalPolicy`), self-calibrated:
-    ``"tuned"`` (the default: the strongest classical stack, row ``classical``), ``"paper"`` (the paper's
-    stack as published: Alg. 1 estimate, pure PI; row ``classical-paper``) or ``"default"`` (the env's
-    default stack, the classical controller of releases before the tuned one; row ``classical-default``)."""
+    ``"tuned"`` (the default: the strongest classical stack, column ``classical-tuned-<mode>``), ``"paper"`` (the
+    paper's stack as published: Alg. 1 estimate, pure PI; ``classical-paper-<mode>``) or ``"default"`` (the env's
+    default stack, the classical controller of releases before the tuned one; ``classical-default-<mode>``)."""
     from softarm_gym.control.classical import ClassicalPolicy, IKSettings
 
     if segment_control not in ("tuned", "paper", "default"):
         raise ValueError(f"segment_control must be 'tuned', 'paper' or 'default', got {segment_control!r}")
     settings = IKSettings(**ik)
-    name = "classical" + ("" if segment_control == "tuned" else f"-{segment_control}") + f"-{control_mode}"
+    name = f"classical-{segment_control}-{control_mode}"
     kwargs = {} if segment_control == "tuned" else {"segment_control": segment_control}
     stack = "env" if segment_control == "default" else "tuned"
     return PolicySpec(name, control_mode, lambda env: ClassicalPolicy(env, ik=settings, stack=stack), env_kwargs=kwargs)
+
+
+def oracle_spec() -> PolicySpec:
+    """The open-loop piston step that knows the target's curvatures (:class:`~softarm_gym.evaluation.oracle.
+    OracleStep`): a reference limit, never a competitor; it runs the cases with drawn targets only."""
+    from softarm_gym.evaluation.oracle import OracleStep
+
+    return PolicySpec("oracle-step", "piston", OracleStep, trained_on="SoftArm-Reach-v0", parts=("random_reach",))
 
 
 def random_spec(control_mode: str = "curvature", seed: int = 0) -> PolicySpec:
@@ -163,11 +178,11 @@ def learned_spec(path: Path | str, name: str | None = None, trust_pickle: bool =
     pickle-free policy, or an SB3 .zip with ``trust_pickle``)."""
     from softarm_gym.policies.learned import LearnedPolicy, find_model, policy_env_kwargs
 
-    _, _, _, config = find_model(Path(path))
+    _, model_path, _, config = find_model(Path(path))
     if not config:
         raise FileNotFoundError(f"{path}: no config.json beside the model (needed for its env and control mode)")
     mode = config.get("env_kwargs", {}).get("control_mode", "curvature")
-    label = name or ("residual-" if config.get("residual") else "") + f"{config['algo']}-{mode}"
+    label = name or run_label(model_path)
     return PolicySpec(
         label,
         mode,
@@ -175,6 +190,16 @@ def learned_spec(path: Path | str, name: str | None = None, trust_pickle: bool =
         env_kwargs=policy_env_kwargs(config),
         trained_on=config["env_id"],
     )
+
+
+def run_label(model_path: Path) -> str:
+    """A learned policy's column: its run directory's name (``<env>__<algo>__<seed>__<time>``, unique per run as
+    rl-zoo's ``<env>_<index>``), with the file's stem when it is not the run's standard best or last policy;
+    reduced to letters, digits, ``.``, ``_`` and ``-``, since it names the policy's result file."""
+    stem = model_path.name.removesuffix(".json").removesuffix(".safetensors").removesuffix(".zip")
+    standard = stem in ("best_policy", "last_policy", "policy", "best", "last")
+    raw = model_path.parent.name + ("" if standard else f"-{stem}")
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", raw).strip("._") or "learned"
 
 
 # ---------------------------------------------------------------------- rollouts

@@ -17,7 +17,16 @@ import numpy as np
 from softarm_gym.leaderboard.aggregate import Row
 from softarm_gym.leaderboard.protocol import calibrates
 
-__all__ = ["first_on_arm", "alike"]
+__all__ = ["first_on_arm", "alike", "MIN_PAIRED", "too_few"]
+
+MIN_PAIRED = 2
+"""The fewest cases met alike that a paired statistic is taken over: with fewer (a tiny board) it has no spread,
+or no value, and the board says "too few paired cases" instead of printing NaN."""
+
+
+def too_few(columns: np.ndarray) -> str | None:
+    """``"too few paired cases (n)"`` when ``columns`` (from :func:`alike`) are fewer than :data:`MIN_PAIRED`."""
+    return f"too few paired cases ({columns.size})" if columns.size < MIN_PAIRED else None
 
 
 def first_on_arm(cases: list[str]) -> np.ndarray:

@@ -13,7 +13,7 @@ import numpy as np
 from softarm_gym import __version__
 from softarm_gym.leaderboard.aggregate import REPS, Row, interval, profiles, rows_from_cells, summarize
 from softarm_gym.leaderboard.curves import curve, improvement, plot_curves
-from softarm_gym.leaderboard.pairing import alike
+from softarm_gym.leaderboard.pairing import alike, too_few
 from softarm_gym.leaderboard.protocol import BASELINES
 from softarm_gym.leaderboard.tasks import board_task
 from softarm_gym.learning import learner, learner_names
@@ -68,9 +68,10 @@ def headline(
         if (best["algo"], tier, realism) in by_key and (base, tier, realism) in by_key:
             learned_row, base_row = by_key[(best["algo"], tier, realism)], by_key[(base, tier, realism)]
             columns = alike(learned_row, base_row)
-            learned_m, base_m = (r.matrix("shifted")[:, columns] for r in (learned_row, base_row))
-            entry["paired_difference_cm"] = interval(learned_m - base_m.mean(axis=0), "mean")
             entry["paired_cases"] = int(columns.size)
+            if not too_few(columns):
+                learned_m, base_m = (r.matrix("shifted")[:, columns] for r in (learned_row, base_row))
+                entry["paired_difference_cm"] = interval(learned_m - base_m.mean(axis=0), "mean")
         out[base] = entry
     return out
 
@@ -114,14 +115,19 @@ def _add_improvements(summaries: list[dict[str, Any]], rows: list[Row]) -> None:
             for b in ("classical", "paper")
             if (b, row.tier, row.realism) in by_key
         }
-        s["p_improvement_shifted"] = {b: improvement(row, base) for b, base in bases.items()}
-        s["p_improvement_cases"] = {b: int(alike(row, base).size) for b, base in bases.items()}
+        columns = {b: alike(row, base) for b, base in bases.items()}
+        s["p_improvement_shifted"] = {b: improvement(row, base) for b, base in bases.items() if not too_few(columns[b])}
+        s["p_improvement_cases"] = {b: int(c.size) for b, c in columns.items()}
         s["curve_shifted"] = curve(row, "shifted")
 
 
 def _improvement_cell(s: dict[str, Any]) -> str:
-    p = s.get("p_improvement_shifted") or {}
-    return " / ".join(_ci(p[b]) for b in ("classical", "paper") if b in p) or "-"
+    p, cases = s.get("p_improvement_shifted") or {}, s.get("p_improvement_cases") or {}
+
+    def cell(b: str) -> str:
+        return _ci(p[b]) if b in p else f"too few paired cases ({cases[b]})"
+
+    return " / ".join(cell(b) for b in ("classical", "paper") if b in p or b in cases) or "-"
 
 
 def _against(base: str, entry: dict[str, Any]) -> str:
@@ -132,7 +138,13 @@ def _against(base: str, entry: dict[str, Any]) -> str:
         if entry["base_better_separated"]
         else "intervals overlap"
     )
-    paired = f", paired {_ci(entry['paired_difference_cm'])} cm" if "paired_difference_cm" in entry else ""
+    paired = (
+        f", paired {_ci(entry['paired_difference_cm'])} cm"
+        if "paired_difference_cm" in entry
+        else f", too few paired cases ({entry['paired_cases']}) for a paired difference"
+        if "paired_cases" in entry
+        else ""
+    )
     return f"{base} {_ci(entry['cm'])} cm ({verdict}{paired})"
 
 

@@ -184,6 +184,29 @@ How it scores on the whole benchmark suite: `softarm-gym compare` (`docs/compari
 classical rows, paired, at the 6th and the 10th second, on the 20 shifted rigs, held-out arms and the ideal arm:
 `python -m softarm_gym.evaluation.headline --out results/headline` (the figures and the verdict:
 `docs/leaderboard.md`).
+
+{_use(env_id)}"""
+
+
+def _use(env_id: str) -> str:
+    """The card's "Use" section: load the policy with the env it expects (a test runs the shipped card's)."""
+    return f"""## Use
+
+```python
+import gymnasium as gym
+import softarm_gym  # registers the ids
+from softarm_gym.policies import SHIPPED_POLICY, LearnedPolicy
+
+# {env_id} with the options it was trained under; another id of its task: make_env(SHIPPED_POLICY, id)
+env = LearnedPolicy.make_env(SHIPPED_POLICY)
+policy = LearnedPolicy(env, SHIPPED_POLICY)  # calibrates the arm through the env, as ClassicalPolicy does
+obs, info = env.reset(seed=0)
+policy.reset()
+for _ in range(120):  # 6 s at 20 Hz
+    action, _ = policy.predict(obs)
+    obs, reward, terminated, truncated, info = env.step(action)
+print(f"tip error after 6 s: {{100 * info['true_pos_error_m']:.2f}} cm")
+```
 """
 
 

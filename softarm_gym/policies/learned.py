@@ -127,8 +127,10 @@ class LearnedPolicy:
     def __init__(
         self, env: gym.Env, path: Path | str, name: str | None = None, calibration=None, trust_pickle: bool = False
     ) -> None:
+        from softarm_gym.control.classical import single_env
         from softarm_gym.policies.format import load_legacy, load_policy
 
+        single_env(env, "LearnedPolicy")
         kind, model_path, norm_path, config = find_model(Path(path))
         if kind == "safe":
             self.model = load_policy(model_path)
@@ -155,6 +157,18 @@ class LearnedPolicy:
         check_model_matches(self.model.policy, _Spaces(space, env.action_space), config, base.control_mode)
         label = ("residual-" if self.residual else "") + config.get("algo", "model")
         self.name = name or label
+
+    @staticmethod
+    def make_env(path: Path | str, env_id: str | None = None, **kwargs: Any) -> gym.Env:
+        """``gym.make`` of an env this policy can drive: ``env_id`` (default: the id it was trained on) with the
+        options it was trained under (:func:`policy_env_kwargs` of its config: the observation's memory, the
+        stack beneath it), ``kwargs`` on top (``render_mode``, ``target``, ...)."""
+        import softarm_gym  # noqa: F401 (registers the ids)
+
+        config = find_model(Path(path))[3]
+        if not config:
+            raise FileNotFoundError(f"{path}: no config.json beside the model (it names the env and its options)")
+        return gym.make(env_id or config["env_id"], **{**policy_env_kwargs(config), **kwargs})
 
     def reset(self) -> None:
         self.model.reset()

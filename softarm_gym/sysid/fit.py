@@ -47,7 +47,7 @@ import numpy as np
 from softarm_gym.envs.runlog import LogError, RunLog
 from softarm_gym.params import SensorParams, SystemParams
 from softarm_gym.physics.sim import SimBackend
-from softarm_gym.realism import RealismRanges, RigInstance, fields_of
+from softarm_gym.realism import LIMITS, RealismRanges, RigInstance, fields_of
 
 _MAGNITUDES = tuple(n for n in fields_of(RigInstance, "magnitude") if n not in ("stiction_ratio", "latency"))
 """The non-ideality magnitudes fitted as they are (the stiction ratio is fitted above 1; the latency, in
@@ -456,6 +456,11 @@ class FitResult:
     cpu_time_s: float = 0.0
     design_errors: dict[str, float] = field(default_factory=dict)
     """Noise-only standard errors at the prior (physical): what the program can tell of each parameter."""
+    at_limits: list[str] = field(default_factory=list)
+    """The values that were past a physical limit at the optimum (``stiffness[5]``, ...) and that the twin holds
+    within them (:func:`_twin`; ``values`` keeps the optimum's parameter values)."""
+    twin_cost: float | None = None
+    """The cost of the twin when it is not the optimum (``at_limits``; else it is ``cost_after``)."""
 
     @property
     def unclaimed(self) -> list[str]:
@@ -475,9 +480,10 @@ class FitResult:
     def summary(self) -> str:
         """The counts, in the words of the report's sections."""
         latency = "ambiguous" if self.latency_ambiguous else "identified"
+        limits = f"; brought within the physical limits: {', '.join(self.at_limits)}" if self.at_limits else ""
         return (
             f"{len(self.identifiable)} parameters identified and the latency {latency} ({self.latency} frame(s)), "
-            f"{len(self.unclaimed)} fitted but not claimed, {len(self.held)} held at the prior"
+            f"{len(self.unclaimed)} fitted but not claimed, {len(self.held)} held at the prior{limits}"
         )
 
     def to_dict(self) -> dict[str, Any]:
@@ -491,6 +497,8 @@ class FitResult:
             "identifiable": self.identifiable,
             "fitted_not_claimed": self.unclaimed,
             "held_at_prior": self.held,
+            "at_physical_limits": self.at_limits,
+            "twin_cost": self.twin_cost,
             "not_identifiable": self.not_identifiable,
             "latency": self.latency,
             "latency_costs": {str(k): v for k, v in self.latency_costs.items()},
@@ -586,18 +594,26 @@ def _confounded(
 
 
 class _Lines(io.TextIOBase):
-    """mujoco.minimize's ``output``: each line to ``log`` (when verbose), the last one kept."""
+    """mujoco.minimize's ``output``: each line to ``log`` (when verbose), the last one kept. Its closing
+    "Terminated after k iterations" counts from 0 (two ``iter:`` lines end "after 1"); it is reworded with the
+    iterations the phase ran, the count the fit reports."""
 
     def __init__(self, log: Callable[[str], None], echo: bool) -> None:
         self.log, self.echo = log, echo
         self.lines: list[str] = []
+        self.iterations = 0
 
     def write(self, text: str) -> int:
         for line in text.splitlines():
-            if line.strip():
-                self.lines.append(line)
-                if self.echo:
-                    self.log(line)
+            if not line.strip():
+                continue
+            if line.startswith("iter:"):
+                self.iterations += 1
+            elif line.startswith("Terminated after"):
+                line = f"Levenberg-Marquardt phase of {self.iterations} iterations ended: {line.partition(': ')[2]}"
+            self.lines.append(line)
+            if self.echo:
+                self.log(line)
         return len(text)
 
 
@@ -762,7 +778,7 @@ def _levenberg_marquardt(
         return end, len(stop.trace), reason, [*trace, math.nan]
     end = full(np.asarray(result.x))[:, 0]
     trace = [2.0 * float(y) for y in result.extras.get("objective", [])]
-    reason = next((line for line in reversed(output.lines) if line.startswith("Terminated")), "no termination line")
+    reason = next((line for line in reversed(output.lines) if line.startswith("Levenberg")), "no termination line")
     done = max(len(trace) - 1, 0)  # one objective an iteration, and the end point's
     return end, done, reason, trace
 
@@ -1009,13 +1025,14 @@ def fit(
     elif float(r1 @ r1) > s.converged_above * floor:
         ambiguous = True
         reasons["latency"] = f"not claimed: {latency} frame(s) is best where the fit ended, a local minimum"
+    twin, at_limits, twin_cost = _twin(problem, z, values, identifiable, reasons, log)
     wall = time.perf_counter() - start
     log(
         f"cost {cost_before:.4g} -> {float(r1 @ r1):.4g} (noise floor {floor:.4g}) in {used} iterations, "
         f"{replay.rollouts} replays, {wall:.0f} s; {'; '.join(terminations) or 'nothing fitted'}"
     )
     return FitResult(
-        instance=problem.instance(z),
+        instance=twin,
         prior=prior,
         params=chosen,
         values={p.name: float(v) for p, v in zip(chosen, values, strict=True)},
@@ -1036,7 +1053,58 @@ def fit(
         white_noise_errors={chosen[i].name: float(e * chosen[i].scale) for i, e in zip(active, white, strict=True)},
         cpu_time_s=time.process_time() - cpu,
         design_errors=design,
+        at_limits=at_limits,
+        twin_cost=twin_cost,
     )
+
+
+def _segments_scaled_within(instance: RigInstance) -> RigInstance:
+    """Each segment whose stiffness or moment gains are past the factor limits, scaled by the one factor nearest 1
+    that brings all three within them (where one does)."""
+    low, high = LIMITS["factor"]
+    segments = [list(v) for v in zip(instance.stiffness, instance.agonist_gain, instance.antagonist_gain, strict=True)]
+    for values in segments:
+        smallest, largest = max(low / v for v in values), min(high / v for v in values)
+        if smallest <= largest:
+            factor = min(max(1.0, smallest), largest)
+            values[:] = [v * factor for v in values]
+    stiffness, agonist, antagonist = (tuple(column) for column in zip(*segments, strict=True))
+    return replace(instance, stiffness=stiffness, agonist_gain=agonist, antagonist_gain=antagonist)
+
+
+def _twin(
+    problem: _Problem,
+    z: np.ndarray,
+    values: np.ndarray,
+    identifiable: list[str],
+    reasons: dict[str, str],
+    log: Callable[[str], None],
+) -> tuple[RigInstance, list[str], float | None]:
+    """The twin the fit writes: the optimum, within the physical limits (the fit's box is wider than the limits,
+    and a short fit can end past one; the env accepts only arms within them). A segment past a limit is first
+    scaled as a whole (its stiffness and both moment gains by one factor, which keeps the static gains the log
+    shows best and moves the stiffness it shows least); what is still past a limit is held at it. The
+    parameters this changes lose their claim; the cost of the twin is one replay."""
+    optimum = problem.instance(z)
+    at_limits = RealismRanges().clip(optimum)[1]
+    if not at_limits:
+        return optimum, [], None
+    twin = RealismRanges().clip(_segments_scaled_within(optimum))[0]
+    moved = ~np.isclose(values_of(twin, problem.chosen), values, rtol=1e-9, atol=0.0)
+    for p in (p for p, m in zip(problem.chosen, moved, strict=True) if m):
+        if p.name in identifiable:
+            identifiable.remove(p.name)
+        reasons[p.name] = (
+            f"the optimum put {', '.join(at_limits)} past the physical limits (RealismRanges.check); bringing the twin "
+            "within them moves this parameter: not claimed"
+        )
+    residual = problem.replay.residuals([twin])[:, 0]
+    twin_cost = float(residual @ residual)
+    log(
+        f"past a physical limit at the optimum, brought within it in the twin: {', '.join(at_limits)} (cost there "
+        f"{twin_cost:.4g})"
+    )
+    return twin, at_limits, twin_cost
 
 
 def hidden_instance(

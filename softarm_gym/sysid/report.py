@@ -64,6 +64,16 @@ def write_report(
         f"units of the noise) {result.cost_before:.4g} at the prior, {result.cost_after:.4g} fitted, against a "
         f"noise floor of {result.noise_floor:.4g}. Stopped: {result.termination or 'nothing to fit'}.",
         "",
+        *(
+            [
+                f"Past a physical limit at the optimum: {', '.join(result.at_limits)}. The twin holds them within "
+                f"the limits (a segment scaled as a whole, its static gains kept; what is still past one, held at "
+                f"it); the twin's cost {result.twin_cost:.4g}. A parameter this moves is not claimed.",
+                "",
+            ]
+            if result.at_limits
+            else []
+        ),
         f"Mocap latency: {result.latency} frame(s), "
         + (result.not_identifiable["latency"] if result.latency_ambiguous else "identified")
         + f" (cost at the fit for each candidate: "

@@ -36,13 +36,17 @@ from softarm_gym.control.residual import RULE_KEYS
 __all__ = [
     "train_parser",
     "prepare_run",
+    "run_config",
+    "make_run_dir",
     "load_config",
+    "MissingTable",
     "run_name",
     "make_vec_env",
     "AtomicCheckpoint",  # noqa: F822 (the three callbacks are made on first use: __getattr__ below)
     "TaskMetrics",  # noqa: F822
     "CurvePoints",  # noqa: F822
     "curve_points",
+    "save_checkpoint",
 ]
 
 CONFIG_DIR = Path(__file__).resolve().parent / "configs"
@@ -62,14 +66,21 @@ def config_path(env_id: str, folder: Path | str | None = None) -> Path:
     raise FileNotFoundError(f"no training config for {env_id}: expected {folder / (env_id + '.toml')}")
 
 
+class MissingTable(ValueError):
+    """A config file has no table for the algorithm asked for."""
+
+
 def load_config(env_id: str, algo: str, folder: Path | str | None = None) -> dict[str, Any]:
     """Hyperparameters of ``algo`` for ``env_id`` from its TOML (:func:`config_path`; default folder
-    the package's ``softarm_gym/training/configs``)."""
+    the package's ``softarm_gym/training/configs``); :class:`MissingTable` names the file and its tables."""
     path = config_path(env_id, folder)
     with open(path, "rb") as f:
         table = tomllib.load(f)
     if algo not in table:
-        raise KeyError(f"{path} has no [{algo}] table (has: {sorted(table)})")
+        raise MissingTable(
+            f"{path.name} has no [{algo}] table, so --algo {algo} has no hyperparameters for --env {env_id} "
+            f"(its tables: {', '.join(sorted(table))}); add one to a copy of the file, or pick one of those"
+        )
     return table[algo]
 
 
@@ -138,16 +149,28 @@ def parse_override(text: str) -> tuple[str, Any]:
 def prepare_run(args, algo: str) -> tuple[Path, dict]:
     """A new run directory with its ``config.json``, or the one ``--resume`` names."""
     if args.resume:
-        run_dir = Path(args.resume)
-        if not (run_dir / "config.json").is_file() or not (run_dir / "last.zip").is_file():
-            raise FileNotFoundError(f"--resume {run_dir}: no config.json and last.zip there")
-        config = read_json_object(run_dir / "config.json", "run config")
-        if config["algo"] != algo:
-            raise ValueError(f"--resume {run_dir}: that run is {config['algo']}, not {algo}")
-        if args.timesteps:
-            config["total_timesteps"] = args.timesteps
-            (run_dir / "config.json").write_text(json.dumps(config, indent=2))
-        return run_dir, config
+        return resumed_run(args, algo)
+    config = run_config(args, algo)
+    return make_run_dir(args, config), config
+
+
+def resumed_run(args, algo: str) -> tuple[Path, dict]:
+    """The run directory ``--resume`` names and its config (``--timesteps`` raises its budget)."""
+    run_dir = Path(args.resume)
+    if not (run_dir / "config.json").is_file() or not (run_dir / "last.zip").is_file():
+        raise FileNotFoundError(f"--resume {run_dir}: no config.json and last.zip there")
+    config = read_json_object(run_dir / "config.json", "run config")
+    if config["algo"] != algo:
+        raise ValueError(f"--resume {run_dir}: that run is {config['algo']}, not {algo}")
+    if args.timesteps:
+        config["total_timesteps"] = args.timesteps
+        (run_dir / "config.json").write_text(json.dumps(config, indent=2))
+    return run_dir, config
+
+
+def run_config(args, algo: str) -> dict[str, Any]:
+    """A new run's settings from the command line and the env's config table; makes nothing on disk, so that a
+    bad argument found while checking them leaves no run directory behind."""
     hp = load_config(args.env, algo)
     command_line = dict(getattr(args, "hp", []))
     residual = command_line.get("residual", hp.get("residual"))
@@ -177,10 +200,15 @@ def prepare_run(args, algo: str) -> tuple[Path, dict]:
     hp.pop("n_envs", None)
     hp.pop("workers", None)
     hp.pop("total_timesteps", None)
-    run_dir = Path(args.runs) / (getattr(args, "run_name", None) or run_name(args.env, algo, args.seed))
+    return config
+
+
+def make_run_dir(args, config: dict[str, Any]) -> Path:
+    """The new run's directory (``--run-name``, else :func:`run_name`) with its ``config.json``."""
+    run_dir = Path(args.runs) / (getattr(args, "run_name", None) or run_name(args.env, config["algo"], args.seed))
     run_dir.mkdir(parents=True, exist_ok=False)
     (run_dir / "config.json").write_text(json.dumps(config, indent=2))
-    return run_dir, config
+    return run_dir
 
 
 def make_train_eval_envs(config: dict, run_dir: Path):
@@ -211,9 +239,19 @@ def standard_callbacks(
 
     class FixedSeedEval(EvalCallback):
         def _on_step(self) -> bool:
-            if self.eval_freq > 0 and self.n_calls % self.eval_freq == 0:
+            due = self.eval_freq > 0 and self.n_calls % self.eval_freq == 0
+            if due:
                 self.eval_env.seed(eval_seed)
-            return super()._on_step()
+            go_on = super()._on_step()
+            if due:  # one line above the progress bar (SB3's verbose lines would break it)
+                from softarm_gym import _progress
+
+                success = f", success {np.mean(self._is_success_buffer):.0%}" if self._is_success_buffer else ""
+                _progress.write(
+                    f"eval at {self.num_timesteps} steps: mean reward {self.last_mean_reward:.2f} over "
+                    f"{self.n_eval_episodes} episodes{success}"
+                )
+            return go_on
 
     points = int(getattr(args, "curve_points", 0) or 0)
     AtomicCheckpoint, TaskMetrics, CurvePoints, ProgressTicks = _callback_classes()
@@ -231,6 +269,7 @@ def standard_callbacks(
                 eval_freq=max(args.eval_freq // n_envs, 1),
                 log_path=str(run_dir / "eval"),
                 deterministic=True,
+                verbose=0,
                 callback_on_new_best=AtomicCheckpoint(run_dir, stem="best"),
             ),
         ]
@@ -289,6 +328,11 @@ def _export(model, vecnormalize, folder: Path, stem: str) -> None:
     os.replace(tmp, folder / f"{stem}_policy.json")
 
 
+def save_checkpoint(model: Any, folder: Path, stem: str = "last") -> None:
+    """``model``'s checkpoint set ``stem`` in ``folder`` (:func:`_atomic_save`, with its normalization)."""
+    _atomic_save(model, model.get_vec_normalize_env(), Path(folder), stem)
+
+
 def _atomic_save(model, vecnormalize, folder: Path, stem: str) -> None:
     """Write ``stem.zip`` and ``stem_vecnormalize.pkl`` (for resuming) and the pickle-free
     ``stem_policy.safetensors`` / ``.json`` (for loading) via temporary files and rename:
@@ -317,7 +361,7 @@ def _callback_classes() -> tuple[Any, Any, Any, Any]:
             self._last = 0
 
         def _save(self) -> None:
-            _atomic_save(self.model, self.model.get_vec_normalize_env(), self.folder, self.stem)
+            save_checkpoint(self.model, self.folder, self.stem)
 
         def _on_step(self) -> bool:
             if self.every and self.num_timesteps - self._last >= self.every:

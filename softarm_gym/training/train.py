@@ -18,7 +18,9 @@ from __future__ import annotations
 
 import contextlib
 import difflib
+import inspect
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +28,7 @@ from softarm_gym import _progress
 from softarm_gym._extras import require
 from softarm_gym.training.algorithms import ALGORITHMS, algorithm
 
-__all__ = ["ALGOS", "build_model", "train", "main"]
+__all__ = ["ALGOS", "build_model", "check_settings", "train", "main"]
 
 ALGOS = tuple(ALGORITHMS)
 """The model classes this trainer builds (:mod:`softarm_gym.training.algorithms`; the learners that use them:
@@ -78,11 +80,25 @@ def _warn_unpickling(run_dir: Path, algo: str) -> None:
             warnings.warn(f"unpickling {run_dir / name} (--resume): only do this for runs you made", stacklevel=3)
 
 
-def train(algo: str, argv: list[str] | None = None, prog: str | None = None, algos: list[str] | None = None) -> Path:
+def train(
+    algo: str,
+    argv: list[str] | None = None,
+    prog: str | None = None,
+    algos: list[str] | None = None,
+    learner: str | None = None,
+) -> Path:
     """Run (or resume) one training run from command-line arguments; returns its run directory.
-    ``prog`` and ``algos`` (the ``--algo`` choices) are for the help of ``softarm-gym train``."""
+    ``prog`` and ``algos`` (the ``--algo`` choices) are for the help of ``softarm-gym train``; ``learner``, the
+    ``--algo`` name the user gave (the resume hint after an interrupt names it)."""
     algorithm(algo)  # a clear error for an unknown name, before anything is made
-    from softarm_gym.training.runs import make_train_eval_envs, prepare_run, standard_callbacks, train_parser
+    from softarm_gym.training.runs import (
+        make_run_dir,
+        make_train_eval_envs,
+        resumed_run,
+        run_config,
+        standard_callbacks,
+        train_parser,
+    )
 
     args = train_parser(__doc__, prog=prog or f"softarm-gym train --algo {algo}", algos=algos).parse_args(argv)
     _check_env_id(args.env)
@@ -91,7 +107,12 @@ def train(algo: str, argv: list[str] | None = None, prog: str | None = None, alg
     from stable_baselines3.common.vec_env import VecNormalize
 
     torch.set_num_threads(1)  # the env workers use the cores; a small MLP gains nothing from threads
-    run_dir, config = prepare_run(args, algo)
+    if args.resume:
+        run_dir, config = resumed_run(args, algo)
+    else:  # every setting checked before the run directory exists: a mistake leaves nothing behind
+        config = run_config(args, algo)
+        check_settings(algo, config)
+        run_dir = make_run_dir(args, config)
     print(f"run directory: {run_dir}")
     train_env, eval_env = make_train_eval_envs(config, run_dir)
     model, train_env = build_model(algo, run_dir, config, train_env, bool(args.resume))
@@ -99,20 +120,67 @@ def train(algo: str, argv: list[str] | None = None, prog: str | None = None, alg
     remaining = config["total_timesteps"] - model.num_timesteps
     if remaining > 0:
         bar = contextlib.nullcontext() if args.no_progress else _progress.progress(remaining, f"train {algo}", "step")
-        with bar:  # the package's one progress style (tqdm), as the suite's, not SB3's rich bar
-            model.learn(
-                remaining,
-                callback=standard_callbacks(args, run_dir, eval_env, config["n_envs"], total_timesteps=remaining),
-                progress_bar=False,
-                reset_num_timesteps=not args.resume,
-                tb_log_name=algo,
-            )
+        try:
+            with bar:  # the package's one progress style (tqdm), as the suite's, not SB3's rich bar
+                model.learn(
+                    remaining,
+                    callback=standard_callbacks(args, run_dir, eval_env, config["n_envs"], total_timesteps=remaining),
+                    progress_bar=False,
+                    reset_num_timesteps=not args.resume,
+                    tb_log_name=algo,
+                )
+        except KeyboardInterrupt:  # Ctrl-C: keep what was learned, as SB3's checkpoint callbacks would
+            _save_interrupted(model, algo, run_dir, learner or algo)
+            raise
     if algorithm(algo).off_policy:
         model.save_replay_buffer(run_dir / "replay_buffer.pkl")
     print(f"done: {model.num_timesteps} steps; checkpoint {run_dir / 'last.zip'}")
     train_env.close()
     eval_env.close()
     return run_dir
+
+
+def _save_interrupted(model: Any, algo: str, run_dir: Path, learner: str) -> None:
+    """The checkpoint at an interrupt (``last.zip`` and the pickle-free ``last_policy``, atomically), and how to
+    go on from it."""
+    from softarm_gym.training.runs import save_checkpoint
+
+    save_checkpoint(model, run_dir, "last")
+    if algorithm(algo).off_policy:
+        model.save_replay_buffer(run_dir / "replay_buffer.pkl")
+    print(
+        f"interrupted at {model.num_timesteps} steps: saved {run_dir / 'last.zip'}; go on with\n"
+        f"  softarm-gym train --algo {learner} --resume {run_dir}",
+        file=sys.stderr,
+        flush=True,
+    )
+
+
+def check_settings(algo: str, config: dict[str, Any]) -> None:
+    """A new run's env options and hyperparameters, checked before anything is made: each mistake is one
+    ``ValueError`` naming the option (an unknown hyperparameter with the nearest names)."""
+    import gymnasium as gym
+
+    cls = algorithm(algo).model_class()  # a missing extra is named here
+    hp = config["hyperparameters"]
+    accepted = inspect.signature(cls.__init__).parameters
+    if not any(p.kind is inspect.Parameter.VAR_KEYWORD for p in accepted.values()):
+        names = sorted(
+            set(accepted) - {"self", "policy", "env", *_SET_BY_TRAINER} - {n for n in accepted if n[0] == "_"}
+        )
+        for key in hp:
+            if key in _SET_BY_TRAINER:
+                raise ValueError(f"--hp {key}: set by the trainer (--seed, the run directory), not a hyperparameter")
+            if key not in accepted:
+                close = difflib.get_close_matches(key, names, 3)
+                hint = f"did you mean {' or '.join(close)}?" if close else f"{cls.__name__} takes {', '.join(names)}"
+                raise ValueError(f"--hp {key}: not a hyperparameter of {cls.__name__} (--algo {algo}); {hint}")
+    env = gym.make(config["env_id"], **config["env_kwargs"])  # a bad control mode or env option, named
+    env.close()
+
+
+_SET_BY_TRAINER = ("seed", "device", "verbose", "tensorboard_log")
+"""Model arguments :func:`build_model` sets itself."""
 
 
 def _check_env_id(env_id: str) -> None:
@@ -158,7 +226,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--algo", choices=sorted(methods), default="ppo")
     known, rest = p.parse_known_args(argv)
     method = methods[known.algo]
-    train(method.algorithm, method.arguments() + rest, prog="softarm-gym train", algos=sorted(methods))
+    train(method.algorithm, method.arguments() + rest, "softarm-gym train", sorted(methods), learner=known.algo)
 
 
 if __name__ == "__main__":

@@ -34,13 +34,13 @@ def hyperparams_for(algo: str) -> dict[str, dict[str, Any]]:
     from gymnasium.envs.registration import registry
 
     import softarm_gym  # noqa: F401  (registers the ids)
-    from softarm_gym.training.runs import load_config
+    from softarm_gym.training.runs import MissingTable, load_config
 
     out: dict[str, dict[str, Any]] = {}
     for env_id in sorted(k for k in registry if k.startswith("SoftArm-")):
         try:
             table = load_config(env_id, algo)
-        except (FileNotFoundError, KeyError):
+        except (FileNotFoundError, MissingTable):
             continue
         her = table.get("replay_buffer_class") == "HerReplayBuffer"  # a goal env: Dict observations
         entry: dict[str, Any] = {
