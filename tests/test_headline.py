@@ -65,10 +65,47 @@ def test_the_cases_are_fixed_and_the_held_out_arms_are_their_own():
         headline.cases("mars")
 
 
+KEYS = {"6th", "10th", "floor", "settle 0.5", "settle 0.25", "settle medium", "integral"}
+
+
 def test_a_split_runs_the_classical_controller_from_rest():
     errors = headline.run_split("classical", "ideal", quick=True)
-    assert set(errors) == {"6th", "10th", "floor"} and len(errors["6th"]) == 4
+    assert set(errors) == KEYS and len(errors["6th"]) == 4
     assert max(errors["10th"]) < 0.2  # the tuned stack settles on the ideal arm (docs/control.md: 0.03 cm)
+    # it settles within each tolerance before the end, the tighter one no sooner, and spends error on the way
+    assert all(
+        0 < a <= b < headline.HORIZON_S for a, b in zip(errors["settle 0.5"], errors["settle 0.25"], strict=True)
+    )
+    assert all(i > 0 for i in errors["integral"])
+
+
+def test_the_oracle_step_is_faster_than_any_controller_on_the_ideal_arm():
+    """The open-loop step to the calibrated map's values for the target's own curvatures settles within 0.5 cm
+    sooner than the tuned stack on every quick ideal case (the plant is faster than the controller on it)."""
+    oracle = headline.run_split("oracle-step", "ideal", quick=True)
+    classical = headline.run_split("classical", "ideal", quick=True)
+    assert all(o < c for o, c in zip(oracle["settle 0.5"], classical["settle 0.5"], strict=True)), (oracle, classical)
+
+
+def test_settling_summary_censors_rules_out_by_floor_and_pairs():
+    raw = {
+        "classical": {"floor": [0.1, 0.1, 0.3, 0.1], "integral": [1.0] * 4, "10th": [0.2, 0.2, 0.3, 0.2]},
+        "mine": {"floor": [0.1, 0.1, 0.3, 0.1], "integral": [0.5] * 4, "10th": [0.21, 0.2, 0.3, 0.2]},
+    }
+    for policy, times in (("classical", [3.0, 4.0, 9.0, np.inf]), ("mine", [2.0, 3.0, np.inf, 5.0])):
+        for key in headline.SETTLE_KEYS:
+            raw[policy]["settle 0.25"] = times
+            raw[policy].setdefault(key, times)
+    raw = {p: {"heldout": r} for p, r in raw.items()}
+    arms = [0, 1, 2, 3]
+    s = headline.settling_summary(raw, "mine", "heldout", arms, ["classical", "mine"])["settle 0.25"]
+    assert s["cases"] == 3 and s["ruled_out_by_floor"] == 1  # the floor 0.3 cm is above 0.25 cm: counted apart
+    assert s["settled"] == 1.0 and s["median_s"] == 3.0 and s["by_second"][:5] == [0, 1 / 3, 2 / 3, 2 / 3, 1.0]
+    assert s["restricted_mean_s"][0] == pytest.approx((2 + 3 + 5) / 3)
+    assert s["vs classical"][0] == pytest.approx(((2 - 3) + (3 - 4) + (5 - 10)) / 3)  # never settled: 10 s
+    ni = headline.noninferiority(raw, "heldout", arms, ["classical", "mine"])
+    assert ni["against"] == "classical" and ni["mine"]["paired"][0] == pytest.approx(0.0025)
+    assert ni["mine"]["non_inferior"]
 
 
 def test_the_command_writes_its_table_and_result(tmp_path, capsys):
@@ -77,11 +114,13 @@ def test_the_command_writes_its_table_and_result(tmp_path, capsys):
     assert headline.main(["--policies", "classical", "paper", "--splits", "tuning_ideal", "--quick",
                           "--workers", "1", "--out", str(tmp_path)]) == 0  # fmt: skip
     result = json.loads((tmp_path / "headline.json").read_text())
-    assert set(result["raw"]["paper"]["tuning_ideal"]) == {"6th", "10th", "floor"}
+    assert set(result["raw"]["paper"]["tuning_ideal"]) == KEYS
     assert result["raw"]["paper"]["tuning_ideal"]["floor"] == [0.0] * 8  # the ideal arm has no registration error
     assert result["verdict"]["policy"] is None  # no learned policy: nothing to judge
     table = (tmp_path / "headline.md").read_text()
     assert "| paper |" in table and "tuning_ideal (8 cases)" in table
+    assert "settling within 0.25 cm (8 cases the floor allows, 0 ruled out)" in table
+    assert "10th second against classical (the strongest classical row), margin +0.05 cm: paper" in table
     assert "wall time" in capsys.readouterr().out
 
 

@@ -60,3 +60,30 @@ def test_reach_observation_and_errors_for_a_known_target():
     _, _, info = task.evaluate(state_for(k_target + 3.0), np.zeros(6))
     fk = kin.point_poses(k_target + 3.0, L, [[5, L]], THETA0)[0]
     assert math.isclose(info["pos_error_m"], math.hypot(*(task.target[:2] - fk[:2])), rel_tol=1e-9)
+
+
+def test_a_path_at_speed_is_the_same_path_with_its_legs_shortened():
+    """``speed``: the random path's draws and knots are the same, the legs take 7 / speed s, the holds 5 s; the L
+    path's legs 10 / speed s; speed 1 is the path as before; a bad speed is refused naming the argument."""
+    import pytest
+
+    from softarm_gym.tasks.path import PathTask, l_path
+
+    geometry = GEOMETRY
+    paths = {}
+    for speed in (1.0, 4.0):
+        task = PathTask("random", speed=speed)
+        task.reset(np.random.default_rng(7), geometry)
+        paths[speed] = task.path
+    slow, fast = paths[1.0], paths[4.0]
+    assert np.array_equal(slow.poses, fast.poses)  # the same draws: the same path
+    legs = slow.times[1:-1] - 5.0
+    assert np.allclose(fast.times[1:-1] - 5.0, legs / 4.0) and slow.times[-1] - slow.times[-2] == 5.0
+    assert fast.times[-1] - fast.times[-2] == pytest.approx(5.0)
+    assert np.array_equal(l_path(1.0).times, [0.0, 5.0, 15.0, 25.0, 30.0])
+    assert np.allclose(l_path(2.0).times, [0.0, 5.0, 10.0, 15.0, 20.0])
+    for bad in (0, -1.0, math.nan, True, 17.0, "2"):
+        with pytest.raises(ValueError, match="speed must be a number in"):
+            PathTask("random", speed=bad)
+    with pytest.raises(ValueError, match="a PosePath carries its own times"):
+        PathTask(l_path(), speed=2.0)

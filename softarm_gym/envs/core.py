@@ -750,12 +750,21 @@ class PathTrackEnv(SoftArmEnv):
       within the tier's tolerances at this step (``info["is_success"]``).
     * Info: ``pos_error_m``, ``rot_error_rad``, ``target`` and the ``true_`` errors in simulation.
     * Starting state: the depressurized rest. Episode: 600 steps (30 s).
+    * ``speed`` (default 1, at most 16): tracking at speed. The "random" and "L" paths run their legs this many
+      times faster (a random path's 7 s legs in ``7 / speed`` s, the L path's 10 s in ``10 / speed`` s); the
+      holds keep their 5 s, and a random path is the same path at every speed (the same draws). After the
+      last knot the pose is held to the episode's end. An env kwarg rather than an id family: the ids, their
+      reward and their default episode stay as they were, and one id covers every speed a study sweeps
+      (``gym.make("SoftArm-PathTrack-Rig-v0", speed=4)``).
 
     ## Version history
+    * ``speed`` (2026-12-24): new kwarg; ``speed=1`` is every id as before, bit for bit.
     * v1: difficulty tiers (``difficulty``; ids ``SoftArm-PathTrack-<Tier>-v1`` and ``-Rig-v1``):
       balanced rotation weight, an on-track success term and ``is_success``.
     * v0: initial release; unchanged.
     """
 
-    def __init__(self, path="random", preview=(0.5, 1.0), difficulty: str | None = None, **kwargs) -> None:
-        super().__init__(PathTask(path, preview, difficulty=difficulty), **kwargs)
+    def __init__(
+        self, path="random", preview=(0.5, 1.0), difficulty: str | None = None, speed: float = 1.0, **kwargs
+    ) -> None:
+        super().__init__(PathTask(path, preview, difficulty=difficulty, speed=speed), **kwargs)

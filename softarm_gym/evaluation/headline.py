@@ -41,8 +41,10 @@ from typing import Any
 import numpy as np
 
 from softarm_gym._cli import command_parser
+from softarm_gym.evaluation import metrics
 from softarm_gym.evaluation.classical_eval import WINDOWS, episode, paired_interval, per_arm
 from softarm_gym.evaluation.report import write_result
+from softarm_gym.tasks.tiers import TIERS
 
 __all__ = [
     "SPLITS",
@@ -65,6 +67,18 @@ HEADLINE_STREAM = 9002
 HEADLINE_SEEDS = 90_000
 IDEAL_MARGIN_CM = 0.05
 CLASSICAL_ROWS = ("classical", "paper")
+HORIZON_S = 10.0
+"""The episode's end (200 steps), where a case that never settled is censored."""
+SETTLE_KEYS: dict[str, tuple[float, float | None]] = {
+    "settle 0.5": (0.5, None),
+    "settle 0.25": (0.25, None),
+    "settle medium": (100 * TIERS["medium"].position, float(np.rad2deg(TIERS["medium"].rotation or np.inf))),
+}
+"""The settling times recorded per case: ``(position cm, rotation deg or None)`` that must hold together (the
+medium tier's: 1 cm and 5 deg, the tier the shipped policy was trained for)."""
+NONINFERIORITY_MARGIN_CM = 0.05
+"""The 10th second's margin: a policy is non-inferior there when its paired upper bound against the strongest
+classical row is below it."""
 
 
 def cases(split: str, quick: bool = False) -> list[tuple[Any, int]]:
@@ -110,16 +124,22 @@ def _case_envs(policy: str, split: str, quick: bool) -> Iterator[tuple[Any, Any,
 
 
 def run_split(policy: str, split: str, quick: bool = False) -> dict[str, list[float]]:
-    """Per case and window, the true position error (cm) of ``policy`` (a name of ``compare``, or a run), and
-    under ``"floor"`` each case's :func:`registration_floor`."""
-    out: dict[str, list[float]] = {w: [] for w in (*WINDOWS, "floor")}
+    """Per case and window, the true position error (cm) of ``policy`` (a name of ``compare``, or a run), under
+    ``"floor"`` each case's :func:`registration_floor`, under ``"settle <tolerance>"`` its settling times
+    (:data:`SETTLE_KEYS`; ``inf``: never settled) and under ``"integral"`` its error integral (cm s)."""
+    out: dict[str, list[float]] = {w: [] for w in (*WINDOWS, "floor", *SETTLE_KEYS, "integral")}
     for env, agent, arm, seed in _case_envs(policy, split, quick):
         if hasattr(agent, "reset"):
             agent.reset()
-        pos, _ = episode(env, agent, seed)
+        pos, rot = episode(env, agent, seed)
         for w, window in WINDOWS.items():
-            out[w].append(float(np.nan_to_num(pos[window], nan=100.0).mean()))  # a fault scores 1 m
+            out[w].append(float(np.nan_to_num(pos[window], nan=metrics.FAULT_CM).mean()))  # a fault scores 1 m
         out["floor"].append(_case_floor(env, arm))
+        period = float(env.unwrapped.backend.control_period)
+        for key, (position_cm, rotation_deg) in SETTLE_KEYS.items():
+            extra = () if rotation_deg is None else ((rot, rotation_deg),)
+            out[key].append(metrics.settling_time(pos, period, position_cm, *extra))
+        out["integral"].append(metrics.error_integral(pos, period))
     return out
 
 
@@ -183,8 +203,57 @@ def evaluate(
                     rows[policy][f"vs {base}"] = {
                         w: paired_interval(raw[policy][split][w], raw[base][split][w], groups=arms) for w in WINDOWS
                     }
+            if "settle 0.25" in raw[policy][split]:  # results written before the settling times have none
+                rows[policy]["settling"] = settling_summary(raw, policy, split, arms, policies)
         summary[split] = {"cases": len(cases(split, quick)), "policies": rows}
+        if all("settle 0.25" in raw[p][split] for p in policies):
+            summary[split]["noninferiority"] = noninferiority(raw, split, arms, policies)
     return {"policies": policies, "quick": quick, "summary": summary, "raw": raw, "verdict": verdict(summary)}
+
+
+def settling_summary(
+    raw: dict[str, Any], policy: str, split: str, arms: list[int], policies: list[str]
+) -> dict[str, Any]:
+    """Per settling tolerance: over the cases whose registration floor allows it, the fraction settled by each
+    second, the median, the restricted mean (:func:`~softarm_gym.evaluation.metrics.restricted_mean`) with its
+    interval and, paired on the same cases, against each classical row; the cases the floor rules out, counted."""
+    out: dict[str, Any] = {}
+    floors = np.asarray(raw[policy][split]["floor"])
+    for key, (position_cm, _) in SETTLE_KEYS.items():
+        keep = metrics.allowed(floors, position_cm)
+        groups = [g for g, k in zip(arms, keep, strict=True) if k]
+        times = np.asarray(raw[policy][split][key])[keep]
+        entry: dict[str, Any] = {"cases": int(keep.sum()), "ruled_out_by_floor": int((~keep).sum())}
+        if keep.any():
+            capped = np.minimum(times, HORIZON_S)
+            entry |= {
+                "settled": float(np.isfinite(times).mean()),
+                "by_second": metrics.success_by_time(times, np.arange(1, int(HORIZON_S) + 1)).tolist(),
+                "median_s": metrics.median_time(times),
+                "restricted_mean_s": mean_interval(capped.tolist(), groups=groups),
+            }
+            for base in CLASSICAL_ROWS:
+                if base in policies and base != policy:
+                    other = np.minimum(np.asarray(raw[base][split][key])[keep], HORIZON_S)
+                    entry[f"vs {base}"] = paired_interval(capped, other, groups=groups)
+        out[key] = entry
+    out["integral_cm_s"] = mean_interval(raw[policy][split]["integral"], groups=arms)
+    return out
+
+
+def noninferiority(raw: dict[str, Any], split: str, arms: list[int], policies: list[str]) -> dict[str, Any]:
+    """At the 10th second, each other policy against the strongest classical row present (the lower mean):
+    the paired upper bound beside :data:`NONINFERIORITY_MARGIN_CM`."""
+    bases = [b for b in CLASSICAL_ROWS if b in policies]
+    if not bases:
+        return {}
+    strongest = min(bases, key=lambda b: float(np.mean(raw[b][split]["10th"])))
+    out: dict[str, Any] = {"against": strongest, "margin_cm": NONINFERIORITY_MARGIN_CM}
+    for policy in policies:
+        if policy != strongest:
+            pair = paired_interval(raw[policy][split]["10th"], raw[strongest][split]["10th"], groups=arms)
+            out[policy] = {"paired": pair, "non_inferior": bool(pair[2] <= NONINFERIORITY_MARGIN_CM)}
+    return out
 
 
 def verdict(summary: dict[str, Any]) -> dict[str, Any]:
@@ -229,11 +298,65 @@ def table(result: dict[str, Any]) -> str:
             floor = row.get("floor")  # absent from results written before it was reported
             cells.append("-" if floor is None else f"{floor[0]:.3f}")
             lines.append(f"| {Path(policy).name or policy} | {' | '.join(cells)} |")
+        lines += _settling_table(rows)
     v = result["verdict"]
     lines.append(f"\nverdict: {v.get('policy')}: {'met' if v['met'] else 'not met'}")
     for split, check in v.get("checks", {}).items():
         lines.append(f"  {split}: " + ", ".join(f"{k} {_word(value)}" for k, value in check.items()))
     return "\n".join(lines)
+
+
+def _settling_table(rows: dict[str, Any]) -> list[str]:
+    """The split's time to accuracy (when it was recorded): settling within each tolerance, the error integral,
+    and the 10th second's non-inferiority against the strongest classical row."""
+    policies = {p: r["settling"] for p, r in rows["policies"].items() if "settling" in r}
+    if not policies:
+        return []
+    lines = []
+    for key, (position_cm, rotation_deg) in SETTLE_KEYS.items():
+        first = next(iter(policies.values()))[key]
+        what = f"{position_cm:g} cm" + ("" if rotation_deg is None else f" and {rotation_deg:g} deg")
+        lines += [
+            f"\nsettling within {what} ({first['cases']} cases the floor allows, {first['ruled_out_by_floor']} "
+            f"ruled out): settled by the end; median; restricted mean to {HORIZON_S:g} s [95 % CI]; paired "
+            "difference [95 % CI]; fraction settled by each second, 1-10 s\n",
+            "| policy | settled | median (s) | restricted mean (s) | - classical | - paper | by second |",
+            "|---|---|---|---|---|---|---|",
+        ]
+        for policy, settling in policies.items():
+            e = settling[key]
+            if not e["cases"]:
+                continue
+            m, lo, hi = e["restricted_mean_s"]
+            pairs = [e.get(f"vs {b}") for b in CLASSICAL_ROWS]
+            cells = [
+                f"{e['settled']:.0%}",
+                f"{e['median_s']:.2f}",
+                f"{m:.2f} [{lo:.2f}, {hi:.2f}]",
+                *("-" if x is None else f"{x[0]:+.2f} [{x[1]:+.2f}, {x[2]:+.2f}]" for x in pairs),
+                " ".join(f"{f:.2f}" for f in e["by_second"]),
+            ]
+            lines.append(f"| {Path(policy).name or policy} | {' | '.join(cells)} |")
+    lines.append(
+        "\nerror integral over the episode, cm s: "
+        + "; ".join(f"{Path(p).name or p} {_ci(s['integral_cm_s'])}" for p, s in policies.items())
+    )
+    ni = rows.get("noninferiority") or {}
+    if ni:
+        lines.append(
+            f"10th second against {ni['against']} (the strongest classical row), margin +{ni['margin_cm']:.2f} cm: "
+            + "; ".join(
+                f"{Path(p).name or p} {e['paired'][0]:+.3f} [{e['paired'][1]:+.3f}, {e['paired'][2]:+.3f}] "
+                f"({'non-inferior' if e['non_inferior'] else 'not shown non-inferior'})"
+                for p, e in ni.items()
+                if isinstance(e, dict)
+            )
+        )
+    return lines
+
+
+def _ci(x: list[float]) -> str:
+    return f"{x[0]:.2f} [{x[1]:.2f}, {x[2]:.2f}]"
 
 
 def _word(value: Any) -> str:

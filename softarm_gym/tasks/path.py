@@ -21,7 +21,7 @@ from softarm_gym.tasks.base import (
 )
 from softarm_gym.tasks.tiers import POSITION_SCALE, ROTATION_SCALE, Tier, tier
 
-__all__ = ["PosePath", "l_path", "random_path", "PathWeights", "PathTask"]
+__all__ = ["PosePath", "l_path", "random_path", "PathWeights", "PathTask", "SPEEDS", "MAX_SPEED", "check_speed"]
 
 
 @dataclass(frozen=True)
@@ -61,15 +61,19 @@ class PosePath:
         return a[0] + f * (b[0] - a[0]), a[1] + f * (b[1] - a[1]), kin._wrap_scalar(theta)
 
 
-def l_path() -> PosePath:
+def l_path(speed: float = 1.0) -> PosePath:
     """The paper's L-shaped path (Fig. 13-14) in our frame (SPEC 5.1).
 
     From rest, reach A = (-0.12, 0.08) m with orientation pi and hold (5 s);
     along the vertical leg to C = (-0.12, 0.13) m (10 s, orientation pi); along
     the horizontal leg to B = (-0.08, 0.13) m, turning to pi/2 (10 s); hold (5 s).
+    ``speed``: the legs take ``10 / speed`` s each; the holds keep their 5 s.
     """
     A, C, B = (-0.12, 0.08, np.pi), (-0.12, 0.13, np.pi), (-0.08, 0.13, np.pi / 2)
-    return PosePath(np.array([0.0, 5.0, 15.0, 25.0, 30.0]), np.array([A, A, C, B, B]))
+    if speed == 1.0:  # the paper's knots, as they always were
+        return PosePath(np.array([0.0, 5.0, 15.0, 25.0, 30.0]), np.array([A, A, C, B, B]))
+    leg = 10.0 / speed
+    return PosePath(np.array([0.0, 5.0, 5.0 + leg, 5.0 + 2 * leg, 10.0 + 2 * leg]), np.array([A, A, C, B, B]))
 
 
 def random_path(
@@ -104,10 +108,26 @@ PathWeights = PoseWeights
 """The path task's weights (the same terms as a reach's)."""
 
 
+def check_speed(speed: object) -> float:
+    """``speed`` as a path's speed-up: a real number in ``(0, MAX_SPEED]`` (bools are not numbers)."""
+    if isinstance(speed, bool) or not isinstance(speed, (int, float)) or not 0.0 < speed <= MAX_SPEED:
+        raise ValueError(f"speed must be a number in (0, {MAX_SPEED:g}] (times the paper's leg speed), got {speed!r}")
+    return float(speed)
+
+
+MAX_SPEED = 16.0
+"""The fastest path speed-up taken: at 16x a random path's 7 s leg takes 0.44 s, under 9 control periods."""
+
+SPEEDS = (1.0, 2.0, 4.0, 8.0)
+"""The speeds at which tracking is reported (times the paper's leg speed)."""
+
+
 class PathTask(Task):
     """Follow ``path`` ("L": the paper's L path; "random": a new random reachable
     path each episode; or a :class:`PosePath`). The observation holds the
     current target and a preview of the targets ``preview`` seconds ahead.
+    ``speed``: "L" and "random" paths run their legs this many times faster than the paper's leg times (the
+    holds keep their 5 s, the path's shape and, for "random", its draws are the same at every speed).
 
     ``difficulty="easy" | "medium" | "hard"`` (v1, :mod:`softarm_gym.tasks.tiers`): the
     tier's balanced rotation weight, a ``success`` term while on track and
@@ -126,9 +146,13 @@ class PathTask(Task):
         preview: tuple[float, ...] = (0.5, 1.0),
         weights: PathWeights | None = None,
         difficulty: str | None = None,
+        speed: float = 1.0,
     ) -> None:
         if not (isinstance(path, PosePath) or path in ("L", "random")):
             raise ValueError(f"path must be 'L', 'random' or a PosePath, got {path!r}")
+        self.speed = check_speed(speed)
+        if isinstance(path, PosePath) and self.speed != 1.0:
+            raise ValueError("speed applies to the 'L' and 'random' paths; a PosePath carries its own times")
         self.path_arg = path
         try:
             self.preview = tuple(float(p) for p in preview)
@@ -140,7 +164,7 @@ class PathTask(Task):
         if self.tier is not None:
             self.info_keys = (*self.info_keys, "is_success")
         self.weights = weights or (PathWeights() if self.tier is None else PathWeights(rot=self.tier.rotation_weight()))
-        self.path: PosePath = l_path()
+        self.path: PosePath = l_path(self.speed)
 
     def reset(self, rng: np.random.Generator, geometry: ArmGeometry) -> None:
         self.geometry = geometry
@@ -149,9 +173,9 @@ class PathTask(Task):
         if isinstance(self.path_arg, PosePath):
             self.path = self.path_arg
         elif self.path_arg == "L":
-            self.path = l_path()
+            self.path = l_path(self.speed)
         else:
-            self.path = random_path(rng, geometry)
+            self.path = random_path(rng, geometry, leg_time=7.0 / self.speed)
 
     def observation_bounds(self):
         low = np.concatenate(
