@@ -28,6 +28,14 @@ cases of one arm share it and its calibration; on the ideal arm over cases). The
 the first learned policy: it wins a rig-grade split when both paired intervals lie below 0 and its interval of
 the mean does not overlap either classical row's, in both windows; on the ideal arm it must be within 0.05 cm of
 ``classical`` at the 6th second.
+
+Time to accuracy (:mod:`softarm_gym.evaluation.metrics`), per split and policy: the settling time within 0.5 cm,
+within 0.25 cm, and within the medium tier's 1 cm and 5 deg together (censored at the 10 s episode's end), over the
+cases whose registration floor allows the tolerance (the others counted apart): the fraction settled by each
+second, the median, the restricted mean to 10 s with its interval and, paired on the same cases, against each
+classical row; the error integral over the episode (cm s); and the 10th second as non-inferiority, each policy's
+paired upper bound against the strongest classical row beside a margin of 0.05 cm. ``oracle-step``
+(:mod:`softarm_gym.evaluation.oracle`) is a reference limit: it knows each target's curvatures.
 """
 
 from __future__ import annotations
