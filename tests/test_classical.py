@@ -139,3 +139,24 @@ def test_the_policies_refuse_a_vector_env_saying_what_to_pass():
         with pytest.raises(TypeError, match=r"drives one softarm env \(gym.make\(id, ...\)\), not a vector env"):
             make(envs)
     envs.close()
+
+
+def test_the_speed_objective_takes_the_fastest_point_that_keeps_the_10th_second(tmp_path):
+    from softarm_gym.evaluation.tune_classical import ACCURACY_POINT, fastest
+
+    def result(pi, late, settle):
+        return {"point": {**ACCURACY_POINT, "pi_scale": pi}, "ideal_6th_cm": 0.03, "rig_10th_cm": late,
+                "rig_settle_rmst_s": settle}  # fmt: skip
+
+    results = [result(1.0, 0.17, 6.9), result(2.0, 0.175, 6.0), result(3.0, 0.30, 4.0)]
+    assert fastest(results, 0.035, 0.01)["point"]["pi_scale"] == 2.0  # 3.0 is faster but loses the 10th second
+    assert fastest(results, 0.035, 0.001)["point"] == ACCURACY_POINT  # nothing faster keeps it: the reference
+    cmd = [sys.executable, "-m", "softarm_gym.evaluation.tune_classical", "--quick", "--objective", "speed",
+           "--out", str(tmp_path / "t"), "--write", str(tmp_path / "speed.json")]  # fmt: skip
+    out = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert out.returncode == 0, out.stderr[-2000:]
+    assert "to 0.25 cm" in out.stdout and "<- chosen" in out.stdout
+    assert (
+        "least rig restricted mean settling time"
+        in ClassicalGains.load(tmp_path / "speed.json").provenance["objective"]
+    )

@@ -75,6 +75,8 @@ HEADLINE_STREAM = 9002
 HEADLINE_SEEDS = 90_000
 IDEAL_MARGIN_CM = 0.05
 CLASSICAL_ROWS = ("classical", "paper")
+"""The classical rows a policy is paired against, where present: the tuned stack and the paper's as published
+(tuned for time to accuracy, the tuned stack's gains stay where they are: ``tune_classical --objective speed``)."""
 HORIZON_S = 10.0
 """The episode's end (200 steps), where a case that never settled is censored."""
 SETTLE_KEYS: dict[str, tuple[float, float | None]] = {
@@ -266,7 +268,9 @@ def noninferiority(raw: dict[str, Any], split: str, arms: list[int], policies: l
 
 def verdict(summary: dict[str, Any]) -> dict[str, Any]:
     """Whether the first learned policy (neither classical row) meets the headline's bars, split by split."""
-    learned = [p for p in next(iter(summary.values()))["policies"] if p not in (*CLASSICAL_ROWS, "random")]
+    learned = [
+        p for p in next(iter(summary.values()))["policies"] if p not in (*CLASSICAL_ROWS, "random", "oracle-step")
+    ]
     if not learned or not all(b in next(iter(summary.values()))["policies"] for b in CLASSICAL_ROWS):
         return {"policy": None, "met": False, "why": "needs classical, paper and a learned policy"}
     policy, checks = learned[0], {}
@@ -291,15 +295,17 @@ def verdict(summary: dict[str, Any]) -> dict[str, Any]:
 def table(result: dict[str, Any]) -> str:
     lines = []
     for split, rows in result["summary"].items():
+        bases = _bases(rows)
+        head = "".join(f" - {b}, {w} |" for b in bases for w in WINDOWS)
         lines += [
             f"\n{split} ({rows['cases']} cases): true tip error, cm: mean [95 % CI]; paired difference [95 % CI]; "
             "floor: the registration floor of its cases\n",
-            "| policy | 6th s | 10th s | - classical, 6th | - classical, 10th | - paper, 6th | - paper, 10th | floor |",
-            "|---|---|---|---|---|---|---|---|",
+            f"| policy | 6th s | 10th s |{head} floor |",
+            "|---|---|---|" + "---|" * (len(bases) * len(WINDOWS) + 1),
         ]
         for policy, row in rows["policies"].items():
             cells = [f"{m:.3f} [{lo:.3f}, {hi:.3f}]" for m, lo, hi in (row["6th"], row["10th"])]
-            for base in CLASSICAL_ROWS:
+            for base in bases:
                 for w in WINDOWS:
                     pair = row.get(f"vs {base}", {}).get(w)
                     cells.append("-" if pair is None else f"{pair[0]:+.3f} [{pair[1]:+.3f}, {pair[2]:+.3f}]")
@@ -314,12 +320,18 @@ def table(result: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _bases(rows: dict[str, Any]) -> list[str]:
+    """The classical rows of a split's table, in :data:`CLASSICAL_ROWS` order (those that ran)."""
+    return [b for b in CLASSICAL_ROWS if b in rows["policies"]]
+
+
 def _settling_table(rows: dict[str, Any]) -> list[str]:
     """The split's time to accuracy (when it was recorded): settling within each tolerance, the error integral,
     and the 10th second's non-inferiority against the strongest classical row."""
     policies = {p: r["settling"] for p, r in rows["policies"].items() if "settling" in r}
     if not policies:
         return []
+    bases = _bases(rows)
     lines = []
     for key, (position_cm, rotation_deg) in SETTLE_KEYS.items():
         first = next(iter(policies.values()))[key]
@@ -328,15 +340,17 @@ def _settling_table(rows: dict[str, Any]) -> list[str]:
             f"\nsettling within {what} ({first['cases']} cases the floor allows, {first['ruled_out_by_floor']} "
             f"ruled out): settled by the end; median; restricted mean to {HORIZON_S:g} s [95 % CI]; paired "
             "difference [95 % CI]; fraction settled by each second, 1-10 s\n",
-            "| policy | settled | median (s) | restricted mean (s) | - classical | - paper | by second |",
-            "|---|---|---|---|---|---|---|",
+            "| policy | settled | median (s) | restricted mean (s) |"
+            + "".join(f" - {b} |" for b in bases)
+            + " by second |",
+            "|---|---|---|---|" + "---|" * (len(bases) + 1),
         ]
         for policy, settling in policies.items():
             e = settling[key]
             if not e["cases"]:
                 continue
             m, lo, hi = e["restricted_mean_s"]
-            pairs = [e.get(f"vs {b}") for b in CLASSICAL_ROWS]
+            pairs = [e.get(f"vs {b}") for b in bases]
             cells = [
                 f"{e['settled']:.0%}",
                 f"{e['median_s']:.2f}",

@@ -16,6 +16,14 @@ mocap-correction time constant and settled band, and a scale on the outer PI) it
 The chosen point minimizes the rig error (mean of the two windows) among the points whose ideal error stays
 within ``--ideal-budget`` (the ideal arm must not pay for the rig). Each point's result is a JSON file under
 ``<out>/points``: a second run skips what is there (resumable) and a grid point is never measured twice.
+
+``--objective speed`` tunes for time to accuracy instead, on :data:`SPEED_GRID` (faster outer gains, with the
+PI's anti-windup, and faster mocap corrections, around the accuracy-tuned point): the least restricted mean
+settling time within 0.25 cm on the training arms (:mod:`softarm_gym.evaluation.metrics`, censored at the 10 s
+episode's end), among the points within the ideal budget whose rig 10th-second error stays within
+``--late-margin`` of the accuracy-tuned point's, measured in the same grid. On today's grid it chooses the
+accuracy-tuned point itself (docs/control.md: faster gains cut the 6th second, but settle within 0.25 cm later
+and lose the 10th second), so the package ships one tuned stack.
 """
 
 from __future__ import annotations
@@ -33,8 +41,14 @@ import numpy as np
 
 from softarm_gym import __version__, _progress
 from softarm_gym._cli import command_parser
+from softarm_gym.evaluation import metrics
 
-__all__ = ["TRAIN_STREAM", "GRID", "measure", "tune", "main"]
+PERIOD_S = 0.05
+"""The control period of the episodes measured, s."""
+HORIZON_S = 10.0
+"""Their end (200 steps), where a case that never settles is censored."""
+
+__all__ = ["TRAIN_STREAM", "GRID", "SPEED_GRID", "measure", "tune", "best", "fastest", "main"]
 
 TRAIN_STREAM = 22
 """The seed stream of the training arms (see the module docstring for the streams it avoids)."""
@@ -47,6 +61,16 @@ GRID: dict[str, tuple[float, ...]] = {
 }
 BASE_PI = (4.0e-4, 3.0e-3)
 """The outer PI the scale multiplies (the default stack's kp, ki)."""
+SPEED_GRID: dict[str, tuple[float, ...]] = {
+    "bias_time_constant": (0.3, 0.45, 0.6),
+    "settled_band": (1.0, 2.0),
+    "pi_scale": (1.0, 1.5, 2.0, 3.0),
+}
+"""The speed objective's grid: it holds the accuracy-tuned point (0.6, 2.0, 1.0), its reference."""
+ACCURACY_POINT = {"bias_time_constant": 0.6, "settled_band": 2.0, "pi_scale": 1.0}
+"""The point ``tuned_gains.json`` holds (the accuracy objective's choice)."""
+SETTLE_CM = 0.25
+"""The speed objective's tolerance, cm."""
 
 
 def _episode_errors(env: Any, policy: Any, seed: int) -> np.ndarray:
@@ -76,7 +100,7 @@ def measure(point: dict[str, float], n_arms: int, targets: int, ideal_targets: i
 
     gains = gains_of(point)
     kwargs: dict[str, Any] = {"segment_control": "tuned", "gains": gains, "max_episode_steps": 200}
-    rig6, rig10 = [], []
+    rig6, rig10, rig_settle = [], [], []
     for r in range(n_arms):
         arm = draw_instance(np.random.default_rng([TRAIN_STREAM, r]), 1.0)
         env = gym.make("SoftArm-Reach-v0", realism="rig", rig_instance=arm, **kwargs)
@@ -85,19 +109,22 @@ def measure(point: dict[str, float], n_arms: int, targets: int, ideal_targets: i
             errors = _episode_errors(env, policy, TARGET_SEEDS["rig"] + 100 * r + t)
             rig6.append(float(errors[100:120].mean()))
             rig10.append(float(errors[180:200].mean()))
+            rig_settle.append(metrics.settling_time(errors, PERIOD_S, SETTLE_CM))
         env.close()
     env = gym.make("SoftArm-Reach-v0", **kwargs)
     policy = ClassicalPolicy(env)
-    ideal6 = [
-        float(_episode_errors(env, policy, TARGET_SEEDS["ideal"] + t)[100:120].mean()) for t in range(ideal_targets)
-    ]
+    ideal = [_episode_errors(env, policy, TARGET_SEEDS["ideal"] + t) for t in range(ideal_targets)]
     env.close()
+    ideal_settle = [metrics.settling_time(e, PERIOD_S, SETTLE_CM) for e in ideal]
     return {
         "point": point,
         "rig_6th_cm": float(np.mean(rig6)),
         "rig_10th_cm": float(np.mean(rig10)),
         "rig_worst_10th_cm": float(np.max(rig10)),
-        "ideal_6th_cm": float(np.mean(ideal6)),
+        "ideal_6th_cm": float(np.mean([e[100:120].mean() for e in ideal])),
+        "rig_settle_rmst_s": metrics.restricted_mean(rig_settle, HORIZON_S),
+        "rig_settled": float(np.isfinite(rig_settle).mean()),
+        "ideal_settle_rmst_s": metrics.restricted_mean(ideal_settle, HORIZON_S),
         "cpu_s": round(time.process_time() - start, 1),
     }
 
@@ -141,6 +168,17 @@ def best(results: list[dict[str, Any]], ideal_budget: float) -> dict[str, Any]:
     return min(allowed, key=lambda r: (r["rig_6th_cm"] + r["rig_10th_cm"]) / 2)
 
 
+def fastest(results: list[dict[str, Any]], ideal_budget: float, late_margin: float) -> dict[str, Any]:
+    """The point with the least rig restricted mean settling time within 0.25 cm, among those within the ideal
+    budget whose rig 10th-second error is within ``late_margin`` cm of the accuracy-tuned point's."""
+    reference = next((r for r in results if r["point"] == ACCURACY_POINT), None)
+    if reference is None:
+        raise SystemExit(f"the speed objective needs the accuracy-tuned point {ACCURACY_POINT} in its grid")
+    late = reference["rig_10th_cm"] + late_margin
+    allowed = [r for r in results if r["ideal_6th_cm"] <= ideal_budget and r["rig_10th_cm"] <= late]
+    return min(allowed, key=lambda r: r["rig_settle_rmst_s"])  # the reference itself is always allowed
+
+
 def main(argv: list[str] | None = None) -> int:
     p = command_parser("python -m softarm_gym.evaluation.tune_classical", __doc__)
     p.add_argument("--out", type=Path, required=True, help="folder of the per-point results (resumable)")
@@ -153,19 +191,30 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--quick", action="store_true", help="2 arms, 1 target, 2 grid points (a smoke test)")
     p.add_argument("--write", type=Path, default=None, help="write the chosen gains to this gains file")
+    p.add_argument(
+        "--objective",
+        choices=("accuracy", "speed"),
+        default="accuracy",
+        help="accuracy: least rig error (GRID); speed: least time to 0.25 cm keeping the 10th second (SPEED_GRID)",
+    )
+    p.add_argument("--late-margin", type=float, default=0.01, help="cm: the speed objective's 10th-second slack")
     args = p.parse_args(argv)
-    grid, n_arms, targets, ideal_targets = GRID, args.arms, args.targets, args.ideal_targets
+    speed = args.objective == "speed"
+    grid, n_arms, targets, ideal_targets = SPEED_GRID if speed else GRID, args.arms, args.targets, args.ideal_targets
     if args.quick:
-        grid = {"bias_time_constant": (0.6, 3.0), "settled_band": (1.0,), "pi_scale": (1.0,)}
+        grid = {"bias_time_constant": (0.6, 3.0), "settled_band": (2.0,), "pi_scale": (1.0,)}
         n_arms, targets, ideal_targets = 2, 1, 1
     start = time.perf_counter()
     results = tune(args.out, grid, n_arms, targets, ideal_targets, args.workers)
-    chosen = best(results, args.ideal_budget if not args.quick else float("inf"))
-    for r in sorted(results, key=lambda r: (r["rig_6th_cm"] + r["rig_10th_cm"]) / 2):
+    budget = args.ideal_budget if not args.quick else float("inf")
+    chosen = fastest(results, budget, args.late_margin) if speed else best(results, budget)
+    order = (lambda r: r["rig_settle_rmst_s"]) if speed else (lambda r: (r["rig_6th_cm"] + r["rig_10th_cm"]) / 2)
+    for r in sorted(results, key=order):
         mark = "  <- chosen" if r is chosen else ""
+        settle = f"; to {SETTLE_CM} cm {r['rig_settle_rmst_s']:.2f} s" if "rig_settle_rmst_s" in r else ""
         print(
             f"{_key(r['point'])}: rig {r['rig_6th_cm']:.3f} / {r['rig_10th_cm']:.3f} cm (6th / 10th s), "
-            f"worst {r['rig_worst_10th_cm']:.2f}; ideal {r['ideal_6th_cm']:.4f} cm{mark}"
+            f"worst {r['rig_worst_10th_cm']:.2f}{settle}; ideal {r['ideal_6th_cm']:.4f} cm{mark}"
         )
     if args.write is not None:
         point = chosen["point"]
@@ -177,7 +226,13 @@ def main(argv: list[str] | None = None) -> int:
                 "targets": f"Reach random targets, seeds {TARGET_SEEDS['rig']} + 100 i + t, t < {targets}; ideal "
                 f"seeds {TARGET_SEEDS['ideal']} + t, t < {ideal_targets}",
                 "grid": {k: list(v) for k, v in grid.items()},
-                "objective": f"least rig error (6th and 10th s) with the ideal 6th s within {args.ideal_budget} cm",
+                "objective": (
+                    f"least rig restricted mean settling time within {SETTLE_CM} cm (10 s horizon), with the ideal "
+                    f"6th s within {args.ideal_budget} cm and the rig 10th s within {args.late_margin} cm of "
+                    f"{ACCURACY_POINT}'s"
+                    if speed
+                    else f"least rig error (6th and 10th s) with the ideal 6th s within {args.ideal_budget} cm"
+                ),
                 "result": chosen,
                 "package_version": __version__,
                 "python": platform.python_version(),
