@@ -39,6 +39,7 @@ def _user_errors() -> tuple[type[BaseException], ...]:
 
     return (
         FileNotFoundError,
+        FileExistsError,  # a run folder named again (--run-name, bc --out)
         IsADirectoryError,
         NotADirectoryError,
         PermissionError,

@@ -351,3 +351,15 @@ def test_ctrl_c_saves_at_the_interrupt_and_says_how_to_go_on(tmp_path):
     )  # fmt: skip
     assert resumed.returncode == 0, resumed.stderr[-3000:]
     assert f"resuming at {steps} of {steps + 512} steps" in resumed.stdout
+
+
+def test_a_run_name_taken_already_is_one_line_and_the_run_there_is_kept(tmp_path):
+    (tmp_path / "runs" / "mine").mkdir(parents=True)
+    (tmp_path / "runs" / "mine" / "config.json").write_text("{}")
+    out = subprocess.run(
+        [sys.executable, "-m", "softarm_gym", "train", "--runs", str(tmp_path / "runs"), "--run-name", "mine",
+         "--timesteps", "64"],
+        capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert out.returncode == 2 and out.stderr.count("\n") == 1 and "File exists" in out.stderr, out.stderr
+    assert (tmp_path / "runs" / "mine" / "config.json").read_text() == "{}"

@@ -76,10 +76,12 @@ def train_bc(dataset: Any, out_dir: str | Path, settings: BCSettings | None = No
 
     cfg = settings or BCSettings()
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=False)
+    if out.exists():
+        raise FileExistsError(f"--out {out}: already there (a BC run writes a new folder)")
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     obs_eps, act_eps = load_transitions(dataset)
+    out.mkdir(parents=True, exist_ok=False)  # after the dataset is read: a bad one leaves no empty run folder
     order = rng.permutation(len(obs_eps))
     n_val = max(1, len(obs_eps) // 10) if len(obs_eps) > 1 else 0
     val, train = order[:n_val], order[n_val:]
