@@ -56,12 +56,12 @@ def _env_kwargs(stack: str) -> dict[str, Any]:
     return {} if stack == "classical" else {"segment_control": stack}
 
 
-def episode(env: Any, policy: Any, seed: int, target: Any = None) -> tuple[np.ndarray, np.ndarray]:
-    """True tip position (cm) and rotation (deg) error per step of one 200-step episode from rest (NaN after
+def episode(env: Any, policy: Any, seed: int, target: Any = None, steps: int = 200) -> tuple[np.ndarray, np.ndarray]:
+    """True tip position (cm) and rotation (deg) error per step of one episode of ``steps`` from rest (NaN after
     a fault)."""
     obs, _ = env.reset(seed=seed, options=None if target is None else {"target": target})
-    pos, rot = np.full(200, np.nan), np.full(200, np.nan)
-    for step in range(200):
+    pos, rot = np.full(steps, np.nan), np.full(steps, np.nan)
+    for step in range(steps):
         action, _ = policy.predict(obs, episode_start=np.array([step == 0]))
         obs, _, terminated, _, info = env.step(action)
         pos[step], rot[step] = 100 * info["true_pos_error_m"], np.rad2deg(info["true_rot_error_rad"])

@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 from softarm_gym._cli import command_parser
-from softarm_gym.evaluation.classical_eval import paired_interval, per_arm
+from softarm_gym.evaluation.classical_eval import episode, paired_interval, per_arm
 from softarm_gym.evaluation.headline import CLASSICAL_ROWS, HEADLINE_SEEDS, cases, mean_interval
 from softarm_gym.evaluation.metrics import FAULT_CM
 from softarm_gym.evaluation.report import write_result
@@ -72,20 +72,6 @@ def tracking_rms(errors_cm: np.ndarray, period: float, speed: float) -> float:
     return float(np.sqrt(np.mean(window**2)))
 
 
-def _episode(env: Any, agent: Any, seed: int, steps: int) -> np.ndarray:
-    obs, _ = env.reset(seed=seed)
-    if hasattr(agent, "reset"):
-        agent.reset()
-    pos = np.full(steps, np.nan)
-    for step in range(steps):
-        action, _ = agent.predict(obs, episode_start=np.array([step == 0]), deterministic=True)
-        obs, _, terminated, _, info = env.step(action)
-        pos[step] = 100 * info["true_pos_error_m"]
-        if terminated:
-            break
-    return pos
-
-
 def run_split(policy: str, split: str, speed: float, quick: bool = False) -> list[float]:
     """Each case's tracking RMS (cm) of ``policy`` (a name of ``compare``, or a run) at ``speed``."""
     import gymnasium as gym
@@ -104,8 +90,10 @@ def run_split(policy: str, split: str, speed: float, quick: bool = False) -> lis
 
     out = []
     for env, agent, (_, seed) in per_arm(path_cases(split, quick), make):
-        period = float(env.unwrapped.backend.control_period)
-        out.append(tracking_rms(_episode(env, agent, seed, steps), period, speed))
+        if hasattr(agent, "reset"):
+            agent.reset()
+        pos, _ = episode(env, agent, seed, steps=steps)
+        out.append(tracking_rms(pos, float(env.unwrapped.backend.control_period), speed))
     return out
 
 
